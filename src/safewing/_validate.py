@@ -1,0 +1,54 @@
+"""Small validators shared by the parameter dataclasses (messages: key, value, expectation)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError
+
+
+def finite(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
+    return value
+
+
+def positive(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not finite and > 0."""
+    value = finite(name, value)
+    if value <= 0.0:
+        raise ParameterError(f"{name}: expected a number > 0, got {value!r}")
+    return value
+
+
+def nonnegative(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not finite and >= 0."""
+    value = finite(name, value)
+    if value < 0.0:
+        raise ParameterError(f"{name}: expected a number >= 0, got {value!r}")
+    return value
+
+
+def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
+    """Return ``value`` as a float, or raise if it is not in (low, high)."""
+    value = finite(name, value)
+    if not low < value < high:
+        raise ParameterError(f"{name}: expected a number in ({low}, {high}), got {value!r}")
+    return value
+
+
+def state_array(name: str, value: Any, width: int) -> np.ndarray:
+    """Return ``value`` as a float array of shape (..., width) with no NaN, or raise."""
+    array = np.asarray(value, dtype=float)
+    if array.ndim < 1 or array.shape[-1] != width:
+        raise ParameterError(f"{name}: expected an array of shape (..., {width}), got shape {array.shape}")
+    if not np.all(np.isfinite(array)):
+        raise ParameterError(f"{name}: expected finite values, got NaN or inf")
+    return array

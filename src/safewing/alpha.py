@@ -1,0 +1,49 @@
+"""Extended class-K functions for the barrier condition ``L_g h u + alpha(h) >= 0``.
+
+Small frozen dataclasses, so a filter's settings serialise as plain numbers.
+The authors' experiments use the cubic ``alpha(h) = 0.1 h^3``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import _validate
+
+
+@dataclass(frozen=True)
+class Linear:
+    """``alpha(h) = gain * h`` (gain > 0, 1/s)."""
+
+    gain: float = 1.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gain", _validate.positive("alpha.gain", self.gain))
+
+    def __call__(self, h):
+        return self.gain * np.asarray(h, dtype=float)
+
+    def derivative(self, h):
+        """``d alpha / d h``, same shape as ``h``."""
+        return np.full(np.shape(h), self.gain)
+
+
+@dataclass(frozen=True)
+class Cubic:
+    """``alpha(h) = gain * h^3`` (gain > 0, 1/(s m^2)); the authors' default gain is 0.1."""
+
+    gain: float = 0.1
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "gain", _validate.positive("alpha.gain", self.gain))
+
+    def __call__(self, h):
+        h = np.asarray(h, dtype=float)
+        return self.gain * h**3
+
+    def derivative(self, h):
+        """``d alpha / d h``, same shape as ``h``."""
+        h = np.asarray(h, dtype=float)
+        return 3.0 * self.gain * h**2

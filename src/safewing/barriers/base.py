@@ -1,0 +1,121 @@
+r"""What every pairwise barrier provides, and the Lie derivative the QP rows are built from.
+
+A pair barrier ``h(x)`` takes the 8-number pair state ``x = [x_1, x_2]`` (two vehicle states
+``[px, py, theta, pz]``). The first vehicle is the lower-id aircraft of the pair: barriers whose
+formula is not symmetric (the delta phase of ``h_turn``) take it from ``x_1`` so that both
+aircraft of a pair compute the same number.
+
+Because the model has no drift (``f = 0``), the barrier condition of vehicle ``i`` involves only
+
+.. math::  L_{g_i} h = [h_{p_x} \cos\theta_i + h_{p_y} \sin\theta_i,\; h_\theta,\; h_{p_z}],
+
+the part of the gradient that belongs to vehicle ``i`` (see :func:`lie_derivative`).
+"""
+
+from __future__ import annotations
+
+import abc
+
+import numpy as np
+
+from .. import _validate
+from ..dynamics import PX, PY, PZ, THETA
+from ..errors import ParameterError
+
+
+class PairBarrier(abc.ABC):
+    """A control barrier function of a pair of aircraft built from an evading manoeuvre.
+
+    Subclasses implement :meth:`value_and_grad` and :meth:`evading_inputs`; the base class
+    validates inputs and derives the rest.
+    """
+
+    #: Safe distance D_s, metres.
+    d_safe: float
+
+    @abc.abstractmethod
+    def _value_and_grad(self, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Unvalidated kernel of :meth:`value_and_grad` (inputs already broadcast)."""
+
+    @abc.abstractmethod
+    def evading_inputs(self, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The evading manoeuvre gamma for each vehicle of the pair.
+
+        Parameters
+        ----------
+        x1, x2 : ndarray, shape (..., 4)
+
+        Returns
+        -------
+        (ndarray, ndarray), each shape (..., 3)
+            ``[v, omega, zeta]`` of vehicle 1 and of vehicle 2.
+        """
+
+    def value_and_grad(self, x1, x2) -> tuple[np.ndarray, np.ndarray]:
+        """Barrier value and gradient with respect to the pair state.
+
+        Parameters
+        ----------
+        x1, x2 : array_like, shape (..., 4)
+            States of the lower-id and of the higher-id aircraft; broadcast against each other.
+
+        Returns
+        -------
+        h : ndarray, shape (...)
+            Metres.
+        grad : ndarray, shape (..., 8)
+            ``dh/d[x_1, x_2]``.
+        """
+        x1, x2 = pair_states(x1, x2)
+        return self._value_and_grad(x1, x2)
+
+    def value(self, x1, x2) -> np.ndarray:
+        """Barrier value only, shape (...)."""
+        return self.value_and_grad(x1, x2)[0]
+
+    def xi_for_range(self, sensing_range: float) -> float:
+        """The largest xi with ``{h <= xi}`` inside the sensing set, for a sensor of this range.
+
+        Barriers that cannot be made sensor compatible raise :class:`ParameterError`.
+        """
+        raise ParameterError(
+            f"{type(self).__name__} has no sensing bound: pass xi= explicitly to SensorCompatible"
+        )
+
+
+def pair_states(x1, x2) -> tuple[np.ndarray, np.ndarray]:
+    """Validate and broadcast two state arrays of shape (..., 4)."""
+    x1 = _validate.state_array("x1", x1, 4)
+    x2 = _validate.state_array("x2", x2, 4)
+    try:
+        shape = np.broadcast_shapes(x1.shape, x2.shape)
+    except ValueError:
+        raise ParameterError(
+            f"x1, x2: expected shapes that broadcast, got {x1.shape} and {x2.shape}"
+        ) from None
+    return np.broadcast_to(x1, shape), np.broadcast_to(x2, shape)
+
+
+def lie_derivative(grad: np.ndarray, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Split ``L_g h`` into the rows of vehicle 1 and vehicle 2.
+
+    Parameters
+    ----------
+    grad : ndarray, shape (..., 8)
+        ``dh/d[x_1, x_2]``.
+    x1, x2 : ndarray, shape (..., 4)
+
+    Returns
+    -------
+    (ndarray, ndarray), each shape (..., 3)
+        ``a_1 = L_{g_1} h`` and ``a_2 = L_{g_2} h``, so that ``dh/dt = a_1 . u_1 + a_2 . u_2``.
+    """
+    out = []
+    for offset, x in ((0, x1), (4, x2)):
+        theta = x[..., THETA]
+        a = np.empty(grad.shape[:-1] + (3,))
+        a[..., 0] = grad[..., offset + PX] * np.cos(theta) + grad[..., offset + PY] * np.sin(theta)
+        a[..., 1] = grad[..., offset + THETA]
+        a[..., 2] = grad[..., offset + PZ]
+        out.append(a)
+    return out[0], out[1]
