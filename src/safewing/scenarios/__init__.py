@@ -1,0 +1,46 @@
+"""Scenarios: TOML files and built-ins -> validated, frozen :class:`Scenario` objects.
+
+:func:`load_scenario` reads a file or a built-in (:func:`builtin_names`) with optional
+``"dotted.key=value"`` overrides; :func:`to_toml` writes a resolved scenario back (exact round
+trip); :func:`load_mission` imports the authors' SCRIMMAGE mission XML. Generators for converging
+circles and random traffic are in :mod:`safewing.scenarios.generators`.
+"""
+
+from .generators import circle_formation, expand_formation, random_traffic
+from .io import builtin_descriptions, builtin_names, load_scenario, scenario_from_dict, scenario_to_dict, to_toml
+from .mission import load_mission
+from .schema import (
+    AircraftConfig,
+    AlphaConfig,
+    BarrierConfig,
+    FilterConfig,
+    FormationConfig,
+    NominalConfig,
+    Scenario,
+    SensingConfig,
+    SimConfig,
+    check_sensing_range,
+)
+
+__all__ = [
+    "AircraftConfig",
+    "AlphaConfig",
+    "BarrierConfig",
+    "FilterConfig",
+    "FormationConfig",
+    "NominalConfig",
+    "Scenario",
+    "SensingConfig",
+    "SimConfig",
+    "builtin_descriptions",
+    "builtin_names",
+    "check_sensing_range",
+    "circle_formation",
+    "expand_formation",
+    "load_mission",
+    "load_scenario",
+    "random_traffic",
+    "scenario_from_dict",
+    "scenario_to_dict",
+    "to_toml",
+]

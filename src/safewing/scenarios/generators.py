@@ -1,0 +1,130 @@
+r"""Aircraft generators: a converging circle and random traffic in a box.
+
+Both are pure functions of a :class:`~safewing.scenarios.schema.FormationConfig` and a seed, and
+return a tuple of :class:`~safewing.scenarios.schema.AircraftConfig`.
+
+Circle (the authors' mission ``barrier_certs_sensing.xml``): aircraft ``k`` of ``N`` sits at
+angle ``phi_k = pi + 2 pi k / N`` on the circle of radius ``R`` about ``center``, so aircraft 0
+is at ``center + (-R, 0)``; its heading points at the centre, ``theta_k = 2 pi k / N``, plus
+``heading_offset`` plus a Gaussian perturbation of std-dev ``heading_noise`` drawn from
+``numpy.random.default_rng(seed)`` (nothing is drawn when the noise is 0); its goal is the
+antipode ``2 center - p_k`` at the same altitude.
+
+Random traffic: start positions uniform in the square of side ``size`` centred on the origin,
+drawn one at a time and rejected until every pair is at least ``min_spacing`` apart in the
+plane (at most ``MAX_DRAWS_PER_AIRCRAFT`` draws per aircraft); then altitudes uniform in
+``[-span/2, span/2]`` (all 0 when the span is 0), headings uniform in ``[-pi, pi)`` and goals
+uniform in the box (same altitude law), all from one ``default_rng(seed)`` in that order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ScenarioError
+from .schema import AircraftConfig, FormationConfig
+
+__all__ = ["MAX_DRAWS_PER_AIRCRAFT", "circle_formation", "expand_formation", "random_traffic"]
+
+#: Rejection budget of :func:`random_traffic`, draws per aircraft.
+MAX_DRAWS_PER_AIRCRAFT = 2000
+
+
+def expand_formation(formation: FormationConfig, seed: int) -> tuple[AircraftConfig, ...]:
+    """The aircraft of ``formation`` (dispatch on its kind)."""
+    if formation.kind == "circle":
+        return circle_formation(formation, seed)
+    return random_traffic(formation, seed)
+
+
+def circle_formation(formation: FormationConfig, seed: int) -> tuple[AircraftConfig, ...]:
+    """Aircraft on a circle, each heading for the centre and bound for its antipode.
+
+    Parameters
+    ----------
+    formation : FormationConfig
+        ``kind = "circle"``.
+    seed : int
+        Seed of the heading noise (unused when ``heading_noise == 0``).
+
+    Returns
+    -------
+    tuple of AircraftConfig, length ``formation.count``
+    """
+    if formation.kind != "circle":
+        raise ScenarioError(f"formation.kind: expected 'circle', got {formation.kind!r}")
+    count, radius = formation.count, formation.radius
+    cx, cy = formation.center
+    angles = 2.0 * math.pi * np.arange(count) / count  # theta_k; the position angle is pi + theta_k
+    noise = np.zeros(count)
+    if formation.heading_noise > 0.0:
+        noise = np.random.default_rng(seed).normal(0.0, formation.heading_noise, count)
+    aircraft = []
+    for k in range(count):
+        # center + R (cos, sin)(pi + theta) == center - R (cos, sin)(theta), exact for k = 0.
+        dx, dy = radius * math.cos(angles[k]), radius * math.sin(angles[k])
+        aircraft.append(
+            AircraftConfig(
+                position=(cx - dx, cy - dy, formation.altitude),
+                heading=float(angles[k] + formation.heading_offset + noise[k]),
+                goal=(cx + dx, cy + dy, formation.altitude),
+            )
+        )
+    return tuple(aircraft)
+
+
+def random_traffic(formation: FormationConfig, seed: int) -> tuple[AircraftConfig, ...]:
+    """Random traffic in a square box with a minimum initial spacing.
+
+    Parameters
+    ----------
+    formation : FormationConfig
+        ``kind = "random"``.
+    seed : int
+        Seed of ``numpy.random.default_rng``.
+
+    Returns
+    -------
+    tuple of AircraftConfig, length ``formation.count``
+
+    Raises
+    ------
+    ScenarioError
+        ``formation.min_spacing`` when an aircraft cannot be placed within the draw budget.
+    """
+    if formation.kind != "random":
+        raise ScenarioError(f"formation.kind: expected 'random', got {formation.kind!r}")
+    rng = np.random.default_rng(seed)
+    count, half, spacing = formation.count, 0.5 * formation.size, formation.min_spacing
+    placed = np.empty((count, 2))
+    for index in range(count):
+        for _ in range(MAX_DRAWS_PER_AIRCRAFT):
+            candidate = rng.uniform(-half, half, 2)
+            if index == 0 or np.min(np.hypot(*(placed[:index] - candidate).T)) >= spacing:
+                placed[index] = candidate
+                break
+        else:
+            raise ScenarioError(
+                f"formation.min_spacing: expected a spacing that lets {count} aircraft fit in a "
+                f"{formation.size!r} m box, got {spacing!r} (placed {index} aircraft, then "
+                f"{MAX_DRAWS_PER_AIRCRAFT} draws failed)"
+            )
+    span = formation.altitude_span
+
+    def altitudes() -> np.ndarray:
+        return rng.uniform(-0.5 * span, 0.5 * span, count) if span > 0.0 else np.zeros(count)
+
+    start_altitude = altitudes()
+    headings = rng.uniform(-math.pi, math.pi, count)
+    goal_xy = rng.uniform(-half, half, (count, 2))
+    goal_altitude = altitudes()
+    return tuple(
+        AircraftConfig(
+            position=(float(placed[i, 0]), float(placed[i, 1]), float(start_altitude[i])),
+            heading=float(headings[i]),
+            goal=(float(goal_xy[i, 0]), float(goal_xy[i, 1]), float(goal_altitude[i])),
+        )
+        for i in range(count)
+    )
