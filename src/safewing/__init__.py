@@ -15,6 +15,8 @@ from .barriers import (
     lie_derivative,
 )
 from .dynamics import FixedWingLimits, step
+from . import filters
+from .filters import SafetyFilter
 from .errors import ParameterError, SafewingError, ScenarioError, SensingRangeError
 
 __version__ = "0.1.0"
@@ -26,6 +28,7 @@ __all__ = [
     "ManeuverBarrier",
     "PairBarrier",
     "ParameterError",
+    "SafetyFilter",
     "SafewingError",
     "ScenarioError",
     "SensingRangeError",

@@ -69,6 +69,15 @@ class PairBarrier(abc.ABC):
         x1, x2 = pair_states(x1, x2)
         return self._value_and_grad(x1, x2)
 
+    def for_pairs(self, first: np.ndarray, second: np.ndarray) -> "PairBarrier":
+        """The barrier to evaluate on the fleet pairs ``(first[p], second[p])``, ``first < second``.
+
+        Barriers whose parameters do not depend on which aircraft fly the pair return
+        themselves; a barrier with per-aircraft parameters (the straight manoeuvre's speeds)
+        returns one whose parameters are arrays aligned with the pairs.
+        """
+        return self
+
     def value(self, x1, x2) -> np.ndarray:
         """Barrier value only, shape (...)."""
         return self.value_and_grad(x1, x2)[0]

@@ -21,7 +21,7 @@ turn barrier xi comes from the range (:meth:`TurnBarrier.xi_for_range`); any oth
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -87,6 +87,10 @@ class SensorCompatible(PairBarrier):
 
     def evading_inputs(self, x1, x2):
         return self.barrier.evading_inputs(x1, x2)
+
+    def for_pairs(self, first, second):
+        inner = self.barrier.for_pairs(first, second)
+        return self if inner is self.barrier else replace(self, barrier=inner, xi=self.xi)
 
     def _value_and_grad(self, x1, x2):
         h, grad = self.barrier._value_and_grad(x1, x2)

@@ -38,6 +38,11 @@ class StraightBarrier(PairBarrier):
         :meth:`for_fleet`). Where ``v1 == v2`` and the headings coincide, ``|dv| = 0``.
     zeta1, zeta2 : float
         Climb rates of the manoeuvre, m/s (default 0).
+    fleet_speeds : ndarray, optional
+        Per-aircraft manoeuvre speeds of a fleet, shape (N,), m/s, all distinct (see
+        :meth:`speed_schedule`). Set it to use the barrier in a fleet filter: aircraft ``i``
+        then flies ``fleet_speeds[i]`` in every one of its pairs (the shared evading manoeuvre);
+        ``v1`` and ``v2`` are not used.
     """
 
     d_safe: float = 5.0
@@ -45,26 +50,53 @@ class StraightBarrier(PairBarrier):
     v2: float | np.ndarray = 16.16
     zeta1: float = 0.0
     zeta2: float = 0.0
+    fleet_speeds: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "d_safe", _validate.positive("d_safe", self.d_safe))
+        if self.fleet_speeds is not None:
+            speeds = np.asarray(self.fleet_speeds, dtype=float)
+            if speeds.ndim != 1 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0.0):
+                raise ParameterError(f"fleet_speeds: expected a 1-D array of speeds > 0 m/s, got {self.fleet_speeds!r}")
+            if len(np.unique(speeds)) != len(speeds):
+                raise ParameterError(f"fleet_speeds: expected distinct speeds (h_straight needs v_i != v_j), got {speeds!r}")
+            speeds.setflags(write=False)
+            object.__setattr__(self, "fleet_speeds", speeds)
         for name in ("v1", "v2"):
             value = np.asarray(getattr(self, name), dtype=float)
             if not np.all(np.isfinite(value)) or np.any(value <= 0.0):
                 raise ParameterError(f"{name}: expected speeds > 0 m/s, got {getattr(self, name)!r}")
             object.__setattr__(self, name, float(value) if value.ndim == 0 else value)
-        if np.ndim(self.v1) == 0 and np.ndim(self.v2) == 0 and self.v1 == self.v2:
+        if self.fleet_speeds is None and np.ndim(self.v1) == 0 and np.ndim(self.v2) == 0 and self.v1 == self.v2:
             raise ParameterError(f"v2: expected a speed different from v1 = {self.v1!r}, got {self.v2!r}")
         for name in ("zeta1", "zeta2"):
             object.__setattr__(self, name, _validate.finite(name, getattr(self, name)))
 
     @staticmethod
-    def fleet_speeds(speed: float, count: int, offset: float = 0.01) -> np.ndarray:
+    def speed_schedule(speed: float, count: int, offset: float = 0.01) -> np.ndarray:
         """Per-aircraft manoeuvre speeds ``(1 + offset * id) * speed`` (the authors' scheme).
 
         Every pair then has distinct speeds, as h_straight requires. Shape (count,).
         """
         return speed * (1.0 + offset * np.arange(count))
+
+    def for_pairs(self, first, second):
+        first, second = np.asarray(first), np.asarray(second)
+        if self.fleet_speeds is not None:
+            if first.size and max(first.max(), second.max()) >= len(self.fleet_speeds):
+                raise ParameterError(
+                    f"fleet_speeds: expected one speed per aircraft, got {len(self.fleet_speeds)} "
+                    f"for aircraft id {max(first.max(), second.max())}"
+                )
+            return StraightBarrier(
+                self.d_safe, self.fleet_speeds[first], self.fleet_speeds[second], self.zeta1, self.zeta2
+            )
+        if np.any(first != 0) or np.any(second != 1):
+            raise ParameterError(
+                "barrier: a StraightBarrier with fixed v1, v2 describes one pair; for a fleet pass "
+                "fleet_speeds=StraightBarrier.speed_schedule(v, N) so every aircraft keeps one speed"
+            )
+        return self
 
     def evading_inputs(self, x1, x2):
         shape = np.broadcast_shapes(np.shape(x1), np.shape(x2))[:-1]

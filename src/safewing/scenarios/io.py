@@ -157,9 +157,15 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: invalid TOML: {exc}") from exc
+    apply_overrides(data, overrides)
+    return scenario_from_dict(data, name=default_name)
+
+
+def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
+    """Apply ``"dotted.key=value"`` overrides to a raw scenario dict (in place; returned)."""
     for override in overrides:
         _apply_override(data, override)
-    return scenario_from_dict(data, name=default_name)
+    return data
 
 
 def _parse_value(text: str) -> Any:

@@ -1,0 +1,116 @@
+r"""Constraint rows of the safety filters (pure functions of the sensed pairs).
+
+For a sensed pair ``(i, j)``, ``i < j``, with barrier value ``h_ij`` (vehicle ``i`` is the
+barrier's vehicle 1), ``a_ij = L_{g_i} h_ij``, ``a_ji = L_{g_j} h_ij`` and the shared evading
+manoeuvre ``gamma``, the pair condition is (no drift, ``L_f h = 0``)
+
+.. math::  a_{ij}\cdot u_i + a_{ji}\cdot u_j + \alpha(h_{ij}) \ge 0 .
+
+The composition method splits it so each vehicle can solve alone: vehicle ``i`` may depart from
+its evading manoeuvre by at most half of the pair's slack at ``gamma``,
+``s_ij = a_ij . gamma_i + a_ji . gamma_j + alpha(h_ij)``:
+
+.. math::  a_{ij}\cdot u_i \ge a_{ij}\cdot\gamma_i - \tfrac12 s_{ij} .
+
+The two split rows add up to the full pair condition whatever the neighbour's QP returns, and
+``u = gamma`` meets every row of every vehicle whenever ``s_ij >= 0`` (for h_turn,
+``a_ij.gamma_i + a_ji.gamma_j = 0`` exactly, so that is ``h_ij >= 0``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..barriers.base import PairBarrier, lie_derivative
+
+
+@dataclass(frozen=True)
+class PairTerms:
+    """Barrier quantities of every sensed pair, vectorised (P pairs).
+
+    Attributes
+    ----------
+    pairs : ndarray (P, 2) int64
+        ``(i, j)``, ``i < j``, lexicographically sorted.
+    h : ndarray (P,)
+        Barrier values, m.
+    a_first, a_second : ndarray (P, 3)
+        ``L_{g_i} h`` and ``L_{g_j} h``.
+    gamma_first, gamma_second : ndarray (P, 3)
+        The evading manoeuvre of ``i`` and of ``j``.
+    alpha : ndarray (P,)
+        ``alpha(h)``.
+    """
+
+    pairs: np.ndarray
+    h: np.ndarray
+    a_first: np.ndarray
+    a_second: np.ndarray
+    gamma_first: np.ndarray
+    gamma_second: np.ndarray
+    alpha: np.ndarray
+
+    @property
+    def slack(self) -> np.ndarray:
+        """Pair slack at the evading manoeuvre, ``a_ij.gamma_i + a_ji.gamma_j + alpha(h)``, (P,)."""
+        return (
+            np.einsum("pk,pk->p", self.a_first, self.gamma_first)
+            + np.einsum("pk,pk->p", self.a_second, self.gamma_second)
+            + self.alpha
+        )
+
+
+def pair_terms(barrier: PairBarrier, alpha, states: np.ndarray, pairs: np.ndarray) -> PairTerms:
+    """Evaluate the barrier, its Lie derivatives and gamma on the sensed pairs."""
+    pair_barrier = barrier.for_pairs(pairs[:, 0], pairs[:, 1])
+    x1 = states[pairs[:, 0]]
+    x2 = states[pairs[:, 1]]
+    h, grad = pair_barrier._value_and_grad(x1, x2)
+    a_first, a_second = lie_derivative(grad, x1, x2)
+    gamma_first, gamma_second = pair_barrier.evading_inputs(x1, x2)
+    return PairTerms(pairs, h, a_first, a_second, gamma_first, gamma_second, alpha(h))
+
+
+@dataclass(frozen=True)
+class SplitRows:
+    """The decentralised rows ``A u >= b`` packed per aircraft (CSR-like).
+
+    Attributes
+    ----------
+    A : ndarray (2P, 3)
+    b : ndarray (2P,)
+    row_start : ndarray (N + 1,) int64
+        Aircraft ``i`` owns rows ``row_start[i]:row_start[i+1]``, in neighbour-id order.
+    owner, neighbour : ndarray (2P,) int64
+    pair_index : ndarray (2P,) int64
+        The pair (index into :class:`PairTerms`) each row comes from.
+    """
+
+    A: np.ndarray
+    b: np.ndarray
+    row_start: np.ndarray
+    owner: np.ndarray
+    neighbour: np.ndarray
+    pair_index: np.ndarray
+
+
+def split_rows(terms: PairTerms, count: int) -> SplitRows:
+    """Build the two split rows of every pair and pack them by owning aircraft."""
+    half_slack = 0.5 * terms.slack
+    pairs = terms.pairs
+    A = np.concatenate([terms.a_first, terms.a_second])
+    b = np.concatenate(
+        [
+            np.einsum("pk,pk->p", terms.a_first, terms.gamma_first) - half_slack,
+            np.einsum("pk,pk->p", terms.a_second, terms.gamma_second) - half_slack,
+        ]
+    )
+    owner = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    neighbour = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    pair_index = np.concatenate([np.arange(len(pairs)), np.arange(len(pairs))])
+    order = np.lexsort((neighbour, owner))
+    row_start = np.zeros(count + 1, dtype=np.int64)
+    np.cumsum(np.bincount(owner, minlength=count), out=row_start[1:])
+    return SplitRows(A[order], b[order], row_start, owner[order], neighbour[order], pair_index[order])

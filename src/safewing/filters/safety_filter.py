@@ -1,0 +1,292 @@
+r"""Safety filters: the decentralised split QP (default) and the centralised baseline.
+
+Decentralised (the composition method): every aircraft ``i`` solves, knowing only the pairs it
+senses,
+
+.. math::
+
+    \min_u \tfrac12 |u - \hat u_i|^2 \quad\text{s.t.}\quad u \in U,\quad
+    a_{ij}\cdot u \ge a_{ij}\cdot\gamma_i - \tfrac12(a_{ij}\cdot\gamma_i + a_{ji}\cdot\gamma_j
+    + \alpha(h_{ij}))\ \ \forall j \text{ sensed},
+
+batched over the fleet through the exact small-QP solver of :mod:`safewing.filters.qp`.
+Centralised: one QP in all commands with one unsplit row ``a_ij.u_i + a_ji.u_j + alpha(h_ij) >= 0``
+per sensed pair (solved with quadprog, a dense dual active-set solver).
+
+Every call returns a :class:`FilterResult`. Status per aircraft:
+
+* ``unconstrained``: no barrier row is active; the command is ``u_hat`` clipped to the box.
+* ``optimal``: the QP was solved with at least one barrier row active.
+* ``fallback``: the QP was numerically infeasible; the aircraft flies its evading manoeuvre
+  ``gamma``, which meets every one of its rows (the theory says it is admissible).
+* ``infeasible``: the QP was infeasible and even ``gamma`` violates a row (a pair already has
+  ``h < 0``, outside the theory); the aircraft still flies ``gamma``. Counted, never hidden.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate
+from ..alpha import Cubic, Linear
+from ..barriers.base import PairBarrier
+from ..barriers.sensor_compatible import SensorCompatible
+from ..dynamics import FixedWingLimits
+from ..errors import ParameterError
+from ..sensing import sensed_pairs
+from . import qp
+from .rows import PairTerms, SplitRows, pair_terms, split_rows
+
+UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = 0, 1, 2, 3
+STATUS_NAMES = ("unconstrained", "optimal", "fallback", "infeasible")
+MODES = ("decentralized", "centralized")
+
+# Rows are checked at gamma with this tolerance (in units of a_ij . u, m/s).
+_ROW_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class FilterResult:
+    """What one call of a :class:`SafetyFilter` returns.
+
+    Attributes
+    ----------
+    u : ndarray (N, 3)
+        Safe commands ``[v, omega, zeta]``, inside the actuator box.
+    status : ndarray (N,) int8
+        Codes of :data:`STATUS_NAMES`.
+    gamma : ndarray (N, 3)
+        Each aircraft's evading manoeuvre (NaN for an aircraft that senses nobody).
+    terms : PairTerms
+        Sensed pairs with their barrier values ``h``, Lie derivatives and ``alpha(h)``.
+    rows : SplitRows or None
+        The decentralised rows (None in centralised mode).
+    row_active : ndarray (R,) bool
+        Which rows are active at the solution (per split row, or per pair row when centralised).
+    """
+
+    u: np.ndarray
+    status: np.ndarray
+    gamma: np.ndarray
+    terms: PairTerms
+    rows: SplitRows | None
+    row_active: np.ndarray
+
+    @property
+    def pairs(self) -> np.ndarray:
+        """Sensed pairs (P, 2)."""
+        return self.terms.pairs
+
+    @property
+    def h(self) -> np.ndarray:
+        """Barrier value of every sensed pair (P,), m."""
+        return self.terms.h
+
+    @property
+    def min_barrier(self) -> float:
+        """Smallest barrier value over the sensed pairs (inf when none is sensed), m."""
+        return float(self.terms.h.min()) if self.terms.h.size else math.inf
+
+    def counts(self) -> dict[str, int]:
+        """Number of aircraft per status."""
+        return {name: int(np.count_nonzero(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
+
+
+class SafetyFilter:
+    """Minimally invasive safety filter for a fleet.
+
+    Parameters
+    ----------
+    barrier : PairBarrier
+        Pair barrier, e.g. ``SensorCompatible(TurnBarrier(...), sensing_range=350)``.
+    alpha : Linear or Cubic
+        Class-K function of the barrier condition.
+    limits : FixedWingLimits
+        The actuator box.
+    mode : {"decentralized", "centralized"}
+    sensing_range : float, optional
+        Metres (``math.inf`` for unlimited). Default: the range of a sensor-compatible barrier,
+        unlimited otherwise. A plain barrier with a finite range is allowed (it is how the
+        paper's failures are reproduced); a range below a sensor-compatible barrier's own range
+        is refused (its guarantee needs every pair with ``h < xi`` to be sensed).
+
+    Examples
+    --------
+    >>> import math, numpy as np, safewing as sw
+    >>> limits = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
+    >>> safe = sw.SensorCompatible(sw.TurnBarrier(limits), sensing_range=350.0)
+    >>> filt = sw.SafetyFilter(safe, alpha=sw.Cubic(0.1), limits=limits)
+    >>> states = np.array([[-60.0, 0.0, 0.0, 0.0], [60.0, 0.0, math.pi, 0.0]])
+    >>> out = filt(states, np.array([[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]))
+    >>> [sw.filters.STATUS_NAMES[s] for s in out.status]
+    ['optimal', 'optimal']
+    >>> bool(np.all(limits.contains(out.u)))
+    True
+    """
+
+    def __init__(
+        self,
+        barrier: PairBarrier,
+        alpha: Linear | Cubic,
+        limits: FixedWingLimits,
+        mode: str = "decentralized",
+        sensing_range: float | None = None,
+    ):
+        if not isinstance(barrier, PairBarrier):
+            raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
+        if not isinstance(alpha, (Linear, Cubic)):
+            raise ParameterError(f"alpha: expected sw.Linear or sw.Cubic, got {alpha!r}")
+        if not isinstance(limits, FixedWingLimits):
+            raise ParameterError(f"limits: expected FixedWingLimits, got {type(limits).__name__}")
+        if mode not in MODES:
+            raise ParameterError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
+        own_range = barrier.sensing_range if isinstance(barrier, SensorCompatible) else math.inf
+        if sensing_range is None:
+            sensing_range = own_range
+        sensing_range = _validate.positive("sensing_range", sensing_range)
+        if isinstance(barrier, SensorCompatible) and sensing_range < own_range:
+            raise ParameterError(
+                f"sensing_range: expected at least the sensor-compatible barrier's range "
+                f"{own_range!r} m, got {sensing_range!r}"
+            )
+        self.barrier = barrier
+        self.alpha = alpha
+        self.limits = limits
+        self.mode = mode
+        self.sensing_range = sensing_range
+        self._lower = limits.lower
+        self._upper = limits.upper
+
+    def __repr__(self) -> str:
+        return (
+            f"SafetyFilter(barrier={self.barrier!r}, alpha={self.alpha!r}, mode={self.mode!r}, "
+            f"sensing_range={self.sensing_range!r})"
+        )
+
+    def __call__(self, states, u_hat) -> FilterResult:
+        """Filter the nominal commands of a fleet.
+
+        Parameters
+        ----------
+        states : array_like (N, 4)
+        u_hat : array_like (N, 3)
+            Nominal commands; any values (the box clips them).
+        """
+        states = _validate.state_array("states", states, 4)
+        u_hat = _validate.state_array("u_hat", u_hat, 3)
+        if states.ndim != 2 or u_hat.shape != (states.shape[0], 3):
+            raise ParameterError(
+                f"states, u_hat: expected shapes (N, 4) and (N, 3), got {states.shape} and {u_hat.shape}"
+            )
+        pairs = sensed_pairs(states, self.sensing_range)
+        terms = pair_terms(self.barrier, self.alpha, states, pairs)
+        gamma = _fleet_gamma(terms, states.shape[0])
+        if self.mode == "decentralized":
+            return self._decentralized(u_hat, terms, gamma)
+        return self._centralized(u_hat, terms, gamma)
+
+    def _decentralized(self, u_hat, terms, gamma) -> FilterResult:
+        rows = split_rows(terms, u_hat.shape[0])
+        sol = qp.solve_batch(u_hat, self._lower, self._upper, rows.A, rows.b, rows.row_start)
+        u = sol.u.copy()
+        has_active = np.zeros(len(u), dtype=bool)
+        np.logical_or.at(has_active, rows.owner, sol.active)
+        status = np.where(has_active, OPTIMAL, UNCONSTRAINED).astype(np.int8)
+        failed = np.flatnonzero((sol.status == qp.INFEASIBLE) | (sol.status == qp.MAXITER))
+        row_active = sol.active.copy()
+        if failed.size:
+            u[failed] = gamma[failed]
+            margin = np.einsum("rk,rk->r", rows.A, gamma[rows.owner]) - rows.b
+            violated = np.zeros(len(u), dtype=bool)
+            np.logical_or.at(violated, rows.owner, margin < -_ROW_TOL)
+            status[failed] = np.where(violated[failed], INFEASIBLE, FALLBACK)
+            row_active[np.isin(rows.owner, failed)] = False
+        return FilterResult(u, status, gamma, terms, rows, row_active)
+
+    def _centralized(self, u_hat, terms, gamma) -> FilterResult:
+        import quadprog
+
+        count = len(u_hat)
+        u = np.clip(u_hat, self._lower, self._upper)
+        status = np.full(count, UNCONSTRAINED, dtype=np.int8)
+        pairs = terms.pairs
+        row_active = np.zeros(len(pairs), dtype=bool)
+        if not len(pairs):
+            return FilterResult(u, status, gamma, terms, None, row_active)
+        involved = np.unique(pairs)
+        slot = np.full(count, -1)
+        slot[involved] = np.arange(len(involved))
+        size = 3 * len(involved)
+        # quadprog: min 1/2 x'Gx - a'x  s.t.  C'x >= b.
+        rows = np.zeros((len(pairs), size))
+        for side, a in ((0, terms.a_first), (1, terms.a_second)):
+            columns = 3 * slot[pairs[:, side]][:, None] + np.arange(3)
+            np.put_along_axis(rows, columns, a, axis=1)
+        bound = -terms.alpha
+        scale = np.maximum(np.linalg.norm(rows, axis=1), 1e-12)
+        box = np.eye(size)
+        lower = np.tile(self._lower, len(involved))
+        upper = np.tile(self._upper, len(involved))
+        C = np.vstack([rows / scale[:, None], box, -box]).T
+        b = np.concatenate([bound / scale, lower, -upper])
+        try:
+            x, _, _, _, multipliers, _ = quadprog.solve_qp(np.eye(size), u_hat[involved].ravel(), C, b, 0)
+        except ValueError:
+            # Numerically infeasible: every involved aircraft flies its evading manoeuvre.
+            u[involved] = gamma[involved]
+            ok = terms.slack >= -_ROW_TOL
+            bad = np.zeros(count, dtype=bool)
+            bad[pairs[~ok].ravel()] = True
+            status[involved] = np.where(bad[involved], INFEASIBLE, FALLBACK)
+            return FilterResult(u, status, gamma, terms, None, row_active)
+        u[involved] = np.clip(x.reshape(-1, 3), self._lower, self._upper)
+        row_active = multipliers[: len(pairs)] > 0.0
+        status[np.unique(pairs[row_active])] = OPTIMAL
+        return FilterResult(u, status, gamma, terms, None, row_active)
+
+
+class Unfiltered:
+    """The baseline without collision avoidance: nominal commands clipped to the actuator box.
+
+    Same call and result type as :class:`SafetyFilter` (no pairs are ever evaluated), so a
+    simulation can show what happens without a filter (the paper's Example 1).
+    """
+
+    def __init__(self, limits: FixedWingLimits):
+        if not isinstance(limits, FixedWingLimits):
+            raise ParameterError(f"limits: expected FixedWingLimits, got {type(limits).__name__}")
+        self.limits = limits
+        self.sensing_range = 0.0
+
+    def __call__(self, states, u_hat) -> FilterResult:
+        states = _validate.state_array("states", states, 4)
+        u_hat = _validate.state_array("u_hat", u_hat, 3)
+        count = len(u_hat)
+        empty = np.empty((0, 3))
+        terms = PairTerms(np.empty((0, 2), dtype=np.int64), np.empty(0), empty, empty, empty, empty, np.empty(0))
+        return FilterResult(
+            self.limits.clip(u_hat), np.zeros(count, dtype=np.int8), np.full((count, 3), np.nan), terms, None,
+            np.zeros(0, dtype=bool),
+        )
+
+
+def _fleet_gamma(terms: PairTerms, count: int) -> np.ndarray:
+    """Each aircraft's evading manoeuvre, checked to be the same in all of its pairs."""
+    gamma = np.full((count, 3), np.nan)
+    pairs = terms.pairs
+    if not len(pairs):
+        return gamma
+    gamma[pairs[:, 1]] = terms.gamma_second
+    gamma[pairs[:, 0]] = terms.gamma_first
+    mismatch = ~np.all(np.isclose(gamma[pairs[:, 1]], terms.gamma_second, rtol=0, atol=1e-12), axis=1)
+    if np.any(mismatch):
+        aircraft = int(pairs[np.argmax(mismatch), 1])
+        raise ParameterError(
+            f"barrier: the evading manoeuvre of aircraft {aircraft} differs between its pairs; the "
+            f"fleet filters need one shared manoeuvre per aircraft (turn barrier: sigma = 1; "
+            f"straight barrier: fleet_speeds)"
+        )
+    return gamma
