@@ -28,6 +28,16 @@ def positive(name: str, value: Any) -> float:
     return value
 
 
+def positive_or_inf(name: str, value: Any) -> float:
+    """Return ``value`` as a float, or raise if it is not > 0 (``inf`` allowed)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+    value = float(value)
+    if not value > 0.0:
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+    return value
+
+
 def nonnegative(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise if it is not finite and >= 0."""
     value = finite(name, value)

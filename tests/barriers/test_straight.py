@@ -42,7 +42,7 @@ def test_remark_head_on_outside_range_is_minus_d_safe():
 
 
 def test_fleet_speeds_distinct_and_swap_symmetric():
-    speeds = sw.StraightBarrier.fleet_speeds(16.0, 5)
+    speeds = sw.StraightBarrier.speed_schedule(16.0, 5)
     np.testing.assert_allclose(speeds, 16.0 * (1 + 0.01 * np.arange(5)))
     x1, x2 = random_pairs(seed=2, count=100)
     forward = sw.StraightBarrier(5.0, speeds[1], speeds[3]).value(x1, x2)

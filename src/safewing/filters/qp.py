@@ -102,11 +102,11 @@ __all__ = [
 UNCONSTRAINED = 0
 """``u_hat`` lies in the box and satisfies every row; ``u`` is ``u_hat`` bit for bit."""
 OPTIMAL = 1
-"""The QP was solved; ``u`` is its minimiser."""
+"""The QP was solved; ``u`` is its minimiser (rows hold to ``tol``; see the module docstring)."""
 INFEASIBLE = 2
-"""No ``u`` satisfies the box and the rows; ``u`` is the last iterate (clipped into the box)."""
+"""Proven: no ``u`` in the box meets every row to ``tol``; ``u`` is the last iterate, clipped."""
 MAXITER = 3
-"""The iteration cap was hit (cycling or numerical breakdown); ``u`` is the last iterate."""
+"""Iteration cap hit (cycling) or numerical breakdown; ``u`` is the last iterate, clipped."""
 
 STATUS_NAMES = ("unconstrained", "optimal", "infeasible", "maxiter")
 """Names of the status codes, indexed by code."""
@@ -162,7 +162,9 @@ class QPBatchSolution:
 
     def __post_init__(self) -> None:
         for field in dataclasses.fields(self):
-            getattr(self, field.name).setflags(write=False)
+            view = np.asarray(getattr(self, field.name)).view()
+            view.setflags(write=False)  # a read-only view: the caller's array stays writable
+            object.__setattr__(self, field.name, view)
 
     def status_counts(self) -> dict[str, int]:
         """Number of aircraft per status.
@@ -186,14 +188,11 @@ def _float_array(name: str, value, shape_text: str) -> np.ndarray:
         array = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"{name}: expected an array of shape {shape_text}, got {exc}") from None
-    if array.dtype == object or not (
-        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
-    ) or array.dtype == np.bool_:
+    if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
         raise ParameterError(
             f"{name}: expected a real numeric array of shape {shape_text}, got dtype {array.dtype}"
         )
-    array = np.ascontiguousarray(array, dtype=np.float64)
-    return array
+    return np.ascontiguousarray(array, dtype=np.float64)
 
 
 def _check_finite(name: str, array: np.ndarray) -> None:
@@ -396,6 +395,14 @@ def _solve_batch_kernel(
     u_hat, lo, hi, A, b, row_start, tol, max_iterations_override,
     u_out, status_out, active_out, multipliers_out, box_active_out, iterations_out,
 ):  # fmt: skip
+    """Dual active-set solve of every aircraft's QP; writes the ``*_out`` arrays in place.
+
+    Inputs are validated, C-contiguous float64 (int64 for ``row_start``): ``u_hat`` (N, 3),
+    ``lo``/``hi`` (3,), ``A`` (R, 3), ``b`` (R,), ``row_start`` (N + 1,); ``tol`` a float and
+    ``max_iterations_override`` an int (-1: the default cap). Outputs: ``u_out`` (N, 3),
+    ``status_out`` (N,) int8, ``active_out`` (R,) bool and ``multipliers_out`` (R,) float64
+    (both zero-initialised), ``box_active_out`` (N, 3) int8, ``iterations_out`` (N,) int32.
+    """
     n_aircraft = u_hat.shape[0]
     n_rows = A.shape[0]
 

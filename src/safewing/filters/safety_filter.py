@@ -146,7 +146,7 @@ class SafetyFilter:
         own_range = barrier.sensing_range if isinstance(barrier, SensorCompatible) else math.inf
         if sensing_range is None:
             sensing_range = own_range
-        sensing_range = _validate.positive("sensing_range", sensing_range)
+        sensing_range = _validate.positive_or_inf("sensing_range", sensing_range)
         if isinstance(barrier, SensorCompatible) and sensing_range < own_range:
             raise ParameterError(
                 f"sensing_range: expected at least the sensor-compatible barrier's range "

@@ -1,0 +1,107 @@
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from safewing.cli import main, parse_grid
+
+
+def test_help_works_and_exits_zero(capsys):
+    assert main(["--help"]) == 0
+    assert "reproduce" in capsys.readouterr().out
+    completed = subprocess.run([sys.executable, "-m", "safewing", "--help"], capture_output=True, text=True)
+    assert completed.returncode == 0 and "run" in completed.stdout
+
+
+def test_run_builtin_circle_writes_a_sane_run_folder(tmp_path, capsys):
+    out = tmp_path / "circle"
+    assert main(["run", "circle-20", "--out", str(out), "--set", "sim.duration=40"]) == 0
+    for name in ("scenario.toml", "trajectory.npz", "summary.json", "paths.png", "separation.png", "barrier.png", "commands.png"):
+        assert (out / name).stat().st_size > 0, name
+    summary = json.loads((out / "summary.json").read_text())
+    for key in (
+        "min_separation_m", "min_barrier", "separation_violations", "actuator_violations", "fallback_steps",
+        "infeasible_steps", "max_command_step", "steps", "aircraft", "wall_time_s",
+    ):
+        assert key in summary
+    assert summary["min_separation_m"] >= 5.0 and summary["aircraft"] == 20 and summary["steps"] == 8000
+    assert set(summary["max_command_step"]) == {"v", "omega", "zeta"}
+    with np.load(out / "trajectory.npz") as data:
+        assert data["states"].shape == (8001, 20, 4)
+    # Re-plot from the arrays without re-running.
+    (out / "paths.png").unlink()
+    assert main(["plot", str(out)]) == 0
+    assert (out / "paths.png").exists()
+
+
+def test_check_prints_r_min_and_xi(capsys):
+    assert main(["check", "head-on"]) == 0
+    text = capsys.readouterr().out
+    assert "min_sensing_range_m = 318.4168" in text and "xi_m" in text
+    assert main(["check", "head-on", "--json", "--set", "sensing.range=350"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["derived"]["xi_m"] == pytest.approx(31.5866, abs=1e-3)
+
+
+def test_list_names_the_builtins(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "circle-20" in out and "head-on" in out
+
+
+def test_sweep_writes_csv_and_plot(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    code = main(["sweep", "head-on", "--set", "sensing.range=320:330:2", "--fix", "sim.duration=12", "--out", str(out)])
+    assert code == 0
+    rows = (out / "sweep.csv").read_text().strip().splitlines()
+    assert rows[0].startswith("sensing.range,min_separation_m") and len(rows) == 3
+    assert (out / "sweep.png").exists()
+
+
+def test_parse_grid():
+    assert parse_grid("formation.count=10:30:3") == ("formation.count", [10, 20, 30])
+    assert parse_grid("sensing.range=320:321:3")[1] == [320.0, 320.5, 321.0]
+
+
+BAD_INPUTS = [
+    (["run", "no-such-scenario"], "no-such-scenario"),
+    (["run", "head-on", "--set", "barrier.delta=-1"], "barrier.delta"),
+    (["run", "head-on", "--set", "sensing.range=300"], "318.4168"),
+    (["run", "head-on", "--set", "sim.dt=0"], "sim.dt"),
+    (["run", "head-on", "--set", "vehicle.v_min=30"], "v_min"),
+    (["run", "head-on", "--set", "barrier.colour=1"], "colour"),
+    (["run", "head-on", "--set", "filter.mode=central"], "filter.mode"),
+    (["check", "head-on", "--set", "barrier.kind=spiral"], "barrier.kind"),
+    (["sweep", "head-on", "--set", "sensing.range=1:2", "--out", "/tmp/x"], "start:stop:count"),
+    (["frobnicate"], "invalid choice"),
+    (["run"], "required"),
+]
+
+
+@pytest.mark.parametrize("argv, expected", BAD_INPUTS)
+def test_bad_input_exits_2_with_one_line(argv, expected, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expected in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+
+
+def test_bad_scenario_file_exits_2(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[vehicle]\nv_min = 'fast'\n")
+    assert main(["check", str(bad)]) == 2
+    assert "vehicle.v_min" in capsys.readouterr().err
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[vehicle\n")
+    assert main(["check", str(broken)]) == 2
+
+
+def test_unsafe_run_exits_1(tmp_path):
+    # h_straight with a 30 m sensor (paper Section III): the head-on pair collides.
+    argv = [
+        "run", "head-on", "--out", str(tmp_path / "unsafe"), "--no-plots", "--set", "barrier.kind=straight",
+        "--set", "sensing.range=30", "--set", "sim.duration=12",
+    ]
+    assert main(argv) == 1

@@ -1,0 +1,72 @@
+"""The paper's numbers, reproduced through the simulator."""
+
+import csv
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from safewing import experiments
+from safewing.cli import run_grid
+
+SHARED_SWEEP = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "paper_sensing_sweep.csv"
+
+
+def test_embedded_paper_curve_matches_the_reference_data():
+    if not SHARED_SWEEP.exists():
+        pytest.skip("../shared/reference is not present in this checkout")
+    with open(SHARED_SWEEP) as handle:
+        rows = list(csv.DictReader(handle))
+    np.testing.assert_allclose([float(r["sensing_range_m"]) for r in rows], experiments.PAPER_SWEEP_RANGES, atol=1e-4)
+    np.testing.assert_allclose([float(r["min_separation_m"]) for r in rows], experiments.PAPER_SWEEP_SEPARATION, atol=1e-9)
+
+
+@pytest.mark.parametrize("index", [0, 4, 24])
+def test_sweep_points_within_a_decimetre_of_the_paper(index):
+    sensing_range = experiments.PAPER_SWEEP_RANGES[index]
+    _, (summary,) = run_grid("head-on", [], [("sensing.range", [sensing_range])], workers=1)
+    assert summary["min_separation_m"] >= 5.0
+    assert abs(summary["min_separation_m"] - experiments.PAPER_SWEEP_SEPARATION[index]) < 0.1
+
+
+@pytest.mark.slow
+def test_full_sensing_sweep(tmp_path):
+    rows = experiments.sensing_sweep(tmp_path)
+    assert len(rows) == 25
+    for row in rows:
+        assert row["min_separation_m"] >= 5.0
+        assert abs(row["difference_m"]) < 0.1
+    header = (tmp_path / "sensing_sweep.csv").read_text().splitlines()[0]
+    assert header.startswith("sensing_range_m,min_separation_m,min_barrier,max_command_step_v,max_command_step_omega")
+    assert (tmp_path / "sensing_sweep.png").exists()
+
+
+@pytest.mark.slow
+def test_twenty_aircraft_with_limited_sensing(tmp_path):
+    numbers = experiments.twenty(tmp_path)
+    assert numbers["limited"]["min_separation_m"] >= 5.0
+    assert numbers["limited"]["infeasible_steps"] == 0
+    assert numbers["unlimited"]["min_separation_m"] >= 5.0
+    assert (tmp_path / "twenty.png").exists() and (tmp_path / "twenty" / "summary.json").exists()
+
+
+def test_motivating_examples(tmp_path):
+    numbers = experiments.examples(tmp_path)
+    one, two = numbers["example1"], numbers["example2"]
+    # Example 1: safe by h_straight at the start, negative at first detection, collision unfiltered.
+    assert one["h_at_start"] >= 0.0
+    assert one["h_at_first_detection"] < 0.0
+    assert one["min_separation_unfiltered_m"] < one["d_safe_m"]
+    # Example 2: plain h_turn jumps at detection; h~ does not.
+    assert two["plain_omega_jump_at_detection"] > 0.1
+    assert two["compatible_command_jump_at_detection"] < 1e-6
+    assert json.loads((tmp_path / "examples.json").read_text()) == numbers
+    assert (tmp_path / "example1.png").exists() and (tmp_path / "example2.png").exists()
+
+
+def test_report_lists_the_traps(tmp_path):
+    path = experiments.write_report(tmp_path)
+    text = path.read_text()
+    for trap in ("318.4088", "1250 feet", "degrees-to-radians"):
+        assert trap in text

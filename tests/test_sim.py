@@ -1,0 +1,138 @@
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+import safewing as sw
+from safewing.metrics import summarize
+from safewing.scenarios import AircraftConfig, load_scenario
+from safewing.sim import SimResult, build_barrier, simulate
+
+ISSUE_TOML = """
+[vehicle]
+v_min = 15.0
+v_max = 25.0
+turn_rate_max_deg = 13.0
+climb_rate_max = 3.9
+
+[barrier]
+kind = "turn"
+d_safe = 5.0
+delta = 0.01
+margin = 0.1
+sensor_compatible = true
+beta = 0.5
+
+[alpha]
+kind = "cubic"
+gain = 0.1
+
+[sensing]
+range = 319.0
+
+[filter]
+mode = "decentralized"
+
+[nominal]
+kind = "point"
+gain = 0.1
+offset = 1.0
+
+[sim]
+dt = 0.005
+duration = 20.0
+seed = 1
+
+[[aircraft]]
+position = [-200.0, 0.0, 0.0]
+heading_deg = 0.0
+goal = [200.0, 0.0, 0.0]
+
+[[aircraft]]
+position = [200.0, 0.0, 0.0]
+heading_deg = 180.0
+goal = [-200.0, 0.0, 0.0]
+"""
+
+
+def test_the_issue_toml_runs_safely(tmp_path):
+    path = tmp_path / "issue.toml"
+    path.write_text(ISSUE_TOML)
+    result = simulate(load_scenario(path))
+    summary = summarize(result)
+    assert summary["steps"] == 4000 and summary["aircraft"] == 2
+    assert 5.0 <= summary["min_separation_m"] < 10.0  # an encounter that the filter resolves
+    assert summary["infeasible_steps"] == 0 and summary["actuator_violations"] == 0
+    assert summary["constrained_steps"] > 0
+    assert result.states.shape == (4001, 2, 4) and result.u_safe.shape == (4000, 2, 3)
+
+
+def test_same_scenario_and_seed_give_identical_arrays():
+    scenario = load_scenario("circle-20", ["sim.duration=3", "formation.heading_noise_deg=2.0"])
+    first, second = simulate(scenario), simulate(scenario)
+    for name in SimResult.ARRAYS:
+        assert np.array_equal(getattr(first, name), getattr(second, name)), name
+    other = simulate(scenario, seed=2)
+    assert other.seed == 2 and not np.array_equal(other.states[0], first.states[0])
+
+
+def test_record_every_keeps_every_step_metrics():
+    scenario = load_scenario("head-on", ["sim.duration=8"])
+    full, sparse = simulate(scenario), simulate(scenario, record_every=10)
+    assert sparse.states.shape[0] == 161
+    np.testing.assert_array_equal(full.min_separation, sparse.min_separation)
+    np.testing.assert_array_equal(full.states[::10], sparse.states)  # 1600 steps: the final state too
+
+
+def test_user_controller_is_a_plain_callable():
+    scenario = load_scenario("head-on", ["sim.duration=2"])
+    result = simulate(scenario, controller=lambda t, states, goals: np.tile([20.0, 0.05, 0.0], (len(states), 1)))
+    np.testing.assert_allclose(result.u_nominal[:, :, 1], 0.05)
+    with pytest.raises(ValueError, match="controller.*shape"):
+        simulate(scenario, controller=lambda t, s, g: np.zeros((3, 3)))
+
+
+def _random_fleet(seed: int, count: int, sensing_range: float):
+    rng = np.random.default_rng(seed)
+    scenario = load_scenario("head-on", [f"sensing.range={sensing_range}"])
+    barrier = build_barrier(scenario)
+    for _ in range(1000):
+        positions = np.column_stack([rng.uniform(-600, 600, (count, 2)), rng.uniform(-10, 10, count)])
+        headings = rng.uniform(-math.pi, math.pi, count)
+        states = np.column_stack([positions[:, :2], headings, positions[:, 2]])
+        first, second = np.triu_indices(count, 1)
+        if np.all(barrier.value(states[first], states[second]) >= 0.0):
+            goals = -positions + rng.normal(0, 50, positions.shape)
+            crafts = tuple(
+                AircraftConfig(position=tuple(p), heading=float(h), goal=tuple(g))
+                for p, h, g in zip(positions, headings, goals)
+            )
+            return scenario.__class__(**{**scenario.__dict__, "aircraft": crafts, "formation": None})
+    raise AssertionError("no safe start found")
+
+
+@settings(max_examples=6, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.integers(0, 10_000), st.integers(2, 10), st.floats(320.0, 420.0))
+def test_random_encounters_stay_safe_and_inside_the_box(seed, count, sensing_range):
+    scenario = _random_fleet(seed, count, sensing_range)
+    from dataclasses import replace
+
+    scenario = replace(scenario, sim=replace(scenario.sim, duration=30.0))
+    result = simulate(scenario, record_every=50)
+    summary = summarize(result)
+    assert summary["min_separation_m"] >= scenario.barrier.d_safe, (seed, count, sensing_range)
+    assert summary["actuator_violations"] == 0
+    assert summary["infeasible_steps"] == 0
+
+
+def test_straight_barrier_fleet_runs():
+    result = simulate(load_scenario("circle-20", ["barrier.kind=straight", "sim.duration=2", 'sensing.range="inf"']))
+    assert summarize(result)["aircraft"] == 20
+
+
+def test_unfiltered_baseline_clips_only():
+    scenario = load_scenario("head-on", ["sim.duration=1"])
+    result = simulate(scenario, safety_filter=sw.filters.Unfiltered(scenario.vehicle))
+    np.testing.assert_allclose(result.u_safe, scenario.vehicle.clip(result.u_nominal))
