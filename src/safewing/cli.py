@@ -178,7 +178,7 @@ def _sweep_point(job):
     from .metrics import summarize
     from .sim import simulate
 
-    return summarize(simulate(load_any(source, overrides, authors_delta)))
+    return summarize(simulate(load_any(source, overrides, authors_delta), record_every=1000))
 
 
 def run_grid(source: str, base: list[str], grids: list[tuple[str, list]], authors_delta=False, workers=None):

@@ -365,3 +365,76 @@ def add_commands(sub) -> None:
     p.add_argument("--out", required=True)
     p.add_argument("--workers", type=int, default=None)
     p.set_defaults(func=cmd_reproduce)
+
+    p = sub.add_parser("stress", help="the discrete-time stress suite: dense traffic, converging circles, loitering")
+    p.add_argument("--out", required=True)
+    p.add_argument("--quick", action="store_true", help="the CI subset")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override every case, e.g. barrier.eps=100")
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(func=cmd_stress)
+
+
+#: The stress suite: dense random traffic, converging circles that cross and then loiter at
+#: their goals, several seeds. ``quick`` is the CI subset.
+STRESS_CASES = {
+    "full": [
+        *[(f"random-100 seed {s}", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}"]) for s in (1, 2, 3)],
+        *[(f"circle-{n} seed {s}", f"circle-{n}", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", f"sim.seed={s}"]) for n in (50, 100) for s in (1, 2)],
+        ("circle-200 seed 1", "circle-200", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", "sim.seed=1"]),
+    ],
+    "quick": [
+        ("random-100 seed 1", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1"]),
+        ("circle-50 seed 1", "circle-50", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]),
+    ],
+}
+STRESS_COLUMNS = (
+    "case", "aircraft", "steps", "min_separation_m", "pairs_below_d_safe", "min_barrier", "infeasible_steps",
+    "fallback_steps", "max_command_step_v", "max_command_step_omega", "max_command_step_zeta",
+    "bound_flips_omega", "longest_flip_streak_omega", "wall_time_s",
+)
+
+
+def stress(out: Path, quick: bool = False, overrides=(), workers: int | None = None) -> list[dict]:
+    """Run the stress suite; write ``stress.csv`` and ``stress.md``; return the rows."""
+    from .cli import _sweep_point, load_any
+
+    cases = STRESS_CASES["quick" if quick else "full"]
+    jobs = [(source, list(case_overrides) + list(overrides), False) for _, source, case_overrides in cases]
+    load_any(*jobs[0][:2])  # bad overrides fail here, with exit code 2
+    with ProcessPoolExecutor(max_workers=workers or None) as pool:
+        summaries = list(pool.map(_sweep_point, jobs))
+    rows = []
+    for (label, _, _), s in zip(cases, summaries):
+        rows.append(
+            {
+                "case": label, "aircraft": s["aircraft"], "steps": s["steps"],
+                "min_separation_m": s["min_separation_m"], "pairs_below_d_safe": s["pairs_below_d_safe"],
+                "min_barrier": s["min_barrier"], "infeasible_steps": s["infeasible_steps"],
+                "fallback_steps": s["fallback_steps"],
+                **{f"max_command_step_{k}": v for k, v in s["max_command_step"].items()},
+                "bound_flips_omega": s["bound_flips"]["omega"],
+                "longest_flip_streak_omega": s["longest_flip_streak"]["omega"],
+                "wall_time_s": s["wall_time_s"],
+            }
+        )
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "stress.csv", "w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=STRESS_COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    lines = [
+        f"# safewing stress suite ({'quick' if quick else 'full'}), overrides: {' '.join(overrides) or 'none'}",
+        "",
+        "| " + " | ".join(STRESS_COLUMNS) + " |",
+        "|" + "---|" * len(STRESS_COLUMNS),
+    ]
+    for row in rows:
+        lines.append("| " + " | ".join(f"{row[c]:.4g}" if isinstance(row[c], float) else str(row[c]) for c in STRESS_COLUMNS) + " |")
+    (out / "stress.md").write_text("\n".join(lines) + "\n")
+    return rows
+
+
+def cmd_stress(args) -> int:
+    rows = stress(Path(args.out), quick=args.quick, overrides=args.set, workers=args.workers)
+    print((Path(args.out) / "stress.md").read_text(), end="")
+    return 1 if any(row["pairs_below_d_safe"] for row in rows) else 0
