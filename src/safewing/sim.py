@@ -24,6 +24,7 @@ from scipy.spatial import cKDTree
 
 from .alpha import Cubic, Linear
 from .barriers import PairBarrier, SensorCompatible, StraightBarrier, TurnBarrier
+from .barriers.turn import recommended_eps
 from .controllers import HeadingController, PointController
 from .dynamics import step
 from .errors import ParameterError
@@ -41,9 +42,12 @@ def build_barrier(scenario: Scenario) -> PairBarrier:
         speed = limits.v_min + config.margin * (limits.v_max - limits.v_min)
         speeds = StraightBarrier.speed_schedule(speed, len(scenario.aircraft), config.straight_speed_offset)
         return StraightBarrier(config.d_safe, fleet_speeds=speeds)
-    turn = TurnBarrier(
-        limits, d_safe=config.d_safe, delta=config.delta, margin=config.margin, sigma=config.sigma, eps=config.eps
-    )
+    turn = TurnBarrier(limits, d_safe=config.d_safe, delta=config.delta, margin=config.margin, sigma=config.sigma)
+    if config.eps == "auto":
+        sensing = scenario.sensing.range if config.sensor_compatible else math.inf
+        turn = replace(turn, eps=recommended_eps(turn, scenario.sim.dt, sensing))
+    elif config.eps:
+        turn = replace(turn, eps=config.eps)
     if config.sensor_compatible and not scenario.sensing.unlimited:
         return SensorCompatible(turn, sensing_range=scenario.sensing.range, beta=config.beta)
     return turn
@@ -217,7 +221,7 @@ def simulate(
         min_barrier[k] = out.min_barrier
         status[k] = out.status
         neighbours[k] = np.bincount(out.pairs.ravel(), minlength=count)
-        tracker.update(out.u)
+        tracker.update(out.u, u_hat)
         if k in slots:
             n = slots[k]
             states[n], u_nominal[n], u_safe[n] = x, u_hat, out.u
@@ -287,13 +291,15 @@ class _StepTracker:
         self.lower, self.upper = limits.lower, limits.upper
         self.span = self.upper - self.lower
         self.previous: np.ndarray | None = None
+        self.previous_nominal: np.ndarray | None = None
         self.max_step = np.zeros(3)
         self.flips = np.zeros(3, dtype=np.int64)
+        self.filter_flips = np.zeros(3, dtype=np.int64)
         self.streak = np.zeros((count, 3), dtype=np.int64)
         self.longest = np.zeros(3, dtype=np.int64)
         self.actuator_violations = 0
 
-    def update(self, u: np.ndarray) -> None:
+    def update(self, u: np.ndarray, u_hat: np.ndarray) -> None:
         self.actuator_violations += int(np.count_nonzero((u < self.lower - 1e-9) | (u > self.upper + 1e-9)))
         if self.previous is not None:
             change = np.abs(u - self.previous)
@@ -301,14 +307,20 @@ class _StepTracker:
             # A flip: from (within 1% of the range of) one bound to the other in one step.
             flip = change >= 0.98 * self.span
             self.flips += flip.sum(axis=0)
+            # Flips the filter causes: the clipped nominal command did not flip at that step.
+            nominal = np.clip(u_hat, self.lower, self.upper)
+            nominal_flip = np.abs(nominal - self.previous_nominal) >= 0.98 * self.span
+            self.filter_flips += (flip & ~nominal_flip).sum(axis=0)
             self.streak = np.where(flip, self.streak + 1, 0)
             np.maximum(self.longest, self.streak.max(axis=0), out=self.longest)
         self.previous = u
+        self.previous_nominal = np.clip(u_hat, self.lower, self.upper)
 
     def summary(self) -> dict:
         return {
             "max_command_step": self.max_step.copy(),
             "bound_flips": self.flips.copy(),
+            "filter_bound_flips": self.filter_flips.copy(),
             "longest_flip_streak": self.longest.copy(),
             "actuator_violations": self.actuator_violations,
         }

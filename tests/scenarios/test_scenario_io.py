@@ -94,7 +94,7 @@ def test_example_file_gives_the_exact_values(example_file):
     assert limits.omega_max == math.radians(13.0) == 13.0 * math.pi / 180.0
     b = scenario.barrier
     assert (b.kind, b.d_safe, b.delta, b.margin, b.sigma, b.sensor_compatible, b.beta, b.eps) == (
-        "turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, 0.0,
+        "turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, "auto",  # eps: safewing's discrete-time default
     )
     assert (scenario.alpha.kind, scenario.alpha.gain) == ("cubic", 0.1)
     assert scenario.sensing == SensingConfig(319.0)
@@ -115,7 +115,11 @@ def test_str_path_loads_too(example_file):
 def test_head_on_builtin_is_the_example_file(example_file):
     builtin = load_scenario("head-on")
     assert builtin.name == "head-on"
-    assert dataclasses.replace(builtin, name="encounter") == load_scenario(example_file)
+    # The built-in pins the paper's exact barrier (eps = 0); the example file takes the default.
+    example = load_scenario(example_file)
+    assert example.barrier.eps == "auto" and builtin.barrier.eps == 0.0
+    paper_example = dataclasses.replace(example, barrier=dataclasses.replace(example.barrier, eps=0.0))
+    assert dataclasses.replace(builtin, name="encounter") == paper_example
 
 
 def test_builtin_names_and_descriptions():
@@ -146,7 +150,10 @@ def test_each_builtin_loads(name, count, sensing_range, duration, kind):
     assert scenario.sim.duration == duration and scenario.sim.dt == 0.005
     assert scenario.filter.mode == "decentralized"
     assert scenario.nominal.kind == "point"
-    assert (scenario.barrier.kind, scenario.barrier.sensor_compatible, scenario.barrier.eps) == ("turn", True, 0.0)
+    # The paper's scenarios keep its exact barrier; the stress scenarios use safewing's default.
+    paper = name in ("head-on", "circle-20", "circle-20-unlimited")
+    expected_eps = 0.0 if paper else "auto"
+    assert (scenario.barrier.kind, scenario.barrier.sensor_compatible, scenario.barrier.eps) == ("turn", True, expected_eps)
     assert (scenario.formation.kind if scenario.formation else None) == kind
 
 

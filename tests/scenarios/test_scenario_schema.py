@@ -225,11 +225,12 @@ def test_scenario_error_is_a_value_error_and_a_safewing_error():
     assert issubclass(ScenarioError, SafewingError)
 
 
-def test_defaults_are_the_paper_values():
+def test_defaults_are_the_paper_values_but_eps():
     data = {"aircraft": head_on()["aircraft"]}
     scenario = scenario_from_dict(data)
     assert scenario.vehicle == FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
-    assert scenario.barrier == BarrierConfig("turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, 0.0, 0.01)
+    # eps: safewing's discrete-time default ("auto"); the paper's exact barrier is eps = 0.
+    assert scenario.barrier == BarrierConfig("turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, "auto", 0.01)
     assert scenario.alpha == AlphaConfig("cubic", 0.1)
     assert scenario.sensing.range == math.inf and scenario.sensing.unlimited
     assert scenario.filter == FilterConfig("decentralized")

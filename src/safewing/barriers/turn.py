@@ -185,3 +185,25 @@ class TurnBarrier(PairBarrier):
         grad_gap = grad_a - (big_x[..., None] * grad_x + big_y[..., None] * grad_y) / safe_amplitude
         grad = grad_gap / (2.0 * np.sqrt(np.maximum(gap, _TINY)))[..., None]
         return h, grad
+
+
+#: Multiplier of the eps rule, fitted on the stress suite (docs/discrete-time.md).
+EPS_RULE_FACTOR = 50.0
+
+
+def recommended_eps(barrier: TurnBarrier, dt: float, sensing_range: float = math.inf) -> float:
+    """safewing's default amplitude smoothing for a step ``dt``, m^2.
+
+    ``eps = 50 * 4 |r| * D_s * omega_max * dt``: a multiple of how much the amplitude ``|X + iY|``
+    of a near-parallel pair changes in one step when one aircraft turns at full rate (about
+    ``4 r D_s omega_max dt``). For a sensor-compatible barrier it is capped at half of the
+    largest admissible value, ``((R - 4r)^2 - 4 delta - D_s^2) / 2``, so xi stays positive and
+    the minimum sensing range is that of the paper's barrier whatever dt is.
+    """
+    dt = _validate.positive("dt", dt)
+    eps = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max * dt
+    if math.isfinite(sensing_range):
+        reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
+        bound = reach**2 - 4.0 * barrier.delta - barrier.d_safe**2 if reach > 0 else 0.0
+        eps = min(eps, max(bound, 0.0) / 2.0)
+    return eps

@@ -756,8 +756,11 @@ def solve_reference(u_hat, lo, hi, A, b, row_start, *, tol=1e-9) -> QPBatchSolut
     """Solve each aircraft's QP with clarabel, one call per aircraft (the test oracle).
 
     Same problem (including the rule for rows with ``|A_r| < 1e-12``) and result type as
-    :func:`solve_batch`, computed by an independent interior-point solver. ``u`` is clarabel's solution as returned (not clipped, and not
-    replaced by ``u_hat`` when the status is :data:`UNCONSTRAINED`); it is NaN when clarabel
+    :func:`solve_batch`, computed by an independent interior-point solver (rows scaled to unit
+    norm before they reach clarabel). ``u`` is clarabel's solution as returned (not clipped,
+    and not replaced by ``u_hat`` when the status is :data:`UNCONSTRAINED`; clarabel's error
+    reaches a few 1e-5 near box faces and on feasible sets without interior, where it may also
+    end with ``NumericalError``, raised as :class:`SolverError`); it is NaN when clarabel
     reports infeasibility. ``active`` marks rows whose normalised slack is at most 1e-7,
     ``multipliers`` are clarabel's duals of the rows (original units), ``box_active`` marks
     bounds within 1e-7 of ``u`` (relative to the bound's magnitude), ``iterations`` are

@@ -119,7 +119,7 @@ class SafetyFilter:
     >>> limits = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
     >>> safe = sw.SensorCompatible(sw.TurnBarrier(limits), sensing_range=350.0)
     >>> filt = sw.SafetyFilter(safe, alpha=sw.Cubic(0.1), limits=limits)
-    >>> states = np.array([[-60.0, 0.0, 0.0, 0.0], [60.0, 0.0, math.pi, 0.0]])
+    >>> states = np.array([[-25.0, 0.0, 0.0, 0.0], [25.0, 0.0, math.pi, 0.0]])
     >>> out = filt(states, np.array([[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]))
     >>> [sw.filters.STATUS_NAMES[s] for s in out.status]
     ['optimal', 'optimal']
@@ -281,9 +281,11 @@ def _fleet_gamma(terms: PairTerms, count: int) -> np.ndarray:
         return gamma
     gamma[pairs[:, 1]] = terms.gamma_second
     gamma[pairs[:, 0]] = terms.gamma_first
-    mismatch = ~np.all(np.isclose(gamma[pairs[:, 1]], terms.gamma_second, rtol=0, atol=1e-12), axis=1)
-    if np.any(mismatch):
-        aircraft = int(pairs[np.argmax(mismatch), 1])
+    mismatch_first = ~np.all(np.isclose(gamma[pairs[:, 0]], terms.gamma_first, rtol=0, atol=1e-12), axis=1)
+    mismatch_second = ~np.all(np.isclose(gamma[pairs[:, 1]], terms.gamma_second, rtol=0, atol=1e-12), axis=1)
+    if np.any(mismatch_first) or np.any(mismatch_second):
+        side = 0 if np.any(mismatch_first) else 1
+        aircraft = int(pairs[np.argmax(mismatch_first if side == 0 else mismatch_second), side])
         raise ParameterError(
             f"barrier: the evading manoeuvre of aircraft {aircraft} differs between its pairs; the "
             f"fleet filters need one shared manoeuvre per aircraft (turn barrier: sigma = 1; "

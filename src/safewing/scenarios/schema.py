@@ -176,9 +176,12 @@ class BarrierConfig:
         ignores this flag for ``kind = "straight"`` and with an unlimited range (``h~ = h``).
     beta : float
         Start of the ``psi`` band as a fraction of xi, in (0, 1).
-    eps : float
+    eps : float or "auto"
         Amplitude smoothing of the turn barrier, m^2, >= 0 (0 = the paper's barrier); only
-        meaningful for ``kind = "turn"``.
+        meaningful for ``kind = "turn"``. ``"auto"`` (the product default) applies the rule of
+        :func:`safewing.barriers.turn.recommended_eps` for the scenario's dt and range: the
+        paper's continuous-time barrier chatters and loses separation in dense traffic at
+        dt = 0.005 s (docs/discrete-time.md).
     straight_speed_offset : float
         For ``kind = "straight"``: aircraft ``i`` (0-based) flies the straight manoeuvre at
         ``(1 + straight_speed_offset * i) * v_gamma``, ``v_gamma = v_min + m (v_max - v_min)``,
@@ -192,7 +195,7 @@ class BarrierConfig:
     sigma: float = 1.0
     sensor_compatible: bool = True
     beta: float = 0.5
-    eps: float = 0.0
+    eps: float | str = "auto"
     straight_speed_offset: float = 0.01
 
     def __post_init__(self) -> None:
@@ -203,7 +206,10 @@ class BarrierConfig:
         _set(self, "sigma", interval("barrier.sigma", self.sigma, 0.0, 1.0, closed_low=False, closed_high=True))
         _set(self, "sensor_compatible", flag("barrier.sensor_compatible", self.sensor_compatible))
         _set(self, "beta", interval("barrier.beta", self.beta, 0.0, 1.0, closed_low=False, closed_high=False))
-        _set(self, "eps", nonnegative("barrier.eps", self.eps))
+        if self.eps != "auto":
+            if isinstance(self.eps, str):
+                raise ScenarioError(f'barrier.eps: expected a number >= 0 (m^2) or "auto", got {self.eps!r}')
+            _set(self, "eps", nonnegative("barrier.eps", self.eps))
         _set(self, "straight_speed_offset", nonnegative("barrier.straight_speed_offset", self.straight_speed_offset))
 
 
@@ -528,7 +534,7 @@ def check_sensing_range(scenario: Scenario) -> float | None:
             delta=barrier.delta,
             margin=barrier.margin,
             sigma=barrier.sigma,
-            eps=barrier.eps,
+            eps=0.0 if barrier.eps == "auto" else barrier.eps,
         ).min_sensing_range()
     except ParameterError as exc:
         raise ScenarioError(f"barrier: {exc}") from exc
