@@ -70,3 +70,31 @@ def test_report_lists_the_traps(tmp_path):
     text = path.read_text()
     for trap in ("318.4088", "1250 feet", "degrees-to-radians"):
         assert trap in text
+
+
+@pytest.mark.slow
+def test_quick_stress_suite_is_safe_with_the_defaults(tmp_path):
+    rows = experiments.stress(tmp_path, quick=True)
+    for row in rows:
+        assert row["pairs_below_d_safe"] == 0, row
+        assert row["infeasible_steps"] == 0, row
+    assert (tmp_path / "stress.csv").exists() and (tmp_path / "stress.md").exists()
+
+
+def test_eps_rule_and_its_cap():
+    import math
+
+    from safewing.barriers.turn import recommended_eps
+    from conftest import PAPER_LIMITS
+
+    import safewing as sw
+
+    turn = sw.TurnBarrier(PAPER_LIMITS)
+    expected = 50 * 4 * turn.radius * turn.d_safe * PAPER_LIMITS.omega_max * 0.005
+    assert recommended_eps(turn, 0.005) == pytest.approx(expected) and 85 < expected < 95
+    assert recommended_eps(turn, 0.001) == pytest.approx(expected / 5)
+    # Near R_min the cap keeps xi > 0: the minimum range is the paper's whatever dt is.
+    capped = recommended_eps(turn, 0.005, sensing_range=319.0)
+    assert capped < expected
+    smooth = sw.TurnBarrier(PAPER_LIMITS, eps=capped)
+    assert smooth.xi_for_range(319.0) > 0 and math.isfinite(smooth.min_sensing_range())
