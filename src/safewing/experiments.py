@@ -390,7 +390,8 @@ STRESS_CASES = {
 STRESS_COLUMNS = (
     "case", "aircraft", "steps", "min_separation_m", "pairs_below_d_safe", "min_barrier", "infeasible_steps",
     "fallback_steps", "max_command_step_v", "max_command_step_omega", "max_command_step_zeta",
-    "bound_flips_omega", "filter_bound_flips_omega", "longest_flip_streak_omega", "wall_time_s",
+    "bound_flips_omega", "filter_bound_flips_omega", "longest_flip_streak_omega",
+    "longest_filter_flip_streak_omega", "wall_time_s",
 )
 
 
@@ -415,6 +416,7 @@ def stress(out: Path, quick: bool = False, overrides=(), workers: int | None = N
                 "bound_flips_omega": s["bound_flips"]["omega"],
                 "filter_bound_flips_omega": s["filter_bound_flips"]["omega"],
                 "longest_flip_streak_omega": s["longest_flip_streak"]["omega"],
+                "longest_filter_flip_streak_omega": s["longest_filter_flip_streak"]["omega"],
                 "wall_time_s": s["wall_time_s"],
             }
         )

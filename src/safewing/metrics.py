@@ -19,7 +19,8 @@ def summarize(result: SimResult) -> dict:
     (aircraft-steps outside the box), ``fallback_steps`` / ``infeasible_steps`` / ``constrained_steps``
     (aircraft-steps with that filter status), ``max_command_step`` (largest per-step change of
     each command), ``bound_flips`` and ``longest_flip_streak`` (bound-to-bound command flips on
-    consecutive steps), ``filter_bound_flips`` (those at steps where the nominal command did not flip), ``steps``, ``aircraft``, ``dt``, ``seed``, ``wall_time_s``.
+    consecutive steps), ``filter_bound_flips`` and ``longest_filter_flip_streak`` (those at steps where the clipped
+    nominal command did not flip: the filter's own), ``steps``, ``aircraft``, ``dt``, ``seed``, ``wall_time_s``.
     """
     scenario = result.scenario
     stats = result.stats
@@ -48,6 +49,7 @@ def summarize(result: SimResult) -> dict:
         "max_command_step": per_component(stats["max_command_step"]),
         "bound_flips": {k: int(v) for k, v in per_component(stats["bound_flips"]).items()},
         "filter_bound_flips": {k: int(v) for k, v in per_component(stats["filter_bound_flips"]).items()},
+        "longest_filter_flip_streak": {k: int(v) for k, v in per_component(stats["longest_filter_flip_streak"]).items()},
         "longest_flip_streak": {k: int(v) for k, v in per_component(stats["longest_flip_streak"]).items()},
         "wall_time_s": round(float(result.wall_time_s), 3),
     }

@@ -66,6 +66,8 @@ def build_filter(scenario: Scenario) -> SafetyFilter:
         limits=scenario.vehicle,
         mode=scenario.filter.mode,
         sensing_range=scenario.sensing.range,
+        weights=scenario.filter.weights,
+        clip_nominal=scenario.filter.clip_nominal,
     )
 
 
@@ -297,6 +299,8 @@ class _StepTracker:
         self.filter_flips = np.zeros(3, dtype=np.int64)
         self.streak = np.zeros((count, 3), dtype=np.int64)
         self.longest = np.zeros(3, dtype=np.int64)
+        self.filter_streak = np.zeros((count, 3), dtype=np.int64)
+        self.filter_longest = np.zeros(3, dtype=np.int64)
         self.actuator_violations = 0
 
     def update(self, u: np.ndarray, u_hat: np.ndarray) -> None:
@@ -310,7 +314,10 @@ class _StepTracker:
             # Flips the filter causes: the clipped nominal command did not flip at that step.
             nominal = np.clip(u_hat, self.lower, self.upper)
             nominal_flip = np.abs(nominal - self.previous_nominal) >= 0.98 * self.span
-            self.filter_flips += (flip & ~nominal_flip).sum(axis=0)
+            own = flip & ~nominal_flip
+            self.filter_flips += own.sum(axis=0)
+            self.filter_streak = np.where(own, self.filter_streak + 1, 0)
+            np.maximum(self.filter_longest, self.filter_streak.max(axis=0), out=self.filter_longest)
             self.streak = np.where(flip, self.streak + 1, 0)
             np.maximum(self.longest, self.streak.max(axis=0), out=self.longest)
         self.previous = u
@@ -321,6 +328,7 @@ class _StepTracker:
             "max_command_step": self.max_step.copy(),
             "bound_flips": self.flips.copy(),
             "filter_bound_flips": self.filter_flips.copy(),
+            "longest_filter_flip_streak": self.filter_longest.copy(),
             "longest_flip_streak": self.longest.copy(),
             "actuator_violations": self.actuator_violations,
         }

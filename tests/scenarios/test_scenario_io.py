@@ -115,10 +115,17 @@ def test_str_path_loads_too(example_file):
 def test_head_on_builtin_is_the_example_file(example_file):
     builtin = load_scenario("head-on")
     assert builtin.name == "head-on"
-    # The built-in pins the paper's exact barrier (eps = 0); the example file takes the default.
+    # The built-in pins the paper's settings (eps = 0, identity QP weights, unclipped nominal);
+    # the example file takes safewing's defaults.
     example = load_scenario(example_file)
     assert example.barrier.eps == "auto" and builtin.barrier.eps == 0.0
-    paper_example = dataclasses.replace(example, barrier=dataclasses.replace(example.barrier, eps=0.0))
+    assert (example.filter.weights, example.filter.clip_nominal) == ("range", True)
+    assert (builtin.filter.weights, builtin.filter.clip_nominal) == ("identity", False)
+    paper_example = dataclasses.replace(
+        example,
+        barrier=dataclasses.replace(example.barrier, eps=0.0),
+        filter=dataclasses.replace(example.filter, weights="identity", clip_nominal=False),
+    )
     assert dataclasses.replace(builtin, name="encounter") == paper_example
 
 

@@ -43,6 +43,7 @@ from .rows import PairTerms, SplitRows, pair_terms, split_rows
 UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = 0, 1, 2, 3
 STATUS_NAMES = ("unconstrained", "optimal", "fallback", "infeasible")
 MODES = ("decentralized", "centralized")
+WEIGHTS = ("identity", "range")
 
 # Rows are checked at gamma with this tolerance (in units of a_ij . u, m/s).
 _ROW_TOL = 1e-7
@@ -112,6 +113,21 @@ class SafetyFilter:
         unlimited otherwise. A plain barrier with a finite range is allowed (it is how the
         paper's failures are reproduced); a range below a sensor-compatible barrier's own range
         is refused (its guarantee needs every pair with ``h < xi`` to be sensed).
+    weights : {"identity", "range"}
+        The QP's metric. ``"identity"`` (the paper's): ``1/2 |u - u_hat|^2`` in SI units, so a
+        change of 1 rad/s in turn rate costs as much as 1 m/s in speed. ``"range"``: each input is
+        measured in units of its actuator range, ``1/2 sum_k ((u_k - u_hat_k) / (hi_k - lo_k))^2``.
+        Only which safe command is chosen changes; every row, hence the guarantee, is the same.
+    clip_nominal : bool
+        Clip ``u_hat`` into the box before the QP (default False, the authors' behaviour: an
+        unclipped point-controller command, e.g. v_hat = 40 m/s, is handed to the QP).
+
+    Notes
+    -----
+    In discrete time (dt = 0.005 s) the paper's settings make the turn command flip between its
+    bounds in dense traffic; ``weights="range"``, ``clip_nominal=True`` and a smoothed turn
+    barrier (``TurnBarrier(eps=recommended_eps(...))``) remove it in the stress suite. These are
+    the defaults of scenario files (docs/discrete-time.md).
 
     Examples
     --------
@@ -134,6 +150,8 @@ class SafetyFilter:
         limits: FixedWingLimits,
         mode: str = "decentralized",
         sensing_range: float | None = None,
+        weights: str = "identity",
+        clip_nominal: bool = False,
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
@@ -152,6 +170,13 @@ class SafetyFilter:
                 f"sensing_range: expected at least the sensor-compatible barrier's range "
                 f"{own_range!r} m, got {sensing_range!r}"
             )
+        if weights not in WEIGHTS:
+            raise ParameterError(f"weights: expected one of {', '.join(WEIGHTS)}, got {weights!r}")
+        if not isinstance(clip_nominal, bool):
+            raise ParameterError(f"clip_nominal: expected True or False, got {clip_nominal!r}")
+        self.weights = weights
+        self.clip_nominal = clip_nominal
+        self._scale = (limits.upper - limits.lower) if weights == "range" else np.ones(3)
         self.barrier = barrier
         self.alpha = alpha
         self.limits = limits
@@ -163,7 +188,7 @@ class SafetyFilter:
     def __repr__(self) -> str:
         return (
             f"SafetyFilter(barrier={self.barrier!r}, alpha={self.alpha!r}, mode={self.mode!r}, "
-            f"sensing_range={self.sensing_range!r})"
+            f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r})"
         )
 
     def __call__(self, states, u_hat) -> FilterResult:
@@ -181,6 +206,8 @@ class SafetyFilter:
             raise ParameterError(
                 f"states, u_hat: expected shapes (N, 4) and (N, 3), got {states.shape} and {u_hat.shape}"
             )
+        if self.clip_nominal:
+            u_hat = np.clip(u_hat, self._lower, self._upper)
         pairs = sensed_pairs(states, self.sensing_range)
         terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])
@@ -190,8 +217,16 @@ class SafetyFilter:
 
     def _decentralized(self, u_hat, terms, gamma) -> FilterResult:
         rows = split_rows(terms, u_hat.shape[0])
-        sol = qp.solve_batch(u_hat, self._lower, self._upper, rows.A, rows.b, rows.row_start)
-        u = sol.u.copy()
+        if self.weights == "identity":
+            sol = qp.solve_batch(u_hat, self._lower, self._upper, rows.A, rows.b, rows.row_start)
+            u = sol.u.copy()
+        else:
+            # Solve in scaled inputs u' = u / scale: the rows become (A * scale) u' >= b.
+            scale = self._scale
+            sol = qp.solve_batch(u_hat / scale, self._lower / scale, self._upper / scale, rows.A * scale, rows.b, rows.row_start)
+            u = np.clip(sol.u * scale, self._lower, self._upper)
+            untouched = sol.status == qp.UNCONSTRAINED
+            u[untouched] = u_hat[untouched]
         has_active = np.zeros(len(u), dtype=bool)
         np.logical_or.at(has_active, rows.owner, sol.active)
         status = np.where(has_active, OPTIMAL, UNCONSTRAINED).astype(np.int8)
@@ -233,7 +268,10 @@ class SafetyFilter:
         C = np.vstack([rows / scale[:, None], box, -box]).T
         b = np.concatenate([bound / scale, lower, -upper])
         try:
-            x, _, _, _, multipliers, _ = quadprog.solve_qp(np.eye(size), u_hat[involved].ravel(), C, b, 0)
+            weight = np.tile(1.0 / self._scale**2, len(involved))
+            x, _, _, _, multipliers, _ = quadprog.solve_qp(
+                np.diag(weight), weight * u_hat[involved].ravel(), C, b, 0
+            )
         except ValueError:
             # Numerically infeasible: every involved aircraft flies its evading manoeuvre.
             u[involved] = gamma[involved]

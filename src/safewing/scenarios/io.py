@@ -69,7 +69,7 @@ SECTION_KEYS: dict[str, tuple[str, ...]] = {
     ),
     "alpha": ("kind", "gain"),
     "sensing": ("range",),
-    "filter": ("mode",),
+    "filter": ("mode", "weights", "clip_nominal"),
     "nominal": ("kind", "gain", "offset", "speed"),
     "sim": ("dt", "duration", "seed"),
 }
@@ -420,7 +420,11 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         },
         "alpha": {"kind": scenario.alpha.kind, "gain": scenario.alpha.gain},
         "sensing": {"range": "inf" if math.isinf(scenario.sensing.range) else scenario.sensing.range},
-        "filter": {"mode": scenario.filter.mode},
+        "filter": {
+            "mode": scenario.filter.mode,
+            "weights": scenario.filter.weights,
+            "clip_nominal": scenario.filter.clip_nominal,
+        },
         "nominal": {
             "kind": scenario.nominal.kind,
             "gain": scenario.nominal.gain,

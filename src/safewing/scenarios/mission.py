@@ -327,7 +327,11 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
         "barrier": barrier,
         "alpha": {"kind": "cubic", "gain": number["alpha_coef"]},
         "sensing": {"range": math.inf if sensing_range < 0 else sensing_range},
-        "filter": {"mode": "centralized" if centralized else "decentralized"},
+        "filter": {
+            "mode": "centralized" if centralized else "decentralized",
+            "weights": "identity",  # the authors' QP: unweighted, nominal unclipped
+            "clip_nominal": False,
+        },
         "nominal": {"kind": "point", **nominal},
         "sim": sim,
         "aircraft": aircraft,

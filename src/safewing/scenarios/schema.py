@@ -254,12 +254,21 @@ class FilterConfig:
 
     ``mode = "decentralized"``: one QP per vehicle with the pair slack split in half;
     ``"centralized"``: one QP over all inputs with one row per pair.
+    ``weights``: the QP metric, ``"range"`` (safewing's default: each input in units of its
+    actuator range) or ``"identity"`` (the paper's, SI units). ``clip_nominal``: clip the nominal
+    command into the box before the QP (safewing's default true; the authors' code does not).
+    Both defaults were chosen on the stress suite (docs/discrete-time.md); the paper's
+    built-ins and imported missions set the paper's values.
     """
 
     mode: str = "decentralized"
+    weights: str = "range"
+    clip_nominal: bool = True
 
     def __post_init__(self) -> None:
         _set(self, "mode", choice("filter.mode", self.mode, FILTER_MODES))
+        _set(self, "weights", choice("filter.weights", self.weights, ("identity", "range")))
+        _set(self, "clip_nominal", flag("filter.clip_nominal", self.clip_nominal))
 
 
 @dataclass(frozen=True)
