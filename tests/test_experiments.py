@@ -98,3 +98,15 @@ def test_eps_rule_and_its_cap():
     assert capped < expected
     smooth = sw.TurnBarrier(PAPER_LIMITS, eps=capped)
     assert smooth.xi_for_range(319.0) > 0 and math.isfinite(smooth.min_sensing_range())
+
+
+def test_diagnose_traces_the_pair_before_the_violation(tmp_path):
+    overrides = ["barrier.kind=straight", "sensing.range=30", "sim.duration=12"]
+    summary = experiments.diagnose("head-on", overrides, tmp_path, window_s=1.0)
+    assert summary["violated"] and summary["pair"] == [0, 1]
+    assert summary["separation_m"] < 5.0
+    rows = (tmp_path / "diagnosis.csv").read_text().strip().splitlines()
+    assert rows[0].split(",") == list(experiments.DIAGNOSIS_COLUMNS)
+    assert len(rows) == 1 + 201  # one second at dt = 0.005, both ends included
+    assert (tmp_path / "diagnosis.png").exists()
+    assert json.loads((tmp_path / "diagnosis.json").read_text()) == summary

@@ -149,3 +149,11 @@ def test_xi_is_a_lower_bound_outside_range_brute_force(eps):
     assert turn.min_sensing_range() == pytest.approx(
         4 * turn.radius + math.sqrt(turn.d_safe**2 + 4 * turn.delta + eps)
     )
+
+
+def test_sinusoid_components_give_the_barrier(turn):
+    x1, x2 = random_pairs(seed=17, count=500)
+    big_a, big_x, big_y = turn.sinusoid(x1, x2)
+    h = turn.value(x1, x2)
+    keep = h > -turn.d_safe
+    np.testing.assert_allclose(np.sqrt(big_a - np.hypot(big_x, big_y))[keep] - turn.d_safe, h[keep], atol=1e-9)

@@ -138,7 +138,15 @@ class TurnBarrier(PairBarrier):
         reach = sensing_range - 2.0 * (self.sigma * r + r)
         return math.sqrt(reach**2 - 4.0 * self.delta - self.eps) - self.d_safe
 
-    def _value_and_grad(self, x1, x2):
+    def sinusoid(self, x1, x2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(A, X, Y)``: along gamma_turn the squared separation term is ``A`` plus a sinusoid of
+        amplitude ``|X + iY|`` (before the smoothing ``eps``). Shapes (...); for diagnosis."""
+        from .base import pair_states
+
+        geometry = self._geometry(*pair_states(x1, x2))
+        return geometry["A"], geometry["X"], geometry["Y"]
+
+    def _geometry(self, x1, x2) -> dict:
         r, sigma, delta = self.radius, self.sigma, self.delta
         s1, c1 = np.sin(x1[..., 2]), np.cos(x1[..., 2])
         s2, c2 = np.sin(x2[..., 2]), np.cos(x2[..., 2])
@@ -151,6 +159,14 @@ class TurnBarrier(PairBarrier):
         big_a = db**2 + dc**2 + dz**2 + (1.0 + sigma**2) * r**2 - 2.0 * sigma * r**2 * np.cos(dtheta) - 2.0 * delta
         big_x = 2.0 * r * (db * p + dc * q) + delta * (s1 - c1)
         big_y = 2.0 * r * (db * q - dc * p) - delta * (s1 + c1)
+        return dict(s1=s1, c1=c1, s2=s2, c2=c2, db=db, dc=dc, dz=dz, dtheta=dtheta, p=p, q=q, A=big_a, X=big_x, Y=big_y)
+
+    def _value_and_grad(self, x1, x2):
+        r, sigma, delta = self.radius, self.sigma, self.delta
+        g = self._geometry(x1, x2)
+        s1, c1, s2, c2 = g["s1"], g["c1"], g["s2"], g["c2"]
+        db, dc, dz, dtheta, p, q = g["db"], g["dc"], g["dz"], g["dtheta"], g["p"], g["q"]
+        big_a, big_x, big_y = g["A"], g["X"], g["Y"]
         amplitude = np.sqrt(big_x**2 + big_y**2 + self.eps**2)
         gap = big_a - amplitude
         h = np.sqrt(np.maximum(gap, 0.0)) - self.d_safe
