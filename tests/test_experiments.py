@@ -78,6 +78,9 @@ def test_quick_stress_suite_is_safe_with_the_defaults(tmp_path):
     for row in rows:
         assert row["pairs_below_d_safe"] == 0, row
         assert row["infeasible_steps"] == 0, row
+        assert row["longest_filter_flip_streak_omega"] <= 3, row  # the filter does not chatter
+        if "heading-nominal" in row["case"] or row["case"].startswith("circle"):
+            assert row["bound_flips_omega"] == 0, row  # nor does anything else there
     assert (tmp_path / "stress.csv").exists() and (tmp_path / "stress.md").exists()
 
 

@@ -386,11 +386,15 @@ def add_commands(sub) -> None:
 STRESS_CASES = {
     "full": [
         *[(f"random-100 seed {s}", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}"]) for s in (1, 2, 3)],
+        # The same traffic with a nominal that does not chatter by itself (the point controller's
+        # heading gain k * distance / l saturates the turn rate at long range in discrete time).
+        *[(f"random-100 heading-nominal seed {s}", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}", "nominal.kind=heading", "nominal.gain=0.5"]) for s in (1, 2)],
         *[(f"circle-{n} seed {s}", f"circle-{n}", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", f"sim.seed={s}"]) for n in (50, 100) for s in (1, 2)],
         ("circle-200 seed 1", "circle-200", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", "sim.seed=1"]),
     ],
     "quick": [
         ("random-100 seed 1", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1"]),
+        ("random-100 heading-nominal seed 1", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1", "nominal.kind=heading", "nominal.gain=0.5"]),
         ("circle-50 seed 1", "circle-50", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]),
     ],
 }
