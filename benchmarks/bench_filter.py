@@ -41,6 +41,8 @@ from safewing.filters import qp
 from safewing.filters.rows import pair_terms, split_rows
 from safewing.sensing import sensed_pairs
 
+from _timing import best_time
+
 LIMITS = sw.FixedWingLimits(v_min=15.0, v_max=25.0, omega_max=math.radians(13.0), zeta_max=3.9)
 RANGE = 350.0
 
@@ -58,15 +60,6 @@ def make_fleet(rng: np.random.Generator, n_aircraft: int, density: float):
     ])  # fmt: skip
     return states, u_hat, side
 
-
-def best_time(function, repeats: int) -> float:
-    """Smallest wall time of ``repeats`` calls, seconds."""
-    best = math.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def main(argv=None) -> int:

@@ -26,6 +26,8 @@ import numpy as np
 
 from safewing.filters import qp
 
+from _timing import best_time
+
 LO = np.array([15.0, -np.deg2rad(13.0), -3.9])
 HI = np.array([25.0, np.deg2rad(13.0), 3.9])
 GAMMA = np.array([LO[0] + 0.1 * (HI[0] - LO[0]), 0.9 * HI[1], 0.0])
@@ -46,15 +48,6 @@ def make_batch(rng: np.random.Generator, n_aircraft: int, max_rows: int):
     ])
     return u_hat, A, b, row_start
 
-
-def best_time(function, repeats: int) -> float:
-    """Smallest wall time of ``repeats`` calls, seconds."""
-    best = np.inf
-    for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
 
 
 def main(argv=None) -> int:

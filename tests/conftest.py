@@ -9,6 +9,54 @@ import pytest
 
 import safewing as sw
 
+#: The scenario file of the simulator issue, verbatim (it must load and run).
+ISSUE_TOML = """\
+[vehicle]
+v_min = 15.0
+v_max = 25.0
+turn_rate_max_deg = 13.0
+climb_rate_max = 3.9
+
+[barrier]
+kind = "turn"              # "turn" | "straight"
+d_safe = 5.0
+delta = 0.01
+margin = 0.1
+sensor_compatible = true   # the paper's h~
+beta = 0.5
+
+[alpha]
+kind = "cubic"             # "linear" | "cubic"
+gain = 0.1
+
+[sensing]
+range = 319.0              # metres, or "inf"
+
+[filter]
+mode = "decentralized"     # | "centralized"
+
+[nominal]
+kind = "point"             # | "heading"
+gain = 0.1
+offset = 1.0
+
+[sim]
+dt = 0.005
+duration = 20.0
+seed = 1
+
+[[aircraft]]
+position = [-200.0, 0.0, 0.0]
+heading_deg = 0.0
+goal = [200.0, 0.0, 0.0]
+
+[[aircraft]]
+position = [200.0, 0.0, 0.0]
+heading_deg = 180.0
+goal = [-200.0, 0.0, 0.0]
+"""
+
+
 PAPER_LIMITS = sw.FixedWingLimits(v_min=15.0, v_max=25.0, omega_max=math.radians(13.0), zeta_max=3.9)
 
 

@@ -9,52 +9,8 @@ import safewing as sw
 from safewing.metrics import summarize
 from safewing.scenarios import AircraftConfig, load_scenario
 from safewing.sim import SimResult, build_barrier, simulate
+from conftest import ISSUE_TOML
 
-ISSUE_TOML = """
-[vehicle]
-v_min = 15.0
-v_max = 25.0
-turn_rate_max_deg = 13.0
-climb_rate_max = 3.9
-
-[barrier]
-kind = "turn"
-d_safe = 5.0
-delta = 0.01
-margin = 0.1
-sensor_compatible = true
-beta = 0.5
-
-[alpha]
-kind = "cubic"
-gain = 0.1
-
-[sensing]
-range = 319.0
-
-[filter]
-mode = "decentralized"
-
-[nominal]
-kind = "point"
-gain = 0.1
-offset = 1.0
-
-[sim]
-dt = 0.005
-duration = 20.0
-seed = 1
-
-[[aircraft]]
-position = [-200.0, 0.0, 0.0]
-heading_deg = 0.0
-goal = [200.0, 0.0, 0.0]
-
-[[aircraft]]
-position = [200.0, 0.0, 0.0]
-heading_deg = 180.0
-goal = [-200.0, 0.0, 0.0]
-"""
 
 
 def test_the_issue_toml_runs_safely(tmp_path):

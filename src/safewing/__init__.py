@@ -25,6 +25,7 @@ __all__ = [
     "Cubic",
     "FixedWingLimits",
     "Linear",
+    "filters",
     "ManeuverBarrier",
     "PairBarrier",
     "ParameterError",

@@ -10,22 +10,24 @@ import numpy as np
 from .errors import ParameterError
 
 
-def finite(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise ParameterError(f"{name}: expected a finite number, got {value!r}")
-    return value
+def is_number(value: Any) -> bool:
+    """Whether ``value`` is a real number (``bool`` is not)."""
+    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
-def positive(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not finite and > 0."""
-    value = finite(name, value)
-    if value <= 0.0:
-        raise ParameterError(f"{name}: expected a number > 0, got {value!r}")
-    return value
+def finite(name: str, value: Any, error: type[Exception] = ParameterError) -> float:
+    """Return ``value`` as a float, or raise ``error`` if it is not a finite real number."""
+    if not is_number(value) or not math.isfinite(float(value)):
+        raise error(f"{name}: expected a finite number, got {value!r}")
+    return float(value)
+
+
+def positive(name: str, value: Any, error: type[Exception] = ParameterError) -> float:
+    """Return ``value`` as a float, or raise ``error`` if it is not finite and > 0."""
+    number = finite(name, value, error)
+    if number <= 0.0:
+        raise error(f"{name}: expected a number > 0, got {value!r}")
+    return number
 
 
 def positive_or_inf(name: str, value: Any) -> float:
@@ -38,12 +40,12 @@ def positive_or_inf(name: str, value: Any) -> float:
     return value
 
 
-def nonnegative(name: str, value: Any) -> float:
-    """Return ``value`` as a float, or raise if it is not finite and >= 0."""
-    value = finite(name, value)
-    if value < 0.0:
-        raise ParameterError(f"{name}: expected a number >= 0, got {value!r}")
-    return value
+def nonnegative(name: str, value: Any, error: type[Exception] = ParameterError) -> float:
+    """Return ``value`` as a float, or raise ``error`` if it is not finite and >= 0."""
+    number = finite(name, value, error)
+    if number < 0.0:
+        raise error(f"{name}: expected a number >= 0, got {value!r}")
+    return number
 
 
 def in_open_interval(name: str, value: Any, low: float, high: float) -> float:

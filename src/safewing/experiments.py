@@ -17,7 +17,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .errors import ScenarioError
 
 #: The authors' sweep ranges: linspace(318.4088 + 0.25, 318.4088 + 10.25, 25), with their
 #: sign-slipped R_min = 4 r + sqrt(D_s^2 - 4 delta) = 318.40880941 m as the base.

@@ -24,51 +24,7 @@ from safewing.scenarios import (
 )
 from safewing.scenarios.generators import circle_formation
 
-EXAMPLE = """\
-[vehicle]
-v_min = 15.0
-v_max = 25.0
-turn_rate_max_deg = 13.0
-climb_rate_max = 3.9
-
-[barrier]
-kind = "turn"              # "turn" | "straight"
-d_safe = 5.0
-delta = 0.01
-margin = 0.1
-sensor_compatible = true   # the paper's h~
-beta = 0.5
-
-[alpha]
-kind = "cubic"             # "linear" | "cubic"
-gain = 0.1
-
-[sensing]
-range = 319.0              # metres, or "inf"
-
-[filter]
-mode = "decentralized"     # | "centralized"
-
-[nominal]
-kind = "point"             # | "heading"
-gain = 0.1
-offset = 1.0
-
-[sim]
-dt = 0.005
-duration = 20.0
-seed = 1
-
-[[aircraft]]
-position = [-200.0, 0.0, 0.0]
-heading_deg = 0.0
-goal = [200.0, 0.0, 0.0]
-
-[[aircraft]]
-position = [200.0, 0.0, 0.0]
-heading_deg = 180.0
-goal = [-200.0, 0.0, 0.0]
-"""
+from conftest import ISSUE_TOML as EXAMPLE
 
 BUILTINS = ["circle-100", "circle-20", "circle-20-unlimited", "circle-200", "circle-50", "head-on", "random-100"]
 

@@ -24,6 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from .. import _validate
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
 
@@ -57,32 +58,22 @@ FORMATION_KINDS = ("circle", "random")
 # one-line ScenarioError "key: expected ..., got value".
 
 
-def is_number(value: Any) -> bool:
-    """Whether ``value`` is a real number (``bool`` is not)."""
-    return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
+is_number = _validate.is_number
 
 
 def real(key: str, value: Any) -> float:
     """``value`` as a finite float."""
-    if not is_number(value) or not math.isfinite(float(value)):
-        raise ScenarioError(f"{key}: expected a finite number, got {value!r}")
-    return float(value)
+    return _validate.finite(key, value, ScenarioError)
 
 
 def positive(key: str, value: Any) -> float:
     """``value`` as a finite float > 0."""
-    number = real(key, value)
-    if number <= 0.0:
-        raise ScenarioError(f"{key}: expected a number > 0, got {value!r}")
-    return number
+    return _validate.positive(key, value, ScenarioError)
 
 
 def nonnegative(key: str, value: Any) -> float:
     """``value`` as a finite float >= 0."""
-    number = real(key, value)
-    if number < 0.0:
-        raise ScenarioError(f"{key}: expected a number >= 0, got {value!r}")
-    return number
+    return _validate.nonnegative(key, value, ScenarioError)
 
 
 def interval(key: str, value: Any, low: float, high: float, *, closed_low: bool, closed_high: bool) -> float:
