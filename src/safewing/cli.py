@@ -135,6 +135,7 @@ def cmd_check(args) -> int:
         derived["min_sensing_range_m"] = inner.min_sensing_range()
         derived["turn_radius_m"] = abs(inner.radius)
         derived["xi_m"] = getattr(barrier, "xi", None)
+        derived["eps_m2"] = inner.eps
     if args.json:
         data = scenario_to_dict(scenario)
         print(json.dumps({"scenario": data, "derived": derived}, indent=2, default=_json_default))
