@@ -157,3 +157,17 @@ def test_sinusoid_components_give_the_barrier(turn):
     h = turn.value(x1, x2)
     keep = h > -turn.d_safe
     np.testing.assert_allclose(np.sqrt(big_a - np.hypot(big_x, big_y))[keep] - turn.d_safe, h[keep], atol=1e-9)
+
+
+def test_smoothed_barrier_guards_a_below_m_eps():
+    # Parallel pair 8 m apart: with eps = 100 m^2, A - M_eps < 0 (parallel clearance sqrt(25 + 100)).
+    turn = sw.TurnBarrier(PAPER_LIMITS, eps=100.0)
+    x1 = np.array([0.0, 0.0, 0.3, 0.0])
+    x2 = np.array([-8.0 * np.sin(0.3), 8.0 * np.cos(0.3), 0.3, 0.0])
+    h, grad = turn.value_and_grad(x1, x2)
+    assert h == pytest.approx(-turn.d_safe)
+    assert np.all(np.isfinite(grad)) and np.linalg.norm(grad) < 1e5
+    # The gradient still points toward more separation: moving vehicle 2 away raises A - M_eps.
+    away = np.zeros(8)
+    away[4:6] = (x2 - x1)[:2] / 8.0
+    assert grad @ away > 0.0

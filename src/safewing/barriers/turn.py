@@ -37,9 +37,13 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, SensingRangeError
 from .base import PairBarrier
 
-# Floor under A - M and M in the gradient: A - M <= 0 only in states already inside D_s of a
-# collision (the separation is then below sqrt(2 delta)); the floor keeps the gradient finite.
+# Floor under M in the gradient (M = 0 only with eps = 0 at the kink itself).
 _TINY = 1e-12
+# Floor under A - M in the gradient, m^2. A - M <= 0 happens in states already deep inside the
+# unsafe set: with eps = 0 only below a separation of about sqrt(2 delta); with eps > 0 for
+# near-parallel pairs closer than about sqrt(eps). h is clamped to -D_s there and the gradient
+# keeps the direction of increasing A - M with a bounded magnitude.
+_GAP_FLOOR = 1e-6
 
 
 @dataclass(frozen=True)
@@ -199,7 +203,7 @@ class TurnBarrier(PairBarrier):
 
         safe_amplitude = np.maximum(amplitude, _TINY)[..., None]
         grad_gap = grad_a - (big_x[..., None] * grad_x + big_y[..., None] * grad_y) / safe_amplitude
-        grad = grad_gap / (2.0 * np.sqrt(np.maximum(gap, _TINY)))[..., None]
+        grad = grad_gap / (2.0 * np.sqrt(np.maximum(gap, _GAP_FLOOR)))[..., None]
         return h, grad
 
 
