@@ -20,3 +20,15 @@ def test_readme_python_blocks_run():
     for block in blocks:
         exec(compile(block, str(README), "exec"), namespace)
     assert namespace["filt"](namespace["states"], namespace["u_hat"]).u.shape == (2, 3)
+
+
+def test_readme_scenario_example_loads():
+    import tomllib
+
+    from safewing.scenarios import scenario_from_dict
+
+    blocks = re.findall(r"```toml\n(.*?)```", README.read_text(), flags=re.S)
+    assert blocks
+    for block in blocks:
+        scenario = scenario_from_dict(tomllib.loads(block))
+        assert len(scenario.aircraft) == 30 and scenario.sensing.range == 350.0
