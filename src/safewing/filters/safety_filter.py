@@ -319,9 +319,9 @@ def _fleet_gamma(terms: PairTerms, count: int) -> np.ndarray:
         return gamma
     gamma[pairs[:, 1]] = terms.gamma_second
     gamma[pairs[:, 0]] = terms.gamma_first
-    mismatch_first = ~np.all(np.isclose(gamma[pairs[:, 0]], terms.gamma_first, rtol=0, atol=1e-12), axis=1)
-    mismatch_second = ~np.all(np.isclose(gamma[pairs[:, 1]], terms.gamma_second, rtol=0, atol=1e-12), axis=1)
-    if np.any(mismatch_first) or np.any(mismatch_second):
+    mismatch_first = np.abs(gamma[pairs[:, 0]] - terms.gamma_first).max(axis=1) > 1e-12
+    mismatch_second = np.abs(gamma[pairs[:, 1]] - terms.gamma_second).max(axis=1) > 1e-12
+    if mismatch_first.any() or mismatch_second.any():
         side = 0 if np.any(mismatch_first) else 1
         aircraft = int(pairs[np.argmax(mismatch_first if side == 0 else mismatch_second), side])
         raise ParameterError(
