@@ -105,3 +105,12 @@ def test_unsafe_run_exits_1(tmp_path):
         "--set", "sensing.range=30", "--set", "sim.duration=12",
     ]
     assert main(argv) == 1
+
+
+def test_single_aircraft_run_writes_valid_json(tmp_path):
+    scenario = tmp_path / "one.toml"
+    scenario.write_text("[sim]\nduration = 1.0\n[[aircraft]]\nposition = [0.0, 0.0, 0.0]\nheading_deg = 0.0\ngoal = [100.0, 0.0, 0.0]\n")
+    out = tmp_path / "one"
+    assert main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 0
+    text = (out / "summary.json").read_text()
+    assert "Infinity" not in text and json.loads(text)["min_separation_m"] is None

@@ -93,10 +93,17 @@ def _progress_bar(label: str):
     return show
 
 
+def is_unsafe(summary: dict) -> bool:
+    """Whether a run's summary shows a separation below d_safe."""
+    return summary["min_separation_m"] is not None and summary["min_separation_m"] < summary["d_safe_m"]
+
+
 def _summary_line(summary: dict) -> str:
+    separation = summary["min_separation_m"]
+    shown = "n/a (one aircraft)" if separation is None else f"{separation:.3f} m"
     return (
         f"{summary['scenario']}: {summary['aircraft']} aircraft, {summary['steps']} steps, "
-        f"min separation {summary['min_separation_m']:.3f} m (d_safe {summary['d_safe_m']}), "
+        f"min separation {shown} (d_safe {summary['d_safe_m']}), "
         f"fallback {summary['fallback_steps']}, infeasible {summary['infeasible_steps']}, "
         f"{summary['wall_time_s']:.1f} s"
     )
@@ -111,7 +118,7 @@ def cmd_run(args) -> int:
     summary = write_run(result, out, figures=not args.no_plots)
     print(_summary_line(summary))
     print(f"wrote {out}")
-    return EXIT_UNSAFE if summary["min_separation_m"] < summary["d_safe_m"] else EXIT_OK
+    return EXIT_UNSAFE if is_unsafe(summary) else EXIT_OK
 
 
 def cmd_plot(args) -> int:
@@ -229,7 +236,7 @@ def cmd_sweep(args) -> int:
     ax.set_ylabel("minimum separation [m]")
     ax.legend()
     fig.savefig(out / "sweep.png", dpi=110)
-    unsafe = sum(s["min_separation_m"] < s["d_safe_m"] for s in summaries)
+    unsafe = sum(is_unsafe(s) for s in summaries)
     print(f"{len(points)} runs, {unsafe} below d_safe; wrote {out / 'sweep.csv'}")
     return EXIT_UNSAFE if unsafe else EXIT_OK
 

@@ -11,6 +11,11 @@ from .sim import SimResult
 COMPONENTS = ("v", "omega", "zeta")
 
 
+def _finite_or_none(value) -> float | None:
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
 def summarize(result: SimResult) -> dict:
     """The summary of a run (JSON-ready).
 
@@ -38,7 +43,8 @@ def summarize(result: SimResult) -> dict:
         "dt": scenario.sim.dt,
         "d_safe_m": d_safe,
         "sensing_range_m": scenario.sensing.range if math.isfinite(scenario.sensing.range) else "inf",
-        "min_separation_m": float(result.min_separation.min()),
+        # None when there is no pair (a single aircraft): JSON has no infinity.
+        "min_separation_m": _finite_or_none(result.min_separation.min()),
         "min_barrier": float(finite_barrier.min()) if finite_barrier.size else None,
         "separation_violations": int(np.count_nonzero(result.min_separation < d_safe)),
         "pairs_below_d_safe": int(stats["pairs_below_d_safe"]),
