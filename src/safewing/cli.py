@@ -31,7 +31,7 @@ class _Parser(argparse.ArgumentParser):
 
 
 class _UsageError(Exception):
-    pass
+    """A command-line usage error (printed as one line, exit code 2)."""
 
 
 def load_any(source: str, overrides=(), authors_delta: bool = False):

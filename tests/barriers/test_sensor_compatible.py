@@ -60,10 +60,8 @@ def test_lemma3_alpha2_dominates_alpha_on_the_band(turn, alpha):
     h = np.linspace(safe.beta * safe.xi, safe.xi, 2001)[1:-1]
     value, slope = safe.psi(h)
     alpha2 = alpha(value) / slope
-    if isinstance(alpha, sw.Cubic):
-        # Assumption 1 (alpha' non-increasing on the band) fails for the cubic; the lemma's
-        # conclusion still holds there, which this checks numerically.
-        pass
+    # For the cubic, Assumption 1 (alpha' non-increasing on the band) fails; the lemma's
+    # conclusion still holds there, which this checks numerically.
     assert np.all(alpha2 >= alpha(h) - 1e-12)
 
 
