@@ -113,3 +113,13 @@ def test_diagnose_traces_the_pair_before_the_violation(tmp_path):
     assert len(rows) == 1 + 201  # one second at dt = 0.005, both ends included
     assert (tmp_path / "diagnosis.png").exists()
     assert json.loads((tmp_path / "diagnosis.json").read_text()) == summary
+
+
+@pytest.mark.slow
+def test_the_papers_settings_lose_separation_where_the_defaults_do_not():
+    # The stress suite can fail: the paper's continuous-time settings, run at dt = 0.005 s,
+    # lose separation in the converging circle that the defaults keep safe.
+    base = ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]
+    paper = ["barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false"]
+    _, (summary,) = run_grid("circle-50", base + paper, [], workers=1)
+    assert summary["pairs_below_d_safe"] > 0 and summary["min_separation_m"] < 5.0
