@@ -50,15 +50,30 @@ def sensed_pairs(states: np.ndarray, sensing_range: float) -> np.ndarray:
     return pairs[order]
 
 
-def pair_distances(states: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    """3-D distances of the given pairs, shape (P,)."""
-    p = positions(states)
-    return np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+def nearest_distance(states: np.ndarray, closer_than: float = 0.0) -> tuple[float, np.ndarray]:
+    """The smallest 3-D distance in the fleet, and the pairs closer than ``closer_than``.
 
+    Parameters
+    ----------
+    states : ndarray, shape (N, 4)
+    closer_than : float
+        Metres; pairs ``(i, j)``, ``i < j``, strictly closer than this are returned.
 
-def nearest_distance(states: np.ndarray) -> float:
-    """The smallest 3-D distance between any two aircraft (inf for fewer than two)."""
+    Returns
+    -------
+    (float, ndarray of shape (K, 2) int64)
+        ``inf`` and no pairs for fewer than two aircraft.
+    """
+    none = np.empty((0, 2), dtype=np.int64)
     if states.shape[0] < 2:
-        return math.inf
-    distance, _ = cKDTree(positions(states)).query(positions(states), k=2)
-    return float(distance[:, 1].min())
+        return math.inf, none
+    p = positions(states)
+    if states.shape[0] == 2:
+        distance = float(np.linalg.norm(p[0] - p[1]))
+        return distance, (np.array([[0, 1]]) if distance < closer_than else none)
+    tree = cKDTree(p)
+    distance = float(tree.query(p, k=2)[0][:, 1].min())
+    if distance >= closer_than:
+        return distance, none
+    pairs = tree.query_pairs(closer_than * (1.0 - 1e-12), output_type="ndarray")
+    return distance, np.sort(pairs.astype(np.int64), axis=1)

@@ -20,7 +20,6 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .alpha import Cubic, Linear
 from .barriers import PairBarrier, SensorCompatible, StraightBarrier, TurnBarrier
@@ -29,7 +28,7 @@ from .controllers import HeadingController, PointController
 from .dynamics import step
 from .errors import ParameterError
 from .filters import FALLBACK, INFEASIBLE, OPTIMAL, SafetyFilter
-from .sensing import positions
+from .sensing import nearest_distance
 from .scenarios import Scenario
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
@@ -269,21 +268,9 @@ def _reseed(scenario: Scenario, seed: int) -> Scenario:
 
 def _separation(x: np.ndarray, d_safe: float, close_pairs: set) -> float:
     """Smallest 3-D distance in the fleet; pairs closer than d_safe are added to ``close_pairs``."""
-    if len(x) < 2:
-        return math.inf
-    p = positions(x)
-    if len(x) == 2:
-        distance = float(np.linalg.norm(p[0] - p[1]))
-        if distance < d_safe:
-            close_pairs.add((0, 1))
-        return distance
-    tree = cKDTree(p)
-    distance, _ = tree.query(p, k=2)
-    nearest = float(distance[:, 1].min())
-    if nearest < d_safe:
-        for i, j in tree.query_pairs(d_safe * (1 - 1e-12)):
-            close_pairs.add((min(i, j), max(i, j)))
-    return nearest
+    distance, close = nearest_distance(x, d_safe)
+    close_pairs.update(map(tuple, close.tolist()))
+    return distance
 
 
 class _StepTracker:

@@ -895,3 +895,21 @@ def test_sensing_uses_three_dimensional_distance_and_includes_the_boundary():
     # 0-1 and 0-2 exactly at R; 0-3 at 360.6 m (within R in the plane, not in 3-D).
     # 1-3 at 206.2 m, 2-3 at 335.4 m, 1-2 at 495.0 m.
     np.testing.assert_array_equal(sensed_pairs(states, 350.0), [[0, 1], [0, 2], [1, 3], [2, 3]])
+
+
+def test_nearest_distance_and_close_pairs_match_brute_force():
+    from safewing.sensing import nearest_distance
+
+    rng = np.random.default_rng(5)
+    for count in (1, 2, 3, 40):
+        states = random_fleet(rng, count, side=60.0)
+        distance, close = nearest_distance(states, closer_than=10.0)
+        p = states[:, [0, 1, 3]]
+        gaps = np.linalg.norm(p[:, None] - p[None], axis=-1)
+        first, second = np.triu_indices(count, 1)
+        if count < 2:
+            assert distance == math.inf and close.shape == (0, 2)
+            continue
+        assert distance == pytest.approx(gaps[first, second].min(), abs=1e-12)
+        expected = {(int(i), int(j)) for i, j in zip(first, second) if gaps[i, j] < 10.0}
+        assert set(map(tuple, close.tolist())) == expected
