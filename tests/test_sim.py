@@ -1,4 +1,5 @@
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -65,7 +66,7 @@ def _random_fleet(seed: int, count: int, sensing_range: float):
                 AircraftConfig(position=tuple(p), heading=float(h), goal=tuple(g))
                 for p, h, g in zip(positions, headings, goals)
             )
-            return scenario.__class__(**{**scenario.__dict__, "aircraft": crafts, "formation": None})
+            return replace(scenario, aircraft=crafts, formation=None)
     raise AssertionError("no safe start found")
 
 
@@ -73,8 +74,6 @@ def _random_fleet(seed: int, count: int, sensing_range: float):
 @given(st.integers(0, 10_000), st.integers(2, 10), st.floats(320.0, 420.0))
 def test_random_encounters_stay_safe_and_inside_the_box(seed, count, sensing_range):
     scenario = _random_fleet(seed, count, sensing_range)
-    from dataclasses import replace
-
     scenario = replace(scenario, sim=replace(scenario.sim, duration=30.0))
     result = simulate(scenario, record_every=50)
     summary = summarize(result)
