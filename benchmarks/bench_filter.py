@@ -37,11 +37,10 @@ import time
 import numpy as np
 
 import safewing as sw
+from _timing import best_time
 from safewing.filters import qp
 from safewing.filters.rows import pair_terms, split_rows
 from safewing.sensing import sensed_pairs
-
-from _timing import best_time
 
 LIMITS = sw.FixedWingLimits(v_min=15.0, v_max=25.0, omega_max=math.radians(13.0), zeta_max=3.9)
 RANGE = 350.0
@@ -59,7 +58,6 @@ def make_fleet(rng: np.random.Generator, n_aircraft: int, density: float):
         np.full(n_aircraft, 25.0), rng.uniform(-0.3, 0.3, n_aircraft), np.zeros(n_aircraft)
     ])  # fmt: skip
     return states, u_hat, side
-
 
 
 def main(argv=None) -> int:

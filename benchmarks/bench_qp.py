@@ -24,9 +24,8 @@ import time
 import numba
 import numpy as np
 
-from safewing.filters import qp
-
 from _timing import best_time
+from safewing.filters import qp
 
 LO = np.array([15.0, -np.deg2rad(13.0), -3.9])
 HI = np.array([25.0, np.deg2rad(13.0), 3.9])
@@ -41,13 +40,14 @@ def make_batch(rng: np.random.Generator, n_aircraft: int, max_rows: int):
     A = rng.normal(size=(n_rows, 3)) * np.array([1.0, 100.0, 1.0])
     margin = np.abs(rng.normal(size=n_rows)) * rng.choice([0.0, 0.5, 2.0, 10.0], size=n_rows)
     b = A @ GAMMA - margin
-    u_hat = np.column_stack([
-        rng.uniform(12.0, 28.0, n_aircraft),
-        rng.normal(0.0, 0.3, n_aircraft),
-        rng.normal(0.0, 3.0, n_aircraft),
-    ])
+    u_hat = np.column_stack(
+        [
+            rng.uniform(12.0, 28.0, n_aircraft),
+            rng.normal(0.0, 0.3, n_aircraft),
+            rng.normal(0.0, 3.0, n_aircraft),
+        ]
+    )
     return u_hat, A, b, row_start
-
 
 
 def main(argv=None) -> int:

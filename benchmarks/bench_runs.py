@@ -16,7 +16,11 @@ CASES = [
     ("2 aircraft, head-on", "head-on", []),
     ("20 aircraft, circle", "circle-20", []),
     ("200 aircraft, circle r=1500 m", "circle-200", ["formation.radius=1500"]),
-    ("1000 aircraft, random 15 km box", "random-100", ["formation.count=1000", "formation.size=15000", "formation.min_spacing=330"]),
+    (
+        "1000 aircraft, random 15 km box",
+        "random-100",
+        ["formation.count=1000", "formation.size=15000", "formation.min_spacing=330"],
+    ),
 ]
 
 

@@ -10,7 +10,9 @@ def test_values_and_derivatives():
     np.testing.assert_allclose(sw.Linear(2.0)(h), 2.0 * h)
     step = 1e-6
     for alpha in (sw.Cubic(0.1), sw.Linear(2.0)):
-        np.testing.assert_allclose(alpha.derivative(h), (alpha(h + step) - alpha(h - step)) / (2 * step), rtol=1e-6, atol=1e-8)
+        np.testing.assert_allclose(
+            alpha.derivative(h), (alpha(h + step) - alpha(h - step)) / (2 * step), rtol=1e-6, atol=1e-8
+        )
     assert sw.Cubic().gain == 0.1
 
 

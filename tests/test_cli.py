@@ -18,12 +18,28 @@ def test_help_works_and_exits_zero(capsys):
 def test_run_builtin_circle_writes_a_sane_run_folder(tmp_path, capsys):
     out = tmp_path / "circle"
     assert main(["run", "circle-20", "--out", str(out), "--set", "sim.duration=40"]) == 0
-    for name in ("scenario.toml", "trajectory.npz", "summary.json", "paths.png", "separation.png", "barrier.png", "commands.png"):
+    for name in (
+        "scenario.toml",
+        "trajectory.npz",
+        "summary.json",
+        "paths.png",
+        "separation.png",
+        "barrier.png",
+        "commands.png",
+    ):
         assert (out / name).stat().st_size > 0, name
     summary = json.loads((out / "summary.json").read_text())
     for key in (
-        "min_separation_m", "min_barrier", "separation_violations", "actuator_violations", "fallback_steps",
-        "infeasible_steps", "max_command_step", "steps", "aircraft", "wall_time_s",
+        "min_separation_m",
+        "min_barrier",
+        "separation_violations",
+        "actuator_violations",
+        "fallback_steps",
+        "infeasible_steps",
+        "max_command_step",
+        "steps",
+        "aircraft",
+        "wall_time_s",
     ):
         assert key in summary
     assert summary["min_separation_m"] >= 5.0 and summary["aircraft"] == 20 and summary["steps"] == 8000
@@ -101,15 +117,26 @@ def test_bad_scenario_file_exits_2(tmp_path, capsys):
 def test_unsafe_run_exits_1(tmp_path):
     # h_straight with a 30 m sensor (paper Section III): the head-on pair collides.
     argv = [
-        "run", "head-on", "--out", str(tmp_path / "unsafe"), "--no-plots", "--set", "barrier.kind=straight",
-        "--set", "sensing.range=30", "--set", "sim.duration=12",
+        "run",
+        "head-on",
+        "--out",
+        str(tmp_path / "unsafe"),
+        "--no-plots",
+        "--set",
+        "barrier.kind=straight",
+        "--set",
+        "sensing.range=30",
+        "--set",
+        "sim.duration=12",
     ]
     assert main(argv) == 1
 
 
 def test_single_aircraft_run_writes_valid_json(tmp_path):
     scenario = tmp_path / "one.toml"
-    scenario.write_text("[sim]\nduration = 1.0\n[[aircraft]]\nposition = [0.0, 0.0, 0.0]\nheading_deg = 0.0\ngoal = [100.0, 0.0, 0.0]\n")
+    scenario.write_text(
+        "[sim]\nduration = 1.0\n[[aircraft]]\nposition = [0.0, 0.0, 0.0]\nheading_deg = 0.0\ngoal = [100.0, 0.0, 0.0]\n"
+    )
     out = tmp_path / "one"
     assert main(["run", str(scenario), "--out", str(out), "--no-plots"]) == 0
     text = (out / "summary.json").read_text()

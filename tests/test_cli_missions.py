@@ -14,7 +14,20 @@ pytestmark = pytest.mark.skipif(not MISSIONS.is_dir(), reason="../shared/referen
 
 def test_sensing_mission_runs_safely(tmp_path, capsys):
     out = tmp_path / "sensing"
-    assert main(["run", str(MISSIONS / "barrier_certs_sensing.xml"), "--out", str(out), "--no-plots", "--record-every", "50"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                str(MISSIONS / "barrier_certs_sensing.xml"),
+                "--out",
+                str(out),
+                "--no-plots",
+                "--record-every",
+                "50",
+            ]
+        )
+        == 0
+    )
     summary = json.loads((out / "summary.json").read_text())
     assert summary["aircraft"] == 20 and summary["sensing_range_m"] == 350.0 and summary["steps"] == 24000
     assert summary["min_separation_m"] >= 5.0 and summary["infeasible_steps"] == 0
@@ -45,7 +58,11 @@ def test_converted_toml_reproduces_the_xml_run(tmp_path):
 def test_bad_missions_exit_2(tmp_path, capsys, text, expected):
     path = tmp_path / "bad.xml"
     if text is None:
-        text = (MISSIONS / "barrier_certs.xml").read_text().replace("<calc_type>turn</calc_type>", "<calc_type>spiral</calc_type>")
+        text = (
+            (MISSIONS / "barrier_certs.xml")
+            .read_text()
+            .replace("<calc_type>turn</calc_type>", "<calc_type>spiral</calc_type>")
+        )
     path.write_text(text)
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err

@@ -19,7 +19,9 @@ def test_embedded_paper_curve_matches_the_reference_data():
     with open(SHARED_SWEEP) as handle:
         rows = list(csv.DictReader(handle))
     np.testing.assert_allclose([float(r["sensing_range_m"]) for r in rows], experiments.PAPER_SWEEP_RANGES, atol=1e-4)
-    np.testing.assert_allclose([float(r["min_separation_m"]) for r in rows], experiments.PAPER_SWEEP_SEPARATION, atol=1e-9)
+    np.testing.assert_allclose(
+        [float(r["min_separation_m"]) for r in rows], experiments.PAPER_SWEEP_SEPARATION, atol=1e-9
+    )
 
 
 @pytest.mark.parametrize("index", [0, 4, 24])
@@ -87,10 +89,9 @@ def test_quick_stress_suite_is_safe_with_the_defaults(tmp_path):
 def test_eps_rule_and_its_cap():
     import math
 
-    from safewing.barriers.turn import recommended_eps
-    from conftest import PAPER_LIMITS
-
     import safewing as sw
+    from conftest import PAPER_LIMITS
+    from safewing.barriers.turn import recommended_eps
 
     turn = sw.TurnBarrier(PAPER_LIMITS)
     expected = 50 * 4 * turn.radius * turn.d_safe * PAPER_LIMITS.omega_max * 0.005

@@ -7,11 +7,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import safewing as sw
+from conftest import ISSUE_TOML
 from safewing.metrics import summarize
 from safewing.scenarios import AircraftConfig, load_scenario
 from safewing.sim import SimResult, build_barrier, simulate
-from conftest import ISSUE_TOML
-
 
 
 def test_the_issue_toml_runs_safely(tmp_path):

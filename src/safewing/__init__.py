@@ -5,6 +5,7 @@ sensor-compatible transform of Squires et al. (ICRA 2021) that keeps the safety 
 range-limited sensor, and decentralised quadratic-program safety filters.
 """
 
+from . import filters
 from .alpha import Cubic, Linear
 from .barriers import (
     ManeuverBarrier,
@@ -15,9 +16,8 @@ from .barriers import (
     lie_derivative,
 )
 from .dynamics import FixedWingLimits, step
-from . import filters
-from .filters import SafetyFilter
 from .errors import ParameterError, SafewingError, ScenarioError, SensingRangeError
+from .filters import SafetyFilter
 
 __version__ = "0.1.0"
 
@@ -25,7 +25,6 @@ __all__ = [
     "Cubic",
     "FixedWingLimits",
     "Linear",
-    "filters",
     "ManeuverBarrier",
     "PairBarrier",
     "ParameterError",
@@ -36,6 +35,7 @@ __all__ = [
     "SensorCompatible",
     "StraightBarrier",
     "TurnBarrier",
+    "filters",
     "lie_derivative",
     "step",
 ]

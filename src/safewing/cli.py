@@ -26,7 +26,7 @@ EXIT_OK, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit code 2."""
 
-    def error(self, message: str):  # noqa: D401 - argparse API
+    def error(self, message: str):
         raise _UsageError(f"{self.prog}: {message}")
 
 
@@ -207,8 +207,13 @@ def run_grid(source: str, base: list[str], grids: list[tuple[str, list]], author
 
 
 SWEEP_COLUMNS = (
-    "min_separation_m", "min_barrier", "pairs_below_d_safe", "fallback_steps", "infeasible_steps",
-    "actuator_violations", "wall_time_s",
+    "min_separation_m",
+    "min_barrier",
+    "pairs_below_d_safe",
+    "fallback_steps",
+    "infeasible_steps",
+    "actuator_violations",
+    "wall_time_s",
 )
 
 
@@ -223,10 +228,14 @@ def cmd_sweep(args) -> int:
     keys = [key for key, _ in grids]
     with open(out / "sweep.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
-        writer.writerow(keys + list(SWEEP_COLUMNS) + ["max_command_step_v", "max_command_step_omega", "max_command_step_zeta"])
+        writer.writerow(
+            keys + list(SWEEP_COLUMNS) + ["max_command_step_v", "max_command_step_omega", "max_command_step_zeta"]
+        )
         for point, summary in zip(points, summaries):
             steps = summary["max_command_step"]
-            writer.writerow(list(point) + [summary[c] for c in SWEEP_COLUMNS] + [steps["v"], steps["omega"], steps["zeta"]])
+            writer.writerow(
+                list(point) + [summary[c] for c in SWEEP_COLUMNS] + [steps["v"], steps["omega"], steps["zeta"]]
+            )
     fig = Figure(figsize=(6, 4), layout="constrained")
     ax = fig.subplots()
     x = [point[0] for point in points]
@@ -269,9 +278,17 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_args(p):
-        p.add_argument("scenario", help="a scenario .toml file, a built-in name (safewing list) or a SCRIMMAGE mission .xml")
-        p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key, e.g. sensing.range=350")
-        p.add_argument("--authors-delta", action="store_true", help="missions: pass delta through the authors' degrees-to-radians conversion")
+        p.add_argument(
+            "scenario", help="a scenario .toml file, a built-in name (safewing list) or a SCRIMMAGE mission .xml"
+        )
+        p.add_argument(
+            "--set", action="append", default=[], metavar="KEY=VALUE", help="override a key, e.g. sensing.range=350"
+        )
+        p.add_argument(
+            "--authors-delta",
+            action="store_true",
+            help="missions: pass delta through the authors' degrees-to-radians conversion",
+        )
 
     p = sub.add_parser("run", help="run a scenario and write its run folder")
     scenario_args(p)

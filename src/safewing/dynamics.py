@@ -51,9 +51,7 @@ class FixedWingLimits:
         for name in ("v_min", "v_max", "omega_max", "zeta_max"):
             object.__setattr__(self, name, _validate.positive(name, getattr(self, name)))
         if self.v_min >= self.v_max:
-            raise ParameterError(
-                f"v_min: expected a value below v_max = {self.v_max!r}, got {self.v_min!r}"
-            )
+            raise ParameterError(f"v_min: expected a value below v_max = {self.v_max!r}, got {self.v_min!r}")
 
     @property
     def lower(self) -> np.ndarray:
@@ -79,9 +77,7 @@ def state_derivative(states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
     """Right-hand side of eq. 1, ``(..., 4)`` from states ``(..., 4)`` and inputs ``(..., 3)``."""
     theta = states[..., THETA]
     v = inputs[..., V]
-    return np.stack(
-        [v * np.cos(theta), v * np.sin(theta), inputs[..., OMEGA], inputs[..., ZETA]], axis=-1
-    )
+    return np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., OMEGA], inputs[..., ZETA]], axis=-1)
 
 
 def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:

@@ -17,20 +17,48 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-
 #: The authors' sweep ranges: linspace(318.4088 + 0.25, 318.4088 + 10.25, 25), with their
 #: sign-slipped R_min = 4 r + sqrt(D_s^2 - 4 delta) = 318.40880941 m as the base.
 AUTHORS_R_MIN = 318.40880941045106
 PAPER_SWEEP_RANGES = tuple(float(r) for r in np.linspace(AUTHORS_R_MIN + 0.25, AUTHORS_R_MIN + 10.25, 25))
 #: Minimum separation of the paper's Fig. 4 at those ranges (read off the figure's plot data), m.
 PAPER_SWEEP_SEPARATION = (
-    5.1809, 5.5437, 5.8268, 6.0469, 6.2149, 6.3480, 6.4567, 6.5462, 6.6165, 6.6690, 6.7086, 6.7385,
-    6.7606, 6.7775, 6.7895, 6.7987, 6.8058, 6.8112, 6.8154, 6.8186, 6.8210, 6.8228, 6.8241, 6.8250,
+    5.1809,
+    5.5437,
+    5.8268,
+    6.0469,
+    6.2149,
+    6.3480,
+    6.4567,
+    6.5462,
+    6.6165,
+    6.6690,
+    6.7086,
+    6.7385,
+    6.7606,
+    6.7775,
+    6.7895,
+    6.7987,
+    6.8058,
+    6.8112,
+    6.8154,
+    6.8186,
+    6.8210,
+    6.8228,
+    6.8241,
+    6.8250,
     6.8255,
 )
 SWEEP_COLUMNS = (
-    "sensing_range_m", "min_separation_m", "min_barrier", "max_command_step_v", "max_command_step_omega",
-    "paper_min_separation_m", "difference_m", "plain_turn_min_separation_m", "plain_turn_max_command_step_omega",
+    "sensing_range_m",
+    "min_separation_m",
+    "min_barrier",
+    "max_command_step_v",
+    "max_command_step_omega",
+    "paper_min_separation_m",
+    "difference_m",
+    "plain_turn_min_separation_m",
+    "plain_turn_max_command_step_omega",
 )
 
 
@@ -73,7 +101,9 @@ def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, workers: int | None = No
     x = [row["sensing_range_m"] for row in rows]
     ax.plot(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, "s", mfc="none", color="k", ms=6, label="paper (Fig. 4)")
     ax.plot(x, [row["min_separation_m"] for row in rows], "o-", ms=3, label="safewing, h~ (sensor compatible)")
-    ax.plot(x, [row["plain_turn_min_separation_m"] for row in rows], "^-", ms=3, label="safewing, plain h_turn within range")
+    ax.plot(
+        x, [row["plain_turn_min_separation_m"] for row in rows], "^-", ms=3, label="safewing, plain h_turn within range"
+    )
     ax.axhline(unlimited["min_separation_m"], color="tab:green", ls=":", label="safewing, unlimited sensing")
     ax.axvline(r_min, color="tab:green", ls="--", lw=0.8, label=f"R_min = {r_min:.4f} m")
     ax.axhline(5.0, color="red", ls="--", lw=0.8, label="D_s")
@@ -171,17 +201,33 @@ def _example1(out: Path) -> dict:
     from .sim import build_alpha, simulate
 
     sensing_range = 350.0
-    base = _scenario("head-on", [((0, 0, 0), 0.0, (0, 0, 0)), ((1, 0, 0), 0.0, (0, 0, 0))], [
-        "barrier.kind=straight", "barrier.sensor_compatible=false", f"sensing.range={sensing_range}", "sim.duration=40.0",
-    ])
+    base = _scenario(
+        "head-on",
+        [((0, 0, 0), 0.0, (0, 0, 0)), ((1, 0, 0), 0.0, (0, 0, 0))],
+        [
+            "barrier.kind=straight",
+            "barrier.sensor_compatible=false",
+            f"sensing.range={sensing_range}",
+            "sim.duration=40.0",
+        ],
+    )
     limits = base.vehicle
     omega = 0.9 * limits.omega_max
     v1, v2 = 16.0, 16.16  # the fleet speeds of h_straight for aircraft 0 and 1
     r1, r2 = v1 / omega, v2 / omega
-    scenario = _scenario("head-on", [
-        ((r1 + sensing_range / 2, r1, 0.0), -math.pi / 2, (-500.0, 0.0, 0.0)),
-        ((-r2 - sensing_range / 2, r2, 0.0), -math.pi / 2, (500.0, 0.0, 0.0)),
-    ], ["barrier.kind=straight", "barrier.sensor_compatible=false", f"sensing.range={sensing_range}", "sim.duration=40.0"])
+    scenario = _scenario(
+        "head-on",
+        [
+            ((r1 + sensing_range / 2, r1, 0.0), -math.pi / 2, (-500.0, 0.0, 0.0)),
+            ((-r2 - sensing_range / 2, r2, 0.0), -math.pi / 2, (500.0, 0.0, 0.0)),
+        ],
+        [
+            "barrier.kind=straight",
+            "barrier.sensor_compatible=false",
+            f"sensing.range={sensing_range}",
+            "sim.duration=40.0",
+        ],
+    )
     controller = _CircleThenStraight([v1, v2], [-omega, omega], [math.pi, 0.0])
     barrier = StraightBarrier(scenario.barrier.d_safe, fleet_speeds=np.array([v1, v2]))
     filt = SafetyFilter(barrier, build_alpha(scenario), limits, sensing_range=sensing_range)
@@ -220,12 +266,26 @@ def _example2(out: Path) -> dict:
     results, numbers = {}, {"plain_range_m": plain_range, "compatible_range_m": compatible_range}
     for label, barrier, sensing_range, start in (
         ("plain h_turn", turn, plain_range, half),
-        ("h~", SensorCompatible(turn, sensing_range=compatible_range, beta=0.5), compatible_range, compatible_range / 2 + gap),
+        (
+            "h~",
+            SensorCompatible(turn, sensing_range=compatible_range, beta=0.5),
+            compatible_range,
+            compatible_range / 2 + gap,
+        ),
     ):
-        scenario = _scenario("head-on", [
-            ((start, 0.0, 0.0), -math.pi, (-start - 500.0, 0.0, 0.0)),
-            ((-start, 0.0, 0.0), 0.0, (start + 500.0, 0.0, 0.0)),
-        ], [f"sensing.range={sensing_range}", "sim.duration=15.0", "barrier.margin=0.0", "barrier.sensor_compatible=false"])
+        scenario = _scenario(
+            "head-on",
+            [
+                ((start, 0.0, 0.0), -math.pi, (-start - 500.0, 0.0, 0.0)),
+                ((-start, 0.0, 0.0), 0.0, (start + 500.0, 0.0, 0.0)),
+            ],
+            [
+                f"sensing.range={sensing_range}",
+                "sim.duration=15.0",
+                "barrier.margin=0.0",
+                "barrier.sensor_compatible=false",
+            ],
+        )
         filt = SafetyFilter(barrier, build_alpha(scenario), limits, sensing_range=sensing_range)
         from .controllers import HeadingController
 
@@ -254,7 +314,9 @@ def _example_figure(path: Path, results: dict, title: str, commands: bool = Fals
         if commands:
             axes[1].plot(t, result.u_safe[:, 0, 1], lw=1.0, label=f"{label}: omega of aircraft 0")
         else:
-            axes[1].plot(np.arange(len(result.min_separation)) * result.scenario.sim.dt, result.min_separation, label=label)
+            axes[1].plot(
+                np.arange(len(result.min_separation)) * result.scenario.sim.dt, result.min_separation, label=label
+            )
     axes[0].set_aspect("equal", adjustable="datalim")
     axes[0].legend(fontsize=7)
     axes[0].set_title(title)
@@ -292,9 +354,16 @@ def write_report(out: Path, sweep=None, twenty_numbers=None, example_numbers=Non
             )
         lines.append("")
     if twenty_numbers:
-        lines += ["## Twenty aircraft, 1500 m circle, 120 s", "", "| sensing | min separation [m] | min barrier | infeasible | fallback |", "|---|---|---|---|---|"]
+        lines += [
+            "## Twenty aircraft, 1500 m circle, 120 s",
+            "",
+            "| sensing | min separation [m] | min barrier | infeasible | fallback |",
+            "|---|---|---|---|---|",
+        ]
         for label, s in twenty_numbers.items():
-            lines.append(f"| {label} | {s['min_separation_m']:.3f} | {s['min_barrier']:.4f} | {s['infeasible_steps']} | {s['fallback_steps']} |")
+            lines.append(
+                f"| {label} | {s['min_separation_m']:.3f} | {s['min_barrier']:.4f} | {s['infeasible_steps']} | {s['fallback_steps']} |"
+            )
         lines += ["", "The paper reports that all vehicles keep safe distances (no number is given).", ""]
     if example_numbers:
         e1, e2 = example_numbers["example1"], example_numbers["example2"]
@@ -368,7 +437,9 @@ def add_commands(sub) -> None:
     p = sub.add_parser("stress", help="the discrete-time stress suite: dense traffic, converging circles, loitering")
     p.add_argument("--out", required=True)
     p.add_argument("--quick", action="store_true", help="the CI subset")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override every case, e.g. barrier.eps=100")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override every case, e.g. barrier.eps=100"
+    )
     p.add_argument("--workers", type=int, default=None)
     p.set_defaults(func=cmd_stress)
 
@@ -384,24 +455,88 @@ def add_commands(sub) -> None:
 #: their goals, several seeds. ``quick`` is the CI subset.
 STRESS_CASES = {
     "full": [
-        *[(f"random-100 seed {s}", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}"]) for s in (1, 2, 3)],
+        *[
+            (
+                f"random-100 seed {s}",
+                "random-100",
+                ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}"],
+            )
+            for s in (1, 2, 3)
+        ],
         # The same traffic with a nominal that does not chatter by itself (the point controller's
         # heading gain k * distance / l saturates the turn rate at long range in discrete time).
-        *[(f"random-100 heading-nominal seed {s}", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=120", f"sim.seed={s}", "nominal.kind=heading", "nominal.gain=0.5"]) for s in (1, 2)],
-        *[(f"circle-{n} seed {s}", f"circle-{n}", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", f"sim.seed={s}"]) for n in (50, 100) for s in (1, 2)],
-        ("circle-200 seed 1", "circle-200", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", "sim.seed=1"]),
+        *[
+            (
+                f"random-100 heading-nominal seed {s}",
+                "random-100",
+                [
+                    "formation.size=4000",
+                    "formation.min_spacing=330",
+                    "sim.duration=120",
+                    f"sim.seed={s}",
+                    "nominal.kind=heading",
+                    "nominal.gain=0.5",
+                ],
+            )
+            for s in (1, 2)
+        ],
+        *[
+            (
+                f"circle-{n} seed {s}",
+                f"circle-{n}",
+                ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", f"sim.seed={s}"],
+            )
+            for n in (50, 100)
+            for s in (1, 2)
+        ],
+        (
+            "circle-200 seed 1",
+            "circle-200",
+            ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=150", "sim.seed=1"],
+        ),
     ],
     "quick": [
-        ("random-100 seed 1", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1"]),
-        ("random-100 heading-nominal seed 1", "random-100", ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1", "nominal.kind=heading", "nominal.gain=0.5"]),
-        ("circle-50 seed 1", "circle-50", ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]),
+        (
+            "random-100 seed 1",
+            "random-100",
+            ["formation.size=4000", "formation.min_spacing=330", "sim.duration=40", "sim.seed=1"],
+        ),
+        (
+            "random-100 heading-nominal seed 1",
+            "random-100",
+            [
+                "formation.size=4000",
+                "formation.min_spacing=330",
+                "sim.duration=40",
+                "sim.seed=1",
+                "nominal.kind=heading",
+                "nominal.gain=0.5",
+            ],
+        ),
+        (
+            "circle-50 seed 1",
+            "circle-50",
+            ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"],
+        ),
     ],
 }
 STRESS_COLUMNS = (
-    "case", "aircraft", "steps", "min_separation_m", "pairs_below_d_safe", "min_barrier", "infeasible_steps",
-    "fallback_steps", "max_command_step_v", "max_command_step_omega", "max_command_step_zeta",
-    "bound_flips_omega", "filter_bound_flips_omega", "longest_flip_streak_omega",
-    "longest_filter_flip_streak_omega", "wall_time_s",
+    "case",
+    "aircraft",
+    "steps",
+    "min_separation_m",
+    "pairs_below_d_safe",
+    "min_barrier",
+    "infeasible_steps",
+    "fallback_steps",
+    "max_command_step_v",
+    "max_command_step_omega",
+    "max_command_step_zeta",
+    "bound_flips_omega",
+    "filter_bound_flips_omega",
+    "longest_flip_streak_omega",
+    "longest_filter_flip_streak_omega",
+    "wall_time_s",
 )
 
 
@@ -418,9 +553,13 @@ def stress(out: Path, quick: bool = False, overrides=(), workers: int | None = N
     for (label, _, _), s in zip(cases, summaries):
         rows.append(
             {
-                "case": label, "aircraft": s["aircraft"], "steps": s["steps"],
-                "min_separation_m": s["min_separation_m"], "pairs_below_d_safe": s["pairs_below_d_safe"],
-                "min_barrier": s["min_barrier"], "infeasible_steps": s["infeasible_steps"],
+                "case": label,
+                "aircraft": s["aircraft"],
+                "steps": s["steps"],
+                "min_separation_m": s["min_separation_m"],
+                "pairs_below_d_safe": s["pairs_below_d_safe"],
+                "min_barrier": s["min_barrier"],
+                "infeasible_steps": s["infeasible_steps"],
                 "fallback_steps": s["fallback_steps"],
                 **{f"max_command_step_{k}": v for k, v in s["max_command_step"].items()},
                 "bound_flips_omega": s["bound_flips"]["omega"],
@@ -442,7 +581,11 @@ def stress(out: Path, quick: bool = False, overrides=(), workers: int | None = N
         "|" + "---|" * len(STRESS_COLUMNS),
     ]
     for row in rows:
-        lines.append("| " + " | ".join(f"{row[c]:.4g}" if isinstance(row[c], float) else str(row[c]) for c in STRESS_COLUMNS) + " |")
+        lines.append(
+            "| "
+            + " | ".join(f"{row[c]:.4g}" if isinstance(row[c], float) else str(row[c]) for c in STRESS_COLUMNS)
+            + " |"
+        )
     (out / "stress.md").write_text("\n".join(lines) + "\n")
     return rows
 
@@ -454,8 +597,20 @@ def cmd_stress(args) -> int:
 
 
 DIAGNOSIS_COLUMNS = (
-    "step", "t_s", "distance_m", "h", "amplitude_m2", "heading_difference_deg", "a_omega_i", "a_omega_j",
-    "omega_i", "omega_j", "v_i", "v_j", "status_i", "status_j",
+    "step",
+    "t_s",
+    "distance_m",
+    "h",
+    "amplitude_m2",
+    "heading_difference_deg",
+    "a_omega_i",
+    "a_omega_j",
+    "omega_i",
+    "omega_j",
+    "v_i",
+    "v_j",
+    "status_i",
+    "status_j",
 )
 
 
@@ -500,10 +655,24 @@ def diagnose(source: str, overrides, out: Path, window_s: float = 3.0) -> dict:
     heading = np.degrees(np.arctan2(np.sin(x1[:, 2] - x2[:, 2]), np.cos(x1[:, 2] - x2[:, 2])))
     u = result.u_safe[steps]
     status = result.status[steps]
-    table = np.column_stack([
-        steps, steps * dt, np.linalg.norm(positions(x1) - positions(x2), axis=1), h, amplitude, heading,
-        a1[:, 1], a2[:, 1], u[:, i, 1], u[:, j, 1], u[:, i, 0], u[:, j, 0], status[:, i], status[:, j],
-    ])
+    table = np.column_stack(
+        [
+            steps,
+            steps * dt,
+            np.linalg.norm(positions(x1) - positions(x2), axis=1),
+            h,
+            amplitude,
+            heading,
+            a1[:, 1],
+            a2[:, 1],
+            u[:, i, 1],
+            u[:, j, 1],
+            u[:, i, 0],
+            u[:, j, 0],
+            status[:, i],
+            status[:, j],
+        ]
+    )
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "diagnosis.csv", "w", newline="") as handle:
         writer = csv.writer(handle)
@@ -535,7 +704,9 @@ def diagnose(source: str, overrides, out: Path, window_s: float = 3.0) -> dict:
     axes[0].axhline(d_safe, color="red", ls="--", lw=0.8, label="D_s")
     axes[0].axhline(0.0, color="k", lw=0.5)
     axes[0].legend(fontsize=7)
-    axes[0].set_title(f"{scenario.name}: aircraft {i} and {j}, {'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s")
+    axes[0].set_title(
+        f"{scenario.name}: aircraft {i} and {j}, {'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s"
+    )
     axes[1].semilogy(t, np.maximum(amplitude, 1e-6))
     axes[1].set_ylabel("|X + iY| [m^2]")
     axes[2].plot(t, a1[:, 1], lw=0.8, label=f"dh/dtheta, aircraft {i}")

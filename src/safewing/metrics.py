@@ -55,7 +55,9 @@ def summarize(result: SimResult) -> dict:
         "max_command_step": per_component(stats["max_command_step"]),
         "bound_flips": {k: int(v) for k, v in per_component(stats["bound_flips"]).items()},
         "filter_bound_flips": {k: int(v) for k, v in per_component(stats["filter_bound_flips"]).items()},
-        "longest_filter_flip_streak": {k: int(v) for k, v in per_component(stats["longest_filter_flip_streak"]).items()},
+        "longest_filter_flip_streak": {
+            k: int(v) for k, v in per_component(stats["longest_filter_flip_streak"]).items()
+        },
         "longest_flip_streak": {k: int(v) for k, v in per_component(stats["longest_flip_streak"]).items()},
         "wall_time_s": round(float(result.wall_time_s), 3),
     }

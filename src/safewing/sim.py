@@ -28,8 +28,8 @@ from .controllers import HeadingController, PointController
 from .dynamics import step
 from .errors import ParameterError
 from .filters import FALLBACK, INFEASIBLE, OPTIMAL, SafetyFilter
-from .sensing import nearest_distance
 from .scenarios import Scenario
+from .sensing import nearest_distance
 
 Controller = Callable[[float, np.ndarray, np.ndarray], np.ndarray]
 
@@ -124,8 +124,15 @@ class SimResult:
     wall_time_s: float = 0.0
 
     ARRAYS = (
-        "times", "states", "u_nominal", "u_safe", "status", "min_separation", "min_barrier",
-        "neighbours", "sensed_pairs",
+        "times",
+        "states",
+        "u_nominal",
+        "u_safe",
+        "status",
+        "min_separation",
+        "min_barrier",
+        "neighbours",
+        "sensed_pairs",
     )
 
     def save(self, path: str | Path) -> None:
@@ -141,7 +148,7 @@ class SimResult:
         )
 
     @classmethod
-    def load(cls, path: str | Path, scenario: Scenario) -> "SimResult":
+    def load(cls, path: str | Path, scenario: Scenario) -> SimResult:
         """Read a result written by :meth:`save` (the scenario comes from ``scenario.toml``)."""
         with np.load(path) as data:
             arrays = {name: data[name] for name in cls.ARRAYS}

@@ -2,11 +2,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PAPER_LIMITS, finite_difference, random_pairs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import safewing as sw
+from conftest import PAPER_LIMITS, finite_difference, random_pairs
 
 
 def test_refuses_ranges_at_or_below_r_min(turn):
@@ -67,8 +67,13 @@ def test_lemma3_alpha2_dominates_alpha_on_the_band(turn, alpha):
 
 @settings(max_examples=300, deadline=None)
 @given(
-    st.floats(-400, 400), st.floats(-400, 400), st.floats(-7, 7), st.floats(-20, 20),
-    st.floats(-7, 7), st.floats(318.5, 600), st.floats(0.05, 0.95),
+    st.floats(-400, 400),
+    st.floats(-400, 400),
+    st.floats(-7, 7),
+    st.floats(-20, 20),
+    st.floats(-7, 7),
+    st.floats(318.5, 600),
+    st.floats(0.05, 0.95),
 )
 def test_h_tilde_below_h_and_equal_below_beta_xi(px, py, th1, pz, th2, sensing_range, beta):
     turn = sw.TurnBarrier(PAPER_LIMITS)

@@ -1,8 +1,8 @@
 import numpy as np
 import pytest
-from conftest import finite_difference, random_pairs
 
 import safewing as sw
+from conftest import finite_difference, random_pairs
 from safewing.barriers import straight_reference
 
 

@@ -2,11 +2,11 @@ import math
 
 import numpy as np
 import pytest
-from conftest import PAPER_LIMITS, finite_difference, random_pairs
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import safewing as sw
+from conftest import PAPER_LIMITS, finite_difference, random_pairs
 from safewing.barriers import turn_reference
 
 
@@ -146,9 +146,7 @@ def test_xi_is_a_lower_bound_outside_range_brute_force(eps):
     assert worst >= xi
     if eps == 0.0:
         assert worst - xi < 0.05  # the bound is tight for the paper's barrier
-    assert turn.min_sensing_range() == pytest.approx(
-        4 * turn.radius + math.sqrt(turn.d_safe**2 + 4 * turn.delta + eps)
-    )
+    assert turn.min_sensing_range() == pytest.approx(4 * turn.radius + math.sqrt(turn.d_safe**2 + 4 * turn.delta + eps))
 
 
 def test_sinusoid_components_give_the_barrier(turn):

@@ -109,9 +109,7 @@ def assert_matches_reference(problem, lo, hi, *, atol=1e-6, kkt_tol=KKT_TOL):
 @pytest.mark.parametrize("seed", range(4))
 def test_random_generic_problems_match_clarabel(seed):
     rng = np.random.default_rng(seed)
-    problem = random_feasible_batch(
-        rng, 600, UNIT_LO, UNIT_HI, 12, row_scales=(0.01, 1.0, 100.0), min_slack=1e-3
-    )
+    problem = random_feasible_batch(rng, 600, UNIT_LO, UNIT_HI, 12, row_scales=(0.01, 1.0, 100.0), min_slack=1e-3)
     sol, _ = assert_matches_reference(problem, UNIT_LO, UNIT_HI)
     # the family really exercises the solver: most aircraft end constrained, some with 3 active
     assert np.mean(sol.status == OPTIMAL) > 0.75
@@ -138,11 +136,13 @@ def barrier_like_batch(rng, n_aircraft, max_rows):
     n_rows = counts.sum()
     A = rng.normal(size=(n_rows, 3)) * np.array([1.0, 100.0, 1.0])
     b = A @ gamma - np.abs(rng.normal(size=n_rows)) * rng.choice([0.0, 0.1, 1.0, 10.0], size=n_rows)
-    u_hat = np.column_stack([
-        rng.uniform(10.0, 30.0, n_aircraft),
-        rng.normal(0.0, 0.3, n_aircraft),
-        rng.normal(0.0, 3.0, n_aircraft),
-    ])
+    u_hat = np.column_stack(
+        [
+            rng.uniform(10.0, 30.0, n_aircraft),
+            rng.normal(0.0, 0.3, n_aircraft),
+            rng.normal(0.0, 3.0, n_aircraft),
+        ]
+    )
     row_start = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
     return u_hat, A, b, row_start
 
@@ -247,9 +247,7 @@ def test_no_rows_gives_the_clip_of_u_hat_exactly():
     inside = np.all((u_hat >= UNIT_LO) & (u_hat <= UNIT_HI), axis=1)
     assert inside.any() and not inside.all()
     np.testing.assert_array_equal(sol.status, np.where(inside, UNCONSTRAINED, OPTIMAL))
-    np.testing.assert_array_equal(
-        sol.box_active, np.where(u_hat < UNIT_LO, -1, np.where(u_hat > UNIT_HI, 1, 0))
-    )
+    np.testing.assert_array_equal(sol.box_active, np.where(u_hat < UNIT_LO, -1, np.where(u_hat > UNIT_HI, 1, 0)))
 
 
 def test_unconstrained_case_is_bit_for_bit_in_a_batch():

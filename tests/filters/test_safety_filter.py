@@ -121,11 +121,7 @@ def row_margins(rows, u) -> np.ndarray:
 def pair_margins(terms, u) -> np.ndarray:
     """The full pair condition ``a_ij.u_i + a_ji.u_j + alpha(h_ij)`` of every pair, (P,)."""
     i, j = terms.pairs[:, 0], terms.pairs[:, 1]
-    return (
-        np.einsum("pk,pk->p", terms.a_first, u[i])
-        + np.einsum("pk,pk->p", terms.a_second, u[j])
-        + terms.alpha
-    )
+    return np.einsum("pk,pk->p", terms.a_first, u[i]) + np.einsum("pk,pk->p", terms.a_second, u[j]) + terms.alpha
 
 
 def in_box(u) -> np.ndarray:
@@ -889,9 +885,7 @@ def test_unlimited_range_senses_every_pair(count):
 
 
 def test_sensing_uses_three_dimensional_distance_and_includes_the_boundary():
-    states = np.array(
-        [[0.0, 0.0, 0.0, 0.0], [350.0, 0.0, 1.0, 0.0], [0.0, 0.0, 2.0, 350.0], [300.0, 0.0, 0.0, 200.0]]
-    )
+    states = np.array([[0.0, 0.0, 0.0, 0.0], [350.0, 0.0, 1.0, 0.0], [0.0, 0.0, 2.0, 350.0], [300.0, 0.0, 0.0, 200.0]])
     # 0-1 and 0-2 exactly at R; 0-3 at 360.6 m (within R in the plane, not in 3-D).
     # 1-3 at 206.2 m, 2-3 at 335.4 m, 1-2 at 495.0 m.
     np.testing.assert_array_equal(sensed_pairs(states, 350.0), [[0, 1], [0, 2], [1, 3], [2, 3]])

@@ -15,7 +15,9 @@ SCALE = LIMITS.upper - LIMITS.lower
 
 def dense_fleet(seed, count=25, side=500.0):
     rng = np.random.default_rng(seed)
-    states = np.column_stack([rng.uniform(0, side, (count, 2)), rng.uniform(-np.pi, np.pi, count), rng.uniform(-20, 20, count)])
+    states = np.column_stack(
+        [rng.uniform(0, side, (count, 2)), rng.uniform(-np.pi, np.pi, count), rng.uniform(-20, 20, count)]
+    )
     u_hat = np.column_stack([rng.uniform(-40, 60, count), rng.uniform(-3, 3, count), rng.uniform(-8, 8, count)])
     return states, u_hat
 
@@ -26,7 +28,9 @@ def test_range_weights_solve_the_scaled_qp_exactly(seed):
     filt = sw.SafetyFilter(SAFE, sw.Cubic(0.1), LIMITS, weights="range")
     out = filt(states, u_hat)
     rows = out.rows
-    reference = qp.solve_reference(u_hat / SCALE, LIMITS.lower / SCALE, LIMITS.upper / SCALE, rows.A * SCALE, rows.b, rows.row_start)
+    reference = qp.solve_reference(
+        u_hat / SCALE, LIMITS.lower / SCALE, LIMITS.upper / SCALE, rows.A * SCALE, rows.b, rows.row_start
+    )
     solved = reference.status <= qp.OPTIMAL
     assert solved.mean() > 0.9
     np.testing.assert_allclose(out.u[solved], reference.u[solved] * SCALE, atol=2e-4 * SCALE.max())

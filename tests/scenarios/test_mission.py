@@ -39,7 +39,14 @@ def test_sensing_mission_is_the_twenty_vehicle_run():
     assert scenario.vehicle == FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
     b = scenario.barrier
     assert (b.kind, b.d_safe, b.delta, b.margin, b.sigma, b.beta, b.eps, b.sensor_compatible) == (
-        "turn", 5.0, 0.01, 0.1, 1.0, 0.5, 0.0, True,
+        "turn",
+        5.0,
+        0.01,
+        0.1,
+        1.0,
+        0.5,
+        0.0,
+        True,
     )
     assert b.straight_speed_offset == 0.01
     assert (scenario.alpha.kind, scenario.alpha.gain) == ("cubic", 0.1)
@@ -124,10 +131,12 @@ def test_entity_overrides_entity_common(tmp_path):
     path = edited(
         tmp_path,
         HEAD_ON,
-        ('<entity entity_common="fixed_wing">\n    <x>-200.00</x>',
-         '<entity entity_common="fixed_wing">\n    <controller param_common="params" gain="0.2" l="2">'
-         'UnicycleControllerPoint</controller>\n    <controller param_common="params">UnicycleControllerBarrier'
-         '</controller>\n    <x>-200.00</x>'),
+        (
+            '<entity entity_common="fixed_wing">\n    <x>-200.00</x>',
+            '<entity entity_common="fixed_wing">\n    <controller param_common="params" gain="0.2" l="2">'
+            'UnicycleControllerPoint</controller>\n    <controller param_common="params">UnicycleControllerBarrier'
+            "</controller>\n    <x>-200.00</x>",
+        ),
     )
     with pytest.raises(ScenarioError, match="UnicycleControllerPoint gains"):
         load_mission(path)  # entity 2 keeps the common gains: the two entities disagree
@@ -158,8 +167,14 @@ def test_malformed_xml(tmp_path):
 @pytest.mark.parametrize(
     "replacement, pattern",
     [
-        (('<run dt="0.005" enable_gui="true" end="20.0" network_gui="false" start="0.0" start_paused="true" '
-          'time_warp="2" window_height="1026" window_width="1824" />', ""), r"<run>"),
+        (
+            (
+                '<run dt="0.005" enable_gui="true" end="20.0" network_gui="false" start="0.0" start_paused="true" '
+                'time_warp="2" window_height="1026" window_width="1824" />',
+                "",
+            ),
+            r"<run>",
+        ),
         (('end="20.0"', ""), r"<run>.*'end'"),
         (("<x>-200.00</x>", ""), r"<entity> 1: missing required tag <x>"),
         (("<x>200.00</x>", "<x>east</x>"), r"<entity> 2 <x>: expected a number, got 'east'"),
@@ -167,34 +182,83 @@ def test_malformed_xml(tmp_path):
         (("<calc_type>turn</calc_type>", ""), r"missing required parameter <calc_type>"),
         (("<is_3d>True</is_3d>", "<is_3d>False</is_3d>"), r"<is_3d> false: 2-D missions are not supported"),
         (("<count>1</count>", "<count>3</count>"), r"<count> 3 is not supported"),
-        (("<enable_robustness>false</enable_robustness>", "<enable_robustness>true</enable_robustness>"),
-         r"<enable_robustness> true is not supported"),
-        (("<clamp_actuators>False</clamp_actuators>", "<clamp_actuators>True</clamp_actuators>"),
-         r"<clamp_actuators> true is not supported"),
-        (("<centralized>True</centralized>", "<centralized>maybe</centralized>"), r"<centralized>: expected true or false"),
-        (('<controller param_common="params">UnicycleControllerBarrier</controller>',
-          '<controller param_common="params">SingleIntegratorControllerBarrier</controller>'),
-         r"<controller> 'SingleIntegratorControllerBarrier' is not supported"),
-        (('<motion_model param_common="params">Unicycle</motion_model>', "<motion_model>SingleIntegrator</motion_model>"),
-         r"<motion_model> 'SingleIntegrator' is not supported"),
-        (('exit_on_reaching_wpt="false" gain="1" wpt="200.0', 'exit_on_reaching_wpt="true" gain="1" wpt="200.0'),
-         r"exit_on_reaching_wpt true is not supported"),
+        (
+            ("<enable_robustness>false</enable_robustness>", "<enable_robustness>true</enable_robustness>"),
+            r"<enable_robustness> true is not supported",
+        ),
+        (
+            ("<clamp_actuators>False</clamp_actuators>", "<clamp_actuators>True</clamp_actuators>"),
+            r"<clamp_actuators> true is not supported",
+        ),
+        (
+            ("<centralized>True</centralized>", "<centralized>maybe</centralized>"),
+            r"<centralized>: expected true or false",
+        ),
+        (
+            (
+                '<controller param_common="params">UnicycleControllerBarrier</controller>',
+                '<controller param_common="params">SingleIntegratorControllerBarrier</controller>',
+            ),
+            r"<controller> 'SingleIntegratorControllerBarrier' is not supported",
+        ),
+        (
+            (
+                '<motion_model param_common="params">Unicycle</motion_model>',
+                "<motion_model>SingleIntegrator</motion_model>",
+            ),
+            r"<motion_model> 'SingleIntegrator' is not supported",
+        ),
+        (
+            ('exit_on_reaching_wpt="false" gain="1" wpt="200.0', 'exit_on_reaching_wpt="true" gain="1" wpt="200.0'),
+            r"exit_on_reaching_wpt true is not supported",
+        ),
         (('wpt="200.0,-2.4492935982947064e-14,0"', 'wpt="200.0,0"'), r"wpt expected 3 comma-separated numbers"),
         (("<variance_x>0</variance_x>", "<variance_x>10</variance_x>"), r"<variance_x> 10 \(random initial position\)"),
         (("<seed>1</seed>", "<seed>1</seed><wind>5</wind>"), r"<wind> is not known"),
         (("<d>0.001</d>", "<d>0.001</d><gravity>9.8</gravity>"), r"parameter <gravity> is not known"),
-        (("<end_condition>time</end_condition>", "<end_condition>all_dead</end_condition>"), r"<end_condition> 'all_dead'"),
-        (('<entity_interaction param_common="params">BarrierCertCentralized</entity_interaction>', ""),
-         r"<centralized> true needs the <entity_interaction> BarrierCertCentralized"),
-        (('<entity entity_common="fixed_wing">\n    <x>200.00</x>', '<entity entity_common="plane">\n    <x>200.00</x>'),
-         r"entity_common 'plane' is not defined"),
-        (("<Ds>5.0</Ds>", "<Ds>-5.0</Ds>"), r"barrier\.d_safe: expected a number > 0, got -5\.0 \(from the mission's <Ds>\)"),
+        (
+            ("<end_condition>time</end_condition>", "<end_condition>all_dead</end_condition>"),
+            r"<end_condition> 'all_dead'",
+        ),
+        (
+            ('<entity_interaction param_common="params">BarrierCertCentralized</entity_interaction>', ""),
+            r"<centralized> true needs the <entity_interaction> BarrierCertCentralized",
+        ),
+        (
+            (
+                '<entity entity_common="fixed_wing">\n    <x>200.00</x>',
+                '<entity entity_common="plane">\n    <x>200.00</x>',
+            ),
+            r"entity_common 'plane' is not defined",
+        ),
+        (
+            ("<Ds>5.0</Ds>", "<Ds>-5.0</Ds>"),
+            r"barrier\.d_safe: expected a number > 0, got -5\.0 \(from the mission's <Ds>\)",
+        ),
     ],
     ids=[
-        "no-run", "no-end", "entity-without-x", "x-not-a-number", "unknown-calc-type", "no-calc-type", "2d",
-        "count", "robustness", "clamp", "bad-bool", "single-integrator-barrier", "motion-model", "exit-on-wpt",
-        "short-wpt", "variance", "unknown-tag", "unknown-param", "end-condition", "centralized-without-plugin",
-        "unknown-entity-common", "bad-value",
+        "no-run",
+        "no-end",
+        "entity-without-x",
+        "x-not-a-number",
+        "unknown-calc-type",
+        "no-calc-type",
+        "2d",
+        "count",
+        "robustness",
+        "clamp",
+        "bad-bool",
+        "single-integrator-barrier",
+        "motion-model",
+        "exit-on-wpt",
+        "short-wpt",
+        "variance",
+        "unknown-tag",
+        "unknown-param",
+        "end-condition",
+        "centralized-without-plugin",
+        "unknown-entity-common",
+        "bad-value",
     ],
 )
 def test_refusals_name_the_tag(tmp_path, replacement, pattern):

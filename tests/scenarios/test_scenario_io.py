@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import ISSUE_TOML as EXAMPLE
 from safewing.errors import ScenarioError
 from safewing.scenarios import (
     AircraftConfig,
@@ -23,8 +24,6 @@ from safewing.scenarios import (
     to_toml,
 )
 from safewing.scenarios.generators import circle_formation
-
-from conftest import ISSUE_TOML as EXAMPLE
 
 BUILTINS = ["circle-100", "circle-20", "circle-20-unlimited", "circle-200", "circle-50", "head-on", "random-100"]
 
@@ -50,7 +49,14 @@ def test_example_file_gives_the_exact_values(example_file):
     assert limits.omega_max == math.radians(13.0) == 13.0 * math.pi / 180.0
     b = scenario.barrier
     assert (b.kind, b.d_safe, b.delta, b.margin, b.sigma, b.sensor_compatible, b.beta, b.eps) == (
-        "turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, "auto",  # eps: safewing's discrete-time default
+        "turn",
+        5.0,
+        0.01,
+        0.1,
+        1.0,
+        True,
+        0.5,
+        "auto",  # eps: safewing's discrete-time default
     )
     assert (scenario.alpha.kind, scenario.alpha.gain) == ("cubic", 0.1)
     assert scenario.sensing == SensingConfig(319.0)
@@ -116,7 +122,11 @@ def test_each_builtin_loads(name, count, sensing_range, duration, kind):
     # The paper's scenarios keep its exact barrier; the stress scenarios use safewing's default.
     paper = name in ("head-on", "circle-20", "circle-20-unlimited")
     expected_eps = 0.0 if paper else "auto"
-    assert (scenario.barrier.kind, scenario.barrier.sensor_compatible, scenario.barrier.eps) == ("turn", True, expected_eps)
+    assert (scenario.barrier.kind, scenario.barrier.sensor_compatible, scenario.barrier.eps) == (
+        "turn",
+        True,
+        expected_eps,
+    )
     assert (scenario.formation.kind if scenario.formation else None) == kind
 
 
@@ -247,7 +257,9 @@ def test_override_unlimited_range(text):
 
 
 def test_override_an_aircraft_and_the_name():
-    scenario = load_scenario("head-on", ["aircraft[1].heading_deg=90", "aircraft[0].position=[-300, 1, 2]", "name=mine"])
+    scenario = load_scenario(
+        "head-on", ["aircraft[1].heading_deg=90", "aircraft[0].position=[-300, 1, 2]", "name=mine"]
+    )
     assert scenario.aircraft[1].heading == math.pi / 2
     assert scenario.aircraft[0].position == (-300.0, 1.0, 2.0)
     assert scenario.name == "mine"

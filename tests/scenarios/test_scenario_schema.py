@@ -29,7 +29,14 @@ def head_on() -> dict:
     """The head-on scenario as tomllib returns it."""
     return {
         "vehicle": {"v_min": 15.0, "v_max": 25.0, "turn_rate_max_deg": 13.0, "climb_rate_max": 3.9},
-        "barrier": {"kind": "turn", "d_safe": 5.0, "delta": 0.01, "margin": 0.1, "sensor_compatible": True, "beta": 0.5},
+        "barrier": {
+            "kind": "turn",
+            "d_safe": 5.0,
+            "delta": 0.01,
+            "margin": 0.1,
+            "sensor_compatible": True,
+            "beta": 0.5,
+        },
         "alpha": {"kind": "cubic", "gain": 0.1},
         "sensing": {"range": 319.0},
         "filter": {"mode": "decentralized"},
@@ -104,7 +111,12 @@ BAD_INPUTS = [
     ("beta-one", setter("barrier", "beta", 1.0), "barrier.beta", "1.0"),
     ("eps-negative", setter("barrier", "eps", -1.0), "barrier.eps", "-1.0"),
     ("sensor-compatible-not-bool", setter("barrier", "sensor_compatible", 1), "barrier.sensor_compatible", "1"),
-    ("straight-offset-negative", setter("barrier", "straight_speed_offset", -0.01), "barrier.straight_speed_offset", "-0.01"),
+    (
+        "straight-offset-negative",
+        setter("barrier", "straight_speed_offset", -0.01),
+        "barrier.straight_speed_offset",
+        "-0.01",
+    ),
     (
         "straight-offset-zero-gives-equal-speeds",
         changed(lambda d: d["barrier"].update(kind="straight", straight_speed_offset=0.0)),
@@ -142,7 +154,12 @@ BAD_INPUTS = [
     ("vehicle-turn-rate-twins", setter("vehicle", "turn_rate_max", 0.2), "vehicle.turn_rate_max", "0.2"),
     ("vehicle-climb-rate-negative", setter("vehicle", "climb_rate_max", -1.0), "vehicle.climb_rate_max", "-1.0"),
     ("position-two-numbers", aircraft_setter(1, "position", [1.0, 2.0]), "aircraft[1].position", "[1.0, 2.0]"),
-    ("position-not-numbers", aircraft_setter(1, "position", ["a", 0.0, 0.0]), "aircraft[1].position", "['a', 0.0, 0.0]"),
+    (
+        "position-not-numbers",
+        aircraft_setter(1, "position", ["a", 0.0, 0.0]),
+        "aircraft[1].position",
+        "['a', 0.0, 0.0]",
+    ),
     ("position-infinite", aircraft_setter(0, "position", [math.inf, 0.0, 0.0]), "aircraft[0].position", "inf"),
     ("position-missing", changed(lambda d: d["aircraft"][0].pop("position")), "aircraft[0].position", "missing"),
     ("goal-scalar", aircraft_setter(0, "goal", 3.0), "aircraft[0].goal", "3.0"),
@@ -175,12 +192,37 @@ BAD_INPUTS = [
         "formation.radius",
         "missing",
     ),
-    ("formation-center-three", setter("formation", "center", [0.0, 0.0, 0.0], base=circle), "formation.center", "[0.0, 0.0, 0.0]"),
-    ("formation-noise-negative", setter("formation", "heading_noise_deg", -1.0, base=circle), "formation.heading_noise_deg", "-1.0"),
-    ("formation-key-of-other-kind", setter("formation", "min_spacing", 100.0, base=circle), "formation.min_spacing", "min_spacing"),
-    ("formation-min-spacing-zero", setter("formation", "min_spacing", 0.0, base=random_box), "formation.min_spacing", "0.0"),
+    (
+        "formation-center-three",
+        setter("formation", "center", [0.0, 0.0, 0.0], base=circle),
+        "formation.center",
+        "[0.0, 0.0, 0.0]",
+    ),
+    (
+        "formation-noise-negative",
+        setter("formation", "heading_noise_deg", -1.0, base=circle),
+        "formation.heading_noise_deg",
+        "-1.0",
+    ),
+    (
+        "formation-key-of-other-kind",
+        setter("formation", "min_spacing", 100.0, base=circle),
+        "formation.min_spacing",
+        "min_spacing",
+    ),
+    (
+        "formation-min-spacing-zero",
+        setter("formation", "min_spacing", 0.0, base=random_box),
+        "formation.min_spacing",
+        "0.0",
+    ),
     ("formation-size-word", setter("formation", "size", "big", base=random_box), "formation.size", "'big'"),
-    ("formation-span-negative", setter("formation", "altitude_span", -10.0, base=random_box), "formation.altitude_span", "-10.0"),
+    (
+        "formation-span-negative",
+        setter("formation", "altitude_span", -10.0, base=random_box),
+        "formation.altitude_span",
+        "-10.0",
+    ),
     (
         "formation-min-spacing-unsatisfiable",
         lambda: {**random_box(), "formation": {"kind": "random", "count": 100, "size": 1000.0, "min_spacing": 400.0}},
@@ -303,8 +345,7 @@ def test_sensing_range_check_against_r_min():
     with pytest.raises(ScenarioError) as info:
         scenario_from_dict(setter("sensing", "range", 300.0)())
     assert str(info.value) == (
-        "sensing.range: expected a range above the minimum sensing range R_min = 318.4168 m "
-        "for this barrier, got 300.0"
+        "sensing.range: expected a range above the minimum sensing range R_min = 318.4168 m for this barrier, got 300.0"
     )
     with pytest.raises(ScenarioError, match="R_min"):
         scenario_from_dict(setter("sensing", "range", 318.4168)())  # R_min = 318.41683..., strict
@@ -319,7 +360,9 @@ def test_sensing_range_check_does_not_apply():
     assert check_sensing_range(unlimited) is None
     straight = scenario_from_dict(changed(lambda d: d.update(barrier={"kind": "straight"}, sensing={"range": 100.0}))())
     assert check_sensing_range(straight) is None
-    plain = scenario_from_dict(changed(lambda d: d.update(barrier={"sensor_compatible": False}, sensing={"range": 100.0}))())
+    plain = scenario_from_dict(
+        changed(lambda d: d.update(barrier={"sensor_compatible": False}, sensing={"range": 100.0}))()
+    )
     assert check_sensing_range(plain) is None
 
 

@@ -69,7 +69,7 @@ class PairBarrier(abc.ABC):
         x1, x2 = pair_states(x1, x2)
         return self._value_and_grad(x1, x2)
 
-    def for_pairs(self, first: np.ndarray, second: np.ndarray) -> "PairBarrier":
+    def for_pairs(self, first: np.ndarray, second: np.ndarray) -> PairBarrier:
         """The barrier to evaluate on the fleet pairs ``(first[p], second[p])``, ``first < second``.
 
         Barriers whose parameters do not depend on which aircraft fly the pair return
@@ -87,9 +87,7 @@ class PairBarrier(abc.ABC):
 
         Barriers that cannot be made sensor compatible raise :class:`ParameterError`.
         """
-        raise ParameterError(
-            f"{type(self).__name__} has no sensing bound: pass xi= explicitly to SensorCompatible"
-        )
+        raise ParameterError(f"{type(self).__name__} has no sensing bound: pass xi= explicitly to SensorCompatible")
 
 
 def pair_states(x1, x2) -> tuple[np.ndarray, np.ndarray]:
@@ -99,9 +97,7 @@ def pair_states(x1, x2) -> tuple[np.ndarray, np.ndarray]:
     try:
         shape = np.broadcast_shapes(x1.shape, x2.shape)
     except ValueError:
-        raise ParameterError(
-            f"x1, x2: expected shapes that broadcast, got {x1.shape} and {x2.shape}"
-        ) from None
+        raise ParameterError(f"x1, x2: expected shapes that broadcast, got {x1.shape} and {x2.shape}") from None
     return np.broadcast_to(x1, shape), np.broadcast_to(x2, shape)
 
 

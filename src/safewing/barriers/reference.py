@@ -114,9 +114,7 @@ class ManeuverBarrier(PairBarrier):
             local_a[is_local], local_b[is_local] = prev_a[is_local], prev_b[is_local]
             prev_a, prev_b, a, b = a, b, next_a, next_b
             before, current = current, after
-        refined = np.minimum(
-            self._golden(start_a, start_b, dt), self._golden(local_a, local_b, 2.0 * dt)
-        )
+        refined = np.minimum(self._golden(start_a, start_b, dt), self._golden(local_a, local_b, 2.0 * dt))
         return np.minimum(best, refined).reshape(shape)
 
     def _golden(self, a: np.ndarray, b: np.ndarray, width: float) -> np.ndarray:
@@ -151,7 +149,6 @@ class ManeuverBarrier(PairBarrier):
                 self.value_only(plus[..., :4], plus[..., 4:]) - self.value_only(minus[..., :4], minus[..., 4:])
             ) / (2.0 * self.fd_step)
         return h, grad
-
 
 
 def turn_reference(barrier, samples: int = 4000) -> ManeuverBarrier:

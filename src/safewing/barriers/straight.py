@@ -59,7 +59,9 @@ class StraightBarrier(PairBarrier):
             if speeds.ndim != 1 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0.0):
                 raise ParameterError(f"fleet_speeds: expected a 1-D array of speeds > 0 m/s, got {self.fleet_speeds!r}")
             if len(np.unique(speeds)) != len(speeds):
-                raise ParameterError(f"fleet_speeds: expected distinct speeds (h_straight needs v_i != v_j), got {speeds!r}")
+                raise ParameterError(
+                    f"fleet_speeds: expected distinct speeds (h_straight needs v_i != v_j), got {speeds!r}"
+                )
             speeds.setflags(write=False)
             object.__setattr__(self, "fleet_speeds", speeds)
         for name in ("v1", "v2"):
@@ -120,9 +122,7 @@ class StraightBarrier(PairBarrier):
         v1 = np.broadcast_to(self.v1, s1.shape)
         v2 = np.broadcast_to(self.v2, s1.shape)
         dp = np.stack([x1[..., 0] - x2[..., 0], x1[..., 1] - x2[..., 1], x1[..., 3] - x2[..., 3]], axis=-1)
-        dv = np.stack(
-            [v1 * c1 - v2 * c2, v1 * s1 - v2 * s2, np.full(s1.shape, self.zeta1 - self.zeta2)], axis=-1
-        )
+        dv = np.stack([v1 * c1 - v2 * c2, v1 * s1 - v2 * s2, np.full(s1.shape, self.zeta1 - self.zeta2)], axis=-1)
         dv2 = np.sum(dv * dv, axis=-1)
         tau = np.maximum(0.0, -np.sum(dp * dv, axis=-1) / np.maximum(dv2, _TINY))
         w = dp + tau[..., None] * dv

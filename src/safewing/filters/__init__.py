@@ -28,9 +28,9 @@ __all__ = [
     "QPBatchSolution",
     "SafetyFilter",
     "SplitRows",
+    "Unfiltered",
     "pair_terms",
     "solve_batch",
     "solve_reference",
     "split_rows",
-    "Unfiltered",
 ]

@@ -87,16 +87,16 @@ import numpy as np
 from safewing.errors import ParameterError, SafewingError
 
 __all__ = [
-    "UNCONSTRAINED",
-    "OPTIMAL",
     "INFEASIBLE",
     "MAXITER",
+    "OPTIMAL",
     "STATUS_NAMES",
+    "UNCONSTRAINED",
     "QPBatchSolution",
     "SolverError",
+    "check_kkt",
     "solve_batch",
     "solve_reference",
-    "check_kkt",
 ]
 
 UNCONSTRAINED = 0
@@ -189,9 +189,7 @@ def _float_array(name: str, value, shape_text: str) -> np.ndarray:
     except (TypeError, ValueError) as exc:
         raise ParameterError(f"{name}: expected an array of shape {shape_text}, got {exc}") from None
     if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
-        raise ParameterError(
-            f"{name}: expected a real numeric array of shape {shape_text}, got dtype {array.dtype}"
-        )
+        raise ParameterError(f"{name}: expected a real numeric array of shape {shape_text}, got dtype {array.dtype}")
     return np.ascontiguousarray(array, dtype=np.float64)
 
 
@@ -199,9 +197,7 @@ def _check_finite(name: str, array: np.ndarray) -> None:
     if not np.all(np.isfinite(array)):
         bad = np.argwhere(~np.isfinite(array))[0]
         index = tuple(int(j) for j in bad)
-        raise ParameterError(
-            f"{name}: expected finite values, got {array[index]} at index {index}"
-        )
+        raise ParameterError(f"{name}: expected finite values, got {array[index]} at index {index}")
 
 
 def _validate(u_hat, lo, hi, A, b, row_start):
@@ -219,9 +215,7 @@ def _validate(u_hat, lo, hi, A, b, row_start):
             raise ParameterError(f"{name}: expected shape (3,), got {bound.shape}")
         _check_finite(name, bound)
     if not np.all(lo < hi):
-        raise ParameterError(
-            f"lo, hi: expected lo < hi componentwise, got lo={lo.tolist()}, hi={hi.tolist()}"
-        )
+        raise ParameterError(f"lo, hi: expected lo < hi componentwise, got lo={lo.tolist()}, hi={hi.tolist()}")
 
     A = _float_array("A", A, "(R, 3)")
     if A.ndim != 2 or A.shape[1] != 3:
@@ -236,18 +230,14 @@ def _validate(u_hat, lo, hi, A, b, row_start):
     try:
         row_start_in = np.asarray(row_start)
     except (TypeError, ValueError) as exc:
-        raise ParameterError(
-            f"row_start: expected an integer array of shape ({n_aircraft + 1},), got {exc}"
-        ) from None
+        raise ParameterError(f"row_start: expected an integer array of shape ({n_aircraft + 1},), got {exc}") from None
     if not np.issubdtype(row_start_in.dtype, np.integer):
         raise ParameterError(
-            f"row_start: expected an integer array of shape ({n_aircraft + 1},), "
-            f"got dtype {row_start_in.dtype}"
+            f"row_start: expected an integer array of shape ({n_aircraft + 1},), got dtype {row_start_in.dtype}"
         )
     if row_start_in.shape != (n_aircraft + 1,):
         raise ParameterError(
-            f"row_start: expected shape ({n_aircraft + 1},) for N={n_aircraft} aircraft, "
-            f"got {row_start_in.shape}"
+            f"row_start: expected shape ({n_aircraft + 1},) for N={n_aircraft} aircraft, got {row_start_in.shape}"
         )
     row_start = np.ascontiguousarray(row_start_in, dtype=np.int64)
     if row_start[0] != 0 or row_start[-1] != n_rows:
@@ -566,9 +556,7 @@ def _solve_batch_kernel(
                     # within round-off of an ill-conditioned working set: accept x (clipped)
                     # if it meets every row to _DEAD_END_FACTOR * tol.
                     done = True
-                    margin, weight = _certificate_margin(
-                        n_p, b_p, ratio, active_normals, active_offsets, q, lo, hi
-                    )
+                    margin, weight = _certificate_margin(n_p, b_p, ratio, active_normals, active_offsets, q, lo, hi)
                     if margin > tol * weight:
                         status = INFEASIBLE
                     elif _clip_meets_rows(
@@ -663,9 +651,7 @@ def _solve_batch_kernel(
 # --------------------------------------------------------------------------------------------
 
 
-def solve_batch(
-    u_hat, lo, hi, A, b, row_start, *, tol=1e-9, max_iterations=None
-) -> QPBatchSolution:
+def solve_batch(u_hat, lo, hi, A, b, row_start, *, tol=1e-9, max_iterations=None) -> QPBatchSolution:
     """Solve the QPs of all aircraft exactly with the compiled dual active-set method.
 
     Solves, for every aircraft ``i``, ``min 1/2 |u - u_hat_i|^2`` subject to
@@ -713,16 +699,10 @@ def solve_batch(
     tol = _validate_tol(tol)
     if max_iterations is None:
         max_iterations_override = -1
-    elif (
-        isinstance(max_iterations, (int, np.integer))
-        and not isinstance(max_iterations, bool)
-        and max_iterations >= 0
-    ):
+    elif isinstance(max_iterations, (int, np.integer)) and not isinstance(max_iterations, bool) and max_iterations >= 0:
         max_iterations_override = int(max_iterations)
     else:
-        raise ParameterError(
-            f"max_iterations: expected None or a non-negative int, got {max_iterations!r}"
-        )
+        raise ParameterError(f"max_iterations: expected None or a non-negative int, got {max_iterations!r}")
 
     n_aircraft = u_hat.shape[0]
     n_rows = A.shape[0]
@@ -794,8 +774,7 @@ def solve_reference(u_hat, lo, hi, A, b, row_start, *, tol=1e-9) -> QPBatchSolut
         import clarabel
     except ImportError as exc:
         raise SolverError(
-            "solve_reference: needs the optional dependency clarabel "
-            "(pip install 'safewing[test]')"
+            "solve_reference: needs the optional dependency clarabel (pip install 'safewing[test]')"
         ) from exc
     from scipy import sparse
 
@@ -834,9 +813,7 @@ def solve_reference(u_hat, lo, hi, A, b, row_start, *, tol=1e-9) -> QPBatchSolut
         G = sparse.csc_matrix(np.vstack([-A_i / norms_i[:, None], -eye, eye]))
         h = np.concatenate([-b_i / norms_i, -lo, hi])
         try:
-            solver = clarabel.DefaultSolver(
-                hessian, -u_hat[i], G, h, [clarabel.NonnegativeConeT(k + 6)], settings
-            )
+            solver = clarabel.DefaultSolver(hessian, -u_hat[i], G, h, [clarabel.NonnegativeConeT(k + 6)], settings)
             result = solver.solve()
         except Exception as exc:  # backend failure, re-raised as safewing's own error
             raise SolverError(f"solve_reference: clarabel failed on aircraft {i}: {exc}") from exc
@@ -859,9 +836,7 @@ def solve_reference(u_hat, lo, hi, A, b, row_start, *, tol=1e-9) -> QPBatchSolut
             status[i] = MAXITER
             u[i] = np.asarray(result.x, dtype=np.float64)
         else:
-            raise SolverError(
-                f"solve_reference: clarabel ended with status {result.status} on aircraft {i}"
-            )
+            raise SolverError(f"solve_reference: clarabel ended with status {result.status} on aircraft {i}")
     return QPBatchSolution(u, status, active, multipliers, box_active, iterations)
 
 
@@ -919,21 +894,25 @@ def check_kkt(u_hat, lo, hi, A, b, row_start, sol: QPBatchSolution, tol=1e-9) ->
     raw_slack = np.einsum("rk,rk->r", A, u[owner]) - b
     slack = raw_slack / safe
     scaled_lam = lam * safe
-    row_residual = np.maximum.reduce([
-        np.maximum(-slack, 0.0),
-        np.maximum(-scaled_lam, 0.0),
-        np.minimum(np.abs(scaled_lam), np.abs(slack)),
-    ])
+    row_residual = np.maximum.reduce(
+        [
+            np.maximum(-slack, 0.0),
+            np.maximum(-scaled_lam, 0.0),
+            np.minimum(np.abs(scaled_lam), np.abs(slack)),
+        ]
+    )
     row_residual = np.where(zero, np.where(b <= tol, 0.0, b), row_residual)
 
     pull = np.zeros((n_aircraft, 3))
     np.add.at(pull, owner, lam[:, None] * np.where(zero, 0.0, 1.0)[:, None] * A)
     g = u - u_hat - pull
-    stationarity = np.minimum.reduce([
-        np.abs(g),
-        np.maximum(-g, 0.0) + np.abs(u - lo),
-        np.maximum(g, 0.0) + np.abs(u - hi),
-    ])
+    stationarity = np.minimum.reduce(
+        [
+            np.abs(g),
+            np.maximum(-g, 0.0) + np.abs(u - lo),
+            np.maximum(g, 0.0) + np.abs(u - hi),
+        ]
+    )
     outside_box = np.maximum(np.maximum(lo - u, u - hi), 0.0)
     residual = np.max(np.maximum(stationarity, outside_box), axis=1)
     if n_rows:

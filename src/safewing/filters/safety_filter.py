@@ -223,7 +223,9 @@ class SafetyFilter:
         else:
             # Solve in scaled inputs u' = u / scale: the rows become (A * scale) u' >= b.
             scale = self._scale
-            sol = qp.solve_batch(u_hat / scale, self._lower / scale, self._upper / scale, rows.A * scale, rows.b, rows.row_start)
+            sol = qp.solve_batch(
+                u_hat / scale, self._lower / scale, self._upper / scale, rows.A * scale, rows.b, rows.row_start
+            )
             u = np.clip(sol.u * scale, self._lower, self._upper)
             untouched = sol.status == qp.UNCONSTRAINED
             u[untouched] = u_hat[untouched]
@@ -269,9 +271,7 @@ class SafetyFilter:
         b = np.concatenate([bound / scale, lower, -upper])
         try:
             weight = np.tile(1.0 / self._scale**2, len(involved))
-            x, _, _, _, multipliers, _ = quadprog.solve_qp(
-                np.diag(weight), weight * u_hat[involved].ravel(), C, b, 0
-            )
+            x, _, _, _, multipliers, _ = quadprog.solve_qp(np.diag(weight), weight * u_hat[involved].ravel(), C, b, 0)
         except ValueError:
             # Numerically infeasible: every involved aircraft flies its evading manoeuvre.
             u[involved] = gamma[involved]
@@ -306,7 +306,11 @@ class Unfiltered:
         empty = np.empty((0, 3))
         terms = PairTerms(np.empty((0, 2), dtype=np.int64), np.empty(0), empty, empty, empty, empty, np.empty(0))
         return FilterResult(
-            self.limits.clip(u_hat), np.zeros(count, dtype=np.int8), np.full((count, 3), np.nan), terms, None,
+            self.limits.clip(u_hat),
+            np.zeros(count, dtype=np.int8),
+            np.full((count, 3), np.nan),
+            terms,
+            None,
             np.zeros(0, dtype=bool),
         )
 

@@ -6,8 +6,8 @@ an ``[[aircraft]]`` list or a ``[formation]`` generator table; an optional top-l
 ``name = "..."`` labels it. Units are SI; keys in degrees say so (``turn_rate_max_deg``,
 ``heading_deg``, ``heading_offset_deg``, ``heading_noise_deg``); the first two have radian
 twins (``turn_rate_max``, ``heading``; give one of each pair), which :func:`to_toml` writes when
-degrees would not read back to the very same float. ``sensing.range`` takes a number or ``"inf"``; ``nominal.speed`` a number or
-``"auto"``.
+degrees would not read back to the very same float. ``sensing.range`` takes a number or
+``"inf"``; ``nominal.speed`` a number or ``"auto"``.
 
 Example
 -------
@@ -24,9 +24,10 @@ from __future__ import annotations
 
 import math
 import tomllib
+from collections.abc import Mapping, Sequence
 from importlib import resources
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
@@ -82,7 +83,12 @@ FORMATION_KEYS: dict[str, tuple[str, ...]] = {
 AIRCRAFT_KEYS = ("position", "heading_deg", "heading", "goal")
 TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft")
 # Pairs of keys that say the same thing in two units: setting one (by override) drops the other.
-_TWINS = {"turn_rate_max_deg": "turn_rate_max", "turn_rate_max": "turn_rate_max_deg", "heading_deg": "heading", "heading": "heading_deg"}
+_TWINS = {
+    "turn_rate_max_deg": "turn_rate_max",
+    "turn_rate_max": "turn_rate_max_deg",
+    "heading_deg": "heading",
+    "heading": "heading_deg",
+}
 
 _BUILTIN_PACKAGE = "safewing.scenarios"
 _BUILTIN_FOLDER = "builtin"
@@ -195,7 +201,9 @@ def _apply_override(data: dict, override: str) -> None:
         crafts = data.get("aircraft")
         if not index_text.isdigit() or not isinstance(crafts, list) or int(index_text) >= len(crafts):
             count = len(crafts) if isinstance(crafts, list) else 0
-            raise ScenarioError(f"override {key}: unknown key; the scenario lists {count} [[aircraft]] (indices from 0)")
+            raise ScenarioError(
+                f"override {key}: unknown key; the scenario lists {count} [[aircraft]] (indices from 0)"
+            )
         allowed, table = AIRCRAFT_KEYS, crafts[int(index_text)]
     elif head in SECTION_KEYS or head == "formation":
         allowed = SECTION_KEYS[head] if head in SECTION_KEYS else tuple(dict.fromkeys(sum(FORMATION_KEYS.values(), ())))
@@ -246,7 +254,9 @@ def _vehicle(data: Mapping) -> FixedWingLimits:
     v_min = schema.positive("vehicle.v_min", table.get("v_min", 15.0))
     v_max = schema.positive("vehicle.v_max", table.get("v_max", 25.0))
     if v_min >= v_max:
-        raise ScenarioError(f"vehicle.v_min: expected a value below vehicle.v_max = {v_max!r}, got {table.get('v_min', 15.0)!r}")
+        raise ScenarioError(
+            f"vehicle.v_min: expected a value below vehicle.v_max = {v_max!r}, got {table.get('v_min', 15.0)!r}"
+        )
     twin = _one_of_twins(table, "vehicle", "turn_rate_max_deg", "turn_rate_max")
     if twin == "turn_rate_max":
         omega_max = schema.positive("vehicle.turn_rate_max", table[twin])
@@ -291,12 +301,18 @@ def _formation(data: Mapping) -> FormationConfig:
     required = ("count", "radius") if kind == "circle" else ("count", "size", "min_spacing")
     for key in required:
         if key not in table:
-            raise ScenarioError(f"formation.{key}: expected a value for kind {kind!r}, got nothing (the key is missing)")
+            raise ScenarioError(
+                f"formation.{key}: expected a value for kind {kind!r}, got nothing (the key is missing)"
+            )
     arguments = {key: table[key] for key in table if key not in ("heading_offset_deg", "heading_noise_deg")}
     if "heading_offset_deg" in table:
-        arguments["heading_offset"] = math.radians(schema.real("formation.heading_offset_deg", table["heading_offset_deg"]))
+        arguments["heading_offset"] = math.radians(
+            schema.real("formation.heading_offset_deg", table["heading_offset_deg"])
+        )
     if "heading_noise_deg" in table:
-        arguments["heading_noise"] = math.radians(schema.nonnegative("formation.heading_noise_deg", table["heading_noise_deg"]))
+        arguments["heading_noise"] = math.radians(
+            schema.nonnegative("formation.heading_noise_deg", table["heading_noise_deg"])
+        )
     return FormationConfig(**arguments)
 
 
@@ -312,12 +328,16 @@ def _aircraft(data: Mapping) -> tuple[AircraftConfig, ...]:
         _known(craft, prefix, AIRCRAFT_KEYS)
         for key in ("position", "goal"):
             if key not in craft:
-                raise ScenarioError(f"{prefix}.{key}: expected a list of 3 finite numbers, got nothing (the key is missing)")
+                raise ScenarioError(
+                    f"{prefix}.{key}: expected a list of 3 finite numbers, got nothing (the key is missing)"
+                )
         position = schema.point(f"{prefix}.position", craft["position"], 3)
         goal = schema.point(f"{prefix}.goal", craft["goal"], 3)
         twin = _one_of_twins(craft, prefix, "heading_deg", "heading")
         if twin is None:
-            raise ScenarioError(f"{prefix}.heading_deg: expected a heading in degrees, got nothing (the key is missing)")
+            raise ScenarioError(
+                f"{prefix}.heading_deg: expected a heading in degrees, got nothing (the key is missing)"
+            )
         heading = schema.real(f"{prefix}.{twin}", craft[twin])
         result.append(AircraftConfig(position, math.radians(heading) if twin == "heading_deg" else heading, goal))
     return tuple(result)
@@ -462,7 +482,9 @@ def to_toml(scenario: Scenario) -> str:
     lines = [f"# {scenario.name}: resolved scenario (every key explicit), written by safewing"]
     if scenario.formation is not None:
         lines.append(f"# generated from this [formation] with sim.seed = {scenario.sim.seed}:")
-        lines.extend(f"#   {key} = {_toml_value(value)}" for key, value in _formation_to_dict(scenario.formation).items())
+        lines.extend(
+            f"#   {key} = {_toml_value(value)}" for key, value in _formation_to_dict(scenario.formation).items()
+        )
     lines.append(f"name = {_toml_value(data.pop('name'))}")
     for section, table in data.items():
         if isinstance(table, list):

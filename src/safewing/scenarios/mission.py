@@ -300,7 +300,10 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     centralized = _boolean(f"{label}: <centralized>", p["centralized"])
     _check_interactions(interactions, param_sets, p, centralized, label)
 
-    number = {key: _number(f"{label}: <{key}>", p[key]) for key in _MAPPED_PARAMS & set(p) - {"calc_type", "centralized", "is_3d"}}
+    number = {
+        key: _number(f"{label}: <{key}>", p[key])
+        for key in _MAPPED_PARAMS & set(p) - {"calc_type", "centralized", "is_3d"}
+    }
     delta = math.radians(number["delta"]) if authors_delta else number["delta"]
     sensing_range = number["sensing_range"]
     barrier = {
@@ -394,17 +397,23 @@ def _entity(tags, param_sets, ignored: _Ignored, where: str):
             autonomy = element
         elif tag in _ZERO_ENTITY_TAGS:
             if _number(f"{where} <{tag}>", _text(element)) != 0.0:
-                raise ScenarioError(f"{where}: <{tag}> {_text(element)} (random initial position) is not supported; expected 0")
+                raise ScenarioError(
+                    f"{where}: <{tag}> {_text(element)} (random initial position) is not supported; expected 0"
+                )
             ignored.add(f"entity/{tag}")
         elif tag in _IGNORED_ENTITY_TAGS:
             ignored.add(f"entity/{tag}")
         else:
-            raise ScenarioError(f"{where}: <{tag}> is not known to safewing (cannot tell whether it changes the dynamics)")
+            raise ScenarioError(
+                f"{where}: <{tag}> is not known to safewing (cannot tell whether it changes the dynamics)"
+            )
     for tag in ("x", "y"):
         if tag not in values:
             raise ScenarioError(f"{where}: missing required tag <{tag}>")
     if "count" in values and _integer(f"{where} <count>", values["count"]) != 1:
-        raise ScenarioError(f"{where}: <count> {values['count']} is not supported; expected 1 (one aircraft per <entity>)")
+        raise ScenarioError(
+            f"{where}: <count> {values['count']} is not supported; expected 1 (one aircraft per <entity>)"
+        )
     position = [_number(f"{where} <{tag}>", values.get(tag, "0")) for tag in ("x", "y", "z")]
     heading = _number(f"{where} <heading>", values.get("heading", "0"))
 

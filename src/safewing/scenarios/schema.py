@@ -19,8 +19,9 @@ and keys, degrees, ``"inf"``).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -29,6 +30,11 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
 
 __all__ = [
+    "ALPHA_KINDS",
+    "BARRIER_KINDS",
+    "FILTER_MODES",
+    "FORMATION_KINDS",
+    "NOMINAL_KINDS",
     "AircraftConfig",
     "AlphaConfig",
     "BarrierConfig",
@@ -39,11 +45,6 @@ __all__ = [
     "SensingConfig",
     "SimConfig",
     "check_sensing_range",
-    "BARRIER_KINDS",
-    "ALPHA_KINDS",
-    "FILTER_MODES",
-    "NOMINAL_KINDS",
-    "FORMATION_KINDS",
 ]
 
 BARRIER_KINDS = ("turn", "straight")
@@ -312,7 +313,9 @@ class SimConfig:
         _set(self, "duration", positive("sim.duration", self.duration))
         _set(self, "seed", integer("sim.seed", self.seed, 0))
         if self.dt > self.duration:
-            raise ScenarioError(f"sim.dt: expected a step no longer than sim.duration = {self.duration!r}, got {self.dt!r}")
+            raise ScenarioError(
+                f"sim.dt: expected a step no longer than sim.duration = {self.duration!r}, got {self.dt!r}"
+            )
 
     @property
     def steps(self) -> int:
@@ -378,7 +381,13 @@ class FormationConfig:
                 if getattr(self, name) is None:
                     raise ScenarioError(f"formation.{name}: expected a number > 0 for kind 'random', got None")
                 _set(self, name, positive(f"formation.{name}", getattr(self, name)))
-            foreign = {"radius": None, "altitude": 0.0, "heading_offset": 0.0, "heading_noise": 0.0, "center": (0.0, 0.0)}
+            foreign = {
+                "radius": None,
+                "altitude": 0.0,
+                "heading_offset": 0.0,
+                "heading_noise": 0.0,
+                "center": (0.0, 0.0),
+            }
         for name, default in foreign.items():
             if getattr(self, name) != default:
                 raise ScenarioError(
@@ -490,9 +499,7 @@ class Scenario:
 
     def initial_states(self) -> np.ndarray:
         """Initial states ``[px, py, theta, pz]`` (m, m, rad, m), shape (N, 4)."""
-        return np.array(
-            [[a.position[0], a.position[1], a.heading, a.position[2]] for a in self.aircraft], dtype=float
-        )
+        return np.array([[a.position[0], a.position[1], a.heading, a.position[2]] for a in self.aircraft], dtype=float)
 
     def goals(self) -> np.ndarray:
         """Goal positions ``[x, y, z]``, m, shape (N, 3)."""
