@@ -38,7 +38,7 @@ import numpy as np
 
 import safewing as sw
 from _timing import best_time
-from safewing.filters import qp
+from safewing.filters import qp, qp_reference
 from safewing.filters.rows import pair_terms, split_rows
 from safewing.sensing import sensed_pairs
 
@@ -109,13 +109,13 @@ def main(argv=None) -> int:
         t_qp = best_time(solve, args.repeats)
         t_other = max(t_filter - (t_sense + t_terms + t_rows + t_qp), 0.0)
 
-        reference = lambda: qp.solve_reference(u_hat, lo, hi, rows.A, rows.b, rows.row_start)  # noqa: E731
+        reference = lambda: qp_reference.solve_reference(u_hat, lo, hi, rows.A, rows.b, rows.row_start)  # noqa: E731
         ref = reference()
         t_ref = best_time(reference, args.reference_repeats)
         solved = (sol.status <= qp.OPTIMAL) & (ref.status <= qp.OPTIMAL)
         du = float(np.max(np.abs(sol.u[solved] - ref.u[solved]), initial=0.0))
-        kkt = qp.check_kkt(u_hat, lo, hi, rows.A, rows.b, rows.row_start, sol)
-        ref_kkt = qp.check_kkt(u_hat, lo, hi, rows.A, rows.b, rows.row_start, ref)
+        kkt = qp_reference.check_kkt(u_hat, lo, hi, rows.A, rows.b, rows.row_start, sol)
+        ref_kkt = qp_reference.check_kkt(u_hat, lo, hi, rows.A, rows.b, rows.row_start, ref)
         kkt, ref_kkt = (float(np.max(k[solved], initial=0.0)) for k in (kkt, ref_kkt))
 
         neighbours = 2.0 * len(pairs) / n_aircraft

@@ -25,7 +25,7 @@ import numba
 import numpy as np
 
 from _timing import best_time
-from safewing.filters import qp
+from safewing.filters import qp, qp_reference
 
 LO = np.array([15.0, -np.deg2rad(13.0), -3.9])
 HI = np.array([25.0, np.deg2rad(13.0), 3.9])
@@ -87,12 +87,12 @@ def main(argv=None) -> int:
         u_hat, A, b, row_start = make_batch(rng, n_aircraft, args.max_rows)
         sol = qp.solve_batch(u_hat, LO, HI, A, b, row_start)
         t_batch = best_time(lambda: qp.solve_batch(u_hat, LO, HI, A, b, row_start), args.repeats)
-        ref = qp.solve_reference(u_hat, LO, HI, A, b, row_start)
-        t_ref = best_time(lambda: qp.solve_reference(u_hat, LO, HI, A, b, row_start), args.reference_repeats)
+        ref = qp_reference.solve_reference(u_hat, LO, HI, A, b, row_start)
+        t_ref = best_time(lambda: qp_reference.solve_reference(u_hat, LO, HI, A, b, row_start), args.reference_repeats)
         solved = sol.status <= qp.OPTIMAL
         du = np.abs(sol.u[solved] - ref.u[solved]).max(initial=0.0)
-        kkt_batch = np.max(qp.check_kkt(u_hat, LO, HI, A, b, row_start, sol)[solved], initial=0.0)
-        kkt_ref = np.max(qp.check_kkt(u_hat, LO, HI, A, b, row_start, ref)[solved], initial=0.0)
+        kkt_batch = np.max(qp_reference.check_kkt(u_hat, LO, HI, A, b, row_start, sol)[solved], initial=0.0)
+        kkt_ref = np.max(qp_reference.check_kkt(u_hat, LO, HI, A, b, row_start, ref)[solved], initial=0.0)
         counts = " ".join(f"{name[:5]}={count}" for name, count in sol.status_counts().items() if count)
         print(f"{n_aircraft:>6} {len(b):>6} {t_batch * 1e3:>9.3f} {n_aircraft / t_batch:>11.0f} "
               f"{t_batch / n_aircraft * 1e6:>6.2f} {t_ref * 1e3:>11.1f} {n_aircraft / t_ref:>9.0f} "

@@ -35,3 +35,7 @@ class SensingRangeError(ParameterError):
 
 class ScenarioError(SafewingError, ValueError):
     """A scenario or mission file is malformed or holds an invalid value."""
+
+
+class SolverError(SafewingError, RuntimeError):
+    """A QP backend is missing or failed (re-raised as safewing's own error)."""

@@ -26,10 +26,9 @@ from safewing.filters.qp import (
     UNCONSTRAINED,
     QPBatchSolution,
     SolverError,
-    check_kkt,
     solve_batch,
-    solve_reference,
 )
+from safewing.filters.qp_reference import check_kkt, solve_reference
 
 # The experiment's limits: v in [15, 25] m/s, |omega| <= 13 deg/s, |zeta| <= 3.9 m/s.
 LO = np.array([15.0, -np.deg2rad(13.0), -3.9])

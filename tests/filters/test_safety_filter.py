@@ -29,7 +29,7 @@ from hypothesis import strategies as st
 import safewing as sw
 from safewing.barriers import rho_distance
 from safewing.errors import ParameterError
-from safewing.filters import qp
+from safewing.filters import qp, qp_reference
 from safewing.filters.rows import pair_terms, split_rows
 from safewing.filters.safety_filter import (
     FALLBACK,
@@ -234,16 +234,16 @@ def assert_batch_matches_reference(u_hat, A, b, row_start):
     (seen on exactly duplicated rows) the KKT residual is the only oracle.
     """
     sol = qp.solve_batch(u_hat, LO, HI, A, b, row_start)
-    ref = qp.solve_reference(u_hat, LO, HI, A, b, row_start)
+    ref = qp_reference.solve_reference(u_hat, LO, HI, A, b, row_start)
     assert not np.any(sol.status == qp.MAXITER)
     ref_capped = ref.status == qp.MAXITER
     np.testing.assert_array_equal(sol.status[~ref_capped], ref.status[~ref_capped])
     solved = sol.status != qp.INFEASIBLE
-    kkt = qp.check_kkt(u_hat, LO, HI, A, b, row_start, sol)
+    kkt = qp_reference.check_kkt(u_hat, LO, HI, A, b, row_start, sol)
     assert np.max(kkt[solved], initial=0.0) <= 1e-8, np.max(kkt[solved])
     compare = solved & ~ref_capped
     with np.errstate(invalid="ignore"):  # NaN rows of clarabel's infeasible aircraft
-        ref_kkt = qp.check_kkt(u_hat, LO, HI, A, b, row_start, ref)
+        ref_kkt = qp_reference.check_kkt(u_hat, LO, HI, A, b, row_start, ref)
     error = np.max(np.abs(sol.u - ref.u), axis=1)
     # Near-parallel active constraints (a row a few mrad from a box face) amplify clarabel's
     # residual into its position error (seen: 1.5e-7 from a residual of 1.1e-9).
@@ -688,7 +688,7 @@ def test_infeasible_local_qps_fly_gamma():
     assert sum(out.counts().values()) == len(states)
     # clarabel confirms that these local QPs have no solution.
     rows = out.rows
-    ref = qp.solve_reference(u_hat, LO, HI, rows.A, rows.b, rows.row_start)
+    ref = qp_reference.solve_reference(u_hat, LO, HI, rows.A, rows.b, rows.row_start)
     assert np.all(ref.status[failed] == qp.INFEASIBLE)
     # INFEASIBLE exactly when gamma itself violates one of the aircraft's rows.
     violated = np.zeros(len(states), dtype=bool)

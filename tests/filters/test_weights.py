@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import safewing as sw
-from safewing.filters import qp
+from safewing.filters import qp, qp_reference
 
 LIMITS = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
 SAFE = sw.SensorCompatible(sw.TurnBarrier(LIMITS, eps=50.0), sensing_range=350.0)
@@ -28,7 +28,7 @@ def test_range_weights_solve_the_scaled_qp_exactly(seed):
     filt = sw.SafetyFilter(SAFE, sw.Cubic(0.1), LIMITS, weights="range")
     out = filt(states, u_hat)
     rows = out.rows
-    reference = qp.solve_reference(
+    reference = qp_reference.solve_reference(
         u_hat / SCALE, LIMITS.lower / SCALE, LIMITS.upper / SCALE, rows.A * SCALE, rows.b, rows.row_start
     )
     solved = reference.status <= qp.OPTIMAL

@@ -1,7 +1,10 @@
-"""Safety filters: constraint rows, the small-QP solver seam, decentralised and centralised."""
+"""Safety filters: constraint rows, the small-QP solver seam, decentralised and centralised.
 
-from .qp import QPBatchSolution, solve_batch, solve_reference
-from .rows import PairTerms, SplitRows, pair_terms, split_rows
+The public names are the filters and their result; the rows, the QP entry point and its oracles
+are in their modules (:mod:`~safewing.filters.rows`, :mod:`~safewing.filters.qp`,
+:mod:`~safewing.filters.qp_reference`).
+"""
+
 from .safety_filter import (
     FALLBACK,
     INFEASIBLE,
@@ -12,8 +15,10 @@ from .safety_filter import (
     WEIGHTS,
     FilterResult,
     SafetyFilter,
+    SafetyFilterLike,
     Unfiltered,
 )
+from .status import FilterStatus, QPStatus
 
 __all__ = [
     "FALLBACK",
@@ -24,13 +29,9 @@ __all__ = [
     "UNCONSTRAINED",
     "WEIGHTS",
     "FilterResult",
-    "PairTerms",
-    "QPBatchSolution",
+    "FilterStatus",
+    "QPStatus",
     "SafetyFilter",
-    "SplitRows",
+    "SafetyFilterLike",
     "Unfiltered",
-    "pair_terms",
-    "solve_batch",
-    "solve_reference",
-    "split_rows",
 ]

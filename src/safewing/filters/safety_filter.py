@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -39,9 +40,10 @@ from ..errors import ParameterError
 from ..sensing import sensed_pairs
 from . import qp
 from .rows import PairTerms, SplitRows, pair_terms, split_rows
+from .status import FilterStatus
 
-UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = 0, 1, 2, 3
-STATUS_NAMES = ("unconstrained", "optimal", "fallback", "infeasible")
+UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = FilterStatus
+STATUS_NAMES = FilterStatus.names()
 MODES = ("decentralized", "centralized")
 WEIGHTS = ("identity", "range")
 
@@ -284,6 +286,26 @@ class SafetyFilter:
         row_active = multipliers[: len(pairs)] > 0.0
         status[np.unique(pairs[row_active])] = OPTIMAL
         return FilterResult(u, status, gamma, terms, None, row_active)
+
+
+@runtime_checkable
+class SafetyFilterLike(Protocol):
+    """What the simulator needs of a filter: :class:`SafetyFilter` and :class:`Unfiltered` meet it.
+
+    Attributes
+    ----------
+    limits : FixedWingLimits
+        The actuator box every returned command lies in.
+    sensing_range : float
+        Metres (``math.inf`` for unlimited; 0 for a filter that senses nobody).
+    """
+
+    limits: FixedWingLimits
+    sensing_range: float
+
+    def __call__(self, states: np.ndarray, u_hat: np.ndarray) -> FilterResult:
+        """Safe commands for states (N, 4) and nominal commands (N, 3)."""
+        ...
 
 
 class Unfiltered:
