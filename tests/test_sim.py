@@ -9,8 +9,10 @@ from hypothesis import strategies as st
 import safewing as sw
 from conftest import ISSUE_TOML
 from safewing.metrics import summarize
+from safewing.results import SimResult
 from safewing.scenarios import AircraftConfig, load_scenario
-from safewing.sim import SimResult, build_barrier, simulate
+from safewing.scenarios.build import build_barrier
+from safewing.sim import simulate
 
 
 def test_the_issue_toml_runs_safely(tmp_path):

@@ -7,10 +7,24 @@ The authors' experiments use the cubic ``alpha(h) = 0.1 h^3``.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from . import _validate
+
+
+@runtime_checkable
+class ClassK(Protocol):
+    """An extended class-K function ``alpha(h)`` and its derivative (arrays of any shape).
+
+    :class:`Linear` and :class:`Cubic` meet it; a new one is a class with both methods plus an
+    entry in :data:`safewing.scenarios.registry.ALPHAS`.
+    """
+
+    def __call__(self, h): ...
+
+    def derivative(self, h): ...
 
 
 @dataclass(frozen=True)

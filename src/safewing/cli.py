@@ -1,32 +1,56 @@
-"""The ``safewing`` command line: parse, call the library, write the run folder, exit code.
+"""The ``safewing`` command line: parse, call the library, exit code. Nothing imports this module.
 
 Exit codes: 0 ok; 1 a run ended with a separation below d_safe; 2 bad input (one line on
-stderr, never a traceback).
+stderr, never a traceback); 3 an internal error (one line, and where the traceback was written;
+``--debug`` prints it); 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
-import csv
-import itertools
 import json
 import math
 import os
 import sys
-from concurrent.futures import ProcessPoolExecutor
+import tempfile
+import time
+import traceback
 from pathlib import Path
 
 import numpy as np
 
-from .errors import SafewingError, ScenarioError
+from . import experiments
+from .campaign import grid, local_executor, run_jobs
+from .errors import RunFolderError, SafewingError, ScenarioError
+from .metrics import flat_summary
+from .plots import write_run_figures
+from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
+from .scenarios import builtin_descriptions, scenario_to_dict, to_toml
+from .scenarios.build import build_barrier, resolve
+from .sim import simulate
+from .tables import write_csv
 
-EXIT_OK, EXIT_UNSAFE, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_OK, EXIT_UNSAFE, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+
+#: Columns of ``sweep.csv`` after the grid keys (keys of :func:`safewing.metrics.flat_summary`).
+SWEEP_COLUMNS = (
+    "min_separation_m",
+    "min_barrier",
+    "pairs_below_d_safe",
+    "fallback_steps",
+    "infeasible_steps",
+    "actuator_violations",
+    "wall_time_s",
+    "max_command_step_v",
+    "max_command_step_omega",
+    "max_command_step_zeta",
+)
 
 
 class _Parser(argparse.ArgumentParser):
     """argparse with one-line errors and exit code 2."""
 
-    def error(self, message: str):
+    def error(self, message: str):  # argparse API
         raise _UsageError(f"{self.prog}: {message}")
 
 
@@ -34,96 +58,65 @@ class _UsageError(Exception):
     """A command-line usage error (printed as one line, exit code 2)."""
 
 
-def load_any(source: str, overrides=(), authors_delta: bool = False):
-    """A scenario from a TOML file, a built-in name or a SCRIMMAGE mission (.xml)."""
-    from .scenarios import load_mission, load_scenario, scenario_from_dict, scenario_to_dict
-
-    if source.lower().endswith(".xml"):
-        scenario, ignored = load_mission(source, authors_delta=authors_delta)
-        if ignored:
-            print(f"safewing: warning: ignored mission tags: {', '.join(ignored)}", file=sys.stderr)
-        if overrides:
-            from .scenarios.io import apply_overrides
-
-            data = apply_overrides(scenario_to_dict(scenario), overrides)
-            scenario = scenario_from_dict(data, name=scenario.name)
-        return scenario
-    return load_scenario(source, overrides)
+def _warn(text: str) -> None:
+    print(f"safewing: warning: {text}", file=sys.stderr)
 
 
-def write_run(result, directory: Path, figures: bool = True) -> dict:
-    """Write scenario.toml, trajectory.npz, summary.json and the figures of a run."""
-    from .metrics import summarize
-    from .plots import write_run_figures
-    from .scenarios import to_toml
+class _Progress:
+    """A bar on a terminal; elsewhere a plain line every few seconds; nothing with --quiet."""
 
-    directory.mkdir(parents=True, exist_ok=True)
-    (directory / "scenario.toml").write_text(to_toml(result.scenario))
-    result.save(directory / "trajectory.npz")
-    summary = summarize(result)
-    (directory / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
-    if figures:
-        write_run_figures(result, directory)
-    return summary
+    def __init__(self, label: str, quiet: bool, every_s: float = 5.0):
+        self.label, self.quiet, self.every_s = label, quiet, every_s
+        self.tty = sys.stderr.isatty()
+        self.last = time.monotonic()
 
-
-def load_run(directory: Path):
-    """A run folder's result, without re-running."""
-    from .scenarios import load_scenario
-    from .sim import SimResult
-
-    for name in ("scenario.toml", "trajectory.npz"):
-        if not (directory / name).is_file():
-            raise ScenarioError(f"run folder: expected {directory / name} to exist, it does not")
-    return SimResult.load(directory / "trajectory.npz", load_scenario(directory / "scenario.toml"))
+    def __call__(self, done: int, total: int) -> None:
+        if self.quiet:
+            return
+        if self.tty:
+            width = 40
+            filled = int(width * done / total)
+            sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * done // total:3d}%")
+            if done == total:
+                sys.stderr.write("\n")
+            sys.stderr.flush()
+        elif time.monotonic() - self.last >= self.every_s or done == total:
+            self.last = time.monotonic()
+            print(f"{self.label}: {done}/{total} steps ({100 * done // total}%)", file=sys.stderr, flush=True)
 
 
-def _progress_bar(label: str):
-    if not sys.stderr.isatty():
-        return None
+def _compile_notice(quiet: bool) -> None:
+    """Say once that numba compiles the solver when its cache is cold (a silent pause otherwise)."""
+    from .filters import qp_kernel
 
-    def show(done: int, total: int) -> None:
-        width = 40
-        filled = int(width * done / total)
-        sys.stderr.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {100 * done // total:3d}%")
-        if done == total:
-            sys.stderr.write("\n")
-        sys.stderr.flush()
-
-    return show
+    cache = Path(qp_kernel.__file__).parent / "__pycache__"
+    if not quiet and not any(cache.glob("qp_kernel._solve_batch_kernel*.nbi")):
+        print("safewing: compiling the solver once (about 10 s; cached afterwards)", file=sys.stderr, flush=True)
 
 
-def is_unsafe(summary: dict) -> bool:
-    """Whether a run's summary shows a separation below d_safe."""
-    return summary["min_separation_m"] is not None and summary["min_separation_m"] < summary["d_safe_m"]
+def _safe_name(name: str) -> str:
+    """A scenario name as a folder name: no separators, no '..', not empty."""
+    cleaned = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip(".")
+    return cleaned or "scenario"
 
 
-def _summary_line(summary: dict) -> str:
-    separation = summary["min_separation_m"]
-    shown = "n/a (one aircraft)" if separation is None else f"{separation:.3f} m"
-    return (
-        f"{summary['scenario']}: {summary['aircraft']} aircraft, {summary['steps']} steps, "
-        f"min separation {shown} (d_safe {summary['d_safe_m']}), "
-        f"fallback {summary['fallback_steps']}, infeasible {summary['infeasible_steps']}, "
-        f"{summary['wall_time_s']:.1f} s"
-    )
+def _load(args) -> object:
+    return load_any(args.scenario, args.set, args.authors_delta, warn=_warn)
 
 
 def cmd_run(args) -> int:
-    from .sim import simulate
-
-    scenario = load_any(args.scenario, args.set, args.authors_delta)
-    out = Path(args.out) if args.out else Path("runs") / scenario.name
-    result = simulate(scenario, record_every=args.record_every, progress=_progress_bar(scenario.name))
-    summary = write_run(result, out, figures=not args.no_plots)
-    print(_summary_line(summary))
+    scenario = _load(args)
+    out = Path(args.out) if args.out is not None else Path("runs") / _safe_name(scenario.name)
+    check_writable(out, args.force)
+    _compile_notice(args.quiet)
+    result = simulate(scenario, record_every=args.record_every, progress=_Progress(scenario.name, args.quiet))
+    summary = write_run(result, out, figures=not args.no_plots, force=args.force)
+    print(summary_line(summary))
     print(f"wrote {out}")
     return EXIT_UNSAFE if is_unsafe(summary) else EXIT_OK
 
 
 def cmd_plot(args) -> int:
-    from .plots import write_run_figures
-
     directory = Path(args.run_dir)
     written = write_run_figures(load_run(directory), directory)
     print("wrote " + ", ".join(str(p) for p in written))
@@ -131,25 +124,15 @@ def cmd_plot(args) -> int:
 
 
 def cmd_check(args) -> int:
-    from .scenarios import scenario_to_dict, to_toml
-    from .sim import build_barrier
-
-    scenario = load_any(args.scenario, args.set, args.authors_delta)
-    barrier = build_barrier(scenario)
-    derived = {}
-    if scenario.barrier.kind == "turn":
-        inner = getattr(barrier, "barrier", barrier)
-        derived["min_sensing_range_m"] = inner.min_sensing_range()
-        derived["turn_radius_m"] = abs(inner.radius)
-        derived["xi_m"] = getattr(barrier, "xi", None)
-        derived["eps_m2"] = inner.eps
+    scenario = resolve(_load(args))
+    derived = build_barrier(scenario).derived()
     if args.json:
         data = scenario_to_dict(scenario)
         print(json.dumps({"scenario": data, "derived": derived}, indent=2, default=_json_default))
     else:
         print(to_toml(scenario), end="")
         for key, value in derived.items():
-            print(f"# {key} = {'none (unlimited sensing or plain barrier)' if value is None else f'{value:.4f}'}")
+            print(f"# {key} = {value:.4f}")
     return EXIT_OK
 
 
@@ -176,70 +159,35 @@ def parse_grid(spec: str) -> tuple[str, list]:
         raise ScenarioError(f"--set {key}: expected numbers start:stop:count, got {rest!r}") from None
     if count < 1:
         raise ScenarioError(f"--set {key}: expected a count >= 1, got {count}")
+    if not (math.isfinite(start) and math.isfinite(stop)):
+        raise ScenarioError(f"--set {key}: expected finite start and stop, got {rest!r}")
     values = np.linspace(start, stop, count)
     is_int = all("." not in p and "e" not in p.lower() for p in parts[:2]) and np.allclose(values, np.round(values))
     return key.strip(), [int(round(v)) for v in values] if is_int else [float(v) for v in values]
 
 
-def _sweep_point(job):
-    source, overrides, authors_delta = job
-    from .metrics import summarize
-    from .sim import simulate
-
-    return summarize(simulate(load_any(source, overrides, authors_delta), record_every=1000))
-
-
-def run_grid(source: str, base: list[str], grids: list[tuple[str, list]], authors_delta=False, workers=None):
-    """Run every point of the grid in parallel; rows of (values..., summary)."""
-    points = list(itertools.product(*(values for _, values in grids)))
-    jobs = [
-        (source, list(base) + [f"{key}={value!r}" for (key, _), value in zip(grids, point)], authors_delta)
-        for point in points
-    ]
-    load_any(*jobs[0])  # validate once in this process: bad input fails fast with exit 2
-    workers = workers or os.cpu_count() or 1
-    if workers == 1 or len(jobs) == 1:
-        summaries = [_sweep_point(job) for job in jobs]
-    else:
-        with ProcessPoolExecutor(max_workers=min(workers, len(jobs))) as pool:
-            summaries = list(pool.map(_sweep_point, jobs))
-    return points, summaries
-
-
-SWEEP_COLUMNS = (
-    "min_separation_m",
-    "min_barrier",
-    "pairs_below_d_safe",
-    "fallback_steps",
-    "infeasible_steps",
-    "actuator_violations",
-    "wall_time_s",
-)
-
-
 def cmd_sweep(args) -> int:
     from matplotlib.figure import Figure
 
-    grids = [parse_grid(spec) for spec in args.grid]
-    fixed = [spec for spec in args.set]
+    axes = [parse_grid(spec) for spec in args.grid]
     out = Path(args.out)
-    points, summaries = run_grid(args.scenario, fixed, grids, args.authors_delta, args.workers)
+    check_writable(out, args.force)
+    jobs = grid(args.scenario, axes, args.set, authors_delta=args.authors_delta)
+    _compile_notice(args.quiet)
+    executor = local_executor(args.workers, len(jobs))
+    try:
+        summaries = run_jobs(jobs, executor)
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    keys = [key for key, _ in axes]
+    points = [point for point in _points(axes)]
+    rows = [{**dict(zip(keys, point)), **flat_summary(s)} for point, s in zip(points, summaries)]
     out.mkdir(parents=True, exist_ok=True)
-    keys = [key for key, _ in grids]
-    with open(out / "sweep.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(
-            keys + list(SWEEP_COLUMNS) + ["max_command_step_v", "max_command_step_omega", "max_command_step_zeta"]
-        )
-        for point, summary in zip(points, summaries):
-            steps = summary["max_command_step"]
-            writer.writerow(
-                list(point) + [summary[c] for c in SWEEP_COLUMNS] + [steps["v"], steps["omega"], steps["zeta"]]
-            )
+    write_csv(out / "sweep.csv", rows, [*keys, *SWEEP_COLUMNS])
     fig = Figure(figsize=(6, 4), layout="constrained")
     ax = fig.subplots()
-    x = [point[0] for point in points]
-    ax.plot(x, [s["min_separation_m"] for s in summaries], "o-", ms=3)
+    ax.plot([point[0] for point in points], [s["min_separation_m"] for s in summaries], "o-", ms=3, label="safewing")
     ax.axhline(summaries[0]["d_safe_m"], color="red", ls="--", lw=0.8, label="D_s")
     ax.set_xlabel(keys[0])
     ax.set_ylabel("minimum separation [m]")
@@ -250,23 +198,84 @@ def cmd_sweep(args) -> int:
     return EXIT_UNSAFE if unsafe else EXIT_OK
 
 
-def cmd_list(args) -> int:
-    from .scenarios import builtin_descriptions
+def _points(axes):
+    import itertools
 
+    return itertools.product(*(values for _, values in axes))
+
+
+def cmd_list(args) -> int:
     for name, text in builtin_descriptions().items():
         print(f"{name:22s} {text}")
     return EXIT_OK
 
 
 def cmd_convert(args) -> int:
-    from .scenarios import to_toml
-
     if not args.mission.lower().endswith(".xml"):
         raise ScenarioError(f"MISSION: expected a SCRIMMAGE mission .xml file, got {args.mission!r}")
-    scenario = load_any(args.mission, (), args.authors_delta)
-    Path(args.out).write_text(to_toml(scenario))
-    print(f"wrote {args.out}")
+    source, target = Path(args.mission), Path(args.out)
+    if target.exists() and source.exists() and target.resolve() == source.resolve():
+        raise RunFolderError(f"--out: {target} is the mission itself; choose another file")
+    if target.exists() and not args.force:
+        raise RunFolderError(f"--out: {target} exists (pass --force to replace it)")
+    scenario = load_any(args.mission, (), args.authors_delta, warn=_warn)
+    text = to_toml(scenario)
+    partial = target.with_name(f".{target.name}.partial")
+    partial.write_text(text, encoding="utf-8")
+    os.replace(partial, target)
+    print(f"wrote {target}")
     return EXIT_OK
+
+
+def _executor(args, jobs: int):
+    return local_executor(getattr(args, "workers", None), jobs)
+
+
+def cmd_reproduce(args) -> int:
+    out = Path(args.out)
+    check_writable(out, args.force)
+    out.mkdir(parents=True, exist_ok=True)
+    _compile_notice(args.quiet)
+    start = time.perf_counter()
+    which = args.experiment
+    executor = _executor(args, 64)
+    try:
+        sweep = experiments.sensing_sweep(out, executor=executor) if which in ("sensing-sweep", "all") else None
+        twenty = experiments.twenty(out, executor=executor) if which in ("twenty", "all") else None
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    example_numbers = experiments.examples(out) if which in ("examples", "all") else None
+    path = experiments.write_report(out, sweep, twenty, example_numbers, time.perf_counter() - start)
+    print(f"wrote {path}")
+    unsafe = False
+    if sweep:
+        unsafe |= any(r["min_separation_m"] < 5.0 for r in sweep)
+    if twenty:
+        unsafe |= twenty["limited"]["min_separation_m"] < 5.0
+    return EXIT_UNSAFE if unsafe else EXIT_OK
+
+
+def cmd_stress(args) -> int:
+    out = Path(args.out)
+    check_writable(out, args.force)
+    _compile_notice(args.quiet)
+    executor = _executor(args, 16)
+    try:
+        rows = experiments.stress(out, quick=args.quick, overrides=args.set, executor=executor)
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    print((out / "stress.md").read_text(), end="")
+    return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
+
+
+def cmd_diagnose(args) -> int:
+    out = Path(args.out)
+    check_writable(out, args.force)
+    summary = experiments.diagnose(args.scenario, args.set, out, args.window)
+    print(json.dumps(summary, indent=2))
+    return EXIT_UNSAFE if summary["violated"] else EXIT_OK
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -275,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Collision avoidance for fixed-wing UAV fleets with limited range sensing "
         "(control barrier functions, Squires et al. ICRA 2021).",
     )
+    parser.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     def scenario_args(p):
@@ -290,9 +300,14 @@ def build_parser() -> argparse.ArgumentParser:
             help="missions: pass delta through the authors' degrees-to-radians conversion",
         )
 
+    def output_args(p, required=True):
+        p.add_argument("--out", required=required, help="output folder")
+        p.add_argument("--force", action="store_true", help="replace an existing non-empty output")
+        p.add_argument("--quiet", action="store_true", help="no progress display")
+
     p = sub.add_parser("run", help="run a scenario and write its run folder")
     scenario_args(p)
-    p.add_argument("--out", help="run folder (default runs/NAME)")
+    output_args(p, required=False)
     p.add_argument("--record-every", type=int, default=1, help="record states every N steps (metrics see every step)")
     p.add_argument("--no-plots", action="store_true")
     p.set_defaults(func=cmd_run)
@@ -306,7 +321,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("scenario")
     p.add_argument("--set", dest="grid", action="append", default=[], metavar="KEY=START:STOP:COUNT", required=True)
     p.add_argument("--fix", dest="set", action="append", default=[], metavar="KEY=VALUE", help="a fixed override")
-    p.add_argument("--out", required=True)
+    output_args(p)
     p.add_argument("--workers", type=int, default=None)
     p.add_argument("--authors-delta", action="store_true")
     p.set_defaults(func=cmd_sweep)
@@ -321,18 +336,43 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convert", help="convert a SCRIMMAGE mission to a scenario TOML")
     p.add_argument("mission")
     p.add_argument("--out", required=True)
+    p.add_argument("--force", action="store_true", help="replace an existing file")
     p.add_argument("--authors-delta", action="store_true")
     p.set_defaults(func=cmd_convert)
 
-    from . import experiments
+    p = sub.add_parser("reproduce", help="reproduce the paper's experiments")
+    p.add_argument("experiment", choices=("sensing-sweep", "twenty", "examples", "all"))
+    output_args(p)
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(func=cmd_reproduce)
 
-    experiments.add_commands(sub)
+    p = sub.add_parser("stress", help="the discrete-time stress suite: dense traffic, converging circles, loitering")
+    output_args(p)
+    p.add_argument("--quick", action="store_true", help="the CI subset")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override every case, e.g. barrier.eps=100"
+    )
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(func=cmd_stress)
+
+    p = sub.add_parser("diagnose", help="trace the closest pair before a run's first separation violation")
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    output_args(p)
+    p.add_argument("--window", type=float, default=3.0, help="seconds traced before the violation")
+    p.set_defaults(func=cmd_diagnose)
     return parser
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc)
+    return text.splitlines()[0] if text else type(exc).__name__
 
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point; returns the exit code."""
     parser = build_parser()
+    debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
         args = parser.parse_args(argv)
         return args.func(args)
@@ -342,8 +382,25 @@ def main(argv: list[str] | None = None) -> int:
         print(str(exc), file=sys.stderr)
         return EXIT_BAD_INPUT
     except (SafewingError, OSError) as exc:
-        print(f"safewing: error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}", file=sys.stderr)
+        print(f"safewing: error: {_first_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    except KeyboardInterrupt:
+        print("safewing: interrupted; nothing was written over (run folders are replaced only when complete)",
+              file=sys.stderr)  # fmt: skip
+        return EXIT_INTERRUPTED
+    except Exception as exc:
+        if debug:
+            traceback.print_exc()
+        else:
+            handle, path = tempfile.mkstemp(prefix="safewing-traceback-", suffix=".txt")
+            with os.fdopen(handle, "w") as log:
+                traceback.print_exc(file=log)
+            print(
+                f"safewing: internal error: {type(exc).__name__}: {_first_line(exc)} (traceback in {path}; "
+                f"--debug prints it)",
+                file=sys.stderr,
+            )
+        return EXIT_INTERNAL
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -14,10 +14,22 @@ filter's QP clips it (as in the authors' code).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
 from . import _validate
+
+
+@runtime_checkable
+class Controller(Protocol):
+    """A nominal controller: ``controller(t, states, goals) -> u_hat``.
+
+    ``t`` in s, ``states`` (N, 4) ``[px, py, theta, pz]``, ``goals`` (N, 3) m; returns ``u_hat``
+    (N, 3) ``[v, omega, zeta]`` (m/s, rad/s, m/s), not necessarily inside the actuator box.
+    """
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray: ...
 
 
 @dataclass(frozen=True)

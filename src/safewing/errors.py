@@ -39,3 +39,7 @@ class ScenarioError(SafewingError, ValueError):
 
 class SolverError(SafewingError, RuntimeError):
     """A QP backend is missing or failed (re-raised as safewing's own error)."""
+
+
+class RunFolderError(SafewingError, ValueError):
+    """A run folder is missing, damaged, inconsistent with its scenario, or may not be replaced."""

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.figure import Figure
 
-from .sim import SimResult
+from .results import SimResult
 
 
 def plot_paths(ax, result: SimResult) -> None:

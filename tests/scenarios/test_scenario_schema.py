@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import copy
 import math
-import sys
 
 import numpy as np
 import pytest
@@ -366,12 +365,12 @@ def test_sensing_range_check_does_not_apply():
     assert check_sensing_range(plain) is None
 
 
-def test_sensing_range_check_skipped_only_without_the_barriers_module(monkeypatch):
-    monkeypatch.setitem(sys.modules, "safewing.barriers", None)  # import of it now fails
-    scenario = scenario_from_dict(setter("sensing", "range", 300.0)())
-    assert scenario.sensing.range == 300.0
-    with pytest.raises(ImportError):
-        check_sensing_range(scenario)
+def test_sensing_range_check_always_runs():
+    # The schema used to skip R_min while safewing.barriers was not yet written; it now always
+    # checks (scenarios sit above barriers), so a range below R_min never loads.
+    with pytest.raises(ScenarioError, match="sensing.range: expected a range above the minimum sensing range"):
+        scenario_from_dict(setter("sensing", "range", 300.0)())
+    assert check_sensing_range(scenario_from_dict(setter("sensing", "range", 350.0)())) == pytest.approx(318.41681)
 
 
 def test_bad_input_leaves_the_data_untouched():

@@ -51,6 +51,27 @@ class PairBarrier(abc.ABC):
             ``[v, omega, zeta]`` of vehicle 1 and of vehicle 2.
         """
 
+    def value_and_grad_unchecked(self, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`value_and_grad` without validation: float arrays of one broadcast shape (..., 4).
+
+        The hot path (the filter's rows, the compiled engine's reference) calls this after it has
+        validated the fleet once.
+        """
+        return self._value_and_grad(x1, x2)
+
+    @property
+    def unwrapped(self) -> PairBarrier:
+        """The innermost barrier under any stack of wrappers (``self`` for a plain barrier)."""
+        return self
+
+    def derived(self) -> dict[str, float]:
+        """Numbers this barrier derives from its parameters, keyed with their units (JSON-ready).
+
+        The base gives ``d_safe_m``; barriers add theirs (the turn barrier: ``eps_m2``,
+        ``turn_radius_m``, ``min_sensing_range_m``; the sensor-compatible wrapper: ``xi_m``).
+        """
+        return {"d_safe_m": float(self.d_safe)}
+
     def value_and_grad(self, x1, x2) -> tuple[np.ndarray, np.ndarray]:
         """Barrier value and gradient with respect to the pair state.
 
@@ -88,6 +109,15 @@ class PairBarrier(abc.ABC):
         Barriers that cannot be made sensor compatible raise :class:`ParameterError`.
         """
         raise ParameterError(f"{type(self).__name__} has no sensing bound: pass xi= explicitly to SensorCompatible")
+
+
+def evading_speed(limits, margin: float) -> float:
+    """Speed of the evading manoeuvre, ``v = v_min + m (v_max - v_min)`` (paper, Section II), m/s.
+
+    The one place this formula lives: the turn barrier's speed, the straight barrier's base speed
+    and the scenario check of the straight manoeuvre's speeds all call it.
+    """
+    return limits.v_min + margin * (limits.v_max - limits.v_min)
 
 
 def pair_states(x1, x2) -> tuple[np.ndarray, np.ndarray]:

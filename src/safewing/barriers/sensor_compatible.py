@@ -69,6 +69,20 @@ class SensorCompatible(PairBarrier):
         """psi(xi) = (1 + beta) xi / 2, the constant value outside the sensing set, m."""
         return 0.5 * (1.0 + self.beta) * self.xi
 
+    @property
+    def unwrapped(self) -> PairBarrier:
+        """The innermost barrier (the one this transform, or a stack of them, wraps)."""
+        return self.barrier.unwrapped
+
+    def derived(self) -> dict[str, float]:
+        """The wrapped barrier's numbers plus ``sensing_range_m``, ``xi_m``, ``plateau_m``."""
+        return {
+            **self.barrier.derived(),
+            "sensing_range_m": float(self.sensing_range),
+            "xi_m": float(self.xi),
+            "plateau_m": float(self.plateau),
+        }
+
     def min_sensing_range(self) -> float:
         """R_min of the wrapped barrier, m."""
         return self.barrier.min_sensing_range()

@@ -35,7 +35,7 @@ import numpy as np
 from .. import _validate
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, SensingRangeError
-from .base import PairBarrier
+from .base import PairBarrier, evading_speed
 
 # Floor under M in the gradient (M = 0 only with eps = 0 at the kink itself).
 _TINY = 1e-12
@@ -95,7 +95,7 @@ class TurnBarrier(PairBarrier):
         if self.direction not in (1, -1) or isinstance(self.direction, bool):
             raise ParameterError(f"direction: expected +1 (left turn) or -1 (right turn), got {self.direction!r}")
         lim = self.limits
-        object.__setattr__(self, "speed", lim.v_min + margin * (lim.v_max - lim.v_min))
+        object.__setattr__(self, "speed", evading_speed(lim, margin))
         object.__setattr__(self, "turn_rate", self.direction * (1.0 - margin) * lim.omega_max)
 
     @property
@@ -111,6 +111,16 @@ class TurnBarrier(PairBarrier):
         g1 = np.broadcast_to(np.array([self.sigma * self.speed, self.turn_rate, 0.0]), shape + (3,))
         g2 = np.broadcast_to(np.array([self.speed, self.turn_rate, 0.0]), shape + (3,))
         return g1, g2
+
+    def derived(self) -> dict[str, float]:
+        """``d_safe_m``, ``eps_m2``, ``turn_radius_m``, ``evading_speed_mps``, ``min_sensing_range_m``."""
+        return {
+            **super().derived(),
+            "eps_m2": float(self.eps),
+            "turn_radius_m": abs(self.radius),
+            "evading_speed_mps": float(self.speed),
+            "min_sensing_range_m": self.min_sensing_range(),
+        }
 
     def min_sensing_range(self) -> float:
         """R_min (paper eq. R_min_sensing): h~ exists for every range strictly above it, m.

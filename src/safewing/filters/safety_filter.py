@@ -32,7 +32,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from .. import _validate
-from ..alpha import Cubic, Linear
+from ..alpha import ClassK
 from ..barriers.base import PairBarrier
 from ..barriers.sensor_compatible import SensorCompatible
 from ..dynamics import FixedWingLimits
@@ -105,7 +105,7 @@ class SafetyFilter:
     ----------
     barrier : PairBarrier
         Pair barrier, e.g. ``SensorCompatible(TurnBarrier(...), sensing_range=350)``.
-    alpha : Linear or Cubic
+    alpha : ClassK
         Class-K function of the barrier condition.
     limits : FixedWingLimits
         The actuator box.
@@ -148,7 +148,7 @@ class SafetyFilter:
     def __init__(
         self,
         barrier: PairBarrier,
-        alpha: Linear | Cubic,
+        alpha: ClassK,
         limits: FixedWingLimits,
         mode: str = "decentralized",
         sensing_range: float | None = None,
@@ -157,8 +157,10 @@ class SafetyFilter:
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
-        if not isinstance(alpha, (Linear, Cubic)):
-            raise ParameterError(f"alpha: expected sw.Linear or sw.Cubic, got {alpha!r}")
+        if not isinstance(alpha, ClassK):
+            raise ParameterError(
+                f"alpha: expected a class-K function with a derivative, such as sw.Cubic(0.1), got {alpha!r}"
+            )
         if not isinstance(limits, FixedWingLimits):
             raise ParameterError(f"limits: expected FixedWingLimits, got {type(limits).__name__}")
         if mode not in MODES:

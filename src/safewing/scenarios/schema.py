@@ -26,15 +26,14 @@ from typing import Any
 import numpy as np
 
 from .. import _validate
+from ..barriers import TurnBarrier, evading_speed
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
+from . import registry
 
 __all__ = [
-    "ALPHA_KINDS",
-    "BARRIER_KINDS",
     "FILTER_MODES",
     "FORMATION_KINDS",
-    "NOMINAL_KINDS",
     "AircraftConfig",
     "AlphaConfig",
     "BarrierConfig",
@@ -47,10 +46,7 @@ __all__ = [
     "check_sensing_range",
 ]
 
-BARRIER_KINDS = ("turn", "straight")
-ALPHA_KINDS = ("linear", "cubic")
 FILTER_MODES = ("decentralized", "centralized")
-NOMINAL_KINDS = ("point", "heading")
 FORMATION_KINDS = ("circle", "random")
 
 
@@ -191,7 +187,7 @@ class BarrierConfig:
     straight_speed_offset: float = 0.01
 
     def __post_init__(self) -> None:
-        _set(self, "kind", choice("barrier.kind", self.kind, BARRIER_KINDS))
+        _set(self, "kind", choice("barrier.kind", self.kind, registry.BARRIERS.names()))
         _set(self, "d_safe", positive("barrier.d_safe", self.d_safe))
         _set(self, "delta", positive("barrier.delta", self.delta))
         _set(self, "margin", interval("barrier.margin", self.margin, 0.0, 1.0, closed_low=True, closed_high=False))
@@ -217,7 +213,7 @@ class AlphaConfig:
     gain: float = 0.1
 
     def __post_init__(self) -> None:
-        _set(self, "kind", choice("alpha.kind", self.kind, ALPHA_KINDS))
+        _set(self, "kind", choice("alpha.kind", self.kind, registry.ALPHAS.names()))
         _set(self, "gain", positive("alpha.gain", self.gain))
 
 
@@ -288,7 +284,7 @@ class NominalConfig:
     speed: float | None = None
 
     def __post_init__(self) -> None:
-        _set(self, "kind", choice("nominal.kind", self.kind, NOMINAL_KINDS))
+        _set(self, "kind", choice("nominal.kind", self.kind, registry.CONTROLLERS.names()))
         _set(self, "gain", positive("nominal.gain", self.gain))
         _set(self, "offset", positive("nominal.offset", self.offset))
         if self.speed is not None:
@@ -467,7 +463,7 @@ class Scenario:
             )
         if self.barrier.kind == "straight" and len(aircraft) > 1:
             self._check_straight_speeds()
-        _check_sensing_range_if_available(self)
+        check_sensing_range(self)
 
     def _check_straight_speeds(self) -> None:
         limits, barrier = self.vehicle, self.barrier
@@ -477,7 +473,7 @@ class Scenario:
                 f"barrier.straight_speed_offset: expected a number > 0 so that the {len(self.aircraft)} "
                 f"aircraft fly the straight manoeuvre at distinct speeds, got {offset!r}"
             )
-        v_gamma = limits.v_min + barrier.margin * (limits.v_max - limits.v_min)
+        v_gamma = evading_speed(limits, barrier.margin)
         fastest = (1.0 + offset * (len(self.aircraft) - 1)) * v_gamma
         if fastest > limits.v_max:
             raise ScenarioError(
@@ -514,7 +510,7 @@ def check_sensing_range(scenario: Scenario) -> float | None:
 
     ``h~`` exists only for ``R > R_min = 2 r_1 + 2 r_2 + sqrt(D_s^2 + 4 delta + eps)`` (paper eq.
     R_min_sensing; 318.4168 m for the paper's aircraft). The value comes from
-    :meth:`safewing.barriers.TurnBarrier.min_sensing_range`, imported here lazily.
+    :meth:`safewing.barriers.TurnBarrier.min_sensing_range`.
 
     Returns
     -------
@@ -526,14 +522,10 @@ def check_sensing_range(scenario: Scenario) -> float | None:
     ------
     ScenarioError
         ``sensing.range`` at or below R_min.
-    ImportError
-        When :mod:`safewing.barriers` is not available.
     """
     barrier = scenario.barrier
     if barrier.kind != "turn" or not barrier.sensor_compatible or math.isinf(scenario.sensing.range):
         return None
-    from safewing.barriers import TurnBarrier
-
     try:
         minimum = TurnBarrier(
             scenario.vehicle,
@@ -551,13 +543,3 @@ def check_sensing_range(scenario: Scenario) -> float | None:
             f"for this barrier, got {scenario.sensing.range!r}"
         )
     return minimum
-
-
-def _check_sensing_range_if_available(scenario: Scenario) -> None:
-    # The one deliberate skip: while safewing.barriers (written separately) is not installed,
-    # the R_min check cannot run. Any other import failure inside it is re-raised.
-    try:
-        check_sensing_range(scenario)
-    except ImportError as exc:
-        if not (exc.name or "").startswith("safewing.barriers"):
-            raise

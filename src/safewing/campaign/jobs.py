@@ -1,0 +1,160 @@
+"""Jobs and :func:`run_jobs`, the one place work is spread over processes.
+
+A :class:`Job` is a resolved scenario plus how to fly it (seed, filtered or not, how often to
+record); :func:`run_job` flies one and returns its summary. :func:`run_jobs` runs many on any
+:class:`concurrent.futures.Executor` (``None``: serially in this process; a
+``ProcessPoolExecutor``; a Dask client's ``get_executor()``): sweeps, the paper's experiments,
+the stress suite and campaigns all go through it. A job's :attr:`Job.key` is a hash of what
+determines its result (the resolved scenario's TOML, the seed, the options, the engine
+version), so a ledger can tell a finished job from a new one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import os
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from typing import Any
+
+from .._version import __version__
+from ..errors import ParameterError
+from ..filters import Unfiltered
+from ..metrics import Summary, summarize
+from ..runs import load_any
+from ..scenarios import Scenario, to_toml
+from ..scenarios.build import resolve
+from ..sim import _reseed, simulate
+
+__all__ = ["ENGINE_VERSION", "Job", "grid", "local_executor", "run_job", "run_jobs"]
+
+#: Part of every job key: results of another safewing version are other results.
+ENGINE_VERSION = f"safewing {__version__}"
+
+
+@dataclass(frozen=True)
+class Job:
+    """One run to do.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved on construction (``"auto"`` becomes numbers) and re-seeded when ``seed`` is
+        given, so the job carries exactly what it will fly.
+    seed : int, optional
+        Overrides ``scenario.sim.seed`` (a formation is re-expanded with it).
+    filtered : bool
+        False: fly the nominal commands clipped to the box (the unfiltered baseline).
+    record_every : int
+        Passed to :func:`safewing.sim.simulate` (metrics see every step regardless).
+    label : str
+        Free text carried along (a grid point, a case name).
+    """
+
+    scenario: Scenario
+    seed: int | None = None
+    filtered: bool = True
+    record_every: int = 1000
+    label: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.scenario, Scenario):
+            raise ParameterError(f"scenario: expected a Scenario, got {type(self.scenario).__name__}")
+        scenario = self.scenario
+        if self.seed is not None and self.seed != scenario.sim.seed:
+            scenario = _reseed(scenario, self.seed)
+        object.__setattr__(self, "scenario", resolve(scenario))
+        object.__setattr__(self, "seed", self.scenario.sim.seed)
+
+    @property
+    def key(self) -> str:
+        """Hex SHA-256 of the resolved scenario, seed, options and :data:`ENGINE_VERSION`."""
+        text = "\n".join(
+            [ENGINE_VERSION, to_toml(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
+             f"record_every={self.record_every}"]
+        )  # fmt: skip
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def run_job(job: Job) -> Summary:
+    """Fly one job; its summary (:func:`safewing.metrics.summarize`)."""
+    limits = job.scenario.vehicle
+    result = simulate(
+        job.scenario, safety_filter=None if job.filtered else Unfiltered(limits), record_every=job.record_every
+    )
+    return summarize(result)
+
+
+def run_jobs(
+    jobs: Sequence[Any],
+    executor: Executor | None = None,
+    *,
+    function: Callable[[Any], Any] = run_job,
+    on_result: Callable[[int, Any], None] | None = None,
+) -> list[Any]:
+    """Run ``function`` on every job; results in job order.
+
+    Parameters
+    ----------
+    jobs : sequence
+        :class:`Job` objects for :func:`run_job`, or whatever ``function`` takes (picklable when
+        the executor runs other processes).
+    executor : concurrent.futures.Executor, optional
+        None runs serially here (for debugging and for one job).
+    function : callable
+        A module-level function (it travels to other processes by name).
+    on_result : callable (index, result), optional
+        Called in this process as each job finishes (in completion order): progress, ledgers.
+    """
+    jobs = list(jobs)
+    results: list[Any] = [None] * len(jobs)
+    if executor is None:
+        for index, job in enumerate(jobs):
+            results[index] = function(job)
+            if on_result is not None:
+                on_result(index, results[index])
+        return results
+    futures = {executor.submit(function, job): index for index, job in enumerate(jobs)}
+    try:
+        for future in as_completed(futures):
+            index = futures[future]
+            results[index] = future.result()
+            if on_result is not None:
+                on_result(index, results[index])
+    except BaseException:
+        for future in futures:
+            future.cancel()
+        raise
+    return results
+
+
+def local_executor(workers: int | None, jobs: int) -> ProcessPoolExecutor | None:
+    """A process pool over ``workers`` cores (default: all), or None when one process will do."""
+    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
+        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
+    workers = min(workers or os.cpu_count() or 1, jobs)
+    return ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+
+
+def grid(
+    source: str,
+    axes: Sequence[tuple[str, Sequence[Any]]],
+    fixed: Iterable[str] = (),
+    *,
+    authors_delta: bool = False,
+    **options: Any,
+) -> list[Job]:
+    """Jobs for every point of a grid of overrides, e.g. ``[("sensing.range", [330.0, 340.0])]``.
+
+    ``source`` is a built-in name, a TOML path or a mission ``.xml`` (:func:`safewing.runs.load_any`);
+    each point is loaded with ``fixed`` then its own overrides, so every key is validated here,
+    before any job runs. ``options`` go to every :class:`Job`; a job's label is its overrides.
+    """
+    jobs = []
+    for point in itertools.product(*(values for _, values in axes)):
+        overrides = [*fixed, *(f"{key}={value!r}" for (key, _), value in zip(axes, point))]
+        scenario = load_any(source, overrides, authors_delta)
+        jobs.append(Job(scenario, label=" ".join(overrides), **options))
+    return jobs
