@@ -278,6 +278,15 @@ def cmd_diagnose(args) -> int:
     return EXIT_UNSAFE if summary["violated"] else EXIT_OK
 
 
+# --- campaign commands (issue #13) ---
+
+
+# --- replay commands (issue #15) ---
+
+
+# --- comparison commands (issue #17) ---
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="safewing",
@@ -361,6 +370,13 @@ def build_parser() -> argparse.ArgumentParser:
     output_args(p)
     p.add_argument("--window", type=float, default=3.0, help="seconds traced before the violation")
     p.set_defaults(func=cmd_diagnose)
+
+    # --- campaign parsers (issue #13) ---
+
+    # --- replay parsers (issue #15) ---
+
+    # --- comparison parsers (issue #17) ---
+
     return parser
 
 
