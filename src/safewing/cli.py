@@ -25,7 +25,7 @@ from .errors import RunFolderError, SafewingError, ScenarioError
 from .metrics import flat_summary
 from .plots import write_run_figures
 from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
-from .scenarios import builtin_descriptions, scenario_to_dict, to_toml
+from .scenarios import Scenario, builtin_descriptions, scenario_to_dict, to_toml
 from .scenarios.build import build_barrier, resolve
 from .sim import simulate
 from .tables import write_csv
@@ -100,7 +100,7 @@ def _safe_name(name: str) -> str:
     return cleaned or "scenario"
 
 
-def _load(args) -> object:
+def _load(args) -> Scenario:
     return load_any(args.scenario, args.set, args.authors_delta, warn=_warn)
 
 

@@ -183,7 +183,11 @@ class FilterRecorder:
             "infeasible_steps": int(np.count_nonzero(self.status == INFEASIBLE)),
             "constrained_steps": int(np.count_nonzero(self.status == OPTIMAL)),
         }
-        arrays = {"status": self.status, "neighbours": self.neighbours, "min_barrier": self.min_barrier}
+        arrays: dict[str, np.ndarray] = {
+            "status": self.status,
+            "neighbours": self.neighbours,
+            "min_barrier": self.min_barrier,
+        }
         return RecorderOutput(arrays, stats)
 
 

@@ -98,15 +98,15 @@ class SimResult:
         """Write the arrays, every-step statistics and extras to an ``.npz`` file."""
         stats = {f"stat_{key}": np.asarray(value) for key, value in self.stats.items()}
         extras = {f"{_EXTRA}{key}": np.asarray(value) for key, value in self.extras.items()}
-        np.savez_compressed(
-            path,
-            seed=self.seed,
-            record_every=self.record_every,
-            wall_time_s=self.wall_time_s,
+        payload: dict[str, Any] = {
+            "seed": self.seed,
+            "record_every": self.record_every,
+            "wall_time_s": self.wall_time_s,
             **{name: getattr(self, name) for name in self.ARRAYS},
             **stats,
             **extras,
-        )
+        }
+        np.savez_compressed(path, **payload)
 
     @classmethod
     def load(cls, path: str | Path, scenario: Scenario) -> SimResult:

@@ -103,6 +103,15 @@ class PairBarrier(abc.ABC):
         """Barrier value only, shape (...)."""
         return self.value_and_grad(x1, x2)[0]
 
+    def min_sensing_range(self) -> float:
+        """R_min: the smallest range a sensor-compatible version of this barrier admits, m.
+
+        Barriers that cannot be made sensor compatible raise :class:`ParameterError`.
+        """
+        raise ParameterError(
+            f"{type(self).__name__} has no minimum sensing range (it cannot be made sensor compatible)"
+        )
+
     def xi_for_range(self, sensing_range: float) -> float:
         """The largest xi with ``{h <= xi}`` inside the sensing set, for a sensor of this range.
 

@@ -151,6 +151,11 @@ class ManeuverBarrier(PairBarrier):
         return h, grad
 
 
+def _arrays(pair) -> tuple[np.ndarray, np.ndarray]:
+    first, second = pair
+    return np.array(first), np.array(second)
+
+
 def turn_reference(barrier, samples: int = 4000) -> ManeuverBarrier:
     """The numerical counterpart of a :class:`TurnBarrier` (eps = 0).
 
@@ -159,7 +164,7 @@ def turn_reference(barrier, samples: int = 4000) -> ManeuverBarrier:
     """
     return ManeuverBarrier(
         rho=lambda a, b: rho_turn(a, b, barrier.d_safe, barrier.delta),
-        maneuver=lambda a, b: tuple(np.array(g) for g in barrier.evading_inputs(a, b)),
+        maneuver=lambda a, b: _arrays(barrier.evading_inputs(a, b)),
         horizon=1.05 * 2.0 * math.pi / abs(barrier.turn_rate),
         d_safe=barrier.d_safe,
         samples=samples,
@@ -170,7 +175,7 @@ def straight_reference(barrier, horizon: float, samples: int = 4000) -> Maneuver
     """The numerical counterpart of a :class:`StraightBarrier` over ``[0, horizon]``."""
     return ManeuverBarrier(
         rho=lambda a, b: rho_distance(a, b, barrier.d_safe),
-        maneuver=lambda a, b: tuple(np.array(g) for g in barrier.evading_inputs(a, b)),
+        maneuver=lambda a, b: _arrays(barrier.evading_inputs(a, b)),
         horizon=horizon,
         d_safe=barrier.d_safe,
         samples=samples,

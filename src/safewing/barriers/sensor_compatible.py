@@ -67,7 +67,12 @@ class SensorCompatible(PairBarrier):
     @property
     def plateau(self) -> float:
         """psi(xi) = (1 + beta) xi / 2, the constant value outside the sensing set, m."""
-        return 0.5 * (1.0 + self.beta) * self.xi
+        return 0.5 * (1.0 + self.beta) * self.level
+
+    @property
+    def level(self) -> float:
+        """xi as a number (``xi`` is resolved in ``__post_init__``; the field's None means "derive it")."""
+        return float(self.xi)  # type: ignore[arg-type]
 
     @property
     def unwrapped(self) -> PairBarrier:
@@ -79,7 +84,7 @@ class SensorCompatible(PairBarrier):
         return {
             **self.barrier.derived(),
             "sensing_range_m": float(self.sensing_range),
-            "xi_m": float(self.xi),
+            "xi_m": self.level,
             "plateau_m": float(self.plateau),
         }
 
@@ -89,7 +94,7 @@ class SensorCompatible(PairBarrier):
 
     def psi(self, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The full transform ``h -> (h~, dh~/dh)`` applied to barrier values of any shape."""
-        xi, beta = self.xi, self.beta
+        xi, beta = self.level, self.beta
         h = np.asarray(h, dtype=float)
         band_value = self.plateau - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)
         band_slope = (xi - h) / ((1.0 - beta) * xi)
