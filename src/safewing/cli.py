@@ -95,8 +95,10 @@ def _compile_notice(quiet: bool) -> None:
 
 
 def _safe_name(name: str) -> str:
-    """A scenario name as a folder name: no separators, no '..', not empty."""
-    cleaned = "".join(c if c.isalnum() or c in "-_." else "_" for c in name).strip(".")
+    """A scenario name as one folder name: letters, digits, '-' and '_' only, never empty."""
+    import re
+
+    cleaned = re.sub(r"_+", "_", "".join(c if c.isalnum() or c in "-_" else "_" for c in name)).strip("_")
     return cleaned or "scenario"
 
 

@@ -18,35 +18,95 @@ def plot_paths(ax, result: SimResult) -> None:
     """Paths of every aircraft in the plane, start marked with a dot, goal with a cross."""
     states = result.states
     for n in range(states.shape[1]):
-        (line,) = ax.plot(states[:, n, 0], states[:, n, 1], lw=0.8)
-        ax.plot(states[0, n, 0], states[0, n, 1], "o", ms=3, color=line.get_color())
+        (line,) = ax.plot(states[:, n, 0], states[:, n, 1], lw=0.8, label="path" if n == 0 else None)
+        ax.plot(states[0, n, 0], states[0, n, 1], "o", ms=3, color=line.get_color(), label="start" if n == 0 else None)
     goals = result.scenario.goals()
-    ax.plot(goals[:, 0], goals[:, 1], "x", color="0.4", ms=4)
+    ax.plot(goals[:, 0], goals[:, 1], "x", color="0.4", ms=4, label="goal")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title("paths")
+    ax.legend(loc="best", fontsize=7)
+
+
+def closest_approach(result: SimResult) -> tuple[int, int, int] | None:
+    """``(recorded index, i, j)`` of the closest pair at the recorded state nearest to the run's
+    minimum separation; None for a single aircraft."""
+    if result.states.shape[1] < 2:
+        return None
+    k = int(np.argmin(result.min_separation))
+    n = min(int(round(k / result.record_every)), len(result.states) - 1)
+    p = result.states[n][:, [0, 1, 3]]
+    distance = np.linalg.norm(p[:, None, :] - p[None, :, :], axis=-1) if len(p) <= 2000 else None
+    if distance is None:
+        from scipy.spatial import cKDTree
+
+        d, index = cKDTree(p).query(p, k=2)
+        i = int(np.argmin(d[:, 1]))
+        return n, *sorted((i, int(index[i, 1])))
+    np.fill_diagonal(distance, np.inf)
+    i, j = np.unravel_index(int(np.argmin(distance)), distance.shape)
+    return n, *sorted((int(i), int(j)))
+
+
+def plot_closest_approach(ax, result: SimResult, window_s: float = 5.0) -> None:
+    """The two aircraft of the closest approach, zoomed in: their paths within ``window_s`` of it,
+    their positions at it and the D_s circle around one of them (an avoidance of a few metres
+    cannot be seen at fleet scale)."""
+    found = closest_approach(result)
+    if found is None:
+        ax.set_title("closest approach: one aircraft")
+        ax.axis("off")
+        return
+    n, i, j = found
+    times = result.times
+    near = np.abs(times - times[n]) <= window_s
+    d_safe = result.scenario.barrier.d_safe
+    for index, colour in ((i, "tab:blue"), (j, "tab:orange")):
+        path = result.states[near, index]
+        ax.plot(path[:, 0], path[:, 1], lw=1.0, color=colour, label=f"aircraft {index}")
+        ax.plot(*result.states[n, index, :2], "o", ms=4, color=colour)
+    centre = result.states[n, i, :2]
+    angle = np.linspace(0.0, 2.0 * np.pi, 181)
+    ax.plot(centre[0] + d_safe * np.cos(angle), centre[1] + d_safe * np.sin(angle), "r--", lw=0.8, label="D_s")
+    separation = float(np.min(result.min_separation))
+    ax.set_title(f"closest approach {separation:.2f} m at t = {times[n]:.1f} s (+-{window_s:g} s)", fontsize=9)
+    middle = 0.5 * (result.states[n, i, :2] + result.states[n, j, :2])
+    half = max(8.0 * d_safe, 3.0 * float(np.linalg.norm(result.states[n, i, :2] - result.states[n, j, :2])))
+    ax.set_xlim(middle[0] - half, middle[0] + half)
+    ax.set_ylim(middle[1] - half, middle[1] + half)
+    ax.set_aspect("equal", adjustable="box")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.legend(loc="best", fontsize=7)
+
+
+def _paths_figure(axes, result: SimResult) -> None:
+    plot_paths(axes[0], result)
+    plot_closest_approach(axes[1], result)
 
 
 def plot_separation(ax, result: SimResult, label: str | None = None) -> None:
     """Smallest distance in the fleet over time, with the safe distance D_s."""
     dt = result.scenario.sim.dt
     t = np.arange(len(result.min_separation)) * dt
-    ax.plot(t, result.min_separation, lw=1.0, label=label)
+    ax.plot(t, result.min_separation, lw=1.0, label=label or "minimum separation")
     ax.axhline(result.scenario.barrier.d_safe, color="red", ls="--", lw=0.8, label="D_s")
     ax.set_yscale("log")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("minimum separation [m]")
+    ax.legend(loc="best", fontsize=7)
 
 
 def plot_barrier(ax, result: SimResult) -> None:
     """Smallest barrier value over the sensed pairs over time (gaps: nobody sensed)."""
     dt = result.scenario.sim.dt
     values = np.where(np.isfinite(result.min_barrier), result.min_barrier, np.nan)
-    ax.plot(np.arange(len(values)) * dt, values, lw=1.0)
-    ax.axhline(0.0, color="red", ls="--", lw=0.8)
+    ax.plot(np.arange(len(values)) * dt, values, lw=1.0, label="min h over sensed pairs")
+    ax.axhline(0.0, color="red", ls="--", lw=0.8, label="h = 0")
     ax.set_xlabel("t [s]")
     ax.set_ylabel("min barrier over sensed pairs [m]")
+    ax.legend(loc="best", fontsize=7)
 
 
 def plot_commands(axes, result: SimResult, aircraft: int = 0) -> None:
@@ -57,8 +117,8 @@ def plot_commands(axes, result: SimResult, aircraft: int = 0) -> None:
     for k, ax in enumerate(axes):
         ax.plot(t, result.u_nominal[:, aircraft, k], lw=0.7, color="0.6", label="nominal")
         ax.plot(t, result.u_safe[:, aircraft, k], lw=1.0, label="safe")
-        for bound in (limits.lower[k], limits.upper[k]):
-            ax.axhline(bound, color="red", ls="--", lw=0.7)
+        for side, bound in enumerate((limits.lower[k], limits.upper[k])):
+            ax.axhline(bound, color="red", ls="--", lw=0.7, label="bounds" if side == 0 else None)
         span = limits.upper[k] - limits.lower[k]
         ax.set_ylim(limits.lower[k] - 0.2 * span, limits.upper[k] + 0.2 * span)
         ax.set_ylabel(names[k])
@@ -68,17 +128,18 @@ def plot_commands(axes, result: SimResult, aircraft: int = 0) -> None:
 
 
 def write_run_figures(result: SimResult, directory: str | Path) -> list[Path]:
-    """Write paths.png, separation.png, barrier.png and commands.png; return their paths."""
+    """Write paths.png (with the closest approach zoomed), separation.png, barrier.png and
+    commands.png; return their paths."""
     directory = Path(directory)
     written = []
-    for name, draw, rows in (
-        ("paths", plot_paths, 1),
-        ("separation", plot_separation, 1),
-        ("barrier", plot_barrier, 1),
-        ("commands", plot_commands, 3),
+    for name, draw, rows, columns, size in (
+        ("paths", _paths_figure, 1, 2, (11.0, 5.0)),
+        ("separation", plot_separation, 1, 1, (6.0, 4.5)),
+        ("barrier", plot_barrier, 1, 1, (6.0, 4.5)),
+        ("commands", plot_commands, 3, 1, (6.0, 7.0)),
     ):
-        fig = Figure(figsize=(6.0, 4.5 if rows == 1 else 7.0), layout="constrained")
-        axes = fig.subplots(rows, 1, sharex=True) if rows > 1 else fig.subplots()
+        fig = Figure(figsize=size, layout="constrained")
+        axes = fig.subplots(rows, columns, sharex=rows > 1) if rows * columns > 1 else fig.subplots()
         draw(axes, result)
         path = directory / f"{name}.png"
         fig.savefig(path, dpi=110)
