@@ -118,7 +118,8 @@ def diagnose(source: str, overrides, out: Path, window_s: float = 3.0) -> dict:
     axes[0].axhline(0.0, color="k", lw=0.5)
     axes[0].legend(fontsize=7)
     axes[0].set_title(
-        f"{scenario.name}: aircraft {i} and {j}, {'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s"
+        f"{scenario.name}: aircraft {i} and {j}, "
+        f"{'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s"
     )
     axes[1].semilogy(t, np.maximum(amplitude, 1e-6))
     axes[1].set_ylabel("|X + iY| [m^2]")

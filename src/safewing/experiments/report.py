@@ -37,9 +37,10 @@ def write_report(out: Path, sweep=None, twenty_numbers=None, example_numbers=Non
             "|---|---|---|---|---|",
         ]
         for label, s in twenty_numbers.items():
-            lines.append(
-                f"| {label} | {s['min_separation_m']:.3f} | {s['min_barrier']:.4f} | {s['infeasible_steps']} | {s['fallback_steps']} |"
-            )
+            cells = [
+                label, f"{s['min_separation_m']:.3f}", f"{s['min_barrier']:.4f}", s["infeasible_steps"], s["fallback_steps"]
+            ]  # fmt: skip
+            lines.append("| " + " | ".join(str(c) for c in cells) + " |")
         lines += ["", "The paper reports that all vehicles keep safe distances (no number is given).", ""]
     if example_numbers:
         e1, e2 = example_numbers["example1"], example_numbers["example2"]
@@ -49,11 +50,15 @@ def write_report(out: Path, sweep=None, twenty_numbers=None, example_numbers=Non
             "| quantity | paper | safewing |",
             "|---|---|---|",
             f"| Ex. 1: h_straight at start | >= 0 | {e1['h_at_start']:.3f} |",
-            f"| Ex. 1: h_straight at first detection | -D_s = -5 (at the head-on state) | {e1['h_at_first_detection']:.3f} |",
+            "| Ex. 1: h_straight at first detection | -D_s = -5 (at the head-on state) | "
+            f"{e1['h_at_first_detection']:.3f} |",
             f"| Ex. 1: min separation, no filter | collision | {e1['min_separation_unfiltered_m']:.3f} m |",
-            f"| Ex. 1: min separation, h_straight filter with R = 350 m | not guaranteed | {e1['min_separation_filtered_m']:.3f} m |",
-            f"| Ex. 2: command jump at detection, plain h_turn (R = {e2['plain_range_m']:.2f} m) | jump | {e2['plain_command_jump_at_detection']:.4f} |",
-            f"| Ex. 2: command jump at detection, h~ (R = {e2['compatible_range_m']:.2f} m) | none | {e2['compatible_command_jump_at_detection']:.2e} |",
+            "| Ex. 1: min separation, h_straight filter with R = 350 m | not guaranteed | "
+            f"{e1['min_separation_filtered_m']:.3f} m |",
+            f"| Ex. 2: command jump at detection, plain h_turn (R = {e2['plain_range_m']:.2f} m) | jump | "
+            f"{e2['plain_command_jump_at_detection']:.4f} |",
+            f"| Ex. 2: command jump at detection, h~ (R = {e2['compatible_range_m']:.2f} m) | none | "
+            f"{e2['compatible_command_jump_at_detection']:.2e} |",
             "",
         ]
     lines += [
