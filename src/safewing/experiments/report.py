@@ -37,9 +37,8 @@ def write_report(out: Path, sweep=None, twenty_numbers=None, example_numbers=Non
             "|---|---|---|---|---|",
         ]
         for label, s in twenty_numbers.items():
-            cells = [
-                label, f"{s['min_separation_m']:.3f}", f"{s['min_barrier']:.4f}", s["infeasible_steps"], s["fallback_steps"]
-            ]  # fmt: skip
+            cells = [label, f"{s['min_separation_m']:.3f}", f"{s['min_barrier']:.4f}"]
+            cells += [s["infeasible_steps"], s["fallback_steps"]]
             lines.append("| " + " | ".join(str(c) for c in cells) + " |")
         lines += ["", "The paper reports that all vehicles keep safe distances (no number is given).", ""]
     if example_numbers:
