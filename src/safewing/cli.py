@@ -107,6 +107,8 @@ def _load(args) -> Scenario:
 
 
 def cmd_run(args) -> int:
+    if args.record_every < 1:
+        raise ScenarioError(f"--record-every: expected an integer >= 1, got {args.record_every}")
     scenario = _load(args)
     out = Path(args.out) if args.out is not None else Path("runs") / _safe_name(scenario.name)
     check_writable(out, args.force)
@@ -273,6 +275,8 @@ def cmd_stress(args) -> int:
 
 
 def cmd_diagnose(args) -> int:
+    if not (math.isfinite(args.window) and args.window > 0):
+        raise ScenarioError(f"--window: expected a number of seconds > 0, got {args.window!r}")
     out = Path(args.out)
     check_writable(out, args.force)
     summary = experiments.diagnose(args.scenario, args.set, out, args.window)
