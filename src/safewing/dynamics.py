@@ -113,3 +113,29 @@ def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
     out[..., THETA] = theta + turn
     out[..., PZ] = states[..., PZ] + inputs[..., ZETA] * dt
     return out
+
+
+class FirstOrderLag:
+    """An autopilot that tracks the commanded inputs through a first-order response.
+
+    ``d u_actual / dt = (u_command - u_actual) / tau`` per input, integrated exactly over a step
+    with the command held: ``u_actual += (u_command - u_actual) (1 - exp(-dt / tau))``. The
+    aircraft flies ``u_actual``; the safety filter, which assumes its commands act at once, does
+    not know (docs/robustness.md: the margin that covers it).
+
+    Parameters
+    ----------
+    tau : float
+        Time constant, s (> 0).
+    initial : ndarray (N, 3)
+        The inputs being flown at the start.
+    """
+
+    def __init__(self, tau: float, initial: np.ndarray):
+        self.tau = _validate.positive("autopilot_lag_s", tau)
+        self.actual = np.array(initial, dtype=float)
+
+    def __call__(self, command: np.ndarray, dt: float) -> np.ndarray:
+        """The inputs flown over the next step of ``dt`` when ``command`` is given."""
+        self.actual += (command - self.actual) * (1.0 - np.exp(-dt / self.tau))
+        return self.actual.copy()

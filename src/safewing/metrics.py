@@ -175,7 +175,7 @@ class FilterRecorder:
         out = step.result
         self.min_barrier[step.k] = out.min_barrier
         self.status[step.k] = out.status
-        self.neighbours[step.k] = np.bincount(out.pairs.ravel(), minlength=self.count)
+        self.neighbours[step.k] = out.neighbour_counts(self.count)
 
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
         stats = {

@@ -22,19 +22,29 @@ from dataclasses import replace
 import numpy as np
 
 from .controllers import Controller
-from .dynamics import step
+from .dynamics import FirstOrderLag, step
 from .errors import ParameterError
 from .filters import FilterResult, SafetyFilterLike
 from .metrics import Recorder, RecorderOutput, RunInfo, StepData, default_recorders
 from .results import SimResult
 from .scenarios import Scenario, expand_formation
 from .scenarios.build import build_controller, build_filter, resolve
+from .sensors import Observations, Sensor, SensorModel
 
 __all__ = ["advance", "simulate"]
 
+_SENSOR_STREAM = 0x5E45  # the sensor's random stream: SeedSequence([seed, this])
+
 
 def advance(
-    states: np.ndarray, u_hat: np.ndarray, safety_filter: SafetyFilterLike, dt: float
+    states: np.ndarray,
+    u_hat: np.ndarray,
+    safety_filter: SafetyFilterLike,
+    dt: float,
+    *,
+    observations: Observations | None = None,
+    cooperative: np.ndarray | None = None,
+    autopilot: FirstOrderLag | None = None,
 ) -> tuple[np.ndarray, FilterResult]:
     """One closed-loop step: filter the nominal commands, then integrate exactly for ``dt``.
 
@@ -48,6 +58,13 @@ def advance(
         E.g. :func:`safewing.scenarios.build.build_filter` of a scenario, or ``Unfiltered``.
     dt : float
         Step, s (the command is held constant over it).
+    observations : Observations, optional
+        What each aircraft is told of the others (:class:`safewing.sensors.Sensor`); default:
+        the exact range sensor.
+    cooperative : ndarray (N,) bool, optional
+        False for aircraft that ignore the others (default: all cooperative).
+    autopilot : FirstOrderLag, optional
+        The aircraft fly its response to the safe command instead of the command itself.
 
     Returns
     -------
@@ -55,8 +72,12 @@ def advance(
     result : FilterResult
         The safe commands that were applied and the numbers behind them.
     """
-    result = safety_filter(states, u_hat)
-    return step(states, result.u, dt), result
+    if observations is None and cooperative is None:
+        result = safety_filter(states, u_hat)
+    else:
+        result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative)
+    flown = result.u if autopilot is None else autopilot(result.u, dt)
+    return step(states, flown, dt), result
 
 
 def simulate(
@@ -68,6 +89,9 @@ def simulate(
     record_every: int = 1,
     recorders: Sequence[Recorder] = (),
     progress: Callable[[int, int], None] | None = None,
+    sensor: SensorModel | None = None,
+    cooperative: np.ndarray | None = None,
+    autopilot_lag_s: float | None = None,
 ) -> SimResult:
     """Run a scenario in closed loop.
 
@@ -91,6 +115,13 @@ def simulate(
         ``"name.key"`` and their statistics in ``SimResult.stats`` as ``"name.key"``.
     progress : callable (step, steps), optional
         Called about a hundred times during the run.
+    sensor : SensorModel, optional
+        Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default ideal.
+        Its random draws come from the run's seed. Metrics measure the truth.
+    cooperative : array_like (N,) bool, optional
+        False for aircraft that fly their nominal and ignore the others.
+    autopilot_lag_s : float, optional
+        Time constant of a first-order autopilot between the safe command and the aircraft.
     """
     if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
         raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
@@ -107,6 +138,15 @@ def simulate(
     goals = scenario.goals()
     count = len(x)
 
+    model = sensor if sensor is not None else SensorModel()
+    rng = np.random.default_rng(np.random.SeedSequence([scenario.sim.seed, _SENSOR_STREAM]))
+    sensing = Sensor(model, filt.sensing_range, count, rng) if not model.ideal else None
+    mask = None if cooperative is None else np.asarray(cooperative, dtype=bool)
+    if mask is not None and mask.shape != (count,):
+        raise ParameterError(f"cooperative: expected {count} flags (one per aircraft), got shape {mask.shape}")
+    if mask is not None and mask.all():
+        mask = None
+    lag = None
     core = default_recorders()
     everyone = [*core, *recorders]
     info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle)
@@ -119,7 +159,10 @@ def simulate(
         u_hat = np.asarray(control(t, x, goals), dtype=float)
         if u_hat.shape != (count, 3):
             raise ParameterError(f"controller: expected commands of shape ({count}, 3), got {u_hat.shape}")
-        x_next, out = advance(x, u_hat, filt, dt)
+        if autopilot_lag_s is not None and lag is None:
+            lag = FirstOrderLag(autopilot_lag_s, np.clip(u_hat, scenario.vehicle.lower, scenario.vehicle.upper))
+        observed = sensing.observe(k, x) if sensing is not None else None
+        x_next, out = advance(x, u_hat, filt, dt, observations=observed, cooperative=mask, autopilot=lag)
         data = StepData(k, t, x, u_hat, out)
         for recorder in everyone:
             recorder.record(data)

@@ -15,6 +15,12 @@ its evading manoeuvre by at most half of the pair's slack at ``gamma``,
 The two split rows add up to the full pair condition whatever the neighbour's QP returns, and
 ``u = gamma`` meets every row of every vehicle whenever ``s_ij >= 0`` (for h_turn,
 ``a_ij.gamma_i + a_ji.gamma_j = 0`` exactly, so that is ``h_ij >= 0``).
+
+Any other split keeps both properties: with a share ``w_ij`` in [0, 1] of the slack given to
+``i`` and ``1 - w_ij`` to ``j`` (``share`` of :func:`split_rows`; the composition paper's is
+1/2), the rows ``a_ij.u_i >= a_ij.gamma_i - w_ij s_ij`` and
+``a_ji.u_j >= a_ji.gamma_j - (1 - w_ij) s_ij`` still add up to the pair condition, and gamma
+still meets them when ``s_ij >= 0``.
 """
 
 from __future__ import annotations
@@ -96,15 +102,30 @@ class SplitRows:
     pair_index: np.ndarray
 
 
-def split_rows(terms: PairTerms, count: int) -> SplitRows:
-    """Build the two split rows of every pair and pack them by owning aircraft."""
-    half_slack = 0.5 * terms.slack
+def split_rows(terms: PairTerms, count: int, share: np.ndarray | None = None) -> SplitRows:
+    """Build the two split rows of every pair and pack them by owning aircraft.
+
+    Parameters
+    ----------
+    terms : PairTerms
+    count : int
+        Number of aircraft N.
+    share : ndarray (P,), optional
+        Fraction of each pair's slack given to its first (lower-id) aircraft, in [0, 1];
+        default 1/2 (the composition paper's even split). Any share keeps the guarantee.
+    """
     pairs = terms.pairs
+    slack = terms.slack
+    if share is None:
+        first_slack = second_slack = 0.5 * slack
+    else:
+        first_slack = share * slack
+        second_slack = slack - first_slack
     A = np.concatenate([terms.a_first, terms.a_second])
     b = np.concatenate(
         [
-            np.einsum("pk,pk->p", terms.a_first, terms.gamma_first) - half_slack,
-            np.einsum("pk,pk->p", terms.a_second, terms.gamma_second) - half_slack,
+            np.einsum("pk,pk->p", terms.a_first, terms.gamma_first) - first_slack,
+            np.einsum("pk,pk->p", terms.a_second, terms.gamma_second) - second_slack,
         ]
     )
     owner = np.concatenate([pairs[:, 0], pairs[:, 1]])

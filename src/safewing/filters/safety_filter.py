@@ -33,7 +33,7 @@ import numpy as np
 
 from .. import _validate
 from ..alpha import ClassK
-from ..barriers.base import PairBarrier
+from ..barriers.base import PairBarrier, lie_derivative
 from ..barriers.sensor_compatible import SensorCompatible
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
@@ -69,6 +69,9 @@ class FilterResult:
         The decentralised rows (None in centralised mode).
     row_active : ndarray (R,) bool
         Which rows are active at the solution (per split row, or per pair row when centralised).
+    observer : ndarray (P,) int or None
+        With observations: which aircraft each entry of ``terms`` was computed by (the same
+        pair can appear twice, once per observer, each with what that aircraft was told).
     """
 
     u: np.ndarray
@@ -77,6 +80,7 @@ class FilterResult:
     terms: PairTerms
     rows: SplitRows | None
     row_active: np.ndarray
+    observer: np.ndarray | None = None
 
     @property
     def pairs(self) -> np.ndarray:
@@ -92,6 +96,12 @@ class FilterResult:
     def min_barrier(self) -> float:
         """Smallest barrier value over the sensed pairs (inf when none is sensed), m."""
         return float(self.terms.h.min()) if self.terms.h.size else math.inf
+
+    def neighbour_counts(self, count: int) -> np.ndarray:
+        """How many aircraft each aircraft senses (or is told about), shape (N,)."""
+        if self.observer is not None:
+            return np.bincount(self.observer, minlength=count)
+        return np.bincount(self.terms.pairs.ravel(), minlength=count)
 
     def counts(self) -> dict[str, int]:
         """Number of aircraft per status."""
@@ -123,6 +133,10 @@ class SafetyFilter:
     clip_nominal : bool
         Clip ``u_hat`` into the box before the QP (default False, the authors' behaviour: an
         unclipped point-controller command, e.g. v_hat = 40 m/s, is handed to the QP).
+    intruder_inputs : (ndarray (3,), ndarray (3,)), optional
+        The box of inputs a non-cooperative aircraft is assumed to fly (``lo``, ``hi``); its
+        row uses the worst case over it. Default: straight flight at any speed in
+        ``[v_min, v_max]`` (``omega = zeta = 0``).
 
     Notes
     -----
@@ -154,6 +168,7 @@ class SafetyFilter:
         sensing_range: float | None = None,
         weights: str = "identity",
         clip_nominal: bool = False,
+        intruder_inputs: tuple[np.ndarray, np.ndarray] | None = None,
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
@@ -181,6 +196,14 @@ class SafetyFilter:
         self.weights = weights
         self.clip_nominal = clip_nominal
         self._scale = (limits.upper - limits.lower) if weights == "range" else np.ones(3)
+        if intruder_inputs is None:  # straight flight at any speed of the box
+            intruder_inputs = (np.array([limits.v_min, 0.0, 0.0]), np.array([limits.v_max, 0.0, 0.0]))
+        lo, hi = (np.asarray(bound, dtype=float) for bound in intruder_inputs)
+        if lo.shape != (3,) or hi.shape != (3,) or not np.all(np.isfinite(lo) & np.isfinite(hi) & (lo <= hi)):
+            raise ParameterError(
+                f"intruder_inputs: expected (lo, hi), two finite 3-vectors with lo <= hi, got {intruder_inputs!r}"
+            )
+        self.intruder_inputs = (lo, hi)
         self.barrier = barrier
         self.alpha = alpha
         self.limits = limits
@@ -195,14 +218,29 @@ class SafetyFilter:
             f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r})"
         )
 
-    def __call__(self, states, u_hat) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None) -> FilterResult:
         """Filter the nominal commands of a fleet.
 
         Parameters
         ----------
         states : array_like (N, 4)
+            True states; each aircraft knows its own exactly.
         u_hat : array_like (N, 3)
             Nominal commands; any values (the box clips them).
+        observations : Observations, optional
+            What each aircraft is told of its neighbours (:class:`safewing.sensors.Sensor`);
+            default: the exact range sensor (every pair within range, true states).
+        cooperative : array_like (N,) bool, optional
+            False for aircraft that ignore the others (they fly ``u_hat`` clipped to the box). A
+            cooperative aircraft that senses one takes the whole pair condition, with the
+            intruder's input taken at its worst over :attr:`intruder_inputs` (see
+            docs/robustness.md for when that keeps the guarantee). Default: all cooperative.
+
+        Notes
+        -----
+        With neither ``observations`` nor ``cooperative`` the filter takes the paper's path (one
+        barrier evaluation per pair, split rows); otherwise each aircraft builds its rows from
+        what it observes (decentralised mode only).
         """
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
@@ -212,6 +250,10 @@ class SafetyFilter:
             )
         if self.clip_nominal:
             u_hat = np.clip(u_hat, self._lower, self._upper)
+        if observations is not None or cooperative is not None:
+            if self.mode != "decentralized":
+                raise ParameterError("observations, cooperative: expected mode 'decentralized' (each aircraft alone)")
+            return self._observed(states, u_hat, observations, cooperative)
         pairs = sensed_pairs(states, self.sensing_range)
         terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])
@@ -221,6 +263,9 @@ class SafetyFilter:
 
     def _decentralized(self, u_hat, terms, gamma) -> FilterResult:
         rows = split_rows(terms, u_hat.shape[0])
+        return self._solve_rows(u_hat, terms, rows, gamma)
+
+    def _solve_rows(self, u_hat, terms, rows, gamma, observer=None) -> FilterResult:
         if self.weights == "identity":
             sol = qp.solve_batch(u_hat, self._lower, self._upper, rows.A, rows.b, rows.row_start)
             u = sol.u.copy()
@@ -245,7 +290,63 @@ class SafetyFilter:
             np.logical_or.at(violated, rows.owner, margin < -_ROW_TOL)
             status[failed] = np.where(violated[failed], INFEASIBLE, FALLBACK)
             row_active[np.isin(rows.owner, failed)] = False
-        return FilterResult(u, status, gamma, terms, rows, row_active)
+        return FilterResult(u, status, gamma, terms, rows, row_active, observer)
+
+    def _observed(self, states, u_hat, observations, cooperative) -> FilterResult:
+        """Rows built by each aircraft from what it observes (one row per observation)."""
+        count = len(states)
+        if cooperative is None:
+            coop = np.ones(count, dtype=bool)
+        else:
+            coop = np.asarray(cooperative)
+            if coop.shape != (count,) or coop.dtype != bool:
+                raise ParameterError(f"cooperative: expected a bool array of shape ({count},), got {coop!r}")
+        if observations is None:
+            pairs = sensed_pairs(states, self.sensing_range)
+            observer = np.concatenate([pairs[:, 0], pairs[:, 1]])
+            target = np.concatenate([pairs[:, 1], pairs[:, 0]])
+            order = np.lexsort((target, observer))
+            observer, target = observer[order], target[order]
+            reported = states[target]
+        else:
+            observer, target, reported = observations.observer, observations.target, observations.states
+        keep = coop[observer]  # an aircraft that ignores the others builds no rows
+        observer, target, reported = observer[keep], target[keep], reported[keep]
+        first_is_observer = observer < target
+        pairs = np.column_stack([np.minimum(observer, target), np.maximum(observer, target)]).astype(np.int64)
+        own = states[observer]
+        x1 = np.where(first_is_observer[:, None], own, reported)
+        x2 = np.where(first_is_observer[:, None], reported, own)
+        pair_barrier = self.barrier.for_pairs(pairs[:, 0], pairs[:, 1])
+        h, grad = pair_barrier.value_and_grad_unchecked(x1, x2)
+        a1, a2 = lie_derivative(grad, x1, x2)
+        g1, g2 = pair_barrier.evading_inputs(x1, x2)
+        g1, g2 = np.broadcast_to(g1, a1.shape), np.broadcast_to(g2, a2.shape)
+        alpha = self.alpha(h)
+        terms = PairTerms(pairs, h, a1, a2, np.asarray(g1), np.asarray(g2), alpha)
+        mine = first_is_observer[:, None]
+        own_a, other_a = np.where(mine, a1, a2), np.where(mine, a2, a1)
+        own_g, other_g = np.where(mine, g1, g2), np.where(mine, g2, g1)
+        own_term = np.einsum("pk,pk->p", own_a, own_g)
+        other_term = np.einsum("pk,pk->p", other_a, other_g)
+        intruder = ~coop[target]
+        if intruder.any():
+            lo, hi = self.intruder_inputs
+            other_term[intruder] = np.where(other_a[intruder] > 0, other_a[intruder] * lo, other_a[intruder] * hi).sum(
+                1
+            )
+        share = np.where(intruder, 1.0, 0.5)
+        slack = own_term + other_term + alpha
+        row_start = np.zeros(count + 1, dtype=np.int64)
+        np.cumsum(np.bincount(observer, minlength=count), out=row_start[1:])
+        index = np.arange(len(observer))
+        rows = SplitRows(own_a, own_term - share * slack, row_start, observer, target, index)
+        gamma = np.full((count, 3), np.nan)
+        gamma[observer] = own_g
+        ignored = ~coop
+        u_hat = u_hat.copy()
+        u_hat[ignored] = np.clip(u_hat[ignored], self._lower, self._upper)
+        return self._solve_rows(u_hat, terms, rows, gamma, observer)
 
     def _centralized(self, u_hat, terms, gamma) -> FilterResult:
         import quadprog
@@ -305,7 +406,7 @@ class SafetyFilterLike(Protocol):
     limits: FixedWingLimits
     sensing_range: float
 
-    def __call__(self, states: np.ndarray, u_hat: np.ndarray) -> FilterResult:
+    def __call__(self, states: np.ndarray, u_hat: np.ndarray, observations=None, cooperative=None) -> FilterResult:
         """Safe commands for states (N, 4) and nominal commands (N, 3)."""
         ...
 
@@ -323,7 +424,7 @@ class Unfiltered:
         self.limits = limits
         self.sensing_range = 0.0
 
-    def __call__(self, states, u_hat) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None) -> FilterResult:
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
         count = len(u_hat)
