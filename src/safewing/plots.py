@@ -42,11 +42,13 @@ def closest_approach(result: SimResult) -> tuple[int, int, int] | None:
         from scipy.spatial import cKDTree
 
         d, index = cKDTree(p).query(p, k=2)
-        i = int(np.argmin(d[:, 1]))
-        return n, *sorted((i, int(index[i, 1])))
-    np.fill_diagonal(distance, np.inf)
-    i, j = np.unravel_index(int(np.argmin(distance)), distance.shape)
-    return n, *sorted((int(i), int(j)))
+        first = int(np.argmin(d[:, 1]))
+        second = int(index[first, 1])
+    else:
+        np.fill_diagonal(distance, np.inf)
+        flat = int(np.argmin(distance))
+        first, second = divmod(flat, len(p))
+    return n, min(first, second), max(first, second)
 
 
 def plot_closest_approach(ax, result: SimResult, window_s: float = 5.0) -> None:
