@@ -218,7 +218,7 @@ class SafetyFilter:
             f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r})"
         )
 
-    def __call__(self, states, u_hat, observations=None, cooperative=None) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
         """Filter the nominal commands of a fleet.
 
         Parameters
@@ -235,6 +235,9 @@ class SafetyFilter:
             cooperative aircraft that senses one takes the whole pair condition, with the
             intruder's input taken at its worst over :attr:`intruder_inputs` (see
             docs/robustness.md for when that keeps the guarantee). Default: all cooperative.
+        active : array_like (N,) bool, optional
+            Aircraft that are in the airspace (spawned, not yet removed); the others are not
+            sensed and build no rows (their command is ``u_hat`` clipped). Default: all.
 
         Notes
         -----
@@ -250,11 +253,17 @@ class SafetyFilter:
             )
         if self.clip_nominal:
             u_hat = np.clip(u_hat, self._lower, self._upper)
+        if active is not None:
+            active = np.asarray(active)
+            if active.shape != (states.shape[0],) or active.dtype != bool:
+                raise ParameterError(f"active: expected a bool array of shape ({states.shape[0]},), got {active!r}")
         if observations is not None or cooperative is not None:
             if self.mode != "decentralized":
                 raise ParameterError("observations, cooperative: expected mode 'decentralized' (each aircraft alone)")
-            return self._observed(states, u_hat, observations, cooperative)
+            return self._observed(states, u_hat, observations, cooperative, active)
         pairs = sensed_pairs(states, self.sensing_range)
+        if active is not None:
+            pairs = pairs[active[pairs[:, 0]] & active[pairs[:, 1]]]
         terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])
         if self.mode == "decentralized":
@@ -292,7 +301,7 @@ class SafetyFilter:
             row_active[np.isin(rows.owner, failed)] = False
         return FilterResult(u, status, gamma, terms, rows, row_active, observer)
 
-    def _observed(self, states, u_hat, observations, cooperative) -> FilterResult:
+    def _observed(self, states, u_hat, observations, cooperative, active=None) -> FilterResult:
         """Rows built by each aircraft from what it observes (one row per observation)."""
         count = len(states)
         if cooperative is None:
@@ -311,6 +320,8 @@ class SafetyFilter:
         else:
             observer, target, reported = observations.observer, observations.target, observations.states
         keep = coop[observer]  # an aircraft that ignores the others builds no rows
+        if active is not None:
+            keep &= active[observer] & active[target]
         observer, target, reported = observer[keep], target[keep], reported[keep]
         first_is_observer = observer < target
         pairs = np.column_stack([np.minimum(observer, target), np.maximum(observer, target)]).astype(np.int64)
@@ -406,7 +417,9 @@ class SafetyFilterLike(Protocol):
     limits: FixedWingLimits
     sensing_range: float
 
-    def __call__(self, states: np.ndarray, u_hat: np.ndarray, observations=None, cooperative=None) -> FilterResult:
+    def __call__(
+        self, states: np.ndarray, u_hat: np.ndarray, observations=None, cooperative=None, active=None
+    ) -> FilterResult:
         """Safe commands for states (N, 4) and nominal commands (N, 3)."""
         ...
 
@@ -424,7 +437,7 @@ class Unfiltered:
         self.limits = limits
         self.sensing_range = 0.0
 
-    def __call__(self, states, u_hat, observations=None, cooperative=None) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
         count = len(u_hat)

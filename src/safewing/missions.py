@@ -1,0 +1,128 @@
+"""Where every aircraft is going: waypoints, arrival, removal, and safe spawns over time.
+
+A :class:`Missions` object is the simulator's view of the fleet's missions. Every aircraft has a
+list of waypoints (the last is its goal), a time it wants to depart (0 for the aircraft of an
+ordinary scenario) and reacts to reaching its final waypoint in one of three ways:
+
+* ``"loiter"``: it keeps flying to the goal (it circles it); the paper's behaviour;
+* ``"remove"``: it leaves the airspace (it is no longer sensed, flown or measured);
+* ``"next"``: it flies on to its first waypoint again (a patrol).
+
+Intermediate waypoints are always passed on to the next one. An aircraft is *active* from its
+spawn until its removal; only active aircraft are sensed, filtered, integrated and measured.
+A spawn happens only where it is safe: :meth:`Missions.update` asks ``safe_to_spawn(i,
+states, active)`` and holds the departure otherwise (a held spawn counts as departure delay).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from . import _validate
+from .errors import ParameterError
+
+__all__ = ["ON_ARRIVAL", "Missions"]
+
+ON_ARRIVAL = ("loiter", "remove", "next")
+
+
+class Missions:
+    """The missions of a fleet, advanced step by step (stateful; one per run).
+
+    Parameters
+    ----------
+    waypoints : sequence of array_like (K_i, 3)
+        Each aircraft's waypoints, m; the last is its goal.
+    arrival_radius : float
+        An aircraft reaches a waypoint within this 3-D distance, m (> 0).
+    on_arrival : {"loiter", "remove", "next"}
+        What an aircraft does at its final waypoint.
+    spawn_times : array_like (N,), optional
+        When each aircraft wants to depart, s (default: all at 0).
+    """
+
+    def __init__(
+        self,
+        waypoints: Sequence[np.ndarray],
+        arrival_radius: float,
+        on_arrival: str = "loiter",
+        spawn_times: np.ndarray | None = None,
+    ):
+        self.waypoints = [np.asarray(w, dtype=float).reshape(-1, 3) for w in waypoints]
+        if any(len(w) == 0 for w in self.waypoints):
+            raise ParameterError("waypoints: expected at least one waypoint per aircraft, got an empty list")
+        count = len(self.waypoints)
+        self.arrival_radius = _validate.positive("arrival_radius", arrival_radius)
+        if on_arrival not in ON_ARRIVAL:
+            raise ParameterError(f"on_arrival: expected one of {', '.join(map(repr, ON_ARRIVAL))}, got {on_arrival!r}")
+        self.on_arrival = on_arrival
+        self.spawn_times = np.zeros(count) if spawn_times is None else np.asarray(spawn_times, dtype=float)
+        if self.spawn_times.shape != (count,) or not np.all(np.isfinite(self.spawn_times) & (self.spawn_times >= 0)):
+            raise ParameterError(f"spawn_times: expected {count} finite times >= 0, got {spawn_times!r}")
+        self.index = np.zeros(count, dtype=np.int64)  # current waypoint of each aircraft
+        self.spawned_at = np.full(count, np.nan)
+        self.arrived_at = np.full(count, np.nan)  # first arrival at the final waypoint
+        self.removed = np.zeros(count, dtype=bool)
+        self.active = np.zeros(count, dtype=bool)
+        self.goals = np.array([w[0] for w in self.waypoints])
+
+    @property
+    def count(self) -> int:
+        """Number of aircraft N (spawned or not)."""
+        return len(self.waypoints)
+
+    @property
+    def trivial(self) -> bool:
+        """Every aircraft active from the start and loitering: today's simulator, nothing to do."""
+        return self.on_arrival == "loiter" and not np.any(self.spawn_times > 0)
+
+    def path_length(self, start: np.ndarray) -> np.ndarray:
+        """Length of each aircraft's route from its start through its waypoints, m, (N,)."""
+        lengths = np.empty(self.count)
+        for i, route in enumerate(self.waypoints):
+            points = np.vstack([start[i][None, :], route])
+            lengths[i] = np.linalg.norm(np.diff(points, axis=0), axis=1).sum()
+        return lengths
+
+    def update(
+        self,
+        t: float,
+        positions: np.ndarray,
+        safe_to_spawn: Callable[[int, np.ndarray], bool] | None = None,
+    ) -> None:
+        """Spawn, pass waypoints, arrive and remove, for the state at time ``t``.
+
+        Parameters
+        ----------
+        t : float
+            Time of ``positions``, s.
+        positions : ndarray (N, 3)
+            3-D positions of every aircraft (those of inactive ones are ignored).
+        safe_to_spawn : callable (i, active) -> bool, optional
+            Whether aircraft ``i`` may appear now among the ``active`` ones; default always.
+        """
+        waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
+        for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
+            if safe_to_spawn is None or safe_to_spawn(int(i), self.active):
+                self.active[i] = True
+                self.spawned_at[i] = t
+        live = np.flatnonzero(self.active)
+        if not live.size:
+            return
+        reached = np.linalg.norm(positions[live] - self.goals[live], axis=1) <= self.arrival_radius
+        for i in live[reached]:
+            last = self.index[i] == len(self.waypoints[i]) - 1
+            if not last:
+                self.index[i] += 1
+                self.goals[i] = self.waypoints[i][self.index[i]]
+                continue
+            if np.isnan(self.arrived_at[i]):
+                self.arrived_at[i] = t
+            if self.on_arrival == "remove":
+                self.active[i] = False
+                self.removed[i] = True
+            elif self.on_arrival == "next":
+                self.index[i] = 0
+                self.goals[i] = self.waypoints[i][0]
