@@ -1,4 +1,9 @@
-"""Small validators shared by the parameter dataclasses (messages: key, value, expectation)."""
+"""Small validators shared by the parameter dataclasses (messages: key, value, expectation).
+
+The physical bounds below keep every derived quantity of a run finite (squared distances,
+turn radii, nominal commands, the number of steps) while staying far beyond any real vehicle:
+they are what "finite but absurd" inputs such as ``1e308`` are refused against.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +13,13 @@ from typing import Any
 import numpy as np
 
 from .errors import ParameterError
+
+#: Largest coordinate, length or distance, m (|x| <= 1e7 m: beyond the Earth's radius).
+LENGTH_MAX = 1e7
+#: Largest speed or climb rate, m/s (about 30 times the speed of sound).
+SPEED_MAX = 1e4
+#: Largest turn rate, rad/s (about 160 turns per second).
+TURN_RATE_MAX = 1e3
 
 
 def is_number(value: Any) -> bool:
@@ -48,6 +60,13 @@ def nonnegative(name: str, value: Any, error: type[Exception] = ParameterError) 
     return number
 
 
+def at_most(name: str, value: float, high: float, unit: str = "", error: type[Exception] = ParameterError) -> float:
+    """Return ``value``, or raise ``error`` if it exceeds ``high`` (the message gives ``unit``)."""
+    if value > high:
+        raise error(f"{name}: expected a number <= {high:g}{' ' + unit if unit else ''}, got {value!r}")
+    return value
+
+
 def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
     """Return ``value`` as a float, or raise if it is not in (low, high)."""
     value = finite(name, value)
@@ -58,9 +77,14 @@ def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
 
 def state_array(name: str, value: Any, width: int) -> np.ndarray:
     """Return ``value`` as a float array of shape (..., width) with no NaN, or raise."""
-    array = np.asarray(value, dtype=float)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: expected an array of numbers of shape (..., {width}), got {value!r}") from None
     if array.ndim < 1 or array.shape[-1] != width:
         raise ParameterError(f"{name}: expected an array of shape (..., {width}), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ParameterError(f"{name}: expected finite values, got NaN or inf")
+    bad = ~np.isfinite(array)
+    if bad.any():
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ParameterError(f"{name}: expected finite values, got {float(array[index])!r} at index {index}")
     return array

@@ -7,7 +7,9 @@ Vehicle state ``x = [px, py, theta, pz]`` (metres, metres, radians, metres) and 
 
 with ``v in [v_min, v_max]``, ``|omega| <= omega_max``, ``|zeta| <= zeta_max``. The system has
 no drift (``f = 0``). :func:`step` integrates it exactly under a zero-order hold: a constant
-input over ``dt`` traces a circular arc (a straight segment when ``omega = 0``).
+input over ``dt`` traces a circular arc (a straight segment when ``omega = 0``). It checks its
+arguments (shapes, finite values, ``dt > 0``); :func:`step_unchecked` is the same arithmetic
+without the checks, for a loop that has validated its arrays once (the simulator).
 """
 
 from __future__ import annotations
@@ -35,11 +37,16 @@ class FixedWingLimits:
     Parameters
     ----------
     v_min, v_max : float
-        Airspeed bounds, m/s, ``0 < v_min < v_max``.
+        Airspeed bounds, m/s, ``0 <= v_min < v_max <= 1e4``. ``v_min = 0`` (a vehicle that can
+        stop: a ground robot, a single integrator) is a valid box; the turn barrier refuses it
+        at the scenario level because its evading circle models an aircraft that cannot stop.
     omega_max : float
-        Turn-rate bound, rad/s, ``> 0``.
+        Turn-rate bound, rad/s, in ``(0, 1e3]``.
     zeta_max : float
-        Climb-rate bound, m/s, ``> 0``.
+        Climb-rate bound, m/s, in ``(0, 1e4]``.
+
+    The upper bounds (:data:`safewing._validate.SPEED_MAX`, ``TURN_RATE_MAX``) only refuse
+    absurd values such as ``1e308`` that would overflow derived quantities.
     """
 
     v_min: float = 15.0
@@ -48,8 +55,15 @@ class FixedWingLimits:
     zeta_max: float = 3.9
 
     def __post_init__(self) -> None:
-        for name in ("v_min", "v_max", "omega_max", "zeta_max"):
-            object.__setattr__(self, name, _validate.positive(name, getattr(self, name)))
+        checks = (
+            ("v_min", _validate.nonnegative, _validate.SPEED_MAX, "m/s"),
+            ("v_max", _validate.positive, _validate.SPEED_MAX, "m/s"),
+            ("omega_max", _validate.positive, _validate.TURN_RATE_MAX, "rad/s"),
+            ("zeta_max", _validate.positive, _validate.SPEED_MAX, "m/s"),
+        )
+        for name, check, high, unit in checks:
+            value = _validate.at_most(name, check(name, getattr(self, name)), high, unit)
+            object.__setattr__(self, name, value)
         if self.v_min >= self.v_max:
             raise ParameterError(f"v_min: expected a value below v_max = {self.v_max!r}, got {self.v_min!r}")
 
@@ -85,20 +99,43 @@ def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
 
     Parameters
     ----------
-    states : ndarray, shape (..., 4)
-        ``[px, py, theta, pz]``.
-    inputs : ndarray, shape (..., 3)
-        ``[v, omega, zeta]``, held over the step.
+    states : array_like, shape (..., 4)
+        ``[px, py, theta, pz]`` (m, m, rad, m), finite.
+    inputs : array_like, shape (..., 3)
+        ``[v, omega, zeta]`` (m/s, rad/s, m/s), finite, held over the step; the leading axes
+        broadcast against those of ``states``.
     dt : float
-        Step length, s, ``> 0``.
+        Step length, s, finite and ``> 0``.
 
     Returns
     -------
     ndarray, shape (..., 4)
         The states after ``dt``. Headings are not wrapped (use sin/cos downstream).
+
+    Raises
+    ------
+    ParameterError
+        A wrong shape, NaN or infinity in ``states`` or ``inputs`` (the message gives the first
+        index), leading axes that do not broadcast, or a bad ``dt``.
     """
-    states = np.asarray(states, dtype=float)
-    inputs = np.asarray(inputs, dtype=float)
+    states = _validate.state_array("states", states, STATE_SIZE)
+    inputs = _validate.state_array("inputs", inputs, INPUT_SIZE)
+    try:
+        np.broadcast_shapes(states.shape[:-1], inputs.shape[:-1])
+    except ValueError:
+        raise ParameterError(
+            f"states, inputs: expected leading axes that broadcast, got shapes {states.shape} and {inputs.shape}"
+        ) from None
+    return step_unchecked(states, inputs, _validate.positive("dt", dt))
+
+
+def step_unchecked(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
+    """:func:`step` without argument checks: the simulator's fast path.
+
+    The caller guarantees float arrays of shapes ``(..., 4)`` and ``(..., 3)`` whose leading axes
+    broadcast, and a finite ``dt > 0``; NaN and infinity pass straight through. Use
+    :func:`step` for anything that has not been validated.
+    """
     theta = states[..., THETA]
     v = inputs[..., V]
     omega = inputs[..., OMEGA]

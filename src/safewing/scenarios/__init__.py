@@ -2,7 +2,9 @@
 
 :func:`load_scenario` reads a file or a built-in (:func:`builtin_names`) with optional
 ``"dotted.key=value"`` overrides; :func:`to_toml` writes a resolved scenario back (exact round
-trip); :func:`load_mission` imports the authors' SCRIMMAGE mission XML. Generators for converging
+trip); :func:`load_mission` imports the authors' SCRIMMAGE mission XML. Before a run,
+:func:`estimate_run_size` / :func:`check_run_size` bound its memory and time and
+:func:`unsafe_start_pairs` lists aircraft that start closer than ``d_safe`` or with ``h < 0``. Generators for converging
 circles and random traffic are in :mod:`safewing.scenarios.generators`.
 """
 
@@ -16,10 +18,15 @@ from .schema import (
     FilterConfig,
     FormationConfig,
     NominalConfig,
+    RunSize,
     Scenario,
     SensingConfig,
     SimConfig,
+    UnsafePair,
+    check_run_size,
     check_sensing_range,
+    estimate_run_size,
+    unsafe_start_pairs,
 )
 
 __all__ = [
@@ -29,13 +36,17 @@ __all__ = [
     "FilterConfig",
     "FormationConfig",
     "NominalConfig",
+    "RunSize",
     "Scenario",
     "SensingConfig",
     "SimConfig",
+    "UnsafePair",
     "builtin_descriptions",
     "builtin_names",
+    "check_run_size",
     "check_sensing_range",
     "circle_formation",
+    "estimate_run_size",
     "expand_formation",
     "load_mission",
     "load_scenario",
@@ -43,4 +54,5 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "to_toml",
+    "unsafe_start_pairs",
 ]

@@ -22,28 +22,19 @@ True
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
+import typing
 from collections.abc import Mapping, Sequence
+from dataclasses import MISSING, dataclass, fields
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
-from . import schema
 from .generators import expand_formation
-from .schema import (
-    AircraftConfig,
-    AlphaConfig,
-    BarrierConfig,
-    FilterConfig,
-    FormationConfig,
-    NominalConfig,
-    Scenario,
-    SensingConfig,
-    SimConfig,
-)
+from .schema import AircraftConfig, FormationConfig, Scenario
 
 __all__ = [
     "builtin_descriptions",
@@ -54,40 +45,78 @@ __all__ = [
     "to_toml",
 ]
 
-#: Keys of each plain section, as spelled in files.
-SECTION_KEYS: dict[str, tuple[str, ...]] = {
-    "vehicle": ("v_min", "v_max", "turn_rate_max_deg", "turn_rate_max", "climb_rate_max"),
-    "barrier": (
-        "kind",
-        "d_safe",
-        "delta",
-        "margin",
-        "sigma",
-        "sensor_compatible",
-        "beta",
-        "eps",
-        "straight_speed_offset",
-    ),
-    "alpha": ("kind", "gain"),
-    "sensing": ("range",),
-    "filter": ("mode", "weights", "clip_nominal"),
-    "nominal": ("kind", "gain", "offset", "speed"),
-    "sim": ("dt", "duration", "seed"),
+
+@dataclass(frozen=True)
+class Spelling:
+    """How a file writes one dataclass field that it does not write as ``name = value`` in SI units.
+
+    Attributes
+    ----------
+    key : str
+        The file key.
+    degrees : bool
+        The field is in radians, ``key`` in degrees (its name says so, ``..._deg``).
+    radians_key : str or None
+        A second key that takes the field in radians (give one of the two).
+    words : tuple of (str, value)
+        Words the file may write instead of a number (compared without case and spaces); the
+        first word of a value is the one :func:`scenario_to_dict` writes.
+    """
+
+    key: str
+    degrees: bool = False
+    radians_key: str | None = None
+    words: tuple[tuple[str, Any], ...] = ()
+
+
+#: Sections of a file and the dataclass each one is read into (from :class:`Scenario`'s fields).
+SECTION_CLASSES: dict[str, type] = {
+    spec.name: hint
+    for spec in fields(Scenario)
+    if dataclasses.is_dataclass(hint := typing.get_type_hints(Scenario)[spec.name])
 }
+#: The file-only spellings, ``(section, field) -> Spelling``; every other field of a section's
+#: dataclass is a file key of the same name. Together with the dataclasses this is the one
+#: source of the file keys.
+SPELLINGS: dict[tuple[str, str], Spelling] = {
+    ("vehicle", "omega_max"): Spelling("turn_rate_max_deg", degrees=True, radians_key="turn_rate_max"),
+    ("vehicle", "zeta_max"): Spelling("climb_rate_max"),
+    ("sensing", "range"): Spelling("range", words=(("inf", math.inf), ("+inf", math.inf), ("infinity", math.inf))),
+    ("nominal", "speed"): Spelling("speed", words=(("auto", None),)),
+    ("aircraft", "heading"): Spelling("heading_deg", degrees=True, radians_key="heading"),
+    ("formation", "heading_offset"): Spelling("heading_offset_deg", degrees=True),
+    ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
+}
+
+
+def _field_keys(section: str, name: str) -> tuple[str, ...]:
+    """The file keys of one field: its spelling (and radian twin), else its own name."""
+    spelling = SPELLINGS.get((section, name))
+    if spelling is None:
+        return (name,)
+    return (spelling.key,) if spelling.radians_key is None else (spelling.key, spelling.radians_key)
+
+
+def _keys(section: str, cls: type, names: Sequence[str] | None = None) -> tuple[str, ...]:
+    names = [spec.name for spec in fields(cls)] if names is None else names
+    return tuple(key for name in names for key in _field_keys(section, name))
+
+
+#: Keys of each plain section, as spelled in files.
+SECTION_KEYS: dict[str, tuple[str, ...]] = {section: _keys(section, cls) for section, cls in SECTION_CLASSES.items()}
 #: Keys of a ``[formation]`` table by kind.
 FORMATION_KEYS: dict[str, tuple[str, ...]] = {
-    "circle": ("kind", "count", "radius", "altitude", "heading_offset_deg", "heading_noise_deg", "center"),
-    "random": ("kind", "count", "size", "altitude_span", "min_spacing"),
+    kind: _keys("formation", FormationConfig, names) for kind, names in FormationConfig.FIELDS_BY_KIND.items()
 }
 #: Keys of an ``[[aircraft]]`` table.
-AIRCRAFT_KEYS = ("position", "heading_deg", "heading", "goal")
+AIRCRAFT_KEYS = _keys("aircraft", AircraftConfig)
 TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft")
 # Pairs of keys that say the same thing in two units: setting one (by override) drops the other.
 _TWINS = {
-    "turn_rate_max_deg": "turn_rate_max",
-    "turn_rate_max": "turn_rate_max_deg",
-    "heading_deg": "heading",
-    "heading": "heading_deg",
+    key: other
+    for spelling in SPELLINGS.values()
+    if spelling.radians_key is not None
+    for key, other in ((spelling.key, spelling.radians_key), (spelling.radians_key, spelling.key))
 }
 
 _BUILTIN_PACKAGE = "safewing.scenarios"
@@ -237,83 +266,76 @@ def _known(table: Mapping, prefix: str, allowed: Sequence[str], context: str = "
             raise ScenarioError(f"{prefix}.{key}: unknown key{context}; expected one of {', '.join(allowed)}")
 
 
-def _one_of_twins(table: Mapping, prefix: str, degrees_key: str, radians_key: str) -> str | None:
-    if degrees_key in table and radians_key in table:
-        raise ScenarioError(
-            f"{prefix}.{radians_key}: expected only one of {prefix}.{degrees_key} (degrees) and "
-            f"{prefix}.{radians_key} (radians), got both ({table[degrees_key]!r} and {table[radians_key]!r})"
-        )
-    if degrees_key in table:
-        return degrees_key
-    return radians_key if radians_key in table else None
+def _build(cls: type, table: Mapping, section: str, prefix: str, names: Sequence[str] | None = None) -> Any:
+    """Translate a file table into ``cls(**fields)`` (spellings and units only), then build it.
 
-
-def _vehicle(data: Mapping) -> FixedWingLimits:
-    table = _table(data, "vehicle")
-    _known(table, "vehicle", SECTION_KEYS["vehicle"])
-    v_min = schema.positive("vehicle.v_min", table.get("v_min", 15.0))
-    v_max = schema.positive("vehicle.v_max", table.get("v_max", 25.0))
-    if v_min >= v_max:
-        raise ScenarioError(
-            f"vehicle.v_min: expected a value below vehicle.v_max = {v_max!r}, got {table.get('v_min', 15.0)!r}"
-        )
-    twin = _one_of_twins(table, "vehicle", "turn_rate_max_deg", "turn_rate_max")
-    if twin == "turn_rate_max":
-        omega_max = schema.positive("vehicle.turn_rate_max", table[twin])
-    else:
-        omega_max = math.radians(schema.positive("vehicle.turn_rate_max_deg", table.get("turn_rate_max_deg", 13.0)))
-    zeta_max = schema.positive("vehicle.climb_rate_max", table.get("climb_rate_max", 3.9))
+    The dataclass validates every value; its error is re-raised with the file's key (``prefix``
+    plus the key the file used) and, for a key in degrees, the value as the file wrote it.
+    """
+    used: dict[str, tuple[str, Any, Any]] = {}  # field -> (file key, file value, field value)
+    arguments: dict[str, Any] = {}
+    for spec in fields(cls):
+        if names is not None and spec.name not in names:
+            continue
+        keys = _field_keys(section, spec.name)
+        present = [key for key in keys if key in table]
+        if len(present) == 2:
+            raise ScenarioError(
+                f"{prefix}.{keys[1]}: expected only one of {prefix}.{keys[0]} (degrees) and "
+                f"{prefix}.{keys[1]} (radians), got both ({table[keys[0]]!r} and {table[keys[1]]!r})"
+            )
+        if not present:
+            if spec.default is MISSING and spec.default_factory is MISSING:
+                raise ScenarioError(f"{prefix}.{keys[0]}: expected a value, got nothing (the key is missing)")
+            continue
+        key = present[0]
+        value = converted = table[key]
+        spelling = SPELLINGS.get((section, spec.name))
+        if spelling is not None:
+            if spelling.degrees and key == spelling.key and _is_number(value):
+                converted = math.radians(float(value))
+            elif isinstance(value, str):
+                converted = next((meaning for word, meaning in spelling.words if value.strip().lower() == word), value)
+        arguments[spec.name] = converted
+        used[spec.name] = (key, value, converted)
     try:
-        return FixedWingLimits(v_min=v_min, v_max=v_max, omega_max=omega_max, zeta_max=zeta_max)
-    except ParameterError as exc:  # not reached after the checks above; keep the file's key
-        raise ScenarioError(f"vehicle.{exc}") from exc
+        return cls(**arguments)
+    except (ScenarioError, ParameterError) as exc:
+        raise ScenarioError(_file_message(str(exc), cls, section, prefix, used)) from exc
 
 
-def _section(data: Mapping, name: str, cls: type, convert: Mapping[str, Any] | None = None):
-    table = _table(data, name)
-    _known(table, name, SECTION_KEYS[name])
-    for key, function in (convert or {}).items():
-        if key in table:
-            table[key] = function(table[key])
-    return cls(**table)
+def _is_number(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, float))
 
 
-def _range(value: Any) -> Any:
-    if isinstance(value, str):
-        if value.strip().lower() in ("inf", "+inf", "infinity"):
-            return math.inf
-        raise ScenarioError(f'sensing.range: expected a number > 0 or "inf", got {value!r}')
-    return value
-
-
-def _speed(value: Any) -> Any:
-    if isinstance(value, str):
-        if value == "auto":
-            return None
-        raise ScenarioError(f'nominal.speed: expected a speed in m/s or "auto", got {value!r}')
-    return value
+def _file_message(message: str, cls: type, section: str, prefix: str, used: Mapping) -> str:
+    """A dataclass's message ``"key: ..."`` with the file's key and, for degrees, the file's value."""
+    head, colon, rest = message.partition(": ")
+    name = head.rpartition(".")[2]
+    if not colon or name not in {spec.name for spec in fields(cls)} or head not in (name, f"{section}.{name}"):
+        return message
+    key, value, converted = used.get(name, (_field_keys(section, name)[0], None, None))
+    spelling = SPELLINGS.get((section, name))
+    tail = f"got {converted!r}"
+    if (
+        spelling is not None
+        and spelling.degrees
+        and key == spelling.key
+        and rest.endswith(tail)
+        and value is not converted
+    ):
+        rest = f"{rest[: -len(tail)]}got {value!r} (degrees; {converted!r} rad)"
+    return f"{prefix}.{key}: {rest}"
 
 
 def _formation(data: Mapping) -> FormationConfig:
     table = _table(data, "formation")
-    kind = schema.choice("formation.kind", table.get("kind"), tuple(FORMATION_KEYS))
-    _known(table, "formation", FORMATION_KEYS[kind], f" for kind {kind!r}")
-    required = ("count", "radius") if kind == "circle" else ("count", "size", "min_spacing")
-    for key in required:
-        if key not in table:
-            raise ScenarioError(
-                f"formation.{key}: expected a value for kind {kind!r}, got nothing (the key is missing)"
-            )
-    arguments = {key: table[key] for key in table if key not in ("heading_offset_deg", "heading_noise_deg")}
-    if "heading_offset_deg" in table:
-        arguments["heading_offset"] = math.radians(
-            schema.real("formation.heading_offset_deg", table["heading_offset_deg"])
-        )
-    if "heading_noise_deg" in table:
-        arguments["heading_noise"] = math.radians(
-            schema.nonnegative("formation.heading_noise_deg", table["heading_noise_deg"])
-        )
-    return FormationConfig(**arguments)
+    kind = table.get("kind")
+    if isinstance(kind, str) and kind in FORMATION_KEYS:
+        _known(table, "formation", FORMATION_KEYS[kind], f" for kind {kind!r}")
+        return _build(FormationConfig, table, "formation", "formation", FormationConfig.FIELDS_BY_KIND[kind])
+    _known(table, "formation", tuple(dict.fromkeys(sum(FORMATION_KEYS.values(), ()))))
+    return _build(FormationConfig, table, "formation", "formation")
 
 
 def _aircraft(data: Mapping) -> tuple[AircraftConfig, ...]:
@@ -324,22 +346,9 @@ def _aircraft(data: Mapping) -> tuple[AircraftConfig, ...]:
     for index, craft in enumerate(crafts):
         prefix = f"aircraft[{index}]"
         if not isinstance(craft, Mapping):
-            raise ScenarioError(f"{prefix}: expected a table with position, heading_deg and goal, got {craft!r}")
+            raise ScenarioError(f"{prefix}: expected a table with {', '.join(AIRCRAFT_KEYS)}, got {craft!r}")
         _known(craft, prefix, AIRCRAFT_KEYS)
-        for key in ("position", "goal"):
-            if key not in craft:
-                raise ScenarioError(
-                    f"{prefix}.{key}: expected a list of 3 finite numbers, got nothing (the key is missing)"
-                )
-        position = schema.point(f"{prefix}.position", craft["position"], 3)
-        goal = schema.point(f"{prefix}.goal", craft["goal"], 3)
-        twin = _one_of_twins(craft, prefix, "heading_deg", "heading")
-        if twin is None:
-            raise ScenarioError(
-                f"{prefix}.heading_deg: expected a heading in degrees, got nothing (the key is missing)"
-            )
-        heading = schema.real(f"{prefix}.{twin}", craft[twin])
-        result.append(AircraftConfig(position, math.radians(heading) if twin == "heading_deg" else heading, goal))
+        result.append(_build(AircraftConfig, craft, "aircraft", prefix))
     return tuple(result)
 
 
@@ -363,16 +372,11 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise ScenarioError(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL_KEYS)}")
-    name = data.get("name", name)
-    if not isinstance(name, str) or not name:
-        raise ScenarioError(f"name: expected a non-empty string, got {name!r}")
-    vehicle = _vehicle(data)
-    barrier = _section(data, "barrier", BarrierConfig)
-    alpha = _section(data, "alpha", AlphaConfig)
-    sensing = _section(data, "sensing", SensingConfig, {"range": _range})
-    filter_config = _section(data, "filter", FilterConfig)
-    nominal = _section(data, "nominal", NominalConfig, {"speed": _speed})
-    sim = _section(data, "sim", SimConfig)
+    sections = {}
+    for section, cls in SECTION_CLASSES.items():
+        table = _table(data, section)
+        _known(table, section, SECTION_KEYS[section])
+        sections[section] = _build(cls, table, section, section)
     has_list, has_formation = "aircraft" in data, "formation" in data
     if has_list == has_formation:
         raise ScenarioError(
@@ -380,31 +384,41 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
             + ("both" if has_list else "neither")
         )
     formation = _formation(data) if has_formation else None
-    aircraft = expand_formation(formation, sim.seed) if formation is not None else _aircraft(data)
-    return Scenario(
-        name=name,
-        vehicle=vehicle,
-        barrier=barrier,
-        alpha=alpha,
-        sensing=sensing,
-        filter=filter_config,
-        nominal=nominal,
-        sim=sim,
-        aircraft=aircraft,
-        formation=formation,
-    )
+    aircraft = expand_formation(formation, sections["sim"].seed) if formation is not None else _aircraft(data)
+    return Scenario(name=data.get("name", name), **sections, aircraft=aircraft, formation=formation)
 
 
 # --------------------------------------------------------------------------- Scenario -> dict / TOML
 
 
-def _angle(table: dict, degrees_key: str, radians_key: str, value: float) -> None:
-    # Degrees when they read back to the very same float, else radians (exact round trip).
-    in_degrees = math.degrees(value)
-    if math.radians(in_degrees) == value:
-        table[degrees_key] = in_degrees
-    else:
-        table[radians_key] = value
+def _write(obj: Any, section: str, names: Sequence[str] | None = None) -> dict[str, Any]:
+    """The file table of a section's dataclass: every field under its file key, in field order.
+
+    A degrees key is written when the degrees read back to the very same float, else its radian
+    twin (exact round trip); words (``"inf"``, ``"auto"``) stand for their values.
+    """
+    table: dict[str, Any] = {}
+    for spec in fields(obj):
+        if names is not None and spec.name not in names:
+            continue
+        value = getattr(obj, spec.name)
+        spelling = SPELLINGS.get((section, spec.name))
+        word = (
+            next((w for w, meaning in spelling.words if value is meaning or value == meaning), None)
+            if spelling
+            else None
+        )
+        if spelling is not None and spelling.degrees:
+            in_degrees = math.degrees(value)
+            if spelling.radians_key is None or math.radians(in_degrees) == value:
+                table[spelling.key] = in_degrees
+            else:
+                table[spelling.radians_key] = value
+        elif word is not None:
+            table[spelling.key] = word
+        else:
+            table[spelling.key if spelling else spec.name] = list(value) if isinstance(value, tuple) else value
+    return table
 
 
 def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
@@ -413,62 +427,15 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     ``scenario_from_dict(scenario_to_dict(s)) == s``. The formation (provenance only) is not
     part of the result; :func:`to_toml` writes it as a comment.
     """
-    limits = scenario.vehicle
-    vehicle: dict[str, Any] = {"v_min": limits.v_min, "v_max": limits.v_max}
-    _angle(vehicle, "turn_rate_max_deg", "turn_rate_max", limits.omega_max)
-    vehicle["climb_rate_max"] = limits.zeta_max
-    b = scenario.barrier
-    aircraft = []
-    for craft in scenario.aircraft:
-        table: dict[str, Any] = {"position": list(craft.position)}
-        _angle(table, "heading_deg", "heading", craft.heading)
-        table["goal"] = list(craft.goal)
-        aircraft.append(table)
-    return {
-        "name": scenario.name,
-        "vehicle": vehicle,
-        "barrier": {
-            "kind": b.kind,
-            "d_safe": b.d_safe,
-            "delta": b.delta,
-            "margin": b.margin,
-            "sigma": b.sigma,
-            "sensor_compatible": b.sensor_compatible,
-            "beta": b.beta,
-            "eps": b.eps,
-            "straight_speed_offset": b.straight_speed_offset,
-        },
-        "alpha": {"kind": scenario.alpha.kind, "gain": scenario.alpha.gain},
-        "sensing": {"range": "inf" if math.isinf(scenario.sensing.range) else scenario.sensing.range},
-        "filter": {
-            "mode": scenario.filter.mode,
-            "weights": scenario.filter.weights,
-            "clip_nominal": scenario.filter.clip_nominal,
-        },
-        "nominal": {
-            "kind": scenario.nominal.kind,
-            "gain": scenario.nominal.gain,
-            "offset": scenario.nominal.offset,
-            "speed": "auto" if scenario.nominal.speed is None else scenario.nominal.speed,
-        },
-        "sim": {"dt": scenario.sim.dt, "duration": scenario.sim.duration, "seed": scenario.sim.seed},
-        "aircraft": aircraft,
-    }
+    data: dict[str, Any] = {"name": scenario.name}
+    for section in SECTION_CLASSES:
+        data[section] = _write(getattr(scenario, section), section)
+    data["aircraft"] = [_write(craft, "aircraft") for craft in scenario.aircraft]
+    return data
 
 
 def _formation_to_dict(formation: FormationConfig) -> dict[str, Any]:
-    table: dict[str, Any] = {"kind": formation.kind, "count": formation.count}
-    if formation.kind == "circle":
-        table.update(
-            radius=formation.radius,
-            altitude=formation.altitude,
-            heading_offset_deg=math.degrees(formation.heading_offset),
-            heading_noise_deg=math.degrees(formation.heading_noise),
-            center=list(formation.center),
-        )
-    else:
-        table.update(size=formation.size, altitude_span=formation.altitude_span, min_spacing=formation.min_spacing)
-    return table
+    return _write(formation, "formation", FormationConfig.FIELDS_BY_KIND[formation.kind])
 
 
 def to_toml(scenario: Scenario) -> str:

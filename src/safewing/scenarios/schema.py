@@ -12,16 +12,23 @@ deg/s, ``zeta_max = 3.9`` m/s, ``h_turn`` with ``D_s = 5`` m, ``delta = 0.01`` m
 Validation is eager: every dataclass checks its values in ``__post_init__`` and raises
 :class:`~safewing.errors.ScenarioError` with one line that names the dotted key (as it is
 spelled in a scenario file, e.g. ``barrier.delta``), the value and what was expected. Files are
-read by :mod:`safewing.scenarios.io`, which also checks the file-only rules (unknown sections
-and keys, degrees, ``"inf"``).
+read by :mod:`safewing.scenarios.io`, which only translates the file's spellings (degrees,
+``"inf"``, ``"auto"``) and reports unknown keys; every value is checked here, once.
+
+Bounds that keep derived quantities finite (an input such as ``1e308`` is refused at load time
+instead of overflowing mid-run): coordinates and lengths ``<= 1e7`` m
+(:data:`~safewing._validate.LENGTH_MAX`), speeds ``<= 1e4`` m/s, turn rates ``<= 1e3`` rad/s,
+areas (``delta``, ``eps``) ``<= 1e14`` m^2, gains ``<= 1e6``, the look-ahead ``offset`` in
+``[1e-6, 1e7]`` m, at most :data:`MAX_STEPS` steps and :data:`MAX_AIRCRAFT` aircraft, seeds in
+``[0, 2^63 - 1]``. :func:`estimate_run_size` gives the memory and time a run would take.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass, field, fields
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 
@@ -34,6 +41,8 @@ __all__ = [
     "BARRIER_KINDS",
     "FILTER_MODES",
     "FORMATION_KINDS",
+    "MAX_AIRCRAFT",
+    "MAX_STEPS",
     "NOMINAL_KINDS",
     "AircraftConfig",
     "AlphaConfig",
@@ -41,10 +50,15 @@ __all__ = [
     "FilterConfig",
     "FormationConfig",
     "NominalConfig",
+    "RunSize",
     "Scenario",
     "SensingConfig",
     "SimConfig",
+    "UnsafePair",
+    "check_run_size",
     "check_sensing_range",
+    "estimate_run_size",
+    "unsafe_start_pairs",
 ]
 
 BARRIER_KINDS = ("turn", "straight")
@@ -52,6 +66,23 @@ ALPHA_KINDS = ("linear", "cubic")
 FILTER_MODES = ("decentralized", "centralized")
 NOMINAL_KINDS = ("point", "heading")
 FORMATION_KINDS = ("circle", "random")
+
+LENGTH_MAX = _validate.LENGTH_MAX
+SPEED_MAX = _validate.SPEED_MAX
+#: Largest area (``barrier.delta``, ``barrier.eps``), m^2.
+AREA_MAX = LENGTH_MAX**2
+#: Largest gain (``alpha.gain``, ``nominal.gain``).
+GAIN_MAX = 1e6
+#: Smallest look-ahead ``nominal.offset``, m (the point controller divides by it).
+OFFSET_MIN = 1e-6
+#: Largest number of simulation steps ``round(sim.duration / sim.dt)``.
+MAX_STEPS = 10**8
+#: Largest fleet: the simulator counts neighbours in int16.
+MAX_AIRCRAFT = 2**15 - 1
+#: Largest seed (numpy's generators take any int; run folders store it as int64).
+SEED_MAX = 2**63 - 1
+#: Largest heading noise, rad (a std-dev beyond one full turn adds no randomness).
+HEADING_NOISE_MAX = 2.0 * math.pi
 
 
 # --------------------------------------------------------------------------- validators
@@ -77,6 +108,24 @@ def nonnegative(key: str, value: Any) -> float:
     return _validate.nonnegative(key, value, ScenarioError)
 
 
+def at_most(key: str, number: float, high: float, unit: str = "") -> float:
+    """``number`` if it is ``<= high``, else a ScenarioError naming the bound and ``unit``."""
+    return _validate.at_most(key, number, high, unit, ScenarioError)
+
+
+def length(key: str, value: Any) -> float:
+    """``value`` as a float in ``(0, LENGTH_MAX]`` metres."""
+    return at_most(key, positive(key, value), LENGTH_MAX, "m")
+
+
+def coordinate(key: str, value: Any) -> float:
+    """``value`` as a float with ``|value| <= LENGTH_MAX`` metres."""
+    number = real(key, value)
+    if abs(number) > LENGTH_MAX:
+        raise ScenarioError(f"{key}: expected a number in [-{LENGTH_MAX:g}, {LENGTH_MAX:g}] m, got {value!r}")
+    return number
+
+
 def interval(key: str, value: Any, low: float, high: float, *, closed_low: bool, closed_high: bool) -> float:
     """``value`` as a float in the interval from ``low`` to ``high`` (ends as asked)."""
     number = real(key, value)
@@ -95,12 +144,13 @@ def positive_or_inf(key: str, value: Any) -> float:
     return float(value)
 
 
-def integer(key: str, value: Any, minimum: int) -> int:
-    """``value`` as an int >= ``minimum`` (floats, even 2.0, and bools are refused)."""
+def integer(key: str, value: Any, minimum: int, maximum: int | None = None) -> int:
+    """``value`` as an int >= ``minimum`` (and <= ``maximum``); floats, even 2.0, and bools are refused."""
+    expected = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {value!r}")
-    if value < minimum:
-        raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {value!r}")
+        raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
+    if value < minimum or (maximum is not None and value > maximum):
+        raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
     return int(value)
 
 
@@ -120,7 +170,7 @@ def choice(key: str, value: Any, allowed: Sequence[str]) -> str:
 
 
 def point(key: str, value: Any, size: int) -> tuple[float, ...]:
-    """``value`` as a tuple of ``size`` finite floats."""
+    """``value`` as a tuple of ``size`` finite floats, each within ``+-LENGTH_MAX`` metres."""
     if (
         isinstance(value, (str, bytes))
         or not isinstance(value, (Sequence, np.ndarray))
@@ -128,6 +178,10 @@ def point(key: str, value: Any, size: int) -> tuple[float, ...]:
         or not all(is_number(item) and math.isfinite(float(item)) for item in value)
     ):
         raise ScenarioError(f"{key}: expected a list of {size} finite numbers, got {_show(value)}")
+    if any(abs(float(item)) > LENGTH_MAX for item in value):
+        raise ScenarioError(
+            f"{key}: expected {size} coordinates in [-{LENGTH_MAX:g}, {LENGTH_MAX:g}] m, got {_show(value)}"
+        )
     return tuple(float(item) for item in value)
 
 
@@ -192,8 +246,8 @@ class BarrierConfig:
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("barrier.kind", self.kind, BARRIER_KINDS))
-        _set(self, "d_safe", positive("barrier.d_safe", self.d_safe))
-        _set(self, "delta", positive("barrier.delta", self.delta))
+        _set(self, "d_safe", length("barrier.d_safe", self.d_safe))
+        _set(self, "delta", at_most("barrier.delta", positive("barrier.delta", self.delta), AREA_MAX, "m^2"))
         _set(self, "margin", interval("barrier.margin", self.margin, 0.0, 1.0, closed_low=True, closed_high=False))
         _set(self, "sigma", interval("barrier.sigma", self.sigma, 0.0, 1.0, closed_low=False, closed_high=True))
         _set(self, "sensor_compatible", flag("barrier.sensor_compatible", self.sensor_compatible))
@@ -201,7 +255,7 @@ class BarrierConfig:
         if self.eps != "auto":
             if isinstance(self.eps, str):
                 raise ScenarioError(f'barrier.eps: expected a number >= 0 (m^2) or "auto", got {self.eps!r}')
-            _set(self, "eps", nonnegative("barrier.eps", self.eps))
+            _set(self, "eps", at_most("barrier.eps", nonnegative("barrier.eps", self.eps), AREA_MAX, "m^2"))
         _set(self, "straight_speed_offset", nonnegative("barrier.straight_speed_offset", self.straight_speed_offset))
 
 
@@ -210,7 +264,7 @@ class AlphaConfig:
     """The extended class-K function of the barrier condition (file section ``[alpha]``).
 
     ``kind = "cubic"``: ``alpha(h) = gain h^3`` (the paper's, gain 0.1); ``"linear"``:
-    ``alpha(h) = gain h``. ``gain`` > 0.
+    ``alpha(h) = gain h``. ``gain`` in ``(0, 1e6]``.
     """
 
     kind: str = "cubic"
@@ -218,7 +272,7 @@ class AlphaConfig:
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("alpha.kind", self.kind, ALPHA_KINDS))
-        _set(self, "gain", positive("alpha.gain", self.gain))
+        _set(self, "gain", at_most("alpha.gain", positive("alpha.gain", self.gain), GAIN_MAX))
 
 
 @dataclass(frozen=True)
@@ -226,13 +280,16 @@ class SensingConfig:
     """The range sensor (file section ``[sensing]``).
 
     ``range``: a vehicle knows another's state when their 3-D distance is ``<= range``, m;
-    > 0, ``math.inf`` for unlimited sensing (``"inf"`` in files).
+    in ``(0, 1e7]``, or ``math.inf`` for unlimited sensing (``"inf"`` in files).
     """
 
     range: float = math.inf
 
     def __post_init__(self) -> None:
-        _set(self, "range", positive_or_inf("sensing.range", self.range))
+        value = positive_or_inf("sensing.range", self.range)
+        if LENGTH_MAX < value < math.inf:
+            raise ScenarioError(f'sensing.range: expected a number <= {LENGTH_MAX:g} m or "inf", got {self.range!r}')
+        _set(self, "range", value)
 
     @property
     def unlimited(self) -> bool:
@@ -274,9 +331,9 @@ class NominalConfig:
         ``v_hat = [cos, sin](theta) . d``, ``omega_hat = [-sin, cos](theta) . d / offset``.
         ``"heading"``: fly at ``speed`` and turn toward the goal.
     gain : float
-        k, 1/s, > 0.
+        k, 1/s, in ``(0, 1e6]``.
     offset : float
-        l, m, > 0 (look-ahead of the point controller).
+        l, m, in ``[1e-6, 1e7]`` (look-ahead of the point controller, which divides by it).
     speed : float or None
         Cruise speed of the heading controller, m/s, in ``[v_min, v_max]``; None: the middle of
         that interval (``"auto"`` in files).
@@ -289,10 +346,15 @@ class NominalConfig:
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("nominal.kind", self.kind, NOMINAL_KINDS))
-        _set(self, "gain", positive("nominal.gain", self.gain))
-        _set(self, "offset", positive("nominal.offset", self.offset))
+        _set(self, "gain", at_most("nominal.gain", positive("nominal.gain", self.gain), GAIN_MAX, "1/s"))
+        offset = real("nominal.offset", self.offset)
+        if not OFFSET_MIN <= offset <= LENGTH_MAX:
+            raise ScenarioError(
+                f"nominal.offset: expected a number in [{OFFSET_MIN:g}, {LENGTH_MAX:g}] m, got {self.offset!r}"
+            )
+        _set(self, "offset", offset)
         if self.speed is not None:
-            _set(self, "speed", positive("nominal.speed", self.speed))
+            _set(self, "speed", at_most("nominal.speed", positive("nominal.speed", self.speed), SPEED_MAX, "m/s"))
 
 
 @dataclass(frozen=True)
@@ -300,8 +362,9 @@ class SimConfig:
     """The simulation clock and seed (file section ``[sim]``).
 
     ``dt`` s > 0 (the theory is continuous-time: the authors warn that a large dt can produce
-    collisions), ``duration`` s > 0 and ``>= dt``, ``seed`` an integer >= 0 (generators and any
-    randomness of a run draw from ``numpy.random.default_rng(seed)``).
+    collisions), ``duration`` s > 0, ``>= dt`` and at most :data:`MAX_STEPS` steps of ``dt``,
+    ``seed`` an integer in ``[0, 2^63 - 1]`` (generators and any randomness of a run draw from
+    ``numpy.random.default_rng(seed)``).
     """
 
     dt: float = 0.005
@@ -311,10 +374,15 @@ class SimConfig:
     def __post_init__(self) -> None:
         _set(self, "dt", positive("sim.dt", self.dt))
         _set(self, "duration", positive("sim.duration", self.duration))
-        _set(self, "seed", integer("sim.seed", self.seed, 0))
+        _set(self, "seed", integer("sim.seed", self.seed, 0, SEED_MAX))
         if self.dt > self.duration:
             raise ScenarioError(
                 f"sim.dt: expected a step no longer than sim.duration = {self.duration!r}, got {self.dt!r}"
+            )
+        if self.duration > MAX_STEPS * self.dt:  # compared as a product: duration / dt may overflow
+            raise ScenarioError(
+                f"sim.duration: expected at most {MAX_STEPS:g} steps of sim.dt = {self.dt!r} s "
+                f"(a duration <= {MAX_STEPS * self.dt:g} s), got {self.duration!r}"
             )
 
     @property
@@ -327,7 +395,8 @@ class SimConfig:
 class AircraftConfig:
     """One aircraft: initial position (m), heading (rad, from +x toward +y) and goal (m).
 
-    Files spell the heading ``heading_deg`` (degrees) or ``heading`` (radians).
+    Coordinates within ``+-1e7`` m. Files spell the heading ``heading_deg`` (degrees) or
+    ``heading`` (radians).
     """
 
     position: tuple[float, float, float]
@@ -344,13 +413,21 @@ class AircraftConfig:
 class FormationConfig:
     """A generator of aircraft (file section ``[formation]``), kept to record provenance.
 
-    ``kind = "circle"`` uses ``count`` (>= 2), ``radius`` (m), ``altitude`` (m),
-    ``heading_offset`` and ``heading_noise`` (rad; the noise is the std-dev of a Gaussian
-    drawn with the scenario seed) and ``center`` (m, 2 numbers). ``kind = "random"`` uses
-    ``count`` (>= 1), ``size`` (side of the square box centred on the origin, m),
-    ``altitude_span`` (m, >= 0) and ``min_spacing`` (m, > 0). Fields of the other kind must
-    keep their defaults. See :mod:`safewing.scenarios.generators`.
+    ``kind = "circle"`` uses ``count`` (in ``[2, MAX_AIRCRAFT]``), ``radius`` (m), ``altitude``
+    (m), ``heading_offset`` and ``heading_noise`` (rad; the noise is the std-dev of a Gaussian
+    drawn with the scenario seed, at most ``2 pi``) and ``center`` (m, 2 numbers); the circle
+    must lie within ``+-1e7`` m. ``kind = "random"`` uses ``count`` (in ``[1, MAX_AIRCRAFT]``),
+    ``size`` (side of the square box centred on the origin, m, ``<= 1e7``), ``altitude_span``
+    (m, in ``[0, 1e7]``) and ``min_spacing`` (m, > 0). The fields each kind uses are
+    :attr:`FIELDS_BY_KIND`; the others must keep their defaults. See
+    :mod:`safewing.scenarios.generators`.
     """
+
+    #: The fields each kind uses (the file keys of ``[formation]`` derive from it).
+    FIELDS_BY_KIND: ClassVar[dict[str, tuple[str, ...]]] = {
+        "circle": ("kind", "count", "radius", "altitude", "heading_offset", "heading_noise", "center"),
+        "random": ("kind", "count", "size", "altitude_span", "min_spacing"),
+    }
 
     kind: str
     count: int
@@ -365,33 +442,32 @@ class FormationConfig:
 
     def __post_init__(self) -> None:
         kind = choice("formation.kind", self.kind, FORMATION_KINDS)
-        _set(self, "count", integer("formation.count", self.count, 2 if kind == "circle" else 1))
-        _set(self, "altitude", real("formation.altitude", self.altitude))
+        _set(self, "count", integer("formation.count", self.count, 2 if kind == "circle" else 1, MAX_AIRCRAFT))
+        _set(self, "altitude", coordinate("formation.altitude", self.altitude))
         _set(self, "heading_offset", real("formation.heading_offset", self.heading_offset))
-        _set(self, "heading_noise", nonnegative("formation.heading_noise", self.heading_noise))
+        noise = nonnegative("formation.heading_noise", self.heading_noise)
+        _set(self, "heading_noise", at_most("formation.heading_noise", noise, HEADING_NOISE_MAX, "rad"))
         _set(self, "center", point("formation.center", self.center, 2))
-        _set(self, "altitude_span", nonnegative("formation.altitude_span", self.altitude_span))
-        if kind == "circle":
-            if self.radius is None:
-                raise ScenarioError("formation.radius: expected a number > 0 for kind 'circle', got None")
-            _set(self, "radius", positive("formation.radius", self.radius))
-            foreign = {"size": None, "altitude_span": 0.0, "min_spacing": None}
-        else:
-            for name in ("size", "min_spacing"):
-                if getattr(self, name) is None:
-                    raise ScenarioError(f"formation.{name}: expected a number > 0 for kind 'random', got None")
-                _set(self, name, positive(f"formation.{name}", getattr(self, name)))
-            foreign = {
-                "radius": None,
-                "altitude": 0.0,
-                "heading_offset": 0.0,
-                "heading_noise": 0.0,
-                "center": (0.0, 0.0),
-            }
-        for name, default in foreign.items():
-            if getattr(self, name) != default:
+        altitude_span = nonnegative("formation.altitude_span", self.altitude_span)
+        _set(self, "altitude_span", at_most("formation.altitude_span", altitude_span, LENGTH_MAX, "m"))
+        used = self.FIELDS_BY_KIND[kind]
+        for name in {"circle": ("radius",), "random": ("size", "min_spacing")}[kind]:
+            if getattr(self, name) is None:
                 raise ScenarioError(
-                    f"formation.{name}: expected no value for kind {kind!r}, got {_show(getattr(self, name))}"
+                    f"formation.{name}: expected a number > 0 for kind {kind!r}, got nothing (the key is missing)"
+                )
+            _set(self, name, length(f"formation.{name}", getattr(self, name)))
+        for spec in fields(self):
+            if spec.name not in used and getattr(self, spec.name) != spec.default:
+                raise ScenarioError(
+                    f"formation.{spec.name}: expected no value for kind {kind!r}, got {_show(getattr(self, spec.name))}"
+                )
+        if kind == "circle":
+            reach = max(abs(self.center[0]), abs(self.center[1])) + self.radius
+            if reach > LENGTH_MAX:
+                raise ScenarioError(
+                    f"formation.radius: expected a circle within +-{LENGTH_MAX:g} m "
+                    f"(|center| + radius = {reach:g} m), got {self.radius!r}"
                 )
 
 
@@ -408,7 +484,8 @@ class Scenario:
         A label (the file stem or the built-in name unless the file sets ``name``).
     vehicle : FixedWingLimits
         Actuator limits (file section ``[vehicle]``: ``v_min``, ``v_max``,
-        ``turn_rate_max_deg``, ``climb_rate_max``).
+        ``turn_rate_max_deg``, ``climb_rate_max``). ``v_min = 0`` only with the straight
+        barrier: the turn barrier's evading circle needs an aircraft that cannot stop.
     barrier, alpha, sensing, filter, nominal, sim
         The sections, see their classes.
     aircraft : tuple of AircraftConfig
@@ -448,6 +525,8 @@ class Scenario:
         aircraft = tuple(self.aircraft) if isinstance(self.aircraft, (list, tuple)) else None
         if not aircraft:
             raise ScenarioError(f"aircraft: expected at least 1 aircraft, got {_show(self.aircraft)}")
+        if len(aircraft) > MAX_AIRCRAFT:
+            raise ScenarioError(f"aircraft: expected at most {MAX_AIRCRAFT} aircraft, got {len(aircraft)}")
         seen: dict[tuple[float, float, float], int] = {}
         for index, craft in enumerate(aircraft):
             if not isinstance(craft, AircraftConfig):
@@ -465,8 +544,20 @@ class Scenario:
                 f"nominal.speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
                 f"[{limits.v_min!r}, {limits.v_max!r}], got {self.nominal.speed!r}"
             )
-        if self.barrier.kind == "straight" and len(aircraft) > 1:
-            self._check_straight_speeds()
+        if self.barrier.kind == "turn" and limits.v_min <= 0.0:
+            raise ScenarioError(
+                "vehicle.v_min: expected a number > 0 with barrier.kind = 'turn' (its evading circle "
+                "is flown by an aircraft that cannot stop; v_min = 0 suits kind 'straight'), "
+                f"got {limits.v_min!r}"
+            )
+        if self.barrier.kind == "straight":
+            if self.barrier.margin * (limits.v_max - limits.v_min) + limits.v_min <= 0.0:
+                raise ScenarioError(
+                    "barrier.margin: expected a number > 0 when vehicle.v_min = 0 (the straight manoeuvre "
+                    f"flies at v_min + margin (v_max - v_min), which must be > 0), got {self.barrier.margin!r}"
+                )
+            if len(aircraft) > 1:
+                self._check_straight_speeds()
         _check_sensing_range_if_available(self)
 
     def _check_straight_speeds(self) -> None:
@@ -561,3 +652,187 @@ def _check_sensing_range_if_available(scenario: Scenario) -> None:
     except ImportError as exc:
         if not (exc.name or "").startswith("safewing.barriers"):
             raise
+
+
+# --------------------------------------------------------------------------- run size
+
+
+#: Rough wall time of one simulation step, s: a fixed part and a part per aircraft, measured with
+#: ``benchmarks/bench_step_cost.py`` (circles of 20-400 aircraft, 2 shared cores: 0.36-5 ms per
+#: step, 7-18 us per aircraft-step). Dense traffic (many sensed pairs) costs more.
+SECONDS_PER_STEP = 3e-4
+SECONDS_PER_AIRCRAFT_STEP = 1.5e-5
+#: Default ceiling of :func:`check_run_size`, bytes of result arrays.
+MAX_RUN_BYTES = 4 * 2**30
+
+
+class RunSize(NamedTuple):
+    """What a run would allocate, from :func:`estimate_run_size`.
+
+    Attributes
+    ----------
+    steps : int
+        T, simulation steps.
+    aircraft : int
+        N.
+    recorded : int
+        K, recorded states (``ceil(T / record_every) + 1``).
+    bytes : int
+        Size of the result arrays, bytes (see :func:`estimate_run_size`).
+    seconds : float
+        Rough wall time, s (``T (SECONDS_PER_STEP + N SECONDS_PER_AIRCRAFT_STEP)``).
+    """
+
+    steps: int
+    aircraft: int
+    recorded: int
+    bytes: int
+    seconds: float
+
+
+def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
+    """Memory and time a run of ``scenario`` would take, before anything is allocated.
+
+    The memory model is that of :class:`safewing.sim.SimResult`: ``times`` (K,) and
+    ``states`` (K, N, 4) float64, ``u_nominal`` and ``u_safe`` (K - 1, N, 3) float64,
+    ``status`` (T, N) int8, ``neighbours`` (T, N) int16, ``min_separation`` (T + 1,) and
+    ``min_barrier`` (T,) float64, with ``K = ceil(T / record_every) + 1``. ``sensed_pairs``
+    depends on the traffic and is not counted.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    record_every : int
+        Record every this many steps (>= 1).
+
+    Returns
+    -------
+    RunSize
+
+    Examples
+    --------
+    >>> from safewing.scenarios import load_scenario
+    >>> size = estimate_run_size(load_scenario("circle-20"), record_every=50)
+    >>> size.steps, size.aircraft, size.recorded, size.bytes
+    (24000, 20, 481, 2596496)
+    """
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    if isinstance(record_every, bool) or not isinstance(record_every, (int, np.integer)) or record_every < 1:
+        raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    steps, count = scenario.steps, scenario.count
+    recorded = -(-steps // int(record_every)) + 1
+    floats = recorded + recorded * count * 4 + 2 * (recorded - 1) * count * 3 + (steps + 1) + steps
+    size = 8 * floats + steps * count * (1 + 2)
+    return RunSize(steps, count, recorded, size, steps * (SECONDS_PER_STEP + count * SECONDS_PER_AIRCRAFT_STEP))
+
+
+def check_run_size(
+    scenario: Scenario, record_every: int = 1, max_bytes: float = MAX_RUN_BYTES, max_seconds: float = math.inf
+) -> RunSize:
+    """:func:`estimate_run_size`, refusing a run above ``max_bytes`` or ``max_seconds``.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming ``sim.duration``, the estimate and the ceiling, e.g. ``sim.duration:
+        expected a run of at most 4.29 GB of arrays, got an estimated 9.6 GB (1000000 steps x
+        200 aircraft, record_every = 1)``.
+    """
+    size = estimate_run_size(scenario, record_every)
+    shape = f"{size.steps} steps x {size.aircraft} aircraft, record_every = {record_every}"
+    if size.bytes > max_bytes:
+        raise ScenarioError(
+            f"sim.duration: expected a run of at most {max_bytes / 1e9:.3g} GB of arrays, "
+            f"got an estimated {size.bytes / 1e9:.3g} GB ({shape})"
+        )
+    if size.seconds > max_seconds:
+        raise ScenarioError(
+            f"sim.duration: expected a run of at most {max_seconds:.3g} s, "
+            f"got an estimated {size.seconds:.3g} s ({shape})"
+        )
+    return size
+
+
+# --------------------------------------------------------------------------- unsafe starts
+
+
+@dataclass(frozen=True)
+class UnsafePair:
+    """A pair of aircraft whose initial states are already unsafe (from :func:`unsafe_start_pairs`).
+
+    Attributes
+    ----------
+    first, second : int
+        Aircraft indices, ``first < second``.
+    distance : float
+        Initial 3-D distance, m.
+    h : float
+        The barrier's value at the initial states, m (NaN when no barrier was given or the pair
+        is not sensed).
+    too_close : bool
+        ``distance < barrier.d_safe``.
+    negative_barrier : bool
+        ``h < 0``: the pair starts outside the safe set, where the theory promises nothing.
+    """
+
+    first: int
+    second: int
+    distance: float
+    h: float
+    too_close: bool
+    negative_barrier: bool
+
+
+def unsafe_start_pairs(scenario: Scenario, barrier: Any = None) -> tuple[UnsafePair, ...]:
+    """Pairs that start closer than ``barrier.d_safe`` or, for ``barrier``, with ``h < 0``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    barrier : PairBarrier, optional
+        The barrier the run will use (e.g. ``safewing.sim.build_barrier(scenario)``); ``h`` is
+        evaluated on the pairs within ``sensing.range`` (the pairs the filter sees at the first
+        step). None: only the distance check.
+
+    Returns
+    -------
+    tuple of UnsafePair
+        Sorted by ``(first, second)``; empty when the start is safe.
+
+    Examples
+    --------
+    >>> import dataclasses
+    >>> from safewing.scenarios import load_scenario
+    >>> scenario = load_scenario("head-on", ["aircraft[1].position=[-197, 0, 0]"])
+    >>> [(p.first, p.second, p.distance, p.too_close) for p in unsafe_start_pairs(scenario)]
+    [(0, 1, 3.0, True)]
+    """
+    from ..sensing import sensed_pairs
+
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
+    states = scenario.initial_states()
+    d_safe = scenario.barrier.d_safe
+    found: dict[tuple[int, int], float] = {}
+    close = sensed_pairs(states, d_safe)
+    h_of: dict[tuple[int, int], float] = {}
+    if barrier is not None:
+        sensed = sensed_pairs(states, scenario.sensing.range)
+        if len(sensed):
+            h = barrier.for_pairs(sensed[:, 0], sensed[:, 1]).value(states[sensed[:, 0]], states[sensed[:, 1]])
+            h_of = {(int(i), int(j)): float(value) for (i, j), value in zip(sensed, np.atleast_1d(h))}
+    candidates = {(int(i), int(j)) for i, j in close} | {pair for pair, value in h_of.items() if value < 0.0}
+    for i, j in sorted(candidates):
+        found[(i, j)] = math.dist(states[i, [0, 1, 3]], states[j, [0, 1, 3]])
+    return tuple(
+        UnsafePair(
+            i,
+            j,
+            distance,
+            h_of.get((i, j), math.nan),
+            distance < d_safe,
+            h_of.get((i, j), math.nan) < 0.0,
+        )
+        for (i, j), distance in found.items()
+    )
