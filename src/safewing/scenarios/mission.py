@@ -44,12 +44,22 @@ visual models, logging, metrics, ``SimpleCollision``, ``draw_*``, origins, ...) 
 a list of ignored names, each once: ``tag`` for a top-level tag,
 ``tag[Plugin]`` for a plugin tag, ``tag/@attribute`` for an attribute,
 ``param_common/key`` for a parameter, ``entity/tag`` for an entity tag and
-``entity_common[name]`` for an unused ``entity_common``.
+``entity_common[name]`` for an unused ``entity_common``. Two readings that are not a plain
+copy are reported there too: ``<delta>0</delta>`` is read as :data:`ZERO_DELTA` (safewing's
+h_turn needs delta > 0), noted as ``param_common/delta=0 (...)``.
+
+Numbers are read as SCRIMMAGE reads them (``std::istringstream >> double``, its
+``scrimmage::convert``): the leading number, so ``<x>1.0897247358851683,</x>`` (trailing comma,
+``barrier_certs_example.xml``) is 1.0897247358851683; trailing commas, semicolons and spaces are
+accepted, any other trailing text, or text without a leading number (SCRIMMAGE: 0), is refused.
+``vel_min = 0`` is accepted with ``calc_type straight`` (the paper's Example 1 uses it) and
+refused with ``turn``, whose evading circle needs an aircraft that cannot stop.
 """
 
 from __future__ import annotations
 
 import math
+import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
 from typing import Any
@@ -88,15 +98,31 @@ _NOMINAL_PARAMS = ("gain", "l")
 _MAPPED_PARAMS = set(_REQUIRED_PARAMS) | {"sigma", "straight_pct_offset"} | set(_NOMINAL_PARAMS)
 _IGNORED_WPT_ATTRIBUTES = {"draw_wpt", "gain", "wpt_size", "stop_thresh"}
 _POINT, _BARRIER, _MOTION, _AUTONOMY = "UnicycleControllerPoint", "UnicycleControllerBarrier", "Unicycle", "Wpt"
-# Scenario key -> the mission tag it comes from (to point error messages at the XML).
-_SOURCE_TAG = {
-    "vehicle.v_min": "vel_min", "vehicle.v_max": "vel_max", "vehicle.turn_rate_max_deg": "turn_rate_max",
-    "vehicle.climb_rate_max": "velocity_z_max", "barrier.kind": "calc_type", "barrier.d_safe": "Ds",
-    "barrier.delta": "delta", "barrier.margin": "pct_offset", "barrier.sigma": "sigma",
-    "barrier.beta": "beta", "barrier.straight_speed_offset": "straight_pct_offset",
-    "alpha.gain": "alpha_coef", "sensing.range": "sensing_range", "nominal.gain": "gain",
-    "nominal.offset": "l", "sim.dt": "run dt", "sim.duration": "run end", "sim.seed": "seed",
+#: The authors' numeric barrier parameters and the scenario file key each one sets (the import
+#: and its error messages both read this table).
+_PARAM_KEYS = {
+    "Ds": "barrier.d_safe", "delta": "barrier.delta", "pct_offset": "barrier.margin",
+    "sigma": "barrier.sigma", "beta": "barrier.beta", "straight_pct_offset": "barrier.straight_speed_offset",
+    "vel_min": "vehicle.v_min", "vel_max": "vehicle.v_max", "turn_rate_max": "vehicle.turn_rate_max_deg",
+    "velocity_z_max": "vehicle.climb_rate_max", "alpha_coef": "alpha.gain", "sensing_range": "sensing.range",
 }  # fmt: skip
+# Scenario key -> the mission tag it comes from (to point error messages at the XML).
+_SOURCE_TAG = {key: tag for tag, key in _PARAM_KEYS.items()} | {
+    "barrier.kind": "calc_type", "nominal.gain": "gain", "nominal.offset": "l", "sim.dt": "run dt",
+    "sim.duration": "run end", "sim.seed": "seed",
+}  # fmt: skip
+
+
+# A decimal number as C++ streams read it (no inf, nan, hex or digit separators), and an integer.
+_LEADING_NUMBER = re.compile(r"\s*([+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)")
+_LEADING_INTEGER = re.compile(r"\s*([+-]?\d+)")
+_SEPARATORS = " \t\r\n,;"
+
+
+#: The delta a mission's ``<delta>0</delta>`` is read as, m^2 (``barrier_certs_example.xml``):
+#: safewing's h_turn needs delta > 0; 1e-12 m^2 changes h by about 1e-12 m^2 / d, far below
+#: anything a run resolves, and the substitution is reported in the returned list.
+ZERO_DELTA = 1e-12
 
 
 class _Ignored(list):
@@ -109,14 +135,29 @@ def _text(element: ET.Element) -> str:
     return (element.text or "").strip()
 
 
+def _leading(where: str, text: str, pattern: re.Pattern, convert, expected: str):
+    """The number at the start of ``text`` as SCRIMMAGE reads it, refusing text it would misread.
+
+    SCRIMMAGE converts parameters with ``std::istringstream(text) >> value``
+    (``scrimmage::convert`` in ``ParseUtils.h``) and ``<run>`` attributes with ``std::stod``:
+    both read the longest leading number and ignore the rest, so ``"1.0897247358851683,"`` (as
+    ``barrier_certs_example.xml`` writes positions) is 1.0897247358851683. Trailing commas,
+    semicolons and spaces are accepted for that reason; any other trailing text, or no number at
+    all (which SCRIMMAGE silently reads as 0), is refused: it is more likely a mistake.
+    """
+    match = pattern.match(text)
+    if match is None:
+        raise ScenarioError(f"{where}: expected {expected}, got {text!r}")
+    rest = text[match.end() :]
+    if rest.strip(_SEPARATORS):
+        raise ScenarioError(
+            f"{where}: expected {expected}, got {text!r} (SCRIMMAGE would read {match.group(1)} and ignore {rest!r})"
+        )
+    return convert(match.group(1))
+
+
 def _number(where: str, text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise ScenarioError(f"{where}: expected a number, got {text!r}") from None
-    if math.isnan(value):
-        raise ScenarioError(f"{where}: expected a number, got {text!r}")
-    return value
+    return _leading(where, text, _LEADING_NUMBER, float, "a number")
 
 
 def _boolean(where: str, text: str) -> bool:
@@ -129,10 +170,7 @@ def _boolean(where: str, text: str) -> bool:
 
 
 def _integer(where: str, text: str) -> int:
-    try:
-        return int(text)
-    except ValueError:
-        raise ScenarioError(f"{where}: expected an integer, got {text!r}") from None
+    return _leading(where, text, _LEADING_INTEGER, int, "an integer")
 
 
 def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scenario, list[str]]:
@@ -300,36 +338,10 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     centralized = _boolean(f"{label}: <centralized>", p["centralized"])
     _check_interactions(interactions, param_sets, p, centralized, label)
 
-    number = {
-        key: _number(f"{label}: <{key}>", p[key])
-        for key in _MAPPED_PARAMS & set(p) - {"calc_type", "centralized", "is_3d"}
-    }
-    delta = math.radians(number["delta"]) if authors_delta else number["delta"]
-    sensing_range = number["sensing_range"]
-    barrier = {
-        "kind": calc_type,
-        "d_safe": number["Ds"],
-        "delta": delta,
-        "margin": number["pct_offset"],
-        "sensor_compatible": calc_type == "turn",
-        "beta": number["beta"],
-        "eps": 0.0,
-    }
-    if "sigma" in number:
-        barrier["sigma"] = number["sigma"]
-    if "straight_pct_offset" in number:
-        barrier["straight_speed_offset"] = number["straight_pct_offset"]
-    data = {
+    data: dict[str, Any] = {
         "name": path.stem or "mission",
-        "vehicle": {
-            "v_min": number["vel_min"],
-            "v_max": number["vel_max"],
-            "turn_rate_max_deg": number["turn_rate_max"],
-            "climb_rate_max": number["velocity_z_max"],
-        },
-        "barrier": barrier,
-        "alpha": {"kind": "cubic", "gain": number["alpha_coef"]},
-        "sensing": {"range": math.inf if sensing_range < 0 else sensing_range},
+        "barrier": {"kind": calc_type, "sensor_compatible": calc_type == "turn", "eps": 0.0},
+        "alpha": {"kind": "cubic"},
         "filter": {
             "mode": "centralized" if centralized else "decentralized",
             "weights": "identity",  # the authors' QP: unweighted, nominal unclipped
@@ -339,6 +351,19 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
         "sim": sim,
         "aircraft": aircraft,
     }
+    for tag, key in _PARAM_KEYS.items():
+        if tag not in p:
+            continue
+        value = _number(f"{label}: <{tag}>", p[tag])
+        if tag == "delta" and authors_delta:
+            value = math.radians(value)
+        if tag == "delta" and value == 0.0:
+            value = ZERO_DELTA
+            ignored.add(f"param_common/delta=0 (read as {ZERO_DELTA:g} m^2: safewing's h_turn needs delta > 0)")
+        if tag == "sensing_range" and value < 0:
+            value = math.inf  # the authors' "unlimited"
+        section, _, name = key.partition(".")
+        data.setdefault(section, {})[name] = value
     try:
         scenario = scenario_from_dict(data)
     except ScenarioError as exc:
@@ -449,7 +474,8 @@ def _entity(tags, param_sets, ignored: _Ignored, where: str):
     wpt = _plugin_params(autonomy, param_sets, where)
     if "wpt" not in wpt:
         raise ScenarioError(f"{where}: <autonomy> Wpt is missing the required attribute 'wpt' (\"x,y,z\")")
-    goal = [_number(f"{where} <autonomy wpt>", part) for part in wpt["wpt"].split(",")]
+    # Split like SCRIMMAGE's str2container: on commas, empty tokens skipped.
+    goal = [_number(f"{where} <autonomy wpt>", part) for part in wpt["wpt"].split(",") if part.strip()]
     if len(goal) != 3:
         raise ScenarioError(f"{where}: <autonomy> wpt expected 3 comma-separated numbers, got {wpt['wpt']!r}")
     for attribute, value in autonomy.attrib.items():
