@@ -104,8 +104,9 @@ def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
     inputs : array_like, shape (..., 3)
         ``[v, omega, zeta]`` (m/s, rad/s, m/s), finite, held over the step; the leading axes
         broadcast against those of ``states``.
-    dt : float
-        Step length, s, finite and ``> 0``.
+    dt : float or array_like
+        Step length, s, finite and ``> 0``; an array of them broadcasts against the leading axes
+        (one step length per state, as the reference barrier's sampling uses it).
 
     Returns
     -------
@@ -126,7 +127,19 @@ def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
         raise ParameterError(
             f"states, inputs: expected leading axes that broadcast, got shapes {states.shape} and {inputs.shape}"
         ) from None
-    return step_unchecked(states, inputs, _validate.positive("dt", dt))
+    if np.ndim(dt) == 0:
+        return step_unchecked(states, inputs, _validate.positive("dt", dt))
+    lengths = _validate.state_array("dt", np.asarray(dt, dtype=float)[..., None], 1)[..., 0]
+    if np.any(lengths <= 0.0):
+        raise ParameterError(f"dt: expected step lengths > 0 s, got {float(lengths.min())!r}")
+    try:
+        np.broadcast_shapes(states.shape[:-1], inputs.shape[:-1], lengths.shape)
+    except ValueError:
+        raise ParameterError(
+            f"dt: expected a shape that broadcasts against the states' leading axes {states.shape[:-1]}, "
+            f"got {lengths.shape}"
+        ) from None
+    return step_unchecked(states, inputs, lengths)
 
 
 def step_unchecked(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:

@@ -18,9 +18,16 @@ Every call returns a :class:`FilterResult`. Status per aircraft:
 * ``unconstrained``: no barrier row is active; the command is ``u_hat`` clipped to the box.
 * ``optimal``: the QP was solved with at least one barrier row active.
 * ``fallback``: the QP was numerically infeasible; the aircraft flies its evading manoeuvre
-  ``gamma``, which meets every one of its rows (the theory says it is admissible).
-* ``infeasible``: the QP was infeasible and even ``gamma`` violates a row (a pair already has
-  ``h < 0``, outside the theory); the aircraft still flies ``gamma``. Counted, never hidden.
+  ``gamma`` clipped into the actuator box, which meets every one of its rows (the theory says
+  it is admissible).
+* ``infeasible``: the QP was infeasible and even that command violates a row (a pair already
+  has ``h < 0``, outside the theory, or ``gamma`` lies outside the box and its clip does not
+  hold the rows); the aircraft still flies it. Counted, never hidden.
+
+The command is inside the actuator box on every status. ``gamma`` of a turn barrier with
+``sigma = 1`` and of a straight barrier whose speeds the constructor checked lies in the box;
+a turn barrier with ``sigma < 1`` gives vehicle 1 the speed ``sigma v``, which may fall below
+``v_min``: that manoeuvre is clipped, and judged by the clipped command's rows.
 """
 
 from __future__ import annotations
@@ -34,6 +41,7 @@ from .. import _validate
 from ..alpha import Cubic, Linear
 from ..barriers.base import PairBarrier
 from ..barriers.sensor_compatible import SensorCompatible
+from ..barriers.straight import StraightBarrier
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..sensing import sensed_pairs
@@ -105,8 +113,11 @@ class SafetyFilter:
         Pair barrier, e.g. ``SensorCompatible(TurnBarrier(...), sensing_range=350)``.
     alpha : Linear or Cubic
         Class-K function of the barrier condition.
-    limits : FixedWingLimits
-        The actuator box.
+    limits : FixedWingLimits, optional
+        The actuator box. Default: the limits the barrier was built for (a turn barrier's
+        ``limits``, also through :class:`SensorCompatible`); required for a barrier that has
+        none (``StraightBarrier``). Limits different from the barrier's are refused, and a
+        straight barrier's manoeuvre (its speeds and climb rates) must lie in the box.
     mode : {"decentralized", "centralized"}
     sensing_range : float, optional
         Metres (``math.inf`` for unlimited). Default: the range of a sensor-compatible barrier,
@@ -147,7 +158,7 @@ class SafetyFilter:
         self,
         barrier: PairBarrier,
         alpha: Linear | Cubic,
-        limits: FixedWingLimits,
+        limits: FixedWingLimits | None = None,
         mode: str = "decentralized",
         sensing_range: float | None = None,
         weights: str = "identity",
@@ -157,8 +168,7 @@ class SafetyFilter:
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
         if not isinstance(alpha, (Linear, Cubic)):
             raise ParameterError(f"alpha: expected sw.Linear or sw.Cubic, got {alpha!r}")
-        if not isinstance(limits, FixedWingLimits):
-            raise ParameterError(f"limits: expected FixedWingLimits, got {type(limits).__name__}")
+        limits = _check_limits(barrier, limits)
         if mode not in MODES:
             raise ParameterError(f"mode: expected one of {', '.join(MODES)}, got {mode!r}")
         own_range = barrier.sensing_range if isinstance(barrier, SensorCompatible) else math.inf
@@ -235,8 +245,8 @@ class SafetyFilter:
         failed = np.flatnonzero((sol.status == qp.INFEASIBLE) | (sol.status == qp.MAXITER))
         row_active = sol.active.copy()
         if failed.size:
-            u[failed] = gamma[failed]
-            margin = np.einsum("rk,rk->r", rows.A, gamma[rows.owner]) - rows.b
+            u[failed] = np.clip(gamma[failed], self._lower, self._upper)
+            margin = np.einsum("rk,rk->r", rows.A, u[rows.owner]) - rows.b
             violated = np.zeros(len(u), dtype=bool)
             np.logical_or.at(violated, rows.owner, margin < -_ROW_TOL)
             status[failed] = np.where(violated[failed], INFEASIBLE, FALLBACK)
@@ -273,9 +283,13 @@ class SafetyFilter:
             weight = np.tile(1.0 / self._scale**2, len(involved))
             x, _, _, _, multipliers, _ = quadprog.solve_qp(np.diag(weight), weight * u_hat[involved].ravel(), C, b, 0)
         except ValueError:
-            # Numerically infeasible: every involved aircraft flies its evading manoeuvre.
-            u[involved] = gamma[involved]
-            ok = terms.slack >= -_ROW_TOL
+            # Numerically infeasible: every involved aircraft flies its evading manoeuvre (in the box).
+            u[involved] = np.clip(gamma[involved], self._lower, self._upper)
+            slack = terms.slack
+            if not np.array_equal(u[involved], gamma[involved]):  # judged by the command flown
+                flown = np.einsum("pk,pk->p", terms.a_first, u[pairs[:, 0]])
+                slack = flown + np.einsum("pk,pk->p", terms.a_second, u[pairs[:, 1]]) + terms.alpha
+            ok = slack >= -_ROW_TOL
             bad = np.zeros(count, dtype=bool)
             bad[pairs[~ok].ravel()] = True
             status[involved] = np.where(bad[involved], INFEASIBLE, FALLBACK)
@@ -313,6 +327,40 @@ class Unfiltered:
             None,
             np.zeros(0, dtype=bool),
         )
+
+
+def _check_limits(barrier: PairBarrier, limits: FixedWingLimits | None) -> FixedWingLimits:
+    """The filter's box: the barrier's own limits, or ``limits`` when they agree with it."""
+    base = barrier
+    while isinstance(base, SensorCompatible):
+        base = base.barrier
+    own = getattr(base, "limits", None)
+    if limits is None:
+        if not isinstance(own, FixedWingLimits):
+            raise ParameterError(
+                f"limits: expected FixedWingLimits ({type(base).__name__} does not carry its limits), got None"
+            )
+        return own
+    if not isinstance(limits, FixedWingLimits):
+        raise ParameterError(f"limits: expected FixedWingLimits, got {type(limits).__name__}")
+    if isinstance(own, FixedWingLimits) and own != limits:
+        raise ParameterError(f"limits: expected the limits the barrier was built for, {own!r}, got {limits!r}")
+    if isinstance(base, StraightBarrier):
+        speeds = [base.fleet_speeds] if base.fleet_speeds is not None else [base.v1, base.v2]
+        for speed in speeds:
+            speed = np.asarray(speed, dtype=float)
+            if np.any(speed < limits.v_min) or np.any(speed > limits.v_max):
+                raise ParameterError(
+                    f"barrier: expected straight-manoeuvre speeds in [v_min, v_max] = "
+                    f"[{limits.v_min!r}, {limits.v_max!r}] m/s, got {speed.tolist()!r}"
+                )
+        for climb in (base.zeta1, base.zeta2):
+            if abs(climb) > limits.zeta_max:
+                raise ParameterError(
+                    f"barrier: expected straight-manoeuvre climb rates within +-zeta_max = "
+                    f"{limits.zeta_max!r} m/s, got {climb!r}"
+                )
+    return limits
 
 
 def _fleet_gamma(terms: PairTerms, count: int) -> np.ndarray:
