@@ -322,7 +322,8 @@ def _file_message(message: str, cls: type, section: str, prefix: str, used: Mapp
         and spelling.degrees
         and key == spelling.key
         and rest.endswith(tail)
-        and value is not converted
+        and _is_number(converted)
+        and math.isfinite(converted)  # nan and inf read the same in both units
     ):
         rest = f"{rest[: -len(tail)]}got {value!r} (degrees; {converted!r} rad)"
     return f"{prefix}.{key}: {rest}"
