@@ -907,3 +907,87 @@ def test_nearest_distance_and_close_pairs_match_brute_force():
         assert distance == pytest.approx(gaps[first, second].min(), abs=1e-12)
         expected = {(int(i), int(j)) for i, j in zip(first, second) if gaps[i, j] < 10.0}
         assert set(map(tuple, close.tolist())) == expected
+
+
+# --------------------------------------------------------------------------------------------
+# 10. Limits come from the barrier; the box holds on every status
+# --------------------------------------------------------------------------------------------
+
+OTHER_LIMITS = sw.FixedWingLimits(v_min=14.0, v_max=25.0, omega_max=math.radians(13.0), zeta_max=3.9)
+
+
+@pytest.mark.parametrize("barrier", [TURN, SAFE], ids=["turn", "sensor-compatible"])
+def test_limits_default_to_the_barriers(barrier):
+    filt = sw.SafetyFilter(barrier, ALPHA)
+    assert filt.limits == LIMITS
+    states = np.array([[-25.0, 0.0, 0.0, 0.0], [25.0, 0.0, math.pi, 0.0]])
+    u_hat = np.array([[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
+    np.testing.assert_array_equal(filt(states, u_hat).u, make_filter(barrier=barrier)(states, u_hat).u)
+
+
+@pytest.mark.parametrize(
+    "barrier, limits, message",
+    [
+        (
+            SAFE,
+            OTHER_LIMITS,
+            f"limits: expected the limits the barrier was built for, {LIMITS!r}, got {OTHER_LIMITS!r}",
+        ),
+        (
+            TURN,
+            OTHER_LIMITS,
+            f"limits: expected the limits the barrier was built for, {LIMITS!r}, got {OTHER_LIMITS!r}",
+        ),
+        (
+            sw.StraightBarrier(5.0, fleet_speeds=sw.StraightBarrier.speed_schedule(16.0, 3)),
+            None,
+            "limits: expected FixedWingLimits (StraightBarrier does not carry its limits), got None",
+        ),
+        (
+            sw.StraightBarrier(5.0, fleet_speeds=sw.StraightBarrier.speed_schedule(10.0, 2)),
+            LIMITS,
+            "barrier: expected straight-manoeuvre speeds in [v_min, v_max] = [15.0, 25.0] m/s, got [10.0, 10.1]",
+        ),
+        (
+            sw.StraightBarrier(5.0, 16.0, 30.0),
+            LIMITS,
+            "barrier: expected straight-manoeuvre speeds in [v_min, v_max] = [15.0, 25.0] m/s, got 30.0",
+        ),
+        (
+            sw.StraightBarrier(5.0, 16.0, 17.0, zeta1=5.0),
+            LIMITS,
+            "barrier: expected straight-manoeuvre climb rates within +-zeta_max = 3.9 m/s, got 5.0",
+        ),
+        (SAFE, (15.0, 25.0), "limits: expected FixedWingLimits, got tuple"),
+    ],
+    ids=["sensor-compatible", "turn", "straight-without-limits", "slow-fleet", "fast-v2", "climb", "tuple"],
+)
+def test_inconsistent_limits_are_refused_in_one_line(barrier, limits, message):
+    with pytest.raises(ParameterError) as info:
+        sw.SafetyFilter(barrier, ALPHA, limits)
+    assert str(info.value) == message
+
+
+@pytest.mark.parametrize("mode", ["decentralized", "centralized"])
+def test_fallback_outside_the_box_is_clipped_and_judged_by_the_command_flown(mode):
+    # sigma = 0.5: aircraft 0's evading speed is 0.5 v = 8 m/s, below v_min = 15 m/s. Two
+    # overlapping aircraft (h < 0) make many QPs infeasible: the fallback must still be in the box.
+    barrier = sw.SensorCompatible(sw.TurnBarrier(LIMITS, sigma=0.5), sensing_range=RANGE)
+    filt = make_filter(mode, barrier=barrier)
+    outside = 0
+    for seed in range(80):
+        rng = np.random.default_rng(seed)
+        states = overlapping_cluster(rng, 2)
+        out = filt(states, random_commands(rng, 2, spread="wide"))
+        assert np.all(in_box(out.u)), (seed, out.u)
+        failed = np.isin(out.status, [FALLBACK, INFEASIBLE])
+        np.testing.assert_array_equal(out.u[failed], np.clip(out.gamma[failed], LO, HI))
+        outside += int(np.count_nonzero(failed & ~in_box(out.gamma)))
+        if mode == "decentralized":
+            violated = np.zeros(2, dtype=bool)
+            np.logical_or.at(violated, out.rows.owner, row_margins(out.rows, out.u) < -1e-7)
+        else:
+            violated = np.zeros(2, dtype=bool)
+            violated[out.pairs[pair_margins(out.terms, out.u) < -1e-7].ravel()] = True
+        np.testing.assert_array_equal(out.status[failed] == INFEASIBLE, violated[failed])
+    assert outside > 10  # the case this test is about did occur
