@@ -104,6 +104,18 @@ BOUNDS = [
         "aircraft[1].goal: expected 3 coordinates in [-1e+07, 1e+07] m, got [0, 0, 20000000.0]",
     ),
     (
+        "circle-20",
+        "vehicle.turn_rate_max=1e-300",
+        "vehicle.turn_rate_max_deg: expected a turn rate giving the evading turn a radius <= 1e+07 m "
+        "(r = v / ((1 - margin) omega_max) = 1.77778e+301 m), got 5.729577951308232e-299",
+    ),
+    (
+        "circle-20",
+        "barrier.margin=0.9999999999",
+        "barrier.margin: expected a margin giving the evading turn a radius <= 1e+07 m "
+        "(r = v / ((1 - margin) omega_max) = 1.10184e+12 m), got 0.9999999999",
+    ),
+    (
         "head-on",
         "vehicle.v_min=0",
         "vehicle.v_min: expected a number > 0 with barrier.kind = 'turn' (its evading circle is flown by an "

@@ -19,8 +19,9 @@ Bounds that keep derived quantities finite (an input such as ``1e308`` is refuse
 instead of overflowing mid-run): coordinates and lengths ``<= 1e7`` m
 (:data:`~safewing._validate.LENGTH_MAX`), speeds ``<= 1e4`` m/s, turn rates ``<= 1e3`` rad/s,
 areas (``delta``, ``eps``) ``<= 1e14`` m^2, gains ``<= 1e6``, the look-ahead ``offset`` in
-``[1e-6, 1e7]`` m, at most :data:`MAX_STEPS` steps and :data:`MAX_AIRCRAFT` aircraft, seeds in
-``[0, 2^63 - 1]``. :func:`estimate_run_size` gives the memory and time a run would take.
+``[1e-6, 1e7]`` m, the turn barrier's evading radius ``<= 1e7`` m, at most :data:`MAX_STEPS`
+steps and :data:`MAX_AIRCRAFT` aircraft, seeds in ``[0, 2^63 - 1]``. :func:`estimate_run_size`
+gives the memory and time a run would take.
 """
 
 from __future__ import annotations
@@ -550,6 +551,8 @@ class Scenario:
                 "is flown by an aircraft that cannot stop; v_min = 0 suits kind 'straight'), "
                 f"got {limits.v_min!r}"
             )
+        if self.barrier.kind == "turn":
+            self._check_turn_radius()
         if self.barrier.kind == "straight":
             if self.barrier.margin * (limits.v_max - limits.v_min) + limits.v_min <= 0.0:
                 raise ScenarioError(
@@ -559,6 +562,25 @@ class Scenario:
             if len(aircraft) > 1:
                 self._check_straight_speeds()
         _check_sensing_range_if_available(self)
+
+    def _check_turn_radius(self) -> None:
+        # r = v / omega of the evading turn; beyond LENGTH_MAX its squares lose every digit of the
+        # separations (and overflow for a turn rate like 1e-300 rad/s).
+        limits, margin = self.vehicle, self.barrier.margin
+        speed = limits.v_min + margin * (limits.v_max - limits.v_min)
+        rate = (1.0 - margin) * limits.omega_max
+        if speed <= LENGTH_MAX * rate:
+            return
+        radius = f"r = v / ((1 - margin) omega_max) = {speed / rate:.6g} m"
+        if margin > 0.999:
+            raise ScenarioError(
+                f"barrier.margin: expected a margin giving the evading turn a radius <= {LENGTH_MAX:g} m "
+                f"({radius}), got {margin!r}"
+            )
+        raise ScenarioError(
+            f"vehicle.turn_rate_max_deg: expected a turn rate giving the evading turn a radius <= {LENGTH_MAX:g} m "
+            f"({radius}), got {math.degrees(limits.omega_max)!r}"
+        )
 
     def _check_straight_speeds(self) -> None:
         limits, barrier = self.vehicle, self.barrier
