@@ -15,7 +15,11 @@ MISSIONS = Path(__file__).resolve().parents[2].parent / "shared" / "reference" /
 SENSING = MISSIONS / "barrier_certs_sensing.xml"
 HEAD_ON = MISSIONS / "barrier_certs.xml"
 
-pytestmark = pytest.mark.skipif(not SENSING.is_file() or not HEAD_ON.is_file(), reason="reference missions absent")
+pytestmark = pytest.mark.skipif(
+    not SENSING.is_file() or not HEAD_ON.is_file(),
+    reason=f"the authors' missions are not at {MISSIONS} (no ../shared beside the clone); "
+    "test_mission_own.py covers the same features with the project's own missions",
+)
 
 
 def edited(tmp_path: Path, source: Path, *replacements: tuple[str, str]) -> Path:
