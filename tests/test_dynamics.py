@@ -57,6 +57,7 @@ def test_v_min_zero_is_a_valid_box():
         ((15.0, 25.0, 0.0, 3.9), "omega_max: expected a number > 0, got 0.0"),
         ((25.0, 25.0, 0.2, 3.9), "v_min: expected a value below v_max = 25.0, got 25.0"),
         ((15.0, 25.0, 0.2, math.inf), "zeta_max: expected a finite number, got inf"),
+        ((15.0, 10**400, 0.2, 3.9), "v_max: expected a finite number, got 100000... (401 digits)"),
     ],
 )
 def test_limits_refuse_in_one_line(arguments, message):

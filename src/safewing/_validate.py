@@ -27,10 +27,28 @@ def is_number(value: Any) -> bool:
     return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a real number that converts to a finite float (``10**400`` does not)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def show(value: Any) -> str:
+    """``repr(value)`` for a message, an integer too long to read shortened to its digit count."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and abs(int(value)) >= 10**30:
+        digits = str(abs(int(value)))
+        return f"{'-' if value < 0 else ''}{digits[:6]}... ({len(digits)} digits)"
+    return repr(value)
+
+
 def finite(name: str, value: Any, error: type[Exception] = ParameterError) -> float:
     """Return ``value`` as a float, or raise ``error`` if it is not a finite real number."""
-    if not is_number(value) or not math.isfinite(float(value)):
-        raise error(f"{name}: expected a finite number, got {value!r}")
+    if not is_finite_number(value):
+        raise error(f"{name}: expected a finite number, got {show(value)}")
     return float(value)
 
 
@@ -38,17 +56,17 @@ def positive(name: str, value: Any, error: type[Exception] = ParameterError) -> 
     """Return ``value`` as a float, or raise ``error`` if it is not finite and > 0."""
     number = finite(name, value, error)
     if number <= 0.0:
-        raise error(f"{name}: expected a number > 0, got {value!r}")
+        raise error(f"{name}: expected a number > 0, got {show(value)}")
     return number
 
 
 def positive_or_inf(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise if it is not > 0 (``inf`` allowed)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+    if not (is_finite_number(value) or (isinstance(value, (float, np.floating)) and math.isinf(value))):
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {show(value)}")
     value = float(value)
     if not value > 0.0:
-        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {show(value)}")
     return value
 
 
@@ -56,14 +74,14 @@ def nonnegative(name: str, value: Any, error: type[Exception] = ParameterError) 
     """Return ``value`` as a float, or raise ``error`` if it is not finite and >= 0."""
     number = finite(name, value, error)
     if number < 0.0:
-        raise error(f"{name}: expected a number >= 0, got {value!r}")
+        raise error(f"{name}: expected a number >= 0, got {show(value)}")
     return number
 
 
 def at_most(name: str, value: float, high: float, unit: str = "", error: type[Exception] = ParameterError) -> float:
     """Return ``value``, or raise ``error`` if it exceeds ``high`` (the message gives ``unit``)."""
     if value > high:
-        raise error(f"{name}: expected a number <= {high:g}{' ' + unit if unit else ''}, got {value!r}")
+        raise error(f"{name}: expected a number <= {high:g}{' ' + unit if unit else ''}, got {show(value)}")
     return value
 
 
@@ -71,7 +89,7 @@ def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
     """Return ``value`` as a float, or raise if it is not in (low, high)."""
     value = finite(name, value)
     if not low < value < high:
-        raise ParameterError(f"{name}: expected a number in ({low}, {high}), got {value!r}")
+        raise ParameterError(f"{name}: expected a number in ({low}, {high}), got {show(value)}")
     return value
 
 
@@ -80,7 +98,9 @@ def state_array(name: str, value: Any, width: int) -> np.ndarray:
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
-        raise ParameterError(f"{name}: expected an array of numbers of shape (..., {width}), got {value!r}") from None
+        raise ParameterError(
+            f"{name}: expected an array of numbers of shape (..., {width}), got {show(value)}"
+        ) from None
     if array.ndim < 1 or array.shape[-1] != width:
         raise ParameterError(f"{name}: expected an array of shape (..., {width}), got shape {array.shape}")
     bad = ~np.isfinite(array)

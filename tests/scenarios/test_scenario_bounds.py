@@ -124,7 +124,36 @@ BOUNDS = [
 ]
 
 
-@pytest.mark.parametrize("source, override, message", BOUNDS, ids=[case[1] for case in BOUNDS])
+# Integers beyond any float (TOML integers have no size limit in tomllib): refused, not an OverflowError.
+HUGE = "9" * 400
+BOUNDS += [
+    (
+        "head-on",
+        f"aircraft[0].heading_deg={HUGE}",
+        "aircraft[0].heading_deg: expected a finite number, got 999999... (400 digits)",
+    ),
+    ("head-on", f"sim.dt={HUGE}", "sim.dt: expected a finite number, got 999999... (400 digits)"),
+    (
+        "head-on",
+        f"aircraft[0].position=[{HUGE}, 0, 0]",
+        "aircraft[0].position: expected a list of 3 finite numbers, got [999999... (400 digits), 0, 0]",
+    ),
+    ("head-on", f"vehicle.v_max={HUGE}", "vehicle.v_max: expected a finite number, got 999999... (400 digits)"),
+    ("head-on", f"sensing.range={HUGE}", 'sensing.range: expected a number > 0 or "inf", got 999999... (400 digits)'),
+    (
+        "circle-20",
+        f"formation.radius=-{HUGE}",
+        "formation.radius: expected a finite number, got -999999... (400 digits)",
+    ),
+    (
+        "head-on",
+        f"sim.seed={'9' * 50}",
+        "sim.seed: expected an integer in [0, 9223372036854775807], got 999999... (50 digits)",
+    ),
+]
+
+
+@pytest.mark.parametrize("source, override, message", BOUNDS, ids=[case[1][:40] for case in BOUNDS])
 def test_extreme_values_are_refused_with_one_line(source, override, message):
     with pytest.raises(ScenarioError) as info:
         load_scenario(source, [override])

@@ -39,6 +39,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
 from .generators import expand_formation
 from .schema import AircraftConfig, FormationConfig, Scenario
@@ -299,7 +300,7 @@ def _build(cls: type, table: Mapping, section: str, prefix: str, names: Sequence
         value = converted = table[key]
         spelling = SPELLINGS.get((section, spec.name))
         if spelling is not None:
-            if spelling.degrees and key == spelling.key and _is_number(value):
+            if spelling.degrees and key == spelling.key and is_finite_number(value):
                 converted = math.radians(float(value))
             elif isinstance(value, str):
                 converted = next((meaning for word, meaning in spelling.words if value.strip().lower() == word), value)
@@ -309,10 +310,6 @@ def _build(cls: type, table: Mapping, section: str, prefix: str, names: Sequence
         return cls(**arguments)
     except (ScenarioError, ParameterError) as exc:
         raise ScenarioError(_file_message(str(exc), cls, section, prefix, used)) from exc
-
-
-def _is_number(value: Any) -> bool:
-    return not isinstance(value, bool) and isinstance(value, (int, float))
 
 
 def _file_message(message: str, cls: type, section: str, prefix: str, used: Mapping) -> str:
@@ -329,8 +326,7 @@ def _file_message(message: str, cls: type, section: str, prefix: str, used: Mapp
         and spelling.degrees
         and key == spelling.key
         and rest.endswith(tail)
-        and _is_number(converted)
-        and math.isfinite(converted)  # nan and inf read the same in both units
+        and is_finite_number(converted)  # nan and inf read the same in both units
     ):
         rest = f"{rest[: -len(tail)]}got {value!r} (degrees; {converted!r} rad)"
     return f"{prefix}.{key}: {rest}"

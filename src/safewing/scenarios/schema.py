@@ -123,7 +123,9 @@ def coordinate(key: str, value: Any) -> float:
     """``value`` as a float with ``|value| <= LENGTH_MAX`` metres."""
     number = real(key, value)
     if abs(number) > LENGTH_MAX:
-        raise ScenarioError(f"{key}: expected a number in [-{LENGTH_MAX:g}, {LENGTH_MAX:g}] m, got {value!r}")
+        raise ScenarioError(
+            f"{key}: expected a number in [-{LENGTH_MAX:g}, {LENGTH_MAX:g}] m, got {_validate.show(value)}"
+        )
     return number
 
 
@@ -134,14 +136,15 @@ def interval(key: str, value: Any, low: float, high: float, *, closed_low: bool,
     below = number <= high if closed_high else number < high
     if not (above and below):
         text = f"{'[' if closed_low else '('}{low:g}, {high:g}{']' if closed_high else ')'}"
-        raise ScenarioError(f"{key}: expected a number in {text}, got {value!r}")
+        raise ScenarioError(f"{key}: expected a number in {text}, got {_validate.show(value)}")
     return number
 
 
 def positive_or_inf(key: str, value: Any) -> float:
     """``value`` as a float > 0, ``math.inf`` allowed (NaN is not)."""
-    if not is_number(value) or math.isnan(float(value)) or float(value) <= 0.0:
-        raise ScenarioError(f'{key}: expected a number > 0 or "inf", got {value!r}')
+    allowed = _validate.is_finite_number(value) or (isinstance(value, (float, np.floating)) and math.isinf(value))
+    if not allowed or float(value) <= 0.0:
+        raise ScenarioError(f'{key}: expected a number > 0 or "inf", got {_validate.show(value)}')
     return float(value)
 
 
@@ -149,9 +152,9 @@ def integer(key: str, value: Any, minimum: int, maximum: int | None = None) -> i
     """``value`` as an int >= ``minimum`` (and <= ``maximum``); floats, even 2.0, and bools are refused."""
     expected = f"an integer >= {minimum}" if maximum is None else f"an integer in [{minimum}, {maximum}]"
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
+        raise ScenarioError(f"{key}: expected {expected}, got {_validate.show(value)}")
     if value < minimum or (maximum is not None and value > maximum):
-        raise ScenarioError(f"{key}: expected {expected}, got {value!r}")
+        raise ScenarioError(f"{key}: expected {expected}, got {_validate.show(value)}")
     return int(value)
 
 
@@ -176,7 +179,7 @@ def point(key: str, value: Any, size: int) -> tuple[float, ...]:
         isinstance(value, (str, bytes))
         or not isinstance(value, (Sequence, np.ndarray))
         or len(value) != size
-        or not all(is_number(item) and math.isfinite(float(item)) for item in value)
+        or not all(_validate.is_finite_number(item) for item in value)
     ):
         raise ScenarioError(f"{key}: expected a list of {size} finite numbers, got {_show(value)}")
     if any(abs(float(item)) > LENGTH_MAX for item in value):
@@ -191,7 +194,9 @@ def _show(value: Any) -> str:
         value = list(value)
     if isinstance(value, np.ndarray):
         value = value.tolist()
-    return repr(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_validate.show(item) for item in value) + "]"
+    return _validate.show(value)
 
 
 def _set(obj: Any, name: str, value: Any) -> None:
