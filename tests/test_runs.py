@@ -68,18 +68,25 @@ def test_sigint_while_writing_leaves_the_previous_folder_byte_identical(tmp_path
     out = tmp_path / "run"
     base = ["run", "circle-20", "--out", str(out), "--quiet", "--set", "sim.duration=30"]
     assert main([*base, "--no-plots"]) == 0
-    before = digest(out)
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
-    process = subprocess.Popen(
-        [sys.executable, "-m", "safewing", *base, "--force"], env=env, stderr=subprocess.PIPE, text=True
-    )
-    deadline = time.monotonic() + 300
-    while time.monotonic() < deadline and process.poll() is None:
-        if any(p.name.endswith(".partial") for p in tmp_path.iterdir()):
-            process.send_signal(signal.SIGINT)  # the run folder is being written right now
+    for _ in range(5):  # the write lasts about a second; retry if one attempt missed it
+        before = digest(out)
+        process = subprocess.Popen(
+            [sys.executable, "-m", "safewing", *base, "--force"], env=env, stderr=subprocess.PIPE, text=True
+        )
+        sent = False
+        deadline = time.monotonic() + 300
+        while time.monotonic() < deadline and process.poll() is None:
+            if any(p.name.endswith(".partial") for p in tmp_path.iterdir()):
+                process.send_signal(signal.SIGINT)  # the run folder is being written right now
+                sent = True
+                break
+            time.sleep(0.001)
+        _, stderr = process.communicate(timeout=120)
+        if sent:
             break
-        time.sleep(0.002)
-    _, stderr = process.communicate(timeout=120)
+        assert process.returncode == 0, stderr
+    assert sent, "the run folder was never seen being written"
     assert process.returncode == 130, stderr
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert digest(out) == before

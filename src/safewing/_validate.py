@@ -1,4 +1,9 @@
-"""Small validators shared by the parameter dataclasses (messages: key, value, expectation)."""
+"""Small validators shared by the parameter dataclasses (messages: key, value, expectation).
+
+The physical bounds below keep every derived quantity of a run finite (squared distances,
+turn radii, nominal commands, the number of steps) while staying far beyond any real vehicle:
+they are what "finite but absurd" inputs such as ``1e308`` are refused against.
+"""
 
 from __future__ import annotations
 
@@ -9,16 +14,41 @@ import numpy as np
 
 from .errors import ParameterError
 
+#: Largest coordinate, length or distance, m (|x| <= 1e7 m: beyond the Earth's radius).
+LENGTH_MAX = 1e7
+#: Largest speed or climb rate, m/s (about 30 times the speed of sound).
+SPEED_MAX = 1e4
+#: Largest turn rate, rad/s (about 160 turns per second).
+TURN_RATE_MAX = 1e3
+
 
 def is_number(value: Any) -> bool:
     """Whether ``value`` is a real number (``bool`` is not)."""
     return not isinstance(value, bool) and isinstance(value, (int, float, np.integer, np.floating))
 
 
+def is_finite_number(value: Any) -> bool:
+    """Whether ``value`` is a real number that converts to a finite float (``10**400`` does not)."""
+    if not is_number(value):
+        return False
+    try:
+        return math.isfinite(float(value))
+    except OverflowError:
+        return False
+
+
+def show(value: Any) -> str:
+    """``repr(value)`` for a message, an integer too long to read shortened to its digit count."""
+    if isinstance(value, (int, np.integer)) and not isinstance(value, bool) and abs(int(value)) >= 10**30:
+        digits = str(abs(int(value)))
+        return f"{'-' if value < 0 else ''}{digits[:6]}... ({len(digits)} digits)"
+    return repr(value)
+
+
 def finite(name: str, value: Any, error: type[Exception] = ParameterError) -> float:
     """Return ``value`` as a float, or raise ``error`` if it is not a finite real number."""
-    if not is_number(value) or not math.isfinite(float(value)):
-        raise error(f"{name}: expected a finite number, got {value!r}")
+    if not is_finite_number(value):
+        raise error(f"{name}: expected a finite number, got {show(value)}")
     return float(value)
 
 
@@ -26,17 +56,17 @@ def positive(name: str, value: Any, error: type[Exception] = ParameterError) -> 
     """Return ``value`` as a float, or raise ``error`` if it is not finite and > 0."""
     number = finite(name, value, error)
     if number <= 0.0:
-        raise error(f"{name}: expected a number > 0, got {value!r}")
+        raise error(f"{name}: expected a number > 0, got {show(value)}")
     return number
 
 
 def positive_or_inf(name: str, value: Any) -> float:
     """Return ``value`` as a float, or raise if it is not > 0 (``inf`` allowed)."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+    if not (is_finite_number(value) or (isinstance(value, (float, np.floating)) and math.isinf(value))):
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {show(value)}")
     value = float(value)
     if not value > 0.0:
-        raise ParameterError(f"{name}: expected a number > 0 or inf, got {value!r}")
+        raise ParameterError(f"{name}: expected a number > 0 or inf, got {show(value)}")
     return value
 
 
@@ -44,23 +74,37 @@ def nonnegative(name: str, value: Any, error: type[Exception] = ParameterError) 
     """Return ``value`` as a float, or raise ``error`` if it is not finite and >= 0."""
     number = finite(name, value, error)
     if number < 0.0:
-        raise error(f"{name}: expected a number >= 0, got {value!r}")
+        raise error(f"{name}: expected a number >= 0, got {show(value)}")
     return number
+
+
+def at_most(name: str, value: float, high: float, unit: str = "", error: type[Exception] = ParameterError) -> float:
+    """Return ``value``, or raise ``error`` if it exceeds ``high`` (the message gives ``unit``)."""
+    if value > high:
+        raise error(f"{name}: expected a number <= {high:g}{' ' + unit if unit else ''}, got {show(value)}")
+    return value
 
 
 def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
     """Return ``value`` as a float, or raise if it is not in (low, high)."""
     value = finite(name, value)
     if not low < value < high:
-        raise ParameterError(f"{name}: expected a number in ({low}, {high}), got {value!r}")
+        raise ParameterError(f"{name}: expected a number in ({low}, {high}), got {show(value)}")
     return value
 
 
 def state_array(name: str, value: Any, width: int) -> np.ndarray:
     """Return ``value`` as a float array of shape (..., width) with no NaN, or raise."""
-    array = np.asarray(value, dtype=float)
+    try:
+        array = np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"{name}: expected an array of numbers of shape (..., {width}), got {show(value)}"
+        ) from None
     if array.ndim < 1 or array.shape[-1] != width:
         raise ParameterError(f"{name}: expected an array of shape (..., {width}), got shape {array.shape}")
-    if not np.all(np.isfinite(array)):
-        raise ParameterError(f"{name}: expected finite values, got NaN or inf")
+    bad = ~np.isfinite(array)
+    if bad.any():
+        index = tuple(int(i) for i in np.argwhere(bad)[0])
+        raise ParameterError(f"{name}: expected finite values, got {float(array[index])!r} at index {index}")
     return array
