@@ -67,3 +67,48 @@ def test_bad_missions_exit_2(tmp_path, capsys, text, expected):
     assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err
     assert expected.lower() in err.lower() and len(err.strip().splitlines()) == 1
+
+
+#: Every mission of the authors' repository, what it is, and whether it makes a safety claim
+#: (the example mission starts with h < 0 on all three pairs and two aircraft exactly D_s apart:
+#: it needs --allow-unsafe-start and proves nothing; the two start_on_* missions never interact).
+ALL_MISSIONS = {
+    "barrier_certs.xml": ("claim", []),
+    "barrier_certs_example.xml": ("no claim", ["--allow-unsafe-start"]),
+    "barrier_certs_sensing.xml": ("claim", []),
+    "barrier_certs_sensing_ex1.xml": ("claim", []),
+    "barrier_certs_sensing_ex2.xml": ("claim", []),
+    "barrier_certs_start_on_left.xml": ("claim", []),
+    "barrier_certs_start_on_right.xml": ("claim", []),
+}
+
+
+def run_mission(tmp_path, name, extra, *more):
+    out = tmp_path / name.removesuffix(".xml")
+    code = main(["run", str(MISSIONS / name), "--out", str(out), "--no-plots", "--quiet", "--record-every", "100",
+                 *extra, *more])  # fmt: skip
+    return code, json.loads((out / "summary.json").read_text())
+
+
+@pytest.mark.parametrize("name", sorted(ALL_MISSIONS))
+def test_every_authors_mission_runs_briefly(tmp_path, name):
+    claim, extra = ALL_MISSIONS[name]
+    code, summary = run_mission(tmp_path, name, extra, "--set", "sim.duration=3")
+    assert code in (0, 1) and summary["steps"] > 0
+    if claim == "claim":
+        assert code == 0 and summary["min_separation_m"] >= summary["d_safe_m"]
+
+
+def test_the_example_mission_is_refused_without_the_unsafe_start_flag(tmp_path, capsys):
+    assert main(["run", str(MISSIONS / "barrier_certs_example.xml"), "--out", str(tmp_path / "x")]) == 2
+    err = capsys.readouterr().err
+    assert "expected a safe start" in err and "--allow-unsafe-start" in err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", sorted(ALL_MISSIONS))
+def test_every_authors_mission_runs_in_full(tmp_path, name):
+    claim, extra = ALL_MISSIONS[name]
+    code, summary = run_mission(tmp_path, name, extra)
+    if claim == "claim":
+        assert code == 0 and summary["min_separation_m"] >= summary["d_safe_m"]

@@ -25,7 +25,14 @@ from .errors import RunFolderError, SafewingError, ScenarioError
 from .metrics import flat_summary
 from .plots import write_run_figures
 from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
-from .scenarios import Scenario, builtin_descriptions, scenario_to_dict, to_toml
+from .scenarios import (
+    Scenario,
+    builtin_descriptions,
+    check_run_size,
+    scenario_to_dict,
+    to_toml,
+    unsafe_start_pairs,
+)
 from .scenarios.build import build_barrier, resolve
 from .sim import simulate
 from .tables import write_csv
@@ -109,7 +116,9 @@ def _load(args) -> Scenario:
 def cmd_run(args) -> int:
     if args.record_every < 1:
         raise ScenarioError(f"--record-every: expected an integer >= 1, got {args.record_every}")
-    scenario = _load(args)
+    scenario = resolve(_load(args))
+    check_run_size(scenario, args.record_every)
+    _check_start(scenario, args.allow_unsafe_start)
     out = Path(args.out) if args.out is not None else Path("runs") / _safe_name(scenario.name)
     check_writable(out, args.force)
     _compile_notice(args.quiet)
@@ -118,6 +127,26 @@ def cmd_run(args) -> int:
     print(summary_line(summary))
     print(f"wrote {out}")
     return EXIT_UNSAFE if is_unsafe(summary) else EXIT_OK
+
+
+def _check_start(scenario: Scenario, allowed: bool) -> None:
+    """Refuse (or, when allowed, warn about) aircraft that start unsafe: the guarantee assumes h >= 0."""
+    pairs = unsafe_start_pairs(scenario, build_barrier(scenario))
+    if not pairs:
+        return
+    first = pairs[0]
+    what = (
+        f"{first.distance:.3f} m apart (d_safe = {scenario.barrier.d_safe:g} m)"
+        if first.too_close
+        else f"with h = {first.h:.4g} m < 0"
+    )
+    text = (
+        f"aircraft[{first.first}], aircraft[{first.second}]: expected a safe start (the guarantee assumes "
+        f"h >= 0 and distance >= d_safe), got {len(pairs)} unsafe pair(s), the first {what}"
+    )
+    if not allowed:
+        raise ScenarioError(f"{text}; pass --allow-unsafe-start to run it anyway")
+    _warn(text)
 
 
 def cmd_plot(args) -> int:
@@ -325,6 +354,11 @@ def build_parser() -> argparse.ArgumentParser:
     output_args(p, required=False)
     p.add_argument("--record-every", type=int, default=1, help="record states every N steps (metrics see every step)")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument(
+        "--allow-unsafe-start",
+        action="store_true",
+        help="run even when aircraft start closer than d_safe or with h < 0 (outside the guarantee)",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("check", help="validate a scenario and print it resolved, with R_min and xi")

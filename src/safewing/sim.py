@@ -21,8 +21,9 @@ from dataclasses import replace
 
 import numpy as np
 
+from . import _validate
 from .controllers import Controller
-from .dynamics import FirstOrderLag, step
+from .dynamics import FirstOrderLag, step_unchecked
 from .errors import ParameterError
 from .filters import FilterResult, SafetyFilterLike
 from .metrics import Recorder, RecorderOutput, RunInfo, StepData, default_recorders
@@ -72,12 +73,13 @@ def advance(
     result : FilterResult
         The safe commands that were applied and the numbers behind them.
     """
+    dt = _validate.positive("dt", dt)
     if observations is None and cooperative is None:
         result = safety_filter(states, u_hat)
     else:
         result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative)
     flown = result.u if autopilot is None else autopilot(result.u, dt)
-    return step(states, flown, dt), result
+    return step_unchecked(states, flown, dt), result
 
 
 def simulate(
