@@ -142,7 +142,7 @@ def step(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
     return step_unchecked(states, inputs, lengths)
 
 
-def step_unchecked(states: np.ndarray, inputs: np.ndarray, dt: float) -> np.ndarray:
+def step_unchecked(states: np.ndarray, inputs: np.ndarray, dt: float | np.ndarray) -> np.ndarray:
     """:func:`step` without argument checks: the simulator's fast path.
 
     The caller guarantees float arrays of shapes ``(..., 4)`` and ``(..., 3)`` whose leading axes

@@ -20,6 +20,7 @@ uniform in the box (same altitude law), all from one ``default_rng(seed)`` in th
 from __future__ import annotations
 
 import math
+from typing import cast
 
 import numpy as np
 
@@ -55,7 +56,7 @@ def circle_formation(formation: FormationConfig, seed: int) -> tuple[AircraftCon
     """
     if formation.kind != "circle":
         raise ScenarioError(f"formation.kind: expected 'circle', got {formation.kind!r}")
-    count, radius = formation.count, formation.radius
+    count, radius = formation.count, cast(float, formation.radius)  # validated for kind 'circle'
     cx, cy = formation.center
     angles = 2.0 * math.pi * np.arange(count) / count  # theta_k; the position angle is pi + theta_k
     noise = np.zeros(count)
@@ -97,7 +98,8 @@ def random_traffic(formation: FormationConfig, seed: int) -> tuple[AircraftConfi
     if formation.kind != "random":
         raise ScenarioError(f"formation.kind: expected 'random', got {formation.kind!r}")
     rng = np.random.default_rng(seed)
-    count, half, spacing = formation.count, 0.5 * formation.size, formation.min_spacing
+    count = formation.count
+    half, spacing = 0.5 * cast(float, formation.size), cast(float, formation.min_spacing)  # validated for 'random'
     placed = np.empty((count, 2))
     for index in range(count):
         for _ in range(MAX_DRAWS_PER_AIRCRAFT):

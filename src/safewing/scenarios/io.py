@@ -78,7 +78,7 @@ class Spelling:
 
 
 #: Sections of a file and the dataclass each one is read into (from :class:`Scenario`'s fields).
-SECTION_CLASSES: dict[str, type] = {
+SECTION_CLASSES: dict[str, Any] = {
     spec.name: hint
     for spec in fields(Scenario)
     if dataclasses.is_dataclass(hint := typing.get_type_hints(Scenario)[spec.name])
@@ -418,7 +418,7 @@ def _write(obj: Any, section: str, names: Sequence[str] | None = None) -> dict[s
                 table[spelling.key] = in_degrees
             else:
                 table[spelling.radians_key] = value
-        elif word is not None:
+        elif word is not None and spelling is not None:
             table[spelling.key] = word
         else:
             table[spelling.key if spelling else spec.name] = list(value) if isinstance(value, tuple) else value

@@ -269,8 +269,8 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
         if attribute not in run.attrib:
             raise ScenarioError(f"{label}: <run> is missing the required attribute {attribute!r}")
     start = _number(f"{label}: <run start>", run.get("start", "0"))
-    sim["dt"] = _number(f"{label}: <run dt>", run.get("dt"))
-    sim["duration"] = _number(f"{label}: <run end>", run.get("end")) - start
+    sim["dt"] = _number(f"{label}: <run dt>", run.attrib["dt"])
+    sim["duration"] = _number(f"{label}: <run end>", run.attrib["end"]) - start
     for attribute, value in run.attrib.items():
         if attribute in ("dt", "end", "start"):
             continue
@@ -354,16 +354,16 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     for tag, key in _PARAM_KEYS.items():
         if tag not in p:
             continue
-        value = _number(f"{label}: <{tag}>", p[tag])
+        number = _number(f"{label}: <{tag}>", p[tag])
         if tag == "delta" and authors_delta:
-            value = math.radians(value)
-        if tag == "delta" and value == 0.0:
-            value = ZERO_DELTA
+            number = math.radians(number)
+        if tag == "delta" and number == 0.0:
+            number = ZERO_DELTA
             ignored.add(f"param_common/delta=0 (read as {ZERO_DELTA:g} m^2: safewing's h_turn needs delta > 0)")
-        if tag == "sensing_range" and value < 0:
-            value = math.inf  # the authors' "unlimited"
+        if tag == "sensing_range" and number < 0:
+            number = math.inf  # the authors' "unlimited"
         section, _, name = key.partition(".")
-        data.setdefault(section, {})[name] = value
+        data.setdefault(section, {})[name] = number
     try:
         scenario = scenario_from_dict(data)
     except ScenarioError as exc:

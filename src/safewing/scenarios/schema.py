@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any, ClassVar, NamedTuple
+from typing import Any, ClassVar, NamedTuple, cast
 
 import numpy as np
 
@@ -465,7 +465,7 @@ class FormationConfig:
                     f"formation.{spec.name}: expected no value for kind {kind!r}, got {_show(getattr(self, spec.name))}"
                 )
         if kind == "circle":
-            reach = max(abs(self.center[0]), abs(self.center[1])) + self.radius
+            reach = max(abs(self.center[0]), abs(self.center[1])) + cast(float, self.radius)
             if reach > LENGTH_MAX:
                 raise ScenarioError(
                     f"formation.radius: expected a circle within +-{LENGTH_MAX:g} m "
@@ -651,7 +651,7 @@ def check_sensing_range(scenario: Scenario) -> float | None:
             delta=barrier.delta,
             margin=barrier.margin,
             sigma=barrier.sigma,
-            eps=0.0 if barrier.eps == "auto" else barrier.eps,
+            eps=0.0 if isinstance(barrier.eps, str) else barrier.eps,
         ).min_sensing_range()
     except ParameterError as exc:
         raise ScenarioError(f"barrier: {exc}") from exc
