@@ -44,6 +44,9 @@ class FixedWingLimits:
         Turn-rate bound, rad/s, in ``(0, 1e3]``.
     zeta_max : float
         Climb-rate bound, m/s, in ``(0, 1e4]``.
+    autopilot_lag_s : float
+        Time constant of the autopilot between a command and the aircraft, s, in ``[0, 1e3]``;
+        0 (the paper's model) flies every command at once (:class:`FirstOrderLag` otherwise).
 
     The upper bounds (:data:`safewing._validate.SPEED_MAX`, ``TURN_RATE_MAX``) only refuse
     absurd values such as ``1e308`` that would overflow derived quantities.
@@ -53,6 +56,7 @@ class FixedWingLimits:
     v_max: float = 25.0
     omega_max: float = math.radians(13.0)
     zeta_max: float = 3.9
+    autopilot_lag_s: float = 0.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -60,6 +64,7 @@ class FixedWingLimits:
             ("v_max", _validate.positive, _validate.SPEED_MAX, "m/s"),
             ("omega_max", _validate.positive, _validate.TURN_RATE_MAX, "rad/s"),
             ("zeta_max", _validate.positive, _validate.SPEED_MAX, "m/s"),
+            ("autopilot_lag_s", _validate.nonnegative, 1e3, "s"),
         )
         for name, check, high, unit in checks:
             value = _validate.at_most(name, check(name, getattr(self, name)), high, unit)

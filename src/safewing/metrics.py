@@ -22,6 +22,7 @@ import numpy as np
 
 from .dynamics import FixedWingLimits
 from .filters import FALLBACK, INFEASIBLE, OPTIMAL, FilterResult
+from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario
 from .sensing import nearest_distance
@@ -46,7 +47,7 @@ COMPONENTS = ("v", "omega", "zeta")
 
 @dataclass(frozen=True)
 class RunInfo:
-    """What a recorder knows of a run before it starts."""
+    """What a recorder knows of a run before it starts (``missions`` is updated as it runs)."""
 
     scenario: Scenario
     count: int
@@ -54,6 +55,8 @@ class RunInfo:
     dt: float
     record_every: int
     limits: FixedWingLimits
+    missions: Missions | None = None
+    cruise_speed: float = 20.0
 
     @property
     def d_safe(self) -> float:
@@ -68,13 +71,17 @@ class RunInfo:
 
 @dataclass(frozen=True)
 class StepData:
-    """One step as the recorders see it: the state before the step and what was decided."""
+    """One step as the recorders see it: the state before the step and what was decided.
+
+    ``active`` marks the aircraft in the airspace (None: all of them).
+    """
 
     k: int
     t: float
     states: np.ndarray
     u_hat: np.ndarray
     result: FilterResult
+    active: np.ndarray | None = None
 
 
 @dataclass
@@ -147,16 +154,22 @@ class SeparationRecorder:
         self.values = np.empty(info.steps + 1)
         self.close_pairs: set[tuple[int, int]] = set()
 
-    def _measure(self, k: int, states: np.ndarray) -> None:
-        distance, close = nearest_distance(states, self.d_safe)
+    def _measure(self, k: int, states: np.ndarray, active: np.ndarray | None) -> None:
+        if active is None:
+            distance, close = nearest_distance(states, self.d_safe)
+        else:
+            ids = np.flatnonzero(active)
+            distance, close = nearest_distance(states[ids], self.d_safe)
+            close = ids[close]
         self.close_pairs.update(map(tuple, close.tolist()))
         self.values[k] = distance
 
     def record(self, step: StepData) -> None:
-        self._measure(step.k, step.states)
+        self._measure(step.k, step.states, step.active)
+        self.last_active = step.active
 
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
-        self._measure(len(self.values) - 1, final_states)
+        self._measure(len(self.values) - 1, final_states, getattr(self, "last_active", None))
         return RecorderOutput({"min_separation": self.values}, {"pairs_below_d_safe": len(self.close_pairs)})
 
 
@@ -247,9 +260,82 @@ class CommandRecorder:
         )
 
 
+class LivenessRecorder:
+    """Whether aircraft get where they are going: arrivals, delays, path stretch, stuck aircraft.
+
+    Per aircraft (saved as statistics, arrays of N): ``spawned_at_s``, ``arrived_at_s`` (first
+    arrival at the final waypoint; NaN if never), ``route_length_m`` (from the start through the
+    waypoints to the goal's arrival sphere), ``direct_time_s`` (that over the cruise speed),
+    ``path_length_m`` (flown until the arrival; NaN if never),
+    ``constrained_s`` (time with an active barrier row), ``stuck_s`` (time counted stuck: not
+    arrived and less than ``mission.stuck_progress_m`` closer to its waypoint over
+    ``mission.stuck_window_s``).
+    """
+
+    name = "liveness"
+
+    def start(self, info: RunInfo) -> None:
+        self.missions = info.missions
+        count = info.count
+        self.dt = info.dt
+        self.count = count
+        self.cruise = info.cruise_speed
+        self.path = np.zeros(count)
+        self.constrained = np.zeros(count)
+        self.stuck = np.zeros(count)
+        self.previous: np.ndarray | None = None
+        mission = info.scenario.mission
+        self.sample_every = max(1, int(round(1.0 / info.dt)))  # distance to goal once a second
+        self.window = max(1, int(round(mission.stuck_window_s)))
+        self.progress = mission.stuck_progress_m
+        self.history: list[np.ndarray] = []
+        self.start_positions = info.scenario.initial_states()[:, [0, 1, 3]]
+        self.arrival_radius = mission.arrival_radius
+        self.path_at_arrival = np.full(count, np.nan)
+
+    def record(self, step: StepData) -> None:
+        p = step.states[:, [0, 1, 3]]
+        active = np.ones(self.count, dtype=bool) if step.active is None else step.active
+        if self.previous is not None:
+            self.path += np.where(active, np.linalg.norm(p - self.previous, axis=1), 0.0)
+        self.previous = p
+        if self.missions is not None:
+            new = ~np.isnan(self.missions.arrived_at) & np.isnan(self.path_at_arrival)
+            self.path_at_arrival[new] = self.path[new]
+        self.constrained += np.where(active & (step.result.status == OPTIMAL), self.dt, 0.0)
+        if step.k % self.sample_every or self.missions is None:
+            return
+        distance = np.linalg.norm(p - self.missions.goals, axis=1)
+        self.history.append(distance)
+        if len(self.history) > self.window:
+            old = self.history.pop(0)
+            waiting = active & np.isnan(self.missions.arrived_at)
+            stuck = waiting & (old - distance < self.progress)
+            self.stuck += np.where(stuck, self.sample_every * self.dt, 0.0)
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        missions = self.missions
+        if missions is None:
+            return RecorderOutput()
+        # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
+        route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
+        return RecorderOutput(
+            stats={
+                "spawned_at_s": missions.spawned_at.copy(),
+                "requested_spawn_s": missions.spawn_times.copy(),
+                "arrived_at_s": missions.arrived_at.copy(),
+                "route_length_m": route,
+                "direct_time_s": route / self.cruise,
+                "path_length_m": self.path_at_arrival.copy(),
+                "constrained_s": self.constrained.copy(),
+                "stuck_s": self.stuck.copy(),
+            }
+        )
+
+
 def default_recorders() -> list[Recorder]:
-    """The recorders behind :class:`SimResult`'s own arrays, fresh for one run."""
-    return [TrajectoryRecorder(), SeparationRecorder(), FilterRecorder(), CommandRecorder()]
+    """The recorders behind :class:`SimResult`'s own arrays and summary, fresh for one run."""
+    return [TrajectoryRecorder(), SeparationRecorder(), FilterRecorder(), CommandRecorder(), LivenessRecorder()]
 
 
 # --------------------------------------------------------------------------- summary
@@ -266,6 +352,7 @@ class Summary(TypedDict):
     d_safe_m: float
     sensing_range_m: float | str
     eps_m2: float | None
+    margin_m: float | None
     min_separation_m: float | None
     min_barrier: float | None
     separation_violations: int
@@ -279,6 +366,19 @@ class Summary(TypedDict):
     filter_bound_flips: dict[str, int]
     longest_filter_flip_streak: dict[str, int]
     longest_flip_streak: dict[str, int]
+    arrivals: int
+    arrived_fraction: float
+    on_time_fraction: float
+    delay_mean_s: float | None
+    delay_p95_s: float | None
+    delay_max_s: float | None
+    path_stretch_mean: float | None
+    constrained_time_mean_s: float
+    throughput_per_hour: float
+    stuck_aircraft: int
+    departure_delay_mean_s: float | None
+    departure_delay_max_s: float | None
+    never_departed: int
     wall_time_s: float
 
 
@@ -298,13 +398,21 @@ def summarize(result: SimResult) -> Summary:
     ``longest_flip_streak`` (bound-to-bound command flips on consecutive steps),
     ``filter_bound_flips`` and ``longest_filter_flip_streak`` (those at steps where the clipped
     nominal command did not flip: the filter's own), ``eps_m2`` (the amplitude smoothing flown,
-    resolved from ``"auto"``), ``steps``, ``aircraft``, ``dt``, ``seed``, ``wall_time_s``.
+    resolved from ``"auto"``), ``margin_m`` (the robustness margin flown), ``steps``,
+    ``aircraft``, ``dt``, ``seed``, ``wall_time_s``, and liveness: ``arrivals`` and
+    ``arrived_fraction`` (aircraft that reached their final waypoint), ``on_time_fraction``
+    (arrived within 1.5 x their direct flight time + 60 s), ``delay_mean_s`` / ``delay_p95_s`` /
+    ``delay_max_s`` (flight time minus direct flight time, arrived aircraft), ``path_stretch_mean``
+    (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
+    ``stuck_aircraft`` (ever counted stuck), ``departure_delay_mean_s`` / ``_max_s`` (held
+    spawns) and ``never_departed``.
     """
     scenario = result.scenario
     stats = result.stats
     d_safe = scenario.barrier.d_safe
     finite_barrier = result.min_barrier[np.isfinite(result.min_barrier)]
     eps = scenario.barrier.eps
+    margin = scenario.robustness.margin
 
     def per_component(values, kind=float):
         return {name: kind(v) for name, v in zip(COMPONENTS, np.asarray(values, dtype=float))}
@@ -318,6 +426,7 @@ def summarize(result: SimResult) -> Summary:
         d_safe_m=d_safe,
         sensing_range_m=scenario.sensing.range if math.isfinite(scenario.sensing.range) else "inf",
         eps_m2=float(eps) if not isinstance(eps, str) else None,
+        margin_m=float(margin) if not isinstance(margin, str) else None,
         # None when there is no pair (a single aircraft): JSON has no infinity.
         min_separation_m=_finite_or_none(result.min_separation.min()),
         min_barrier=float(finite_barrier.min()) if finite_barrier.size else None,
@@ -332,8 +441,51 @@ def summarize(result: SimResult) -> Summary:
         filter_bound_flips=per_component(stats["filter_bound_flips"], int),
         longest_filter_flip_streak=per_component(stats["longest_filter_flip_streak"], int),
         longest_flip_streak=per_component(stats["longest_flip_streak"], int),
+        **_liveness(stats, result.steps * scenario.sim.dt),
         wall_time_s=round(float(result.wall_time_s), 3),
     )
+
+
+#: An aircraft is on time when it arrives within this factor of its direct flight time plus
+#: :data:`ON_TIME_SLACK_S` (the liveness issue's criterion).
+ON_TIME_FACTOR = 1.5
+ON_TIME_SLACK_S = 60.0
+
+
+def _none_if_empty(values: np.ndarray, reduce) -> float | None:
+    return float(reduce(values)) if values.size else None
+
+
+def _liveness(stats: dict, duration: float) -> dict[str, Any]:
+    """Arrival, delay and stuck figures from the liveness recorder's per-aircraft statistics."""
+    arrived_at = np.asarray(stats["arrived_at_s"], dtype=float)
+    spawned_at = np.asarray(stats["spawned_at_s"], dtype=float)
+    requested = np.asarray(stats["requested_spawn_s"], dtype=float)
+    direct = np.asarray(stats["direct_time_s"], dtype=float)
+    arrived = ~np.isnan(arrived_at)
+    flight = arrived_at[arrived] - spawned_at[arrived]
+    delay = flight - direct[arrived]
+    route = np.asarray(stats["route_length_m"], dtype=float)[arrived]
+    stretch = np.asarray(stats["path_length_m"], dtype=float)[arrived] / np.maximum(route, 1e-9)
+    departed = ~np.isnan(spawned_at)
+    waited = spawned_at[departed] - requested[departed]
+    count = len(arrived_at)
+    on_time = int(np.count_nonzero(flight <= ON_TIME_FACTOR * direct[arrived] + ON_TIME_SLACK_S))
+    return {
+        "arrivals": int(np.count_nonzero(arrived)),
+        "arrived_fraction": float(np.count_nonzero(arrived) / count) if count else 0.0,
+        "on_time_fraction": float(on_time / count) if count else 0.0,
+        "delay_mean_s": _none_if_empty(delay, np.mean),
+        "delay_p95_s": _none_if_empty(delay, lambda d: np.percentile(d, 95)),
+        "delay_max_s": _none_if_empty(delay, np.max),
+        "path_stretch_mean": _none_if_empty(stretch, np.mean),
+        "constrained_time_mean_s": float(np.mean(stats["constrained_s"])) if count else 0.0,
+        "throughput_per_hour": float(np.count_nonzero(arrived) / duration * 3600.0) if duration > 0 else 0.0,
+        "stuck_aircraft": int(np.count_nonzero(np.asarray(stats["stuck_s"]) > 0)),
+        "departure_delay_mean_s": _none_if_empty(waited, np.mean),
+        "departure_delay_max_s": _none_if_empty(waited, np.max),
+        "never_departed": int(np.count_nonzero(~departed)),
+    }
 
 
 def flat_summary(summary: Summary | dict) -> dict[str, Any]:

@@ -27,9 +27,11 @@ from .dynamics import FirstOrderLag, step_unchecked
 from .errors import ParameterError
 from .filters import FilterResult, SafetyFilterLike
 from .metrics import Recorder, RecorderOutput, RunInfo, StepData, default_recorders
+from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario, expand_formation
-from .scenarios.build import build_controller, build_filter, resolve
+from .scenarios.build import build_controller, build_filter, cruise_speed, resolve
+from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
 __all__ = ["advance", "simulate"]
@@ -46,6 +48,7 @@ def advance(
     observations: Observations | None = None,
     cooperative: np.ndarray | None = None,
     autopilot: FirstOrderLag | None = None,
+    active: np.ndarray | None = None,
 ) -> tuple[np.ndarray, FilterResult]:
     """One closed-loop step: filter the nominal commands, then integrate exactly for ``dt``.
 
@@ -66,6 +69,8 @@ def advance(
         False for aircraft that ignore the others (default: all cooperative).
     autopilot : FirstOrderLag, optional
         The aircraft fly its response to the safe command instead of the command itself.
+    active : ndarray (N,) bool, optional
+        Aircraft in the airspace; the others are neither sensed nor moved (default: all).
 
     Returns
     -------
@@ -74,12 +79,15 @@ def advance(
         The safe commands that were applied and the numbers behind them.
     """
     dt = _validate.positive("dt", dt)
-    if observations is None and cooperative is None:
+    if observations is None and cooperative is None and active is None:
         result = safety_filter(states, u_hat)
     else:
-        result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative)
+        result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative, active=active)
     flown = result.u if autopilot is None else autopilot(result.u, dt)
-    return step_unchecked(states, flown, dt), result
+    next_states = step_unchecked(states, flown, dt)
+    if active is not None:
+        next_states[~active] = states[~active]
+    return next_states, result
 
 
 def simulate(
@@ -118,12 +126,22 @@ def simulate(
     progress : callable (step, steps), optional
         Called about a hundred times during the run.
     sensor : SensorModel, optional
-        Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default ideal.
-        Its random draws come from the run's seed. Metrics measure the truth.
+        Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default: the
+        scenario's ``[sensing]`` keys. Its random draws come from the run's seed. Metrics
+        measure the truth.
     cooperative : array_like (N,) bool, optional
-        False for aircraft that fly their nominal and ignore the others.
+        False for aircraft that fly their nominal and ignore the others; default: the
+        aircraft's ``cooperative`` keys.
     autopilot_lag_s : float, optional
-        Time constant of a first-order autopilot between the safe command and the aircraft.
+        Time constant of a first-order autopilot between the safe command and the aircraft;
+        default ``vehicle.autopilot_lag_s`` (0: none).
+
+    Notes
+    -----
+    Missions (``[mission]``, the aircraft's ``waypoints`` and ``spawn_time``) decide the goal
+    the controller is given at every step and which aircraft are in the airspace
+    (:class:`safewing.missions.Missions`); an aircraft enters only where every pair it would
+    form with the aircraft in range has ``h >= 0`` (and distance >= D_s).
     """
     if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
         raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
@@ -137,35 +155,49 @@ def simulate(
     control = controller if controller is not None else build_controller(scenario)
     dt, steps = scenario.sim.dt, scenario.sim.steps
     x = scenario.initial_states()
-    goals = scenario.goals()
     count = len(x)
 
-    model = sensor if sensor is not None else SensorModel()
+    model = sensor if sensor is not None else scenario.sensing.model(dt)
     rng = np.random.default_rng(np.random.SeedSequence([scenario.sim.seed, _SENSOR_STREAM]))
     sensing = Sensor(model, filt.sensing_range, count, rng) if not model.ideal else None
-    mask = None if cooperative is None else np.asarray(cooperative, dtype=bool)
-    if mask is not None and mask.shape != (count,):
+    if cooperative is None:
+        cooperative = np.array([craft.cooperative for craft in scenario.aircraft])
+    mask = np.asarray(cooperative, dtype=bool)
+    if mask.shape != (count,):
         raise ParameterError(f"cooperative: expected {count} flags (one per aircraft), got shape {mask.shape}")
-    if mask is not None and mask.all():
-        mask = None
+    flags = None if mask.all() else mask
+    if autopilot_lag_s is None:
+        autopilot_lag_s = scenario.vehicle.autopilot_lag_s or None
     lag = None
+    mission = scenario.mission
+    missions = Missions(
+        [craft.route for craft in scenario.aircraft],
+        mission.arrival_radius,
+        mission.on_arrival,
+        np.array([craft.spawn_time for craft in scenario.aircraft]),
+    )
+    spawn_check = _spawn_check(filt, scenario.barrier.d_safe)
     core = default_recorders()
     everyone = [*core, *recorders]
-    info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle)
+    info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle, missions, cruise_speed(scenario))
     for recorder in everyone:
         recorder.start(info)
     report_every = max(1, steps // 100)
     start = time.perf_counter()
     for k in range(steps):
         t = k * dt
-        u_hat = np.asarray(control(t, x, goals), dtype=float)
+        missions.update(t, positions(x), lambda i, active, states=x: spawn_check(i, states, active))
+        active = None if missions.active.all() else missions.active.copy()
+        u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         if u_hat.shape != (count, 3):
             raise ParameterError(f"controller: expected commands of shape ({count}, 3), got {u_hat.shape}")
         if autopilot_lag_s is not None and lag is None:
             lag = FirstOrderLag(autopilot_lag_s, np.clip(u_hat, scenario.vehicle.lower, scenario.vehicle.upper))
         observed = sensing.observe(k, x) if sensing is not None else None
-        x_next, out = advance(x, u_hat, filt, dt, observations=observed, cooperative=mask, autopilot=lag)
-        data = StepData(k, t, x, u_hat, out)
+        x_next, out = advance(
+            x, u_hat, filt, dt, observations=observed, cooperative=flags, autopilot=lag, active=active
+        )
+        data = StepData(k, t, x, u_hat, out, active)
         for recorder in everyone:
             recorder.record(data)
         x = x_next
@@ -187,6 +219,28 @@ def simulate(
         wall_time_s=time.perf_counter() - start,
         **arrays,
     )
+
+
+def _spawn_check(filt: SafetyFilterLike, d_safe: float):
+    """``check(i, states, active)``: may aircraft ``i`` enter now? Distance >= D_s to everyone and,
+    for a filter with a barrier, ``h >= 0`` in every pair it would form within sensing range."""
+    barrier = getattr(filt, "barrier", None)
+
+    def check(i: int, states: np.ndarray, active: np.ndarray) -> bool:
+        others = np.flatnonzero(active)
+        if not others.size:
+            return True
+        distance = np.linalg.norm(positions(states)[others] - positions(states)[i], axis=1)
+        if np.any(distance < d_safe):
+            return False
+        near = others[distance <= filt.sensing_range]
+        if barrier is None or not near.size:
+            return True
+        first, second = np.minimum(near, i), np.maximum(near, i)
+        h = barrier.for_pairs(first, second).value(states[first], states[second])
+        return bool(np.all(h >= 0.0))
+
+    return check
 
 
 def _namespaced(recorders: Sequence[Recorder], outputs: list[RecorderOutput], stats: dict) -> dict:

@@ -20,7 +20,9 @@ from safewing.scenarios import (
     BarrierConfig,
     FilterConfig,
     FormationConfig,
+    MissionConfig,
     NominalConfig,
+    RobustnessConfig,
     SensingConfig,
     SimConfig,
     io,
@@ -238,6 +240,8 @@ SECTIONS = {
     "filter": FilterConfig,
     "nominal": NominalConfig,
     "sim": SimConfig,
+    "mission": MissionConfig,
+    "robustness": RobustnessConfig,
 }
 
 
@@ -251,8 +255,10 @@ def test_file_keys_are_the_fields_plus_the_declared_spellings():
             expected.extend(name for name in names if name is not None)
         assert io.SECTION_KEYS[section] == tuple(expected), section
     # The keys every earlier version of the format accepted are all still there.
-    assert io.SECTION_KEYS["vehicle"] == ("v_min", "v_max", "turn_rate_max_deg", "turn_rate_max", "climb_rate_max")
-    assert io.AIRCRAFT_KEYS == ("position", "heading_deg", "heading", "goal")
+    # (new keys come after them: autopilot_lag_s, the aircraft's waypoints, spawn_time, cooperative)
+    old_vehicle = ("v_min", "v_max", "turn_rate_max_deg", "turn_rate_max", "climb_rate_max")
+    assert io.SECTION_KEYS["vehicle"][: len(old_vehicle)] == old_vehicle
+    assert io.AIRCRAFT_KEYS[:4] == ("position", "heading_deg", "heading", "goal")
     assert io.FORMATION_KEYS == {
         "circle": ("kind", "count", "radius", "altitude", "heading_offset_deg", "heading_noise_deg", "center"),
         "random": ("kind", "count", "size", "altitude_span", "min_spacing"),
@@ -270,7 +276,8 @@ def test_to_dict_writes_exactly_the_file_keys(name):
         # one key per field: the twin of a degrees key is written only in its place
         assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])), section
     for craft in data["aircraft"]:
-        assert set(craft) <= set(io.AIRCRAFT_KEYS) and len(craft) == 3
+        # one key per field here too (heading_deg or heading, never both)
+        assert set(craft) <= set(io.AIRCRAFT_KEYS) and len(craft) == len(dataclasses.fields(AircraftConfig))
 
 
 @pytest.mark.parametrize("name", ["head-on", "circle-20", "random-100"])

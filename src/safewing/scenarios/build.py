@@ -13,23 +13,35 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
-from ..barriers import PairBarrier, SensorCompatible
+from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
 from ..filters import SafetyFilter
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario
 
-__all__ = ["build_alpha", "build_barrier", "build_controller", "build_filter", "resolve"]
+__all__ = [
+    "build_alpha",
+    "build_barrier",
+    "build_controller",
+    "build_filter",
+    "cruise_speed",
+    "resolve",
+    "robust_margin",
+]
 
 
 def resolve(scenario: Scenario) -> Scenario:
     """The same scenario with every ``"auto"`` replaced by the number it stands for.
 
-    Only ``barrier.eps`` is derived today: ``"auto"`` becomes ``recommended_eps`` of the turn
-    barrier at ``sim.dt`` and the sensing range (unlimited when the barrier is not sensor
-    compatible), and 0 for barrier kinds other than ``"turn"`` (no amplitude to smooth).
+    * ``barrier.eps = "auto"`` becomes ``recommended_eps`` of the turn barrier at ``sim.dt`` and
+      the sensing range (unlimited when the barrier is not sensor compatible), and 0 for barrier
+      kinds other than ``"turn"`` (no amplitude to smooth);
+    * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds.
+
     A resolved scenario is returned unchanged (the same object).
     """
+    if scenario.robustness.margin == "auto":
+        scenario = replace(scenario, robustness=replace(scenario.robustness, margin=robust_margin(scenario)))
     config = scenario.barrier
     if config.eps != "auto":
         return scenario
@@ -40,6 +52,30 @@ def resolve(scenario: Scenario) -> Scenario:
     return replace(scenario, barrier=replace(config, eps=recommended_eps(plain, scenario.sim.dt, sensing)))
 
 
+def robust_margin(scenario: Scenario) -> float:
+    """The margin (m added to D_s inside the barrier) that covers the scenario's declared errors.
+
+    ``m = e_p + 2 r e_th`` (docs/robustness.md), with ``r`` the evading turn radius and
+
+    * ``e_p = k sqrt(3) s_p + v_max a + v_max dt + 2 (v_max - v_min) tau``,
+    * ``e_th = k s_th + w_max a + w_max dt + 2 (2 w_max) tau``,
+
+    ``k = robustness.noise_sigmas``, ``s_p``/``s_th`` the sensor's noise, ``a = latency_s +
+    1 / update_rate_hz`` the largest age of a report, ``dt`` the held step and ``tau`` the
+    autopilot lag (counted for both aircraft of a pair).
+    """
+    limits, sensing, sim = scenario.vehicle, scenario.sensing, scenario.sim
+    k = scenario.robustness.noise_sigmas
+    age = sensing.latency_s + (0.0 if math.isinf(sensing.update_rate_hz) else 1.0 / sensing.update_rate_hz)
+    tau = limits.autopilot_lag_s
+    position = k * math.sqrt(3.0) * sensing.position_noise_m + limits.v_max * (age + sim.dt)
+    position += 2.0 * (limits.v_max - limits.v_min) * tau
+    heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau
+    speed = evading_speed(limits, scenario.barrier.margin)
+    radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
+    return position + 2.0 * radius * heading
+
+
 def build_barrier(scenario: Scenario) -> PairBarrier:
     """The pair barrier a scenario describes: its kind's barrier, wrapped into ``h~`` when asked.
 
@@ -47,6 +83,9 @@ def build_barrier(scenario: Scenario) -> PairBarrier:
     barrier's ``xi_for_range``); with an unlimited range ``h~ = h`` and the plain barrier is used.
     """
     scenario = resolve(scenario)
+    margin = float(scenario.robustness.margin)
+    if margin > 0.0:  # the barrier certifies D_s + margin; metrics keep measuring D_s
+        scenario = replace(scenario, barrier=replace(scenario.barrier, d_safe=scenario.barrier.d_safe + margin))
     barrier = BARRIERS.build(scenario.barrier.kind, scenario)
     if scenario.barrier.sensor_compatible and scenario.barrier.kind == "turn" and not scenario.sensing.unlimited:
         return SensorCompatible(barrier, sensing_range=scenario.sensing.range, beta=scenario.barrier.beta)
@@ -69,6 +108,15 @@ def build_filter(scenario: Scenario) -> SafetyFilter:
         weights=scenario.filter.weights,
         clip_nominal=scenario.filter.clip_nominal,
     )
+
+
+def cruise_speed(scenario: Scenario) -> float:
+    """The speed direct flight is timed at, m/s: the heading controller's cruise speed, or
+    ``v_max`` for the point controller (it saturates there far from the goal) and other kinds."""
+    nominal, limits = scenario.nominal, scenario.vehicle
+    if nominal.kind == "heading":
+        return nominal.speed if nominal.speed is not None else 0.5 * (limits.v_min + limits.v_max)
+    return limits.v_max
 
 
 def build_controller(scenario: Scenario):

@@ -94,6 +94,8 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("aircraft", "heading"): Spelling("heading_deg", degrees=True, radians_key="heading"),
     ("formation", "heading_offset"): Spelling("heading_offset_deg", degrees=True),
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
+    ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
+    ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
 }
 
 
@@ -352,6 +354,12 @@ def _aircraft(data: Mapping) -> tuple[AircraftConfig, ...]:
         if not isinstance(craft, Mapping):
             raise ScenarioError(f"{prefix}: expected a table with {', '.join(AIRCRAFT_KEYS)}, got {craft!r}")
         _known(craft, prefix, AIRCRAFT_KEYS)
+        goal = craft.get("goal")
+        if isinstance(goal, list) and goal and all(isinstance(item, list) for item in goal):
+            # goal = [[x, y, z], ...]: a route; its last point is the goal, the others waypoints.
+            if "waypoints" in craft:
+                raise ScenarioError(f"{prefix}.goal: expected a single point when waypoints are given, got a route")
+            craft = {**craft, "goal": goal[-1], "waypoints": goal[:-1]}
         result.append(_build(AircraftConfig, craft, "aircraft", prefix))
     return tuple(result)
 

@@ -49,7 +49,9 @@ __all__ = [
     "BarrierConfig",
     "FilterConfig",
     "FormationConfig",
+    "MissionConfig",
     "NominalConfig",
+    "RobustnessConfig",
     "RunSize",
     "Scenario",
     "SensingConfig",
@@ -78,6 +80,8 @@ MAX_STEPS = 10**8
 MAX_AIRCRAFT = 2**15 - 1
 #: Largest seed (numpy's generators take any int; run folders store it as int64).
 SEED_MAX = 2**63 - 1
+#: Largest time key other than the duration (latency, burst, spawn time, windows), s.
+DURATION_MAX = 1e9
 #: Largest heading noise, rad (a std-dev beyond one full turn adds no randomness).
 HEADING_NOISE_MAX = 2.0 * math.pi
 
@@ -110,9 +114,9 @@ def at_most(key: str, number: float, high: float, unit: str = "") -> float:
     return _validate.at_most(key, number, high, unit, ScenarioError)
 
 
-def length(key: str, value: Any) -> float:
-    """``value`` as a float in ``(0, LENGTH_MAX]`` metres."""
-    return at_most(key, positive(key, value), LENGTH_MAX, "m")
+def length(key: str, value: Any, allow_zero: bool = False) -> float:
+    """``value`` as a float in ``(0, LENGTH_MAX]`` metres (``[0, LENGTH_MAX]`` with ``allow_zero``)."""
+    return at_most(key, (nonnegative if allow_zero else positive)(key, value), LENGTH_MAX, "m")
 
 
 def coordinate(key: str, value: Any) -> float:
@@ -283,15 +287,73 @@ class SensingConfig:
 
     ``range``: a vehicle knows another's state when their 3-D distance is ``<= range``, m;
     in ``(0, 1e7]``, or ``math.inf`` for unlimited sensing (``"inf"`` in files).
+
+    The other keys make the sensor a real one (:mod:`safewing.sensors`; all off by default,
+    docs/robustness.md): ``position_noise_m`` (std-dev per axis, m), ``heading_noise`` (std-dev,
+    rad; ``heading_noise_deg`` in files), ``dropout`` (probability of a missed report per step,
+    in [0, 1)), ``burst_s`` (mean length of a run of missed reports, s; 0: independent misses),
+    ``falloff_m`` and ``edge_probability`` (detection probability falls linearly from 1 at
+    ``range - falloff_m`` to ``edge_probability`` at ``range``), ``latency_s`` (age of every
+    report, s), ``update_rate_hz`` (reports per second, held in between; ``"inf"``: every step).
     """
 
     range: float = math.inf
+    position_noise_m: float = 0.0
+    heading_noise: float = 0.0
+    dropout: float = 0.0
+    burst_s: float = 0.0
+    falloff_m: float = 0.0
+    edge_probability: float = 1.0
+    latency_s: float = 0.0
+    update_rate_hz: float = math.inf
 
     def __post_init__(self) -> None:
         value = positive_or_inf("sensing.range", self.range)
         if LENGTH_MAX < value < math.inf:
             raise ScenarioError(f'sensing.range: expected a number <= {LENGTH_MAX:g} m or "inf", got {self.range!r}')
         _set(self, "range", value)
+        _set(self, "position_noise_m", length("sensing.position_noise_m", self.position_noise_m, allow_zero=True))
+        _set(
+            self,
+            "heading_noise",
+            interval("sensing.heading_noise", self.heading_noise, 0.0, math.pi, closed_low=True, closed_high=True),
+        )
+        _set(self, "dropout", interval("sensing.dropout", self.dropout, 0.0, 1.0, closed_low=True, closed_high=False))
+        _set(
+            self, "burst_s", at_most("sensing.burst_s", nonnegative("sensing.burst_s", self.burst_s), DURATION_MAX, "s")
+        )
+        _set(self, "falloff_m", length("sensing.falloff_m", self.falloff_m, allow_zero=True))
+        _set(
+            self,
+            "edge_probability",
+            interval("sensing.edge_probability", self.edge_probability, 0.0, 1.0, closed_low=True, closed_high=True),
+        )
+        _set(
+            self,
+            "latency_s",
+            at_most("sensing.latency_s", nonnegative("sensing.latency_s", self.latency_s), DURATION_MAX, "s"),
+        )
+        _set(self, "update_rate_hz", positive_or_inf("sensing.update_rate_hz", self.update_rate_hz))
+
+    def model(self, dt: float):
+        """The :class:`safewing.sensors.SensorModel` of this section for a step of ``dt`` s.
+
+        Times become steps: ``latency_steps = round(latency_s / dt)``, ``update_steps =
+        max(1, round(1 / (update_rate_hz dt)))``, ``burst_steps = max(1, burst_s / dt)``.
+        """
+        from ..sensors import SensorModel
+
+        updates = 1 if math.isinf(self.update_rate_hz) else max(1, int(round(1.0 / (self.update_rate_hz * dt))))
+        return SensorModel(
+            position_noise_m=self.position_noise_m,
+            heading_noise=self.heading_noise,
+            dropout=self.dropout,
+            burst_steps=max(1.0, self.burst_s / dt),
+            falloff_m=self.falloff_m,
+            edge_probability=self.edge_probability,
+            latency_steps=int(round(self.latency_s / dt)),
+            update_steps=updates,
+        )
 
     @property
     def unlimited(self) -> bool:
@@ -398,17 +460,104 @@ class AircraftConfig:
     """One aircraft: initial position (m), heading (rad, from +x toward +y) and goal (m).
 
     Coordinates within ``+-1e7`` m. Files spell the heading ``heading_deg`` (degrees) or
-    ``heading`` (radians).
+    ``heading`` (radians). ``waypoints`` are flown, in order, before ``goal`` (a file may also
+    give ``goal`` as a list of points: the last is the goal); ``spawn_time`` (s) is when the
+    aircraft wants to enter the airspace (it enters only where that is safe, see
+    :mod:`safewing.missions`); ``cooperative = false`` makes it fly its nominal command and
+    ignore the others (docs/robustness.md).
     """
 
     position: tuple[float, float, float]
     heading: float
     goal: tuple[float, float, float]
+    waypoints: tuple[tuple[float, float, float], ...] = ()
+    spawn_time: float = 0.0
+    cooperative: bool = True
 
     def __post_init__(self) -> None:
         _set(self, "position", point("aircraft.position", self.position, 3))
         _set(self, "heading", real("aircraft.heading", self.heading))
         _set(self, "goal", point("aircraft.goal", self.goal, 3))
+        if isinstance(self.waypoints, (str, bytes)) or not isinstance(self.waypoints, (Sequence, np.ndarray)):
+            raise ScenarioError(f"aircraft.waypoints: expected a list of [x, y, z] points, got {_show(self.waypoints)}")
+        _set(self, "waypoints", tuple(point(f"aircraft.waypoints[{k}]", w, 3) for k, w in enumerate(self.waypoints)))
+        _set(
+            self,
+            "spawn_time",
+            at_most("aircraft.spawn_time", nonnegative("aircraft.spawn_time", self.spawn_time), DURATION_MAX, "s"),
+        )
+        _set(self, "cooperative", flag("aircraft.cooperative", self.cooperative))
+
+    @property
+    def route(self) -> tuple[tuple[float, float, float], ...]:
+        """The waypoints then the goal: everything this aircraft flies to, in order."""
+        return (*self.waypoints, self.goal)
+
+
+ON_ARRIVAL = ("loiter", "remove", "next")
+
+
+@dataclass(frozen=True)
+class MissionConfig:
+    """What aircraft do at their goals, and when one counts as stuck (file section ``[mission]``).
+
+    Parameters
+    ----------
+    arrival_radius : float
+        An aircraft reaches a waypoint within this 3-D distance, m (default 50).
+    on_arrival : {"loiter", "remove", "next"}
+        At the final waypoint: keep flying to it (``"loiter"``, the paper's behaviour), leave the
+        airspace (``"remove"``: no longer sensed or measured) or fly on to the first waypoint
+        again (``"next"``, a patrol).
+    stuck_window_s, stuck_progress_m : float
+        An aircraft that has not arrived and comes less than ``stuck_progress_m`` closer to its
+        waypoint over ``stuck_window_s`` counts as stuck (defaults 60 s, 50 m: direct flight
+        covers 900 m or more in 60 s).
+    """
+
+    arrival_radius: float = 50.0
+    on_arrival: str = "loiter"
+    stuck_window_s: float = 60.0
+    stuck_progress_m: float = 50.0
+
+    def __post_init__(self) -> None:
+        _set(self, "arrival_radius", length("mission.arrival_radius", self.arrival_radius))
+        _set(self, "on_arrival", choice("mission.on_arrival", self.on_arrival, ON_ARRIVAL))
+        _set(
+            self,
+            "stuck_window_s",
+            at_most(
+                "mission.stuck_window_s", positive("mission.stuck_window_s", self.stuck_window_s), DURATION_MAX, "s"
+            ),
+        )
+        _set(self, "stuck_progress_m", length("mission.stuck_progress_m", self.stuck_progress_m, allow_zero=True))
+
+
+@dataclass(frozen=True)
+class RobustnessConfig:
+    """A margin against the departures of real sensors and aircraft (file section ``[robustness]``).
+
+    ``margin``: metres added to ``barrier.d_safe`` inside the barrier (the metrics keep
+    ``d_safe``): 0 (default, the paper's barrier), a number, or ``"auto"``: the sum of the
+    declared bounds' effects derived in docs/robustness.md (position and heading noise at
+    ``noise_sigmas`` standard deviations, report age ``latency_s + 1 / update_rate_hz``, the
+    held step ``dt`` and the autopilot lag), resolved into a number by
+    :func:`safewing.scenarios.build.resolve`.
+    """
+
+    margin: float | str = 0.0
+    noise_sigmas: float = 3.0
+
+    def __post_init__(self) -> None:
+        if self.margin != "auto":
+            if isinstance(self.margin, str):
+                raise ScenarioError(f'robustness.margin: expected a number >= 0 (m) or "auto", got {self.margin!r}')
+            _set(self, "margin", length("robustness.margin", self.margin, allow_zero=True))
+        _set(
+            self,
+            "noise_sigmas",
+            at_most("robustness.noise_sigmas", positive("robustness.noise_sigmas", self.noise_sigmas), 100.0),
+        )
 
 
 @dataclass(frozen=True)
@@ -495,6 +644,9 @@ class Scenario:
     formation : FormationConfig or None
         The generator the aircraft came from, if any. Provenance only: it takes no part in
         equality (the expanded ``aircraft`` are the scenario).
+    mission, robustness
+        Arrival and liveness settings (:class:`MissionConfig`) and the safety margin
+        (:class:`RobustnessConfig`); defaults keep the paper's behaviour.
     """
 
     name: str
@@ -507,6 +659,8 @@ class Scenario:
     sim: SimConfig
     aircraft: tuple[AircraftConfig, ...]
     formation: FormationConfig | None = field(default=None, compare=False)
+    mission: MissionConfig = field(default_factory=MissionConfig)
+    robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
