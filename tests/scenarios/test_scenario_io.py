@@ -189,7 +189,19 @@ def test_round_trip_exact_for_awkward_values(tmp_path):
 def test_to_toml_is_resolved_and_commented():
     text = to_toml(load_scenario("circle-20"))
     data = tomllib.loads(text)
-    assert set(data) == {"name", "vehicle", "barrier", "alpha", "sensing", "filter", "nominal", "sim", "mission", "robustness", "aircraft"}
+    assert set(data) == {
+        "name",
+        "vehicle",
+        "barrier",
+        "alpha",
+        "sensing",
+        "filter",
+        "nominal",
+        "sim",
+        "mission",
+        "robustness",
+        "aircraft",
+    }
     assert len(data["aircraft"]) == 20
     assert data["nominal"]["speed"] == "auto"
     assert data["barrier"]["straight_speed_offset"] == 0.01
