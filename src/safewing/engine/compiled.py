@@ -1,0 +1,243 @@
+"""The stateful shell around the compiled step kernel (:mod:`safewing.engine.kernel`).
+
+:class:`CompiledEngine` is built from a :class:`~safewing.filters.SafetyFilter` and computes,
+in one compiled call, what ``filt(states, u_hat)`` followed by ``dynamics.step(states, u, dt)``
+computes, for one fleet or for many independent worlds packed together. It keeps scratch
+buffers between calls (they grow when a step needs more); every call is still a pure function
+of its arguments.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate
+from ..alpha import Cubic, Linear
+from ..barriers.sensor_compatible import SensorCompatible
+from ..barriers.turn import TurnBarrier
+from ..errors import ParameterError
+from ..filters.safety_filter import SafetyFilter
+from . import kernel
+
+SUPPORTED = (
+    "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
+    "alpha sw.Linear or sw.Cubic, any weights and clip_nominal"
+)
+
+
+@dataclass(frozen=True)
+class EngineStep:
+    """What one :meth:`CompiledEngine.step` returns (W worlds, P sensed pairs).
+
+    Attributes
+    ----------
+    next_states : ndarray (N, 4)
+        States after ``dt``, ``[px, py, theta, pz]`` (m, m, rad, m).
+    u : ndarray (N, 3)
+        Safe commands ``[v, omega, zeta]`` that were applied.
+    status : ndarray (N,) int8
+        Codes of :data:`safewing.filters.STATUS_NAMES`.
+    neighbours : ndarray (N,) int64
+        How many aircraft each one senses.
+    pairs : ndarray (P, 2) int64
+        Sensed pairs ``(i, j)``, ``i < j``, lexicographically sorted (as the reference filter).
+    h : ndarray (P,)
+        Barrier value of every sensed pair, m.
+    min_barrier : ndarray (W,)
+        Smallest barrier value of each world (inf when it senses no pair), m.
+    min_separation : ndarray (W,)
+        Smallest 3-D distance between two aircraft of each world at ``states`` (inf for a world
+        of fewer than two aircraft), m.
+    close_pairs : ndarray (C, 2) int64
+        Pairs closer than the engine's ``close_distance`` at ``states``, lexicographically sorted.
+    """
+
+    next_states: np.ndarray
+    u: np.ndarray
+    status: np.ndarray
+    neighbours: np.ndarray
+    pairs: np.ndarray
+    h: np.ndarray
+    min_barrier: np.ndarray
+    min_separation: np.ndarray
+    close_pairs: np.ndarray
+
+
+class CompiledEngine:
+    """One compiled call per step for the decentralised filter with the turn barrier.
+
+    Build it with :meth:`from_filter`. Supported: the decentralised :class:`SafetyFilter` with
+    ``TurnBarrier`` (any finite or unlimited sensing range) or ``SensorCompatible(TurnBarrier)``,
+    ``alpha`` :class:`~safewing.alpha.Linear` or :class:`~safewing.alpha.Cubic`, both
+    ``weights`` and both ``clip_nominal``. Anything else raises :class:`ParameterError`.
+
+    Parameters
+    ----------
+    filt : SafetyFilter
+    close_distance : float, optional
+        Pairs strictly closer than this are listed in :attr:`EngineStep.close_pairs`, m.
+        Default: the barrier's ``d_safe`` (the pairs ``sensing.nearest_distance`` reports).
+
+    Examples
+    --------
+    >>> import math, numpy as np, safewing as sw
+    >>> from safewing.engine import CompiledEngine
+    >>> limits = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
+    >>> safe = sw.SensorCompatible(sw.TurnBarrier(limits), sensing_range=350.0)
+    >>> filt = sw.SafetyFilter(safe, alpha=sw.Cubic(0.1), limits=limits)
+    >>> engine = CompiledEngine.from_filter(filt)
+    >>> states = np.array([[-25.0, 0.0, 0.0, 0.0], [25.0, 0.0, math.pi, 0.0]])
+    >>> out = engine.step(states, np.array([[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]]), 0.005)
+    >>> out.status.tolist(), out.pairs.tolist(), out.min_separation.tolist()
+    ([1, 1], [[0, 1]], [50.0])
+    """
+
+    def __init__(self, filt: SafetyFilter, close_distance: float | None = None):
+        _check_supported(filt)
+        barrier = filt.barrier
+        compatible = isinstance(barrier, SensorCompatible)
+        turn: TurnBarrier = barrier.barrier if compatible else barrier
+        self.filter = filt
+        self.close_distance = (
+            turn.d_safe if close_distance is None else _validate.positive("close_distance", close_distance)
+        )
+        limits = filt.limits
+        self._lower = np.ascontiguousarray(limits.lower, dtype=np.float64)
+        self._upper = np.ascontiguousarray(limits.upper, dtype=np.float64)
+        self._settings = (
+            float(filt.sensing_range),
+            # nearest_distance lists pairs within close_distance * (1 - 1e-12).
+            float(self.close_distance * (1.0 - 1e-12)),
+            float(turn.radius),
+            float(turn.sigma),
+            float(turn.delta),
+            float(turn.eps),
+            float(turn.d_safe),
+            compatible,
+            float(barrier.xi) if compatible else 0.0,
+            float(barrier.beta) if compatible else 0.0,
+            isinstance(filt.alpha, Cubic),
+            float(filt.alpha.gain),
+            float(turn.speed),
+            float(turn.turn_rate),
+        )
+        self._flags = (filt.weights == "range", bool(filt.clip_nominal))
+        self._neighbours = np.empty(0, dtype=np.int64)
+        self._rows_a = np.empty((0, 3))
+        self._rows_b = np.empty(0)
+        self._qp_a = np.empty((0, 3))
+        self._close = np.empty((16, 2), dtype=np.int64)
+
+    @classmethod
+    def from_filter(cls, filt: SafetyFilter, close_distance: float | None = None) -> CompiledEngine:
+        """The engine that reproduces ``filt`` (see the class docstring for what is supported)."""
+        return cls(filt, close_distance=close_distance)
+
+    def __repr__(self) -> str:
+        return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r})"
+
+    def _grow(self, rows: int) -> None:
+        size = max(rows, 16)
+        self._neighbours = np.empty(size, dtype=np.int64)
+        self._rows_a = np.empty((size, 3))
+        self._rows_b = np.empty(size)
+        self._qp_a = np.empty((size, 3))
+
+    def step(self, states, u_hat, dt: float, world=None, n_worlds: int | None = None) -> EngineStep:
+        """Filter the nominal commands and integrate one step.
+
+        Parameters
+        ----------
+        states : array_like (N, 4)
+        u_hat : array_like (N, 3)
+            Nominal commands (any values; the QP's box clips them).
+        dt : float
+            Step, s.
+        world : array_like (N,) of int, optional
+            World of each aircraft, in ``[0, n_worlds)``; aircraft of different worlds never
+            sense each other. Default: one world.
+        n_worlds : int, optional
+            Default: ``max(world) + 1``.
+
+        Raises
+        ------
+        ParameterError
+            Bad shapes or values; or (as the reference filter) an aircraft whose evading
+            manoeuvre differs between its pairs (``sigma != 1`` with an aircraft that is the
+            lower id of one pair and the higher of another).
+        """
+        states = np.ascontiguousarray(_validate.state_array("states", states, 4))
+        u_hat = np.ascontiguousarray(_validate.state_array("u_hat", u_hat, 3))
+        if states.ndim != 2 or u_hat.shape != (states.shape[0], 3):
+            raise ParameterError(
+                f"states, u_hat: expected shapes (N, 4) and (N, 3), got {states.shape} and {u_hat.shape}"
+            )
+        dt = _validate.positive("dt", dt)
+        world, n_worlds = _worlds(world, n_worlds, states.shape[0])
+        count = states.shape[0]
+        if self._neighbours.shape[0] < 8 * count:
+            self._grow(8 * count)
+        while True:
+            code, needed, *rest = kernel.advance(
+                states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
+                self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
+            )  # fmt: skip
+            if code == kernel.NEIGHBOUR_OVERFLOW:
+                self._grow(int(needed * 1.5))
+            elif code == kernel.CLOSE_OVERFLOW:
+                self._close = np.empty((int(needed * 2), 2), dtype=np.int64)
+            else:
+                break
+        next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close = rest
+        if code == kernel.GAMMA_MISMATCH:
+            raise ParameterError(
+                f"barrier: the evading manoeuvre of aircraft {needed} differs between its pairs; the "
+                f"fleet filters need one shared manoeuvre per aircraft (turn barrier: sigma = 1; "
+                f"straight barrier: fleet_speeds)"
+            )
+        close = self._close[:n_close].copy()
+        if n_close > 1:
+            close = close[np.lexsort((close[:, 1], close[:, 0]))]
+        return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close)
+
+
+def _check_supported(filt) -> None:
+    if not isinstance(filt, SafetyFilter):
+        raise ParameterError(f"filter: expected {SUPPORTED}; got {type(filt).__name__}")
+    if filt.mode != "decentralized":
+        raise ParameterError(f"filter.mode: expected 'decentralized' (supported: {SUPPORTED}), got {filt.mode!r}")
+    barrier = filt.barrier
+    inner = barrier.barrier if type(barrier) is SensorCompatible else barrier
+    if type(inner) is not TurnBarrier:
+        raise ParameterError(
+            f"filter.barrier: expected TurnBarrier or SensorCompatible(TurnBarrier) (supported: {SUPPORTED}), "
+            f"got {barrier!r}"
+        )
+    if type(filt.alpha) not in (Linear, Cubic):
+        raise ParameterError(
+            f"filter.alpha: expected sw.Linear or sw.Cubic (supported: {SUPPORTED}), got {filt.alpha!r}"
+        )
+
+
+def _worlds(world, n_worlds, count: int) -> tuple[np.ndarray, int]:
+    if world is None:
+        world = np.zeros(count, dtype=np.int64)
+        if n_worlds is None:
+            n_worlds = 1
+    else:
+        world = np.asarray(world)
+        if world.shape != (count,) or not (np.issubdtype(world.dtype, np.integer) or world.size == 0):
+            raise ParameterError(
+                f"world: expected an integer array of shape ({count},), got {world.dtype} {world.shape}"
+            )
+        world = np.ascontiguousarray(world, dtype=np.int64)
+        if n_worlds is None:
+            n_worlds = int(world.max()) + 1 if count else 1
+    if isinstance(n_worlds, bool) or not isinstance(n_worlds, (int, np.integer)) or n_worlds < 1:
+        raise ParameterError(f"n_worlds: expected an integer >= 1, got {n_worlds!r}")
+    n_worlds = int(n_worlds)
+    if count and (world.min() < 0 or world.max() >= n_worlds):
+        raise ParameterError(f"world: expected values in [0, {n_worlds}), got {int(world.min())}..{int(world.max())}")
+    return world, n_worlds

@@ -1,0 +1,572 @@
+r"""The compiled step: one numba call advances every aircraft of every world by one step.
+
+The kernel reproduces, operation for operation, the reference pipeline of
+:class:`safewing.filters.SafetyFilter` (decentralised mode) followed by
+:func:`safewing.dynamics.step`:
+
+1. nominal commands clipped into the box when ``clip_nominal``;
+2. sensing: every pair of the same world with 3-D distance ``<= R`` (a cell list of cells at
+   least ``R`` wide, built per world, so the search stays linear at fixed density; every pair
+   of the world when ``R`` is infinite);
+3. per sensed pair ``(i, j)``, ``i < j``, in lexicographic order: ``h_turn`` (with ``eps``,
+   ``sigma``, ``margin``, ``direction``) and its gradient in closed form
+   (:mod:`safewing.barriers.turn`), the band ``psi`` of h~ when sensor compatible
+   (:mod:`safewing.barriers.sensor_compatible`), the Lie derivatives ``a_ij``, ``a_ji``,
+   ``alpha(h)`` and the two split rows ``a . u >= a . gamma - s / 2``
+   (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order;
+4. the batched QP through :func:`safewing.filters.qp._solve_batch_kernel` (scaled inputs for
+   ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` and the row check
+   at ``gamma`` (tolerance 1e-7);
+5. exact zero-order-hold integration;
+6. metrics: the smallest 3-D distance of every world (exact: from the pairs the cell list
+   finds, and, for a world where no pair is within reach, by brute force or a ring search of
+   the same grid), the smallest barrier value of every world, and the pairs closer than a
+   given distance.
+
+Aircraft of different worlds never sense each other. Everything is a pure function of the
+inputs; scratch buffers are passed in and may be too small, in which case the kernel reports
+the size it needs and writes nothing meaningful (the caller grows them and calls again).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from ..filters.qp import INFEASIBLE as QP_INFEASIBLE
+from ..filters.qp import MAXITER as QP_MAXITER
+from ..filters.qp import UNCONSTRAINED as QP_UNCONSTRAINED
+from ..filters.qp import _solve_batch_kernel
+
+UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = 0, 1, 2, 3
+
+#: Kernel return codes.
+OK = 0
+NEIGHBOUR_OVERFLOW = 1
+CLOSE_OVERFLOW = 2
+GAMMA_MISMATCH = 3
+
+_TINY = 1e-12  # as barriers/turn.py
+_GAP_FLOOR = 1e-6  # as barriers/turn.py
+_ROW_TOL = 1e-7  # as filters/safety_filter.py
+_QP_TOL = 1e-9  # solve_batch's default
+_CELL_SLACK = 1.0 + 1e-9  # cells a hair wider than the reach: a pair within reach is never two cells apart
+_BRUTE_FORCE = 64  # worlds up to this size get the brute-force nearest distance
+_SINC_EPS = np.finfo(np.float64).eps  # np.sinc's guard at 0
+
+
+@numba.njit(cache=True)
+def _world_members(world, n_worlds, world_start, world_members):
+    """Counting sort of the aircraft by world (stable: ascending ids inside a world)."""
+    count = world.shape[0]
+    for w in range(n_worlds + 1):
+        world_start[w] = 0
+    for i in range(count):
+        world_start[world[i] + 1] += 1
+    for w in range(n_worlds):
+        world_start[w + 1] += world_start[w]
+    fill = world_start[:n_worlds].copy()
+    for i in range(count):
+        w = world[i]
+        world_members[fill[w]] = i
+        fill[w] += 1
+
+
+@numba.njit(cache=True)
+def _build_grid(states, world_start, world_members, reach, cell_size, dims, origin, cell_offset, cell_of):
+    """Per-world grids of cells at least ``reach`` wide; returns the total number of cells.
+
+    A world's cells grow (by 1.25x steps) until it has at most ``2 n_w + 27`` of them, so a
+    sparse world never costs more cells than aircraft.
+    """
+    n_worlds = world_start.shape[0] - 1
+    cell_offset[0] = 0
+    for w in range(n_worlds):
+        begin = world_start[w]
+        end = world_start[w + 1]
+        low = np.full(3, np.inf)
+        high = np.full(3, -np.inf)
+        for m in range(begin, end):
+            i = world_members[m]
+            for d in range(3):
+                value = states[i, 0] if d == 0 else (states[i, 1] if d == 1 else states[i, 3])
+                if value < low[d]:
+                    low[d] = value
+                if value > high[d]:
+                    high[d] = value
+        if end == begin:
+            for d in range(3):
+                low[d] = 0.0
+                high[d] = 0.0
+        size = reach * _CELL_SLACK
+        cap = 2.0 * (end - begin) + 27.0
+        while True:
+            total = 1.0
+            for d in range(3):
+                total *= math.floor((high[d] - low[d]) / size) + 1.0
+            if total <= cap:
+                break
+            size *= 1.25
+        cell_size[w] = size
+        for d in range(3):
+            origin[w, d] = low[d]
+            dims[w, d] = int(math.floor((high[d] - low[d]) / size)) + 1
+        cell_offset[w + 1] = cell_offset[w] + dims[w, 0] * dims[w, 1] * dims[w, 2]
+        for m in range(begin, end):
+            i = world_members[m]
+            cx = min(int(math.floor((states[i, 0] - low[0]) / size)), dims[w, 0] - 1)
+            cy = min(int(math.floor((states[i, 1] - low[1]) / size)), dims[w, 1] - 1)
+            cz = min(int(math.floor((states[i, 3] - low[2]) / size)), dims[w, 2] - 1)
+            cell_of[i, 0] = cx
+            cell_of[i, 1] = cy
+            cell_of[i, 2] = cz
+    return cell_offset[n_worlds]
+
+
+@numba.njit(cache=True)
+def _cell_index(w, cx, cy, cz, dims, cell_offset):
+    return cell_offset[w] + (cx * dims[w, 1] + cy) * dims[w, 2] + cz
+
+
+@numba.njit(cache=True)
+def _distance2(states, i, j):
+    dx = states[i, 0] - states[j, 0]
+    dy = states[i, 1] - states[j, 1]
+    dz = states[i, 3] - states[j, 3]
+    return dx * dx + dy * dy + dz * dz
+
+
+@numba.njit(cache=True)
+def _nearest_ring(states, w, world_start, world_members, cell_size, dims, cell_offset, cell_of, cell_start, members):
+    """Smallest squared distance of world ``w`` by a ring search of its grid (exact)."""
+    best = np.inf
+    size = cell_size[w]
+    extent = max(dims[w, 0], max(dims[w, 1], dims[w, 2]))
+    for m in range(world_start[w], world_start[w + 1]):
+        i = world_members[m]
+        cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
+        for k in range(extent + 1):
+            if k >= 1 and ((k - 1) * size) ** 2 >= best:
+                break
+            for ax in range(max(cx - k, 0), min(cx + k, dims[w, 0] - 1) + 1):
+                for ay in range(max(cy - k, 0), min(cy + k, dims[w, 1] - 1) + 1):
+                    for az in range(max(cz - k, 0), min(cz + k, dims[w, 2] - 1) + 1):
+                        if max(abs(ax - cx), max(abs(ay - cy), abs(az - cz))) != k:
+                            continue
+                        c = _cell_index(w, ax, ay, az, dims, cell_offset)
+                        for idx in range(cell_start[c], cell_start[c + 1]):
+                            j = members[idx]
+                            if j != i:
+                                d2 = _distance2(states, i, j)
+                                if d2 < best:
+                                    best = d2
+    return best
+
+
+@numba.njit(cache=True)
+def _turn_pair(x1, x2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out):
+    """h~ (or h_turn) of one pair and its Lie derivatives; the operations of barriers/turn.py.
+
+    Writes ``out[0:3] = a_ij``, ``out[3:6] = a_ji`` and returns ``h``.
+    """
+    s1 = math.sin(x1[2])
+    c1 = math.cos(x1[2])
+    s2 = math.sin(x2[2])
+    c2 = math.cos(x2[2])
+    sr = sigma * r
+    db = (x1[0] - sr * s1) - (x2[0] - r * s2)
+    dc = (x1[1] + sr * c1) - (x2[1] + r * c2)
+    dz = x1[3] - x2[3]
+    dtheta = x1[2] - x2[2]
+    p = sigma * s1 - s2
+    q = c2 - sigma * c1
+    r2 = r**2
+    two_r = 2.0 * r
+    big_a = db * db + dc * dc + dz * dz + (1.0 + sigma**2) * r2 - 2.0 * sigma * r2 * math.cos(dtheta) - 2.0 * delta
+    big_x = two_r * (db * p + dc * q) + delta * (s1 - c1)
+    big_y = two_r * (db * q - dc * p) - delta * (s1 + c1)
+    amplitude = math.sqrt(big_x * big_x + big_y * big_y + eps**2)
+    gap = big_a - amplitude
+    h = math.sqrt(max(gap, 0.0)) - d_safe
+
+    db_t1 = -sigma * r * c1
+    db_t2 = r * c2
+    dc_t1 = -sigma * r * s1
+    dc_t2 = r * s2
+    p_t1 = sigma * c1
+    p_t2 = -c2
+    q_t1 = sigma * s1
+    q_t2 = -s2
+    sin_dtheta = 2.0 * sigma * r2 * math.sin(dtheta)
+
+    safe_amplitude = max(amplitude, _TINY)
+    root = 2.0 * math.sqrt(max(gap, _GAP_FLOOR))
+    # Position components of vehicle 1 (vehicle 2's are their negatives, built the same way).
+    two = 2.0
+    ga0 = two * db
+    ga1 = two * dc
+    ga3 = two * dz
+    gx0 = two_r * p
+    gx1 = two_r * q
+    gy0 = two_r * q
+    gy1 = -2.0 * r * p
+    m_two = -1.0 * 2.0
+    m_two_r = m_two * r
+    ha0 = m_two * db
+    ha1 = m_two * dc
+    ha3 = m_two * dz
+    hx0 = m_two_r * p
+    hx1 = m_two_r * q
+    hy0 = m_two_r * q
+    hy1 = (1.0 * 2.0) * r * p
+    ga2 = 2.0 * db * db_t1 + 2.0 * dc * dc_t1 + sin_dtheta
+    ga6 = 2.0 * db * db_t2 + 2.0 * dc * dc_t2 - sin_dtheta
+    gx2 = two_r * (db_t1 * p + db * p_t1 + dc_t1 * q + dc * q_t1) + delta * (c1 + s1)
+    gx6 = two_r * (db_t2 * p + db * p_t2 + dc_t2 * q + dc * q_t2)
+    gy2 = two_r * (db_t1 * q + db * q_t1 - dc_t1 * p - dc * p_t1) - delta * (c1 - s1)
+    gy6 = two_r * (db_t2 * q + db * q_t2 - dc_t2 * p - dc * p_t2)
+
+    g0 = (ga0 - (big_x * gx0 + big_y * gy0) / safe_amplitude) / root
+    g1 = (ga1 - (big_x * gx1 + big_y * gy1) / safe_amplitude) / root
+    g2 = (ga2 - (big_x * gx2 + big_y * gy2) / safe_amplitude) / root
+    g3 = (ga3 - (big_x * 0.0 + big_y * 0.0) / safe_amplitude) / root
+    g4 = (ha0 - (big_x * hx0 + big_y * hy0) / safe_amplitude) / root
+    g5 = (ha1 - (big_x * hx1 + big_y * hy1) / safe_amplitude) / root
+    g6 = (ga6 - (big_x * gx6 + big_y * gy6) / safe_amplitude) / root
+    g7 = (ha3 - (big_x * 0.0 + big_y * 0.0) / safe_amplitude) / root
+
+    if compatible:
+        if h <= beta * xi:
+            slope = 1.0
+        elif h >= xi:
+            slope = 0.0
+            h = 0.5 * (1.0 + beta) * xi
+        else:
+            slope = (xi - h) / ((1.0 - beta) * xi)
+            h = 0.5 * (1.0 + beta) * xi - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)
+        g0 *= slope
+        g1 *= slope
+        g2 *= slope
+        g3 *= slope
+        g4 *= slope
+        g5 *= slope
+        g6 *= slope
+        g7 *= slope
+    out[0] = g0 * c1 + g1 * s1
+    out[1] = g2
+    out[2] = g3
+    out[3] = g4 * c2 + g5 * s2
+    out[4] = g6
+    out[5] = g7
+    return h
+
+
+@numba.njit(cache=True)
+def _insertion_sort(values, begin, end):
+    for a in range(begin + 1, end):
+        key = values[a]
+        b = a - 1
+        while b >= begin and values[b] > key:
+            values[b + 1] = values[b]
+            b -= 1
+        values[b + 1] = key
+
+
+@numba.njit(cache=True)
+def advance(
+    states, u_hat, dt, world, n_worlds,
+    sensing_range, close_distance,
+    r, sigma, delta, eps, d_safe, compatible, xi, beta,
+    cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal,
+    neighbours, rows_a, rows_b, qp_a, close_buffer,
+):  # fmt: skip
+    """Advance every aircraft one step (see the module docstring).
+
+    Parameters
+    ----------
+    states : ndarray (N, 4) float64
+    u_hat : ndarray (N, 3) float64
+    dt : float, s
+    world : ndarray (N,) int64, values in ``[0, n_worlds)``
+    n_worlds : int
+    sensing_range : float, m (``inf``: every pair of a world)
+    close_distance : float, m; pairs with a distance ``<= close_distance`` are listed
+    r, sigma, delta, eps, d_safe : float
+        The turn barrier: signed radius (m), speed ratio, delta (m^2), eps (m^2), D_s (m).
+    compatible : bool; xi, beta : float
+        The h~ band (ignored when not compatible).
+    cubic : bool; gain : float
+        ``alpha(h) = gain h^3`` or ``gain h``.
+    speed, turn_rate : float
+        The evading manoeuvre of vehicle 2 (vehicle 1 flies ``sigma speed``).
+    lo, hi : ndarray (3,)
+        The actuator box.
+    scaled : bool
+        ``weights = "range"`` (the QP in units of the box's span).
+    clip_nominal : bool
+    neighbours : ndarray (K,) int64; rows_a, qp_a : ndarray (K, 3); rows_b : ndarray (K,)
+        Scratch for the neighbour lists and the rows (K >= 2P needed).
+    close_buffer : ndarray (C, 2) int64
+        Scratch for the close pairs.
+
+    Returns
+    -------
+    code : int
+        :data:`OK`, :data:`NEIGHBOUR_OVERFLOW` / :data:`CLOSE_OVERFLOW` (``needed`` is the size
+        required) or :data:`GAMMA_MISMATCH` (``needed`` is the aircraft whose manoeuvre differs
+        between its pairs, as the reference filter reports it).
+    needed : int
+    next_states : (N, 4); u : (N, 3); status : (N,) int8; degree : (N,) int64
+    pairs : (P, 2) int64; h : (P,)
+    min_barrier, min_separation : (n_worlds,)
+    n_close : int (the first ``n_close`` rows of ``close_buffer``, unordered)
+    """
+    count = states.shape[0]
+    next_states = np.empty((count, 4))
+    u = np.empty((count, 3))
+    status = np.zeros(count, dtype=np.int8)
+    degree = np.zeros(count, dtype=np.int64)
+    min_barrier = np.full(n_worlds, np.inf)
+    best = np.full(n_worlds, np.inf)
+    empty_pairs = np.empty((0, 2), dtype=np.int64)
+    empty_h = np.empty(0)
+
+    # Nominal commands (the reference clips before anything else).
+    nominal = np.empty((count, 3))
+    for i in range(count):
+        for k in range(3):
+            value = u_hat[i, k]
+            if clip_nominal:
+                value = min(max(value, lo[k]), hi[k])
+            nominal[i, k] = value
+
+    # ---- sensing -----------------------------------------------------------------------
+    world_start = np.empty(n_worlds + 1, dtype=np.int64)
+    world_members = np.empty(count, dtype=np.int64)
+    _world_members(world, n_worlds, world_start, world_members)
+    unlimited = not math.isfinite(sensing_range)
+    range2 = sensing_range * sensing_range
+    close2 = close_distance * close_distance
+    reach = max(sensing_range, close_distance)
+    capacity = neighbours.shape[0]
+    close_capacity = close_buffer.shape[0]
+    row_start = np.empty(count + 1, dtype=np.int64)
+    cursor = 0
+    n_close = 0
+    cell_size = np.empty(n_worlds)
+    dims = np.ones((n_worlds, 3), dtype=np.int64)
+    origin = np.zeros((n_worlds, 3))
+    cell_offset = np.zeros(n_worlds + 1, dtype=np.int64)
+    cell_of = np.zeros((count, 3), dtype=np.int64)
+    if unlimited:
+        cell_start = np.zeros(1, dtype=np.int64)
+        members = world_members
+        for i in range(count):
+            row_start[i] = cursor
+            w = world[i]
+            for m in range(world_start[w], world_start[w + 1]):
+                j = world_members[m]
+                if j == i:
+                    continue
+                if cursor < capacity:
+                    neighbours[cursor] = j
+                cursor += 1
+                if j > i:
+                    d2 = _distance2(states, i, j)
+                    if d2 < best[w]:
+                        best[w] = d2
+                    if d2 <= close2:
+                        if n_close < close_capacity:
+                            close_buffer[n_close, 0] = i
+                            close_buffer[n_close, 1] = j
+                        n_close += 1
+    else:
+        n_cells = _build_grid(states, world_start, world_members, reach, cell_size, dims, origin, cell_offset, cell_of)
+        cell_start = np.zeros(n_cells + 1, dtype=np.int64)
+        cell_id = np.empty(count, dtype=np.int64)
+        for i in range(count):
+            c = _cell_index(world[i], cell_of[i, 0], cell_of[i, 1], cell_of[i, 2], dims, cell_offset)
+            cell_id[i] = c
+            cell_start[c + 1] += 1
+        for c in range(n_cells):
+            cell_start[c + 1] += cell_start[c]
+        fill = cell_start[:n_cells].copy()
+        members = np.empty(count, dtype=np.int64)
+        for i in range(count):
+            c = cell_id[i]
+            members[fill[c]] = i
+            fill[c] += 1
+        for i in range(count):
+            row_start[i] = cursor
+            w = world[i]
+            cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
+            for ax in range(max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1) + 1):
+                for ay in range(max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1) + 1):
+                    for az in range(max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1) + 1):
+                        c = _cell_index(w, ax, ay, az, dims, cell_offset)
+                        for idx in range(cell_start[c], cell_start[c + 1]):
+                            j = members[idx]
+                            if j == i:
+                                continue
+                            d2 = _distance2(states, i, j)
+                            if d2 <= range2:
+                                if cursor < capacity:
+                                    neighbours[cursor] = j
+                                cursor += 1
+                            if j > i:
+                                if d2 < best[w]:
+                                    best[w] = d2
+                                if d2 <= close2:
+                                    if n_close < close_capacity:
+                                        close_buffer[n_close, 0] = i
+                                        close_buffer[n_close, 1] = j
+                                    n_close += 1
+            if cursor <= capacity:
+                _insertion_sort(neighbours, row_start[i], cursor)
+    row_start[count] = cursor
+    if cursor > capacity:
+        return (NEIGHBOUR_OVERFLOW, cursor, next_states, u, status, degree, empty_pairs, empty_h,
+                min_barrier, best, n_close)  # fmt: skip
+    if n_close > close_capacity:
+        return (CLOSE_OVERFLOW, n_close, next_states, u, status, degree, empty_pairs, empty_h,
+                min_barrier, best, n_close)  # fmt: skip
+
+    # Exact nearest distance of worlds where no pair lies within reach.
+    min_separation = np.full(n_worlds, np.inf)
+    for w in range(n_worlds):
+        size = world_start[w + 1] - world_start[w]
+        if size >= 2 and best[w] == np.inf:
+            if unlimited or size <= _BRUTE_FORCE:
+                for a in range(world_start[w], world_start[w + 1]):
+                    for b in range(a + 1, world_start[w + 1]):
+                        d2 = _distance2(states, world_members[a], world_members[b])
+                        if d2 < best[w]:
+                            best[w] = d2
+            else:
+                best[w] = _nearest_ring(
+                    states, w, world_start, world_members, cell_size, dims, cell_offset, cell_of, cell_start, members
+                )
+        min_separation[w] = math.sqrt(best[w])
+
+    # ---- pairs, barrier, rows ---------------------------------------------------------------
+    n_pairs = cursor // 2
+    pairs = np.empty((n_pairs, 2), dtype=np.int64)
+    h_out = np.empty(n_pairs)
+    lower_fill = np.zeros(count, dtype=np.int64)
+    is_first = np.zeros(count, dtype=np.bool_)
+    gamma1_v = sigma * speed
+    terms = np.empty(6)
+    p = 0
+    for i in range(count):
+        degree[i] = row_start[i + 1] - row_start[i]
+        for row in range(row_start[i], row_start[i + 1]):
+            j = neighbours[row]
+            if j < i:
+                continue
+            is_first[i] = True
+            mirror = row_start[j] + lower_fill[j]
+            lower_fill[j] += 1
+            h = _turn_pair(states[i], states[j], r, sigma, delta, eps, d_safe, compatible, xi, beta, terms)
+            if cubic:
+                alpha = gain * h**3.0
+            else:
+                alpha = gain * h
+            own1 = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
+            own2 = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
+            half_slack = 0.5 * (own1 + own2 + alpha)
+            for k in range(3):
+                rows_a[row, k] = terms[k]
+                rows_a[mirror, k] = terms[3 + k]
+            rows_b[row] = own1 - half_slack
+            rows_b[mirror] = own2 - half_slack
+            pairs[p, 0] = i
+            pairs[p, 1] = j
+            h_out[p] = h
+            w = world[i]
+            if h < min_barrier[w]:
+                min_barrier[w] = h
+            p += 1
+
+    # The shared-manoeuvre check of the reference (_fleet_gamma): only sigma != 1 can fail it.
+    if abs(gamma1_v - speed) > 1e-12:
+        for q in range(n_pairs):
+            if is_first[pairs[q, 1]]:
+                return (GAMMA_MISMATCH, pairs[q, 1], next_states, u, status, degree, pairs, h_out,
+                        min_barrier, min_separation, n_close)  # fmt: skip
+
+    # ---- the batched QP -----------------------------------------------------------------------
+    n_rows = cursor
+    scale = np.ones(3)
+    if scaled:
+        for k in range(3):
+            scale[k] = hi[k] - lo[k]
+    qp_u_hat = np.empty((count, 3))
+    qp_lo = np.empty(3)
+    qp_hi = np.empty(3)
+    for k in range(3):
+        qp_lo[k] = lo[k] / scale[k] if scaled else lo[k]
+        qp_hi[k] = hi[k] / scale[k] if scaled else hi[k]
+    for i in range(count):
+        for k in range(3):
+            qp_u_hat[i, k] = nominal[i, k] / scale[k] if scaled else nominal[i, k]
+    for row in range(n_rows):
+        for k in range(3):
+            qp_a[row, k] = rows_a[row, k] * scale[k] if scaled else rows_a[row, k]
+    qp_u = np.empty((count, 3))
+    qp_status = np.empty(count, dtype=np.int8)
+    active = np.zeros(n_rows, dtype=np.bool_)
+    multipliers = np.zeros(n_rows)
+    box_active = np.zeros((count, 3), dtype=np.int8)
+    iterations = np.zeros(count, dtype=np.int32)
+    _solve_batch_kernel(
+        qp_u_hat, qp_lo, qp_hi, qp_a[:n_rows], rows_b[:n_rows], row_start, _QP_TOL, -1,
+        qp_u, qp_status, active, multipliers, box_active, iterations,
+    )  # fmt: skip
+
+    # ---- statuses, fallback, integration ------------------------------------------------------
+    gamma = np.empty(3)
+    pi2 = 2.0 * np.pi
+    for i in range(count):
+        has_active = False
+        for row in range(row_start[i], row_start[i + 1]):
+            if active[row]:
+                has_active = True
+        status[i] = OPTIMAL if has_active else UNCONSTRAINED
+        qs = qp_status[i]
+        if qs == QP_INFEASIBLE or qs == QP_MAXITER:
+            gamma[0] = gamma1_v if is_first[i] else speed
+            gamma[1] = turn_rate
+            gamma[2] = 0.0
+            violated = False
+            for row in range(row_start[i], row_start[i + 1]):
+                margin = rows_a[row, 0] * gamma[0] + rows_a[row, 1] * gamma[1] + rows_a[row, 2] * gamma[2] - rows_b[row]
+                if margin < -_ROW_TOL:
+                    violated = True
+            status[i] = INFEASIBLE if violated else FALLBACK
+            for k in range(3):
+                u[i, k] = gamma[k]
+        elif scaled and qs == QP_UNCONSTRAINED:
+            for k in range(3):
+                u[i, k] = nominal[i, k]
+        elif scaled:
+            for k in range(3):
+                u[i, k] = min(max(qp_u[i, k] * scale[k], lo[k]), hi[k])
+        else:
+            for k in range(3):
+                u[i, k] = qp_u[i, k]
+        # dynamics.step: the exact arc under a zero-order hold.
+        theta = states[i, 2]
+        v = u[i, 0]
+        turn = u[i, 1] * dt
+        y = np.pi * (turn / pi2)
+        if y == 0.0:
+            y = _SINC_EPS
+        chord = v * dt * (math.sin(y) / y)
+        mid = theta + 0.5 * turn
+        next_states[i, 0] = states[i, 0] + chord * math.cos(mid)
+        next_states[i, 1] = states[i, 1] + chord * math.sin(mid)
+        next_states[i, 2] = theta + turn
+        next_states[i, 3] = states[i, 3] + u[i, 2] * dt
+    return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
