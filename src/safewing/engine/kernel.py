@@ -456,6 +456,8 @@ def advance(
     h_out = np.empty(n_pairs)
     lower_fill = np.zeros(count, dtype=np.int64)
     is_first = np.zeros(count, dtype=np.bool_)
+    pair_rows = np.empty((n_pairs, 2), dtype=np.int64)
+    own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
     terms = np.empty(6)
     p = 0
@@ -469,18 +471,13 @@ def advance(
             mirror = row_start[j] + lower_fill[j]
             lower_fill[j] += 1
             h = _turn_pair(states[i], states[j], r, sigma, delta, eps, d_safe, compatible, xi, beta, terms)
-            if cubic:
-                alpha = gain * h**3.0
-            else:
-                alpha = gain * h
-            own1 = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
-            own2 = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
-            half_slack = 0.5 * (own1 + own2 + alpha)
             for k in range(3):
                 rows_a[row, k] = terms[k]
                 rows_a[mirror, k] = terms[3 + k]
-            rows_b[row] = own1 - half_slack
-            rows_b[mirror] = own2 - half_slack
+            own[p, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
+            own[p, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
+            pair_rows[p, 0] = row
+            pair_rows[p, 1] = mirror
             pairs[p, 0] = i
             pairs[p, 1] = j
             h_out[p] = h
@@ -488,6 +485,19 @@ def advance(
             if h < min_barrier[w]:
                 min_barrier[w] = h
             p += 1
+    alpha = np.empty(n_pairs)
+    if cubic:
+        # numpy's own power (SIMD on some CPUs) differs from libm's pow in the last bit for about
+        # 1% of arguments; the reference computes alpha with numpy, so the engine does too.
+        with numba.objmode():
+            alpha[:] = gain * h_out**3
+    else:
+        for q in range(n_pairs):
+            alpha[q] = gain * h_out[q]
+    for q in range(n_pairs):
+        half_slack = 0.5 * (own[q, 0] + own[q, 1] + alpha[q])
+        rows_b[pair_rows[q, 0]] = own[q, 0] - half_slack
+        rows_b[pair_rows[q, 1]] = own[q, 1] - half_slack
 
     # The shared-manoeuvre check of the reference (_fleet_gamma): only sigma != 1 can fail it.
     if abs(gamma1_v - speed) > 1e-12:
