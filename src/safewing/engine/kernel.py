@@ -83,11 +83,14 @@ def _build_grid(states, world_start, world_members, reach, cell_size, dims, orig
     """
     n_worlds = world_start.shape[0] - 1
     cell_offset[0] = 0
+    low = np.empty(3)
+    high = np.empty(3)
     for w in range(n_worlds):
         begin = world_start[w]
         end = world_start[w + 1]
-        low = np.full(3, np.inf)
-        high = np.full(3, -np.inf)
+        for d in range(3):
+            low[d] = np.inf if end > begin else 0.0
+            high[d] = -np.inf if end > begin else 0.0
         for m in range(begin, end):
             i = world_members[m]
             for d in range(3):
@@ -96,10 +99,6 @@ def _build_grid(states, world_start, world_members, reach, cell_size, dims, orig
                     low[d] = value
                 if value > high[d]:
                     high[d] = value
-        if end == begin:
-            for d in range(3):
-                low[d] = 0.0
-                high[d] = 0.0
         size = reach * _CELL_SLACK
         cap = 2.0 * (end - begin) + 27.0
         while True:
@@ -166,15 +165,12 @@ def _nearest_ring(states, w, world_start, world_members, cell_size, dims, cell_o
 
 
 @numba.njit(cache=True)
-def _turn_pair(x1, x2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out):
+def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out):
     """h~ (or h_turn) of one pair and its Lie derivatives; the operations of barriers/turn.py.
 
-    Writes ``out[0:3] = a_ij``, ``out[3:6] = a_ji`` and returns ``h``.
+    ``s1, c1, s2, c2`` are the sines and cosines of the two headings. Writes
+    ``out[0:3] = a_ij``, ``out[3:6] = a_ji`` and returns ``h``.
     """
-    s1 = math.sin(x1[2])
-    c1 = math.cos(x1[2])
-    s2 = math.sin(x2[2])
-    c2 = math.cos(x2[2])
     sr = sigma * r
     db = (x1[0] - sr * s1) - (x2[0] - r * s2)
     dc = (x1[1] + sr * c1) - (x2[1] + r * c2)
@@ -460,6 +456,11 @@ def advance(
     own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
     terms = np.empty(6)
+    sines = np.empty(count)
+    cosines = np.empty(count)
+    for i in range(count):
+        sines[i] = math.sin(states[i, 2])
+        cosines[i] = math.cos(states[i, 2])
     p = 0
     for i in range(count):
         degree[i] = row_start[i + 1] - row_start[i]
@@ -470,7 +471,23 @@ def advance(
             is_first[i] = True
             mirror = row_start[j] + lower_fill[j]
             lower_fill[j] += 1
-            h = _turn_pair(states[i], states[j], r, sigma, delta, eps, d_safe, compatible, xi, beta, terms)
+            h = _turn_pair(
+                states[i],
+                states[j],
+                sines[i],
+                cosines[i],
+                sines[j],
+                cosines[j],
+                r,
+                sigma,
+                delta,
+                eps,
+                d_safe,
+                compatible,
+                xi,
+                beta,
+                terms,
+            )
             for k in range(3):
                 rows_a[row, k] = terms[k]
                 rows_a[mirror, k] = terms[3 + k]
