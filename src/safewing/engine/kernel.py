@@ -130,35 +130,32 @@ def _cell_index(w, cx, cy, cz, dims, cell_offset):
 
 
 @numba.njit(cache=True)
-def _distance2(states, i, j):
-    dx = states[i, 0] - states[j, 0]
-    dy = states[i, 1] - states[j, 1]
-    dz = states[i, 3] - states[j, 3]
-    return dx * dx + dy * dy + dz * dz
+def _nearest_ring(pos, perm, w, world_first, cell_size, dims, cell_offset, cell_of, cell_start):
+    """Smallest squared distance of world ``w`` by a ring search of its grid (exact).
 
-
-@numba.njit(cache=True)
-def _nearest_ring(states, w, world_start, world_members, cell_size, dims, cell_offset, cell_of, cell_start, members):
-    """Smallest squared distance of world ``w`` by a ring search of its grid (exact)."""
+    ``pos`` holds the positions in the layout order (``perm[k]`` is the aircraft id).
+    """
     best = np.inf
     size = cell_size[w]
     extent = max(dims[w, 0], max(dims[w, 1], dims[w, 2]))
-    for m in range(world_start[w], world_start[w + 1]):
-        i = world_members[m]
+    for k in range(world_first[w], world_first[w + 1]):
+        i = perm[k]
         cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
-        for k in range(extent + 1):
-            if k >= 1 and ((k - 1) * size) ** 2 >= best:
+        for ring in range(extent + 1):
+            if ring >= 1 and ((ring - 1) * size) ** 2 >= best:
                 break
-            for ax in range(max(cx - k, 0), min(cx + k, dims[w, 0] - 1) + 1):
-                for ay in range(max(cy - k, 0), min(cy + k, dims[w, 1] - 1) + 1):
-                    for az in range(max(cz - k, 0), min(cz + k, dims[w, 2] - 1) + 1):
-                        if max(abs(ax - cx), max(abs(ay - cy), abs(az - cz))) != k:
+            for ax in range(max(cx - ring, 0), min(cx + ring, dims[w, 0] - 1) + 1):
+                for ay in range(max(cy - ring, 0), min(cy + ring, dims[w, 1] - 1) + 1):
+                    for az in range(max(cz - ring, 0), min(cz + ring, dims[w, 2] - 1) + 1):
+                        if max(abs(ax - cx), max(abs(ay - cy), abs(az - cz))) != ring:
                             continue
                         c = _cell_index(w, ax, ay, az, dims, cell_offset)
-                        for idx in range(cell_start[c], cell_start[c + 1]):
-                            j = members[idx]
-                            if j != i:
-                                d2 = _distance2(states, i, j)
+                        for l in range(cell_start[c], cell_start[c + 1]):
+                            if l != k:
+                                dx = pos[k, 0] - pos[l, 0]
+                                dy = pos[k, 1] - pos[l, 1]
+                                dz = pos[k, 2] - pos[l, 2]
+                                d2 = dx * dx + dy * dy + dz * dz
                                 if d2 < best:
                                     best = d2
     return best
@@ -260,14 +257,16 @@ def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible,
 
 
 @numba.njit(cache=True)
-def _insertion_sort(values, begin, end):
+def _sort_by_id(values, begin, end, ids):
+    """Insertion sort of ``values[begin:end]`` by ``ids[values]`` (short lists)."""
     for a in range(begin + 1, end):
-        key = values[a]
+        value = values[a]
+        key = ids[value]
         b = a - 1
-        while b >= begin and values[b] > key:
+        while b >= begin and ids[values[b]] > key:
             values[b + 1] = values[b]
             b -= 1
-        values[b + 1] = key
+        values[b + 1] = value
 
 
 @numba.njit(cache=True)
@@ -329,16 +328,11 @@ def advance(
     empty_pairs = np.empty((0, 2), dtype=np.int64)
     empty_h = np.empty(0)
 
-    # Nominal commands (the reference clips before anything else).
-    nominal = np.empty((count, 3))
-    for i in range(count):
-        for k in range(3):
-            value = u_hat[i, k]
-            if clip_nominal:
-                value = min(max(value, lo[k]), hi[k])
-            nominal[i, k] = value
-
-    # ---- sensing -----------------------------------------------------------------------
+    # ---- layout: the aircraft in cell order ---------------------------------------------------
+    # All the work below runs on "internal" indices k, the aircraft sorted by world and cell
+    # (perm[k] is the aircraft id), so that neighbours sit close in memory. Every result that
+    # depends on ids (the order of an owner's rows, which vehicle is first in a pair, the pair
+    # list) is taken from the ids, so the layout changes no bit of the results.
     world_start = np.empty(n_worlds + 1, dtype=np.int64)
     world_members = np.empty(count, dtype=np.int64)
     _world_members(world, n_worlds, world_start, world_members)
@@ -346,38 +340,14 @@ def advance(
     range2 = sensing_range * sensing_range
     close2 = close_distance * close_distance
     reach = max(sensing_range, close_distance)
-    capacity = neighbours.shape[0]
-    close_capacity = close_buffer.shape[0]
-    row_start = np.empty(count + 1, dtype=np.int64)
-    cursor = 0
-    n_close = 0
     cell_size = np.empty(n_worlds)
     dims = np.ones((n_worlds, 3), dtype=np.int64)
     origin = np.zeros((n_worlds, 3))
     cell_offset = np.zeros(n_worlds + 1, dtype=np.int64)
     cell_of = np.zeros((count, 3), dtype=np.int64)
     if unlimited:
+        perm = world_members
         cell_start = np.zeros(1, dtype=np.int64)
-        members = world_members
-        for i in range(count):
-            row_start[i] = cursor
-            w = world[i]
-            for m in range(world_start[w], world_start[w + 1]):
-                j = world_members[m]
-                if j == i:
-                    continue
-                if cursor < capacity:
-                    neighbours[cursor] = j
-                cursor += 1
-                if j > i:
-                    d2 = _distance2(states, i, j)
-                    if d2 < best[w]:
-                        best[w] = d2
-                    if d2 <= close2:
-                        if n_close < close_capacity:
-                            close_buffer[n_close, 0] = i
-                            close_buffer[n_close, 1] = j
-                        n_close += 1
     else:
         n_cells = _build_grid(states, world_start, world_members, reach, cell_size, dims, origin, cell_offset, cell_of)
         cell_start = np.zeros(n_cells + 1, dtype=np.int64)
@@ -389,38 +359,85 @@ def advance(
         for c in range(n_cells):
             cell_start[c + 1] += cell_start[c]
         fill = cell_start[:n_cells].copy()
-        members = np.empty(count, dtype=np.int64)
+        perm = np.empty(count, dtype=np.int64)
         for i in range(count):
             c = cell_id[i]
-            members[fill[c]] = i
+            perm[fill[c]] = i
             fill[c] += 1
-        for i in range(count):
-            row_start[i] = cursor
-            w = world[i]
+    pos = np.empty((count, 3))  # [px, py, pz] in the layout
+    xs = np.empty((count, 4))  # the states in the layout
+    sines = np.empty(count)
+    cosines = np.empty(count)
+    for k in range(count):
+        i = perm[k]
+        for d in range(4):
+            xs[k, d] = states[i, d]
+        pos[k, 0] = xs[k, 0]
+        pos[k, 1] = xs[k, 1]
+        pos[k, 2] = xs[k, 3]
+        sines[k] = math.sin(xs[k, 2])
+        cosines[k] = math.cos(xs[k, 2])
+    # Internal index range of each world (worlds are contiguous in the layout).
+    world_first = np.empty(n_worlds + 1, dtype=np.int64)
+    if unlimited:
+        for w in range(n_worlds + 1):
+            world_first[w] = world_start[w]
+    else:
+        for w in range(n_worlds + 1):
+            world_first[w] = cell_start[cell_offset[w]]
+
+    # ---- sensing: neighbour lists (internal indices) sorted by aircraft id ----------------
+    capacity = neighbours.shape[0]
+    close_capacity = close_buffer.shape[0]
+    row_start = np.empty(count + 1, dtype=np.int64)
+    n_lower = np.zeros(count, dtype=np.int64)
+    cursor = 0
+    n_close = 0
+    for k in range(count):
+        row_start[k] = cursor
+        i = perm[k]
+        w = world[i]
+        px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
+        if unlimited:
+            n_blocks = 1
+        else:
             cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
-            for ax in range(max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1) + 1):
-                for ay in range(max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1) + 1):
-                    for az in range(max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1) + 1):
-                        c = _cell_index(w, ax, ay, az, dims, cell_offset)
-                        for idx in range(cell_start[c], cell_start[c + 1]):
-                            j = members[idx]
-                            if j == i:
-                                continue
-                            d2 = _distance2(states, i, j)
-                            if d2 <= range2:
-                                if cursor < capacity:
-                                    neighbours[cursor] = j
-                                cursor += 1
-                            if j > i:
-                                if d2 < best[w]:
-                                    best[w] = d2
-                                if d2 <= close2:
-                                    if n_close < close_capacity:
-                                        close_buffer[n_close, 0] = i
-                                        close_buffer[n_close, 1] = j
-                                    n_close += 1
-            if cursor <= capacity:
-                _insertion_sort(neighbours, row_start[i], cursor)
+            x_lo, x_hi = max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1)
+            y_lo, y_hi = max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1)
+            z_lo, z_hi = max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1)
+            n_blocks = (x_hi - x_lo + 1) * (y_hi - y_lo + 1)
+        for block in range(n_blocks):
+            if unlimited:
+                first, last = world_first[w], world_first[w + 1]
+            else:
+                # One block: the cells (ax, ay, z_lo..z_hi), contiguous in the layout.
+                ax = x_lo + block // (y_hi - y_lo + 1)
+                ay = y_lo + block % (y_hi - y_lo + 1)
+                first = cell_start[_cell_index(w, ax, ay, z_lo, dims, cell_offset)]
+                last = cell_start[_cell_index(w, ax, ay, z_hi, dims, cell_offset) + 1]
+            for l in range(first, last):
+                if l == k:
+                    continue
+                dx = px - pos[l, 0]
+                dy = py - pos[l, 1]
+                dz = pz - pos[l, 2]
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 <= range2:
+                    if cursor < capacity:
+                        neighbours[cursor] = l
+                    cursor += 1
+                    if perm[l] < i:
+                        n_lower[k] += 1
+                if perm[l] > i:
+                    if d2 < best[w]:
+                        best[w] = d2
+                    if d2 <= close2:
+                        if n_close < close_capacity:
+                            close_buffer[n_close, 0] = i
+                            close_buffer[n_close, 1] = perm[l]
+                        n_close += 1
+        if cursor <= capacity:
+            _sort_by_id(neighbours, row_start[k], cursor, perm)
     row_start[count] = cursor
     if cursor > capacity:
         return (NEIGHBOUR_OVERFLOW, cursor, next_states, u, status, degree, empty_pairs, empty_h,
@@ -432,85 +449,77 @@ def advance(
     # Exact nearest distance of worlds where no pair lies within reach.
     min_separation = np.full(n_worlds, np.inf)
     for w in range(n_worlds):
-        size = world_start[w + 1] - world_start[w]
+        size = world_first[w + 1] - world_first[w]
         if size >= 2 and best[w] == np.inf:
             if unlimited or size <= _BRUTE_FORCE:
-                for a in range(world_start[w], world_start[w + 1]):
-                    for b in range(a + 1, world_start[w + 1]):
-                        d2 = _distance2(states, world_members[a], world_members[b])
+                for a in range(world_first[w], world_first[w + 1]):
+                    for b in range(a + 1, world_first[w + 1]):
+                        dx = pos[a, 0] - pos[b, 0]
+                        dy = pos[a, 1] - pos[b, 1]
+                        dz = pos[a, 2] - pos[b, 2]
+                        d2 = dx * dx + dy * dy + dz * dz
                         if d2 < best[w]:
                             best[w] = d2
             else:
-                best[w] = _nearest_ring(
-                    states, w, world_start, world_members, cell_size, dims, cell_offset, cell_of, cell_start, members
-                )
+                best[w] = _nearest_ring(pos, perm, w, world_first, cell_size, dims, cell_offset, cell_of, cell_start)
         min_separation[w] = math.sqrt(best[w])
 
     # ---- pairs, barrier, rows ---------------------------------------------------------------
     n_pairs = cursor // 2
+    # Output slot of each aircraft's pairs: lexicographic order of the ids.
+    pair_start = np.empty(count + 1, dtype=np.int64)
+    for k in range(count):
+        degree[perm[k]] = row_start[k + 1] - row_start[k]
+        pair_start[perm[k] + 1] = row_start[k + 1] - row_start[k] - n_lower[k]
+    pair_start[0] = 0
+    for i in range(count):
+        pair_start[i + 1] += pair_start[i]
+    is_first = np.zeros(count, dtype=np.bool_)  # by internal index
     pairs = np.empty((n_pairs, 2), dtype=np.int64)
     h_out = np.empty(n_pairs)
-    lower_fill = np.zeros(count, dtype=np.int64)
-    is_first = np.zeros(count, dtype=np.bool_)
+    h_internal = np.empty(n_pairs)
     pair_rows = np.empty((n_pairs, 2), dtype=np.int64)
     own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
     terms = np.empty(6)
-    sines = np.empty(count)
-    cosines = np.empty(count)
-    for i in range(count):
-        sines[i] = math.sin(states[i, 2])
-        cosines[i] = math.cos(states[i, 2])
-    p = 0
-    for i in range(count):
-        degree[i] = row_start[i + 1] - row_start[i]
-        for row in range(row_start[i], row_start[i + 1]):
-            j = neighbours[row]
-            if j < i:
-                continue
-            is_first[i] = True
-            mirror = row_start[j] + lower_fill[j]
-            lower_fill[j] += 1
-            h = _turn_pair(
-                states[i],
-                states[j],
-                sines[i],
-                cosines[i],
-                sines[j],
-                cosines[j],
-                r,
-                sigma,
-                delta,
-                eps,
-                d_safe,
-                compatible,
-                xi,
-                beta,
-                terms,
-            )
-            for k in range(3):
-                rows_a[row, k] = terms[k]
-                rows_a[mirror, k] = terms[3 + k]
-            own[p, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
-            own[p, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
-            pair_rows[p, 0] = row
-            pair_rows[p, 1] = mirror
-            pairs[p, 0] = i
-            pairs[p, 1] = j
-            h_out[p] = h
+    q = 0
+    for k in range(count):
+        i = perm[k]
+        slot = pair_start[i]
+        for row in range(row_start[k] + n_lower[k], row_start[k + 1]):
+            l = neighbours[row]
+            j = perm[l]
+            is_first[k] = True
+            mirror = row_start[l]
+            while neighbours[mirror] != k:
+                mirror += 1
+            h = _turn_pair(xs[k], xs[l], sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
+                           compatible, xi, beta, terms)  # fmt: skip
+            for c in range(3):
+                rows_a[row, c] = terms[c]
+                rows_a[mirror, c] = terms[3 + c]
+            own[q, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
+            own[q, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
+            pair_rows[q, 0] = row
+            pair_rows[q, 1] = mirror
+            h_internal[q] = h
+            pairs[slot, 0] = i
+            pairs[slot, 1] = j
+            h_out[slot] = h
+            slot += 1
             w = world[i]
             if h < min_barrier[w]:
                 min_barrier[w] = h
-            p += 1
+            q += 1
     alpha = np.empty(n_pairs)
     if cubic:
         # numpy's own power (SIMD on some CPUs) differs from libm's pow in the last bit for about
         # 1% of arguments; the reference computes alpha with numpy, so the engine does too.
         with numba.objmode():
-            alpha[:] = gain * h_out**3
+            alpha[:] = gain * h_internal**3
     else:
         for q in range(n_pairs):
-            alpha[q] = gain * h_out[q]
+            alpha[q] = gain * h_internal[q]
     for q in range(n_pairs):
         half_slack = 0.5 * (own[q, 0] + own[q, 1] + alpha[q])
         rows_b[pair_rows[q, 0]] = own[q, 0] - half_slack
@@ -518,29 +527,38 @@ def advance(
 
     # The shared-manoeuvre check of the reference (_fleet_gamma): only sigma != 1 can fail it.
     if abs(gamma1_v - speed) > 1e-12:
-        for q in range(n_pairs):
-            if is_first[pairs[q, 1]]:
-                return (GAMMA_MISMATCH, pairs[q, 1], next_states, u, status, degree, pairs, h_out,
+        first_of_id = np.zeros(count, dtype=np.bool_)
+        for k in range(count):
+            first_of_id[perm[k]] = is_first[k]
+        for p in range(n_pairs):
+            if first_of_id[pairs[p, 1]]:
+                return (GAMMA_MISMATCH, pairs[p, 1], next_states, u, status, degree, pairs, h_out,
                         min_barrier, min_separation, n_close)  # fmt: skip
 
-    # ---- the batched QP -----------------------------------------------------------------------
+    # ---- the batched QP (internal order; every aircraft's QP is independent of the others) ---
     n_rows = cursor
     scale = np.ones(3)
     if scaled:
-        for k in range(3):
-            scale[k] = hi[k] - lo[k]
+        for c in range(3):
+            scale[c] = hi[c] - lo[c]
+    nominal = np.empty((count, 3))
     qp_u_hat = np.empty((count, 3))
     qp_lo = np.empty(3)
     qp_hi = np.empty(3)
-    for k in range(3):
-        qp_lo[k] = lo[k] / scale[k] if scaled else lo[k]
-        qp_hi[k] = hi[k] / scale[k] if scaled else hi[k]
-    for i in range(count):
-        for k in range(3):
-            qp_u_hat[i, k] = nominal[i, k] / scale[k] if scaled else nominal[i, k]
+    for c in range(3):
+        qp_lo[c] = lo[c] / scale[c] if scaled else lo[c]
+        qp_hi[c] = hi[c] / scale[c] if scaled else hi[c]
+    for k in range(count):
+        i = perm[k]
+        for c in range(3):
+            value = u_hat[i, c]
+            if clip_nominal:  # the reference clips before anything else
+                value = min(max(value, lo[c]), hi[c])
+            nominal[k, c] = value
+            qp_u_hat[k, c] = value / scale[c] if scaled else value
     for row in range(n_rows):
-        for k in range(3):
-            qp_a[row, k] = rows_a[row, k] * scale[k] if scaled else rows_a[row, k]
+        for c in range(3):
+            qp_a[row, c] = rows_a[row, c] * scale[c] if scaled else rows_a[row, c]
     qp_u = np.empty((count, 3))
     qp_status = np.empty(count, dtype=np.int8)
     active = np.zeros(n_rows, dtype=np.bool_)
@@ -554,46 +572,51 @@ def advance(
 
     # ---- statuses, fallback, integration ------------------------------------------------------
     gamma = np.empty(3)
+    command = np.empty(3)
     pi2 = 2.0 * np.pi
-    for i in range(count):
+    for k in range(count):
+        i = perm[k]
         has_active = False
-        for row in range(row_start[i], row_start[i + 1]):
+        for row in range(row_start[k], row_start[k + 1]):
             if active[row]:
                 has_active = True
-        status[i] = OPTIMAL if has_active else UNCONSTRAINED
-        qs = qp_status[i]
+        code = OPTIMAL if has_active else UNCONSTRAINED
+        qs = qp_status[k]
         if qs == QP_INFEASIBLE or qs == QP_MAXITER:
-            gamma[0] = gamma1_v if is_first[i] else speed
+            gamma[0] = gamma1_v if is_first[k] else speed
             gamma[1] = turn_rate
             gamma[2] = 0.0
             violated = False
-            for row in range(row_start[i], row_start[i + 1]):
+            for row in range(row_start[k], row_start[k + 1]):
                 margin = rows_a[row, 0] * gamma[0] + rows_a[row, 1] * gamma[1] + rows_a[row, 2] * gamma[2] - rows_b[row]
                 if margin < -_ROW_TOL:
                     violated = True
-            status[i] = INFEASIBLE if violated else FALLBACK
-            for k in range(3):
-                u[i, k] = gamma[k]
+            code = INFEASIBLE if violated else FALLBACK
+            for c in range(3):
+                command[c] = gamma[c]
         elif scaled and qs == QP_UNCONSTRAINED:
-            for k in range(3):
-                u[i, k] = nominal[i, k]
+            for c in range(3):
+                command[c] = nominal[k, c]
         elif scaled:
-            for k in range(3):
-                u[i, k] = min(max(qp_u[i, k] * scale[k], lo[k]), hi[k])
+            for c in range(3):
+                command[c] = min(max(qp_u[k, c] * scale[c], lo[c]), hi[c])
         else:
-            for k in range(3):
-                u[i, k] = qp_u[i, k]
+            for c in range(3):
+                command[c] = qp_u[k, c]
+        status[i] = code
+        for c in range(3):
+            u[i, c] = command[c]
         # dynamics.step: the exact arc under a zero-order hold.
-        theta = states[i, 2]
-        v = u[i, 0]
-        turn = u[i, 1] * dt
+        theta = xs[k, 2]
+        v = command[0]
+        turn = command[1] * dt
         y = np.pi * (turn / pi2)
         if y == 0.0:
             y = _SINC_EPS
         chord = v * dt * (math.sin(y) / y)
         mid = theta + 0.5 * turn
-        next_states[i, 0] = states[i, 0] + chord * math.cos(mid)
-        next_states[i, 1] = states[i, 1] + chord * math.sin(mid)
+        next_states[i, 0] = xs[k, 0] + chord * math.cos(mid)
+        next_states[i, 1] = xs[k, 1] + chord * math.sin(mid)
         next_states[i, 2] = theta + turn
-        next_states[i, 3] = states[i, 3] + u[i, 2] * dt
+        next_states[i, 3] = xs[k, 3] + command[2] * dt
     return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
