@@ -269,13 +269,13 @@ def _sort_by_id(values, begin, end, ids):
         values[b + 1] = value
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, parallel=True)
 def advance(
     states, u_hat, dt, world, n_worlds,
     sensing_range, close_distance,
     r, sigma, delta, eps, d_safe, compatible, xi, beta,
     cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal,
-    neighbours, rows_a, rows_b, qp_a, close_buffer,
+    chunks, neighbours, rows_a, rows_b, qp_a, close_buffer,
 ):  # fmt: skip
     """Advance every aircraft one step (see the module docstring).
 
@@ -301,8 +301,12 @@ def advance(
     scaled : bool
         ``weights = "range"`` (the QP in units of the box's span).
     clip_nominal : bool
+    chunks : int
+        The aircraft (in the layout order) are cut into this many chunks, searched and solved
+        in parallel (``prange``); each owns ``K / chunks`` rows of the scratch and
+        ``C / chunks`` close pairs. The results do not depend on it.
     neighbours : ndarray (K,) int64; rows_a, qp_a : ndarray (K, 3); rows_b : ndarray (K,)
-        Scratch for the neighbour lists and the rows (K >= 2P needed).
+        Scratch for the neighbour lists and the rows.
     close_buffer : ndarray (C, 2) int64
         Scratch for the close pairs.
 
@@ -310,8 +314,9 @@ def advance(
     -------
     code : int
         :data:`OK`, :data:`NEIGHBOUR_OVERFLOW` / :data:`CLOSE_OVERFLOW` (``needed`` is the size
-        required) or :data:`GAMMA_MISMATCH` (``needed`` is the aircraft whose manoeuvre differs
-        between its pairs, as the reference filter reports it).
+        a chunk needed: call again with at least ``chunks * needed``) or :data:`GAMMA_MISMATCH`
+        (``needed`` is the aircraft whose manoeuvre differs between its pairs, as the reference
+        filter reports it).
     needed : int
     next_states : (N, 4); u : (N, 3); status : (N,) int8; degree : (N,) int64
     pairs : (P, 2) int64; h : (P,)
@@ -368,7 +373,7 @@ def advance(
     xs = np.empty((count, 4))  # the states in the layout
     sines = np.empty(count)
     cosines = np.empty(count)
-    for k in range(count):
+    for k in numba.prange(count):
         i = perm[k]
         for d in range(4):
             xs[k, d] = states[i, d]
@@ -379,74 +384,95 @@ def advance(
         cosines[k] = math.cos(xs[k, 2])
     # Internal index range of each world (worlds are contiguous in the layout).
     world_first = np.empty(n_worlds + 1, dtype=np.int64)
-    if unlimited:
-        for w in range(n_worlds + 1):
-            world_first[w] = world_start[w]
-    else:
-        for w in range(n_worlds + 1):
-            world_first[w] = cell_start[cell_offset[w]]
+    for w in range(n_worlds + 1):
+        world_first[w] = world_start[w] if unlimited else cell_start[cell_offset[w]]
 
-    # ---- sensing: neighbour lists (internal indices) sorted by aircraft id ----------------
-    capacity = neighbours.shape[0]
-    close_capacity = close_buffer.shape[0]
-    row_start = np.empty(count + 1, dtype=np.int64)
+    # ---- sensing: neighbour lists (internal indices) sorted by aircraft id, chunk by chunk -----
+    chunks = max(1, min(chunks, count))
+    chunk_rows = neighbours.shape[0] // chunks
+    chunk_close = close_buffer.shape[0] // chunks
+    row_begin = np.empty(count, dtype=np.int64)
+    row_end = np.empty(count, dtype=np.int64)
     n_lower = np.zeros(count, dtype=np.int64)
-    cursor = 0
-    n_close = 0
-    for k in range(count):
-        row_start[k] = cursor
-        i = perm[k]
-        w = world[i]
-        px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
-        if unlimited:
-            n_blocks = 1
-        else:
-            cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
-            x_lo, x_hi = max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1)
-            y_lo, y_hi = max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1)
-            z_lo, z_hi = max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1)
-            n_blocks = (x_hi - x_lo + 1) * (y_hi - y_lo + 1)
-        for block in range(n_blocks):
+    nearest2 = np.full(count, np.inf)  # nearest higher-id aircraft of each, squared
+    chunk_used = np.zeros(chunks, dtype=np.int64)
+    chunk_closes = np.zeros(chunks, dtype=np.int64)
+    for chunk in numba.prange(chunks):
+        base = chunk * chunk_rows
+        close_base = chunk * chunk_close
+        cursor = 0
+        n_close = 0
+        for k in range(chunk * count // chunks, (chunk + 1) * count // chunks):
+            row_begin[k] = base + cursor
+            i = perm[k]
+            w = world[i]
+            px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
+            x_lo = x_hi = y_lo = y_hi = z_lo = z_hi = 0
             if unlimited:
-                first, last = world_first[w], world_first[w + 1]
+                n_blocks = 1
             else:
-                # One block: the cells (ax, ay, z_lo..z_hi), contiguous in the layout.
-                ax = x_lo + block // (y_hi - y_lo + 1)
-                ay = y_lo + block % (y_hi - y_lo + 1)
-                first = cell_start[_cell_index(w, ax, ay, z_lo, dims, cell_offset)]
-                last = cell_start[_cell_index(w, ax, ay, z_hi, dims, cell_offset) + 1]
-            for l in range(first, last):
-                if l == k:
-                    continue
-                dx = px - pos[l, 0]
-                dy = py - pos[l, 1]
-                dz = pz - pos[l, 2]
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 <= range2:
-                    if cursor < capacity:
-                        neighbours[cursor] = l
-                    cursor += 1
-                    if perm[l] < i:
-                        n_lower[k] += 1
-                if perm[l] > i:
-                    if d2 < best[w]:
-                        best[w] = d2
-                    if d2 <= close2:
-                        if n_close < close_capacity:
-                            close_buffer[n_close, 0] = i
-                            close_buffer[n_close, 1] = perm[l]
-                        n_close += 1
-        if cursor <= capacity:
-            _sort_by_id(neighbours, row_start[k], cursor, perm)
-    row_start[count] = cursor
-    if cursor > capacity:
-        return (NEIGHBOUR_OVERFLOW, cursor, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, n_close)  # fmt: skip
-    if n_close > close_capacity:
-        return (CLOSE_OVERFLOW, n_close, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, n_close)  # fmt: skip
+                cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
+                x_lo, x_hi = max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1)
+                y_lo, y_hi = max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1)
+                z_lo, z_hi = max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1)
+                n_blocks = (x_hi - x_lo + 1) * (y_hi - y_lo + 1)
+            for block in range(n_blocks):
+                if unlimited:
+                    first, last = world_first[w], world_first[w + 1]
+                else:
+                    # One block: the cells (ax, ay, z_lo..z_hi), contiguous in the layout.
+                    ax = x_lo + block // (y_hi - y_lo + 1)
+                    ay = y_lo + block % (y_hi - y_lo + 1)
+                    first = cell_start[_cell_index(w, ax, ay, z_lo, dims, cell_offset)]
+                    last = cell_start[_cell_index(w, ax, ay, z_hi, dims, cell_offset) + 1]
+                for l in range(first, last):
+                    if l == k:
+                        continue
+                    dx = px - pos[l, 0]
+                    dy = py - pos[l, 1]
+                    dz = pz - pos[l, 2]
+                    d2 = dx * dx + dy * dy + dz * dz
+                    if d2 <= range2:
+                        if cursor < chunk_rows:
+                            neighbours[base + cursor] = l
+                        cursor += 1
+                        if perm[l] < i:
+                            n_lower[k] += 1
+                    if perm[l] > i:
+                        if d2 < nearest2[k]:
+                            nearest2[k] = d2
+                        if d2 <= close2:
+                            if n_close < chunk_close:
+                                close_buffer[close_base + n_close, 0] = i
+                                close_buffer[close_base + n_close, 1] = perm[l]
+                            n_close += 1
+            row_end[k] = base + cursor
+            if cursor <= chunk_rows:
+                _sort_by_id(neighbours, row_begin[k], base + cursor, perm)
+        chunk_used[chunk] = cursor
+        chunk_closes[chunk] = n_close
+    needed_rows = chunk_used.max()
+    needed_close = chunk_closes.max()
+    if needed_rows > chunk_rows:
+        return (NEIGHBOUR_OVERFLOW, needed_rows, next_states, u, status, degree, empty_pairs, empty_h,
+                min_barrier, best, 0)  # fmt: skip
+    if needed_close > chunk_close:
+        return (CLOSE_OVERFLOW, needed_close, next_states, u, status, degree, empty_pairs, empty_h,
+                min_barrier, best, 0)  # fmt: skip
+    # Close pairs packed at the front of the buffer.
+    n_close = 0
+    for chunk in range(chunks):
+        for c in range(chunk_closes[chunk]):
+            close_buffer[n_close, 0] = close_buffer[chunk * chunk_close + c, 0]
+            close_buffer[n_close, 1] = close_buffer[chunk * chunk_close + c, 1]
+            n_close += 1
 
-    # Exact nearest distance of worlds where no pair lies within reach.
+    # Exact nearest distance of every world; worlds where no pair lies within reach get a
+    # brute-force or ring search.
+    for k in range(count):
+        w = world[perm[k]]
+        if nearest2[k] < best[w]:
+            best[w] = nearest2[k]
     min_separation = np.full(n_worlds, np.inf)
     for w in range(n_worlds):
         size = world_first[w + 1] - world_first[w]
@@ -465,32 +491,29 @@ def advance(
         min_separation[w] = math.sqrt(best[w])
 
     # ---- pairs, barrier, rows ---------------------------------------------------------------
-    n_pairs = cursor // 2
     # Output slot of each aircraft's pairs: lexicographic order of the ids.
     pair_start = np.empty(count + 1, dtype=np.int64)
-    for k in range(count):
-        degree[perm[k]] = row_start[k + 1] - row_start[k]
-        pair_start[perm[k] + 1] = row_start[k + 1] - row_start[k] - n_lower[k]
     pair_start[0] = 0
+    for k in range(count):
+        degree[perm[k]] = row_end[k] - row_begin[k]
+        pair_start[perm[k] + 1] = row_end[k] - row_begin[k] - n_lower[k]
     for i in range(count):
         pair_start[i + 1] += pair_start[i]
+    n_pairs = pair_start[count]
     is_first = np.zeros(count, dtype=np.bool_)  # by internal index
     pairs = np.empty((n_pairs, 2), dtype=np.int64)
     h_out = np.empty(n_pairs)
-    h_internal = np.empty(n_pairs)
     pair_rows = np.empty((n_pairs, 2), dtype=np.int64)
     own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
-    terms = np.empty(6)
-    q = 0
-    for k in range(count):
+    for k in numba.prange(count):
+        terms = np.empty(6)
         i = perm[k]
         slot = pair_start[i]
-        for row in range(row_start[k] + n_lower[k], row_start[k + 1]):
+        for row in range(row_begin[k] + n_lower[k], row_end[k]):
             l = neighbours[row]
-            j = perm[l]
             is_first[k] = True
-            mirror = row_start[l]
+            mirror = row_begin[l]
             while neighbours[mirror] != k:
                 mirror += 1
             h = _turn_pair(xs[k], xs[l], sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
@@ -498,32 +521,31 @@ def advance(
             for c in range(3):
                 rows_a[row, c] = terms[c]
                 rows_a[mirror, c] = terms[3 + c]
-            own[q, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
-            own[q, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
-            pair_rows[q, 0] = row
-            pair_rows[q, 1] = mirror
-            h_internal[q] = h
+            own[slot, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
+            own[slot, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
+            pair_rows[slot, 0] = row
+            pair_rows[slot, 1] = mirror
             pairs[slot, 0] = i
-            pairs[slot, 1] = j
+            pairs[slot, 1] = perm[l]
             h_out[slot] = h
             slot += 1
-            w = world[i]
-            if h < min_barrier[w]:
-                min_barrier[w] = h
-            q += 1
+    for p in range(n_pairs):
+        w = world[pairs[p, 0]]
+        if h_out[p] < min_barrier[w]:
+            min_barrier[w] = h_out[p]
     alpha = np.empty(n_pairs)
     if cubic:
         # numpy's own power (SIMD on some CPUs) differs from libm's pow in the last bit for about
         # 1% of arguments; the reference computes alpha with numpy, so the engine does too.
         with numba.objmode():
-            alpha[:] = gain * h_internal**3
+            alpha[:] = gain * h_out**3
     else:
-        for q in range(n_pairs):
-            alpha[q] = gain * h_internal[q]
-    for q in range(n_pairs):
-        half_slack = 0.5 * (own[q, 0] + own[q, 1] + alpha[q])
-        rows_b[pair_rows[q, 0]] = own[q, 0] - half_slack
-        rows_b[pair_rows[q, 1]] = own[q, 1] - half_slack
+        for p in range(n_pairs):
+            alpha[p] = gain * h_out[p]
+    for p in numba.prange(n_pairs):
+        half_slack = 0.5 * (own[p, 0] + own[p, 1] + alpha[p])
+        rows_b[pair_rows[p, 0]] = own[p, 0] - half_slack
+        rows_b[pair_rows[p, 1]] = own[p, 1] - half_slack
 
     # The shared-manoeuvre check of the reference (_fleet_gamma): only sigma != 1 can fail it.
     if abs(gamma1_v - speed) > 1e-12:
@@ -535,65 +557,70 @@ def advance(
                 return (GAMMA_MISMATCH, pairs[p, 1], next_states, u, status, degree, pairs, h_out,
                         min_barrier, min_separation, n_close)  # fmt: skip
 
-    # ---- the batched QP (internal order; every aircraft's QP is independent of the others) ---
-    n_rows = cursor
+    # ---- the batched QP, chunk by chunk (every aircraft's QP is independent of the others) ---
     scale = np.ones(3)
     if scaled:
         for c in range(3):
             scale[c] = hi[c] - lo[c]
-    nominal = np.empty((count, 3))
-    qp_u_hat = np.empty((count, 3))
     qp_lo = np.empty(3)
     qp_hi = np.empty(3)
     for c in range(3):
         qp_lo[c] = lo[c] / scale[c] if scaled else lo[c]
         qp_hi[c] = hi[c] / scale[c] if scaled else hi[c]
-    for k in range(count):
-        i = perm[k]
-        for c in range(3):
-            value = u_hat[i, c]
-            if clip_nominal:  # the reference clips before anything else
-                value = min(max(value, lo[c]), hi[c])
-            nominal[k, c] = value
-            qp_u_hat[k, c] = value / scale[c] if scaled else value
-    for row in range(n_rows):
-        for c in range(3):
-            qp_a[row, c] = rows_a[row, c] * scale[c] if scaled else rows_a[row, c]
+    nominal = np.empty((count, 3))
+    qp_u_hat = np.empty((count, 3))
     qp_u = np.empty((count, 3))
     qp_status = np.empty(count, dtype=np.int8)
-    active = np.zeros(n_rows, dtype=np.bool_)
-    multipliers = np.zeros(n_rows)
-    box_active = np.zeros((count, 3), dtype=np.int8)
-    iterations = np.zeros(count, dtype=np.int32)
-    _solve_batch_kernel(
-        qp_u_hat, qp_lo, qp_hi, qp_a[:n_rows], rows_b[:n_rows], row_start, _QP_TOL, -1,
-        qp_u, qp_status, active, multipliers, box_active, iterations,
-    )  # fmt: skip
+    active = np.zeros(neighbours.shape[0], dtype=np.bool_)
+    for chunk in numba.prange(chunks):
+        k_begin = chunk * count // chunks
+        k_end = (chunk + 1) * count // chunks
+        base = chunk * chunk_rows
+        used = chunk_used[chunk]
+        for k in range(k_begin, k_end):
+            i = perm[k]
+            for c in range(3):
+                value = u_hat[i, c]
+                if clip_nominal:  # the reference clips before anything else
+                    value = min(max(value, lo[c]), hi[c])
+                nominal[k, c] = value
+                qp_u_hat[k, c] = value / scale[c] if scaled else value
+        for row in range(base, base + used):
+            for c in range(3):
+                qp_a[row, c] = rows_a[row, c] * scale[c] if scaled else rows_a[row, c]
+        local_start = np.empty(k_end - k_begin + 1, dtype=np.int64)
+        for k in range(k_begin, k_end):
+            local_start[k - k_begin] = row_begin[k] - base
+        local_start[k_end - k_begin] = used
+        _solve_batch_kernel(
+            qp_u_hat[k_begin:k_end], qp_lo, qp_hi, qp_a[base:base + used], rows_b[base:base + used], local_start,
+            _QP_TOL, -1, qp_u[k_begin:k_end], qp_status[k_begin:k_end], active[base:base + used],
+            np.zeros(used), np.zeros((k_end - k_begin, 3), dtype=np.int8),
+            np.zeros(k_end - k_begin, dtype=np.int32),
+        )  # fmt: skip
 
     # ---- statuses, fallback, integration ------------------------------------------------------
-    gamma = np.empty(3)
-    command = np.empty(3)
     pi2 = 2.0 * np.pi
-    for k in range(count):
+    for k in numba.prange(count):
+        command = np.empty(3)
         i = perm[k]
         has_active = False
-        for row in range(row_start[k], row_start[k + 1]):
+        for row in range(row_begin[k], row_end[k]):
             if active[row]:
                 has_active = True
         code = OPTIMAL if has_active else UNCONSTRAINED
         qs = qp_status[k]
         if qs == QP_INFEASIBLE or qs == QP_MAXITER:
-            gamma[0] = gamma1_v if is_first[k] else speed
-            gamma[1] = turn_rate
-            gamma[2] = 0.0
+            command[0] = gamma1_v if is_first[k] else speed
+            command[1] = turn_rate
+            command[2] = 0.0
             violated = False
-            for row in range(row_start[k], row_start[k + 1]):
-                margin = rows_a[row, 0] * gamma[0] + rows_a[row, 1] * gamma[1] + rows_a[row, 2] * gamma[2] - rows_b[row]
+            for row in range(row_begin[k], row_end[k]):
+                margin = (rows_a[row, 0] * command[0] + rows_a[row, 1] * command[1] + rows_a[row, 2] * command[2]
+                          - rows_b[row])  # fmt: skip
                 if margin < -_ROW_TOL:
                     violated = True
             code = INFEASIBLE if violated else FALLBACK
-            for c in range(3):
-                command[c] = gamma[c]
         elif scaled and qs == QP_UNCONSTRAINED:
             for c in range(3):
                 command[c] = nominal[k, c]
@@ -608,12 +635,11 @@ def advance(
             u[i, c] = command[c]
         # dynamics.step: the exact arc under a zero-order hold.
         theta = xs[k, 2]
-        v = command[0]
         turn = command[1] * dt
         y = np.pi * (turn / pi2)
         if y == 0.0:
             y = _SINC_EPS
-        chord = v * dt * (math.sin(y) / y)
+        chord = command[0] * dt * (math.sin(y) / y)
         mid = theta + 0.5 * turn
         next_states[i, 0] = xs[k, 0] + chord * math.cos(mid)
         next_states[i, 1] = xs[k, 1] + chord * math.sin(mid)
