@@ -6,6 +6,7 @@ import importlib
 import pytest
 
 MODULES = [
+    "safewing.engine.compiled",
     "safewing.filters.qp",
     "safewing.filters.safety_filter",
     "safewing.scenarios.io",
