@@ -17,8 +17,8 @@ filter is the scenario files' default: h~ of h_turn (R = 350 m, beta = 0.5, eps 
   agent), ``do_step``, and the positions read back (one call per agent), as a simulator
   driving ORCA would.
 
-All of these run on one thread (pyrvo's RVO2 is built without OpenMP); a second table gives
-the engine alone on one and two numba threads.
+All of these run on one thread (pyrvo's RVO2 is built without OpenMP, the engine is compiled
+serial).
 
 Then batches of K two-aircraft encounters packed as K worlds in one ``step`` call (each pair
 within 200-600 m of each other, converging; the worlds overlap in space), as aircraft-steps/s
@@ -205,21 +205,6 @@ def main(argv=None) -> int:
             f"{compiled / orca_bare:8.2f} {compiled / orca_driven:10.2f}",
             flush=True,
         )
-
-    print("the engine alone on 1 and 2 numba threads (parallel chunks from 2000 aircraft on)")
-    print(f"{'N':>7s} {'1 thread':>10s} {'2 threads':>10s}")
-    parallel = CompiledEngine.from_filter(filt, threads=2) if numba.config.NUMBA_NUM_THREADS > 1 else None
-    for count in [n for n in args.sizes if n >= 2000]:
-        states, goals = make_fleet(rng, count)
-        rates = []
-        for eng in (engine, parallel):
-            if eng is None:
-                rates.append(math.nan)
-                continue
-            eng.step(states, controller(0.0, states, goals), DT)
-            s = steps_for(count, args.seconds, 1e6)
-            rates.append(s * count / closed_loop_compiled(eng, controller, states, goals, s)[1])
-        print(f"{count:7d} {rates[0] / 1e6:10.3f} {rates[1] / 1e6:10.3f}", flush=True)
 
     print("batches of two-aircraft encounters packed as worlds (one step call per step)")
     print(f"{'K':>7s} {'M aircraft-steps/s':>19s} {'(engine)':>10s} {'1-min encounters/s':>19s}")

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 import pytest
 
@@ -163,20 +162,20 @@ def test_fallback_flies_gamma_with_the_reference_status():
     assert out.close_pairs.tolist() == [[0, 1]]
 
 
-def test_large_fleets_in_parallel_chunks_match_whatever_the_threads():
-    # From 2000 aircraft on, the engine cuts the fleet into chunks searched and solved in parallel.
+def test_chunked_kernel_gives_the_same_bits():
+    # The kernel's loops run chunk by chunk (what a parallel build spreads over threads).
     rng = np.random.default_rng(21)
-    for kind in ("compatible", "finite"):
+    for kind in ("compatible", "finite", "unlimited"):
         filt = random_filter(rng, kind)
-        count = 2500
+        count = 300 if kind == "unlimited" else 2500
         states = random_fleet(rng, count, spacing_for(filt, rng))
         u_hat = random_commands(rng, count)
-        serial = CompiledEngine.from_filter(filt, threads=1)
-        out, _ = assert_step_matches(filt, serial, states, u_hat, 0.01)
-        if numba.config.NUMBA_NUM_THREADS > 1:
-            parallel = CompiledEngine.from_filter(filt, threads=2).step(states, u_hat, 0.01)
-            for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
-                np.testing.assert_array_equal(getattr(parallel, name), getattr(out, name))
+        engine = CompiledEngine.from_filter(filt)
+        out, _ = assert_step_matches(filt, engine, states, u_hat, 0.01)
+        engine._chunks = 7
+        chunked = engine.step(states, u_hat, 0.01)
+        for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
+            np.testing.assert_array_equal(getattr(chunked, name), getattr(out, name))
 
 
 # --------------------------------------------------------------------------------------------
@@ -248,7 +247,7 @@ def test_packed_worlds_equal_each_world_alone(kind):
     rng = np.random.default_rng(7 + len(kind))
     filt = random_filter(rng, kind)
     engine = CompiledEngine.from_filter(filt)
-    sizes = [1, 2, 2, 5, 30, 80, 3] + [2] * 1000  # 2000+ aircraft: the parallel chunks too
+    sizes = [1, 2, 2, 5, 30, 80, 3] + [2] * 300
     worlds = [random_fleet(rng, n, spacing_for(filt, rng)) for n in sizes]  # overlapping in space
     commands = [random_commands(rng, n) for n in sizes]
     labels = np.concatenate([np.full(n, w) for w, n in enumerate(sizes)])

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from .. import _validate
@@ -80,12 +79,6 @@ class CompiledEngine:
     close_distance : float, optional
         Pairs strictly closer than this are listed in :attr:`EngineStep.close_pairs`, m.
         Default: the barrier's ``d_safe`` (the pairs ``sensing.nearest_distance`` reports).
-    threads : int, optional
-        numba threads used by a step (default 1). Fleets of 2000 aircraft or more are cut into
-        ``2 threads`` chunks searched and solved in parallel; the results are the same bits
-        whatever the number of threads. More than one thread pays only for large fleets on
-        otherwise idle cores (on a loaded machine a parallel region waits for its slowest
-        thread).
 
     Examples
     --------
@@ -101,19 +94,8 @@ class CompiledEngine:
     ([1, 1], [[0, 1]], [50.0])
     """
 
-    def __init__(self, filt: SafetyFilter, close_distance: float | None = None, threads: int | None = None):
+    def __init__(self, filt: SafetyFilter, close_distance: float | None = None):
         _check_supported(filt)
-        if threads is None:
-            threads = 1
-        if (
-            isinstance(threads, bool)
-            or not isinstance(threads, int)
-            or not 1 <= threads <= numba.config.NUMBA_NUM_THREADS
-        ):
-            raise ParameterError(
-                f"threads: expected an integer in [1, {numba.config.NUMBA_NUM_THREADS}], got {threads!r}"
-            )
-        self.threads = threads
         barrier = filt.barrier
         compatible = isinstance(barrier, SensorCompatible)
         turn: TurnBarrier = barrier.barrier if compatible else barrier
@@ -147,16 +129,16 @@ class CompiledEngine:
         self._rows_b = np.empty(0)
         self._qp_a = np.empty((0, 3))
         self._close = np.empty((16, 2), dtype=np.int64)
+        # Chunks of the kernel (for a parallel build; the results do not depend on it).
+        self._chunks = 1
 
     @classmethod
-    def from_filter(
-        cls, filt: SafetyFilter, close_distance: float | None = None, threads: int | None = None
-    ) -> CompiledEngine:
+    def from_filter(cls, filt: SafetyFilter, close_distance: float | None = None) -> CompiledEngine:
         """The engine that reproduces ``filt`` (see the class docstring for what is supported)."""
-        return cls(filt, close_distance=close_distance, threads=threads)
+        return cls(filt, close_distance=close_distance)
 
     def __repr__(self) -> str:
-        return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r}, threads={self.threads!r})"
+        return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r})"
 
     def _grow(self, rows: int) -> None:
         size = max(rows, 16)
@@ -199,23 +181,18 @@ class CompiledEngine:
         count = states.shape[0]
         if self._neighbours.shape[0] < 8 * count:
             self._grow(8 * count)
-        chunks = self.threads * 2 if count >= 2000 else 1
-        previous = numba.get_num_threads()
-        numba.set_num_threads(self.threads)
-        try:
-            while True:
-                code, needed, *rest = kernel.advance(
-                    states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
-                    chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
-                )  # fmt: skip
-                if code == kernel.NEIGHBOUR_OVERFLOW:
-                    self._grow(int(needed * 1.5) * chunks)
-                elif code == kernel.CLOSE_OVERFLOW:
-                    self._close = np.empty((int(needed * 2 + 16) * chunks, 2), dtype=np.int64)
-                else:
-                    break
-        finally:
-            numba.set_num_threads(previous)
+        chunks = self._chunks
+        while True:
+            code, needed, *rest = kernel.advance(
+                states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
+                chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
+            )  # fmt: skip
+            if code == kernel.NEIGHBOUR_OVERFLOW:
+                self._grow(int(needed * 1.5) * chunks)
+            elif code == kernel.CLOSE_OVERFLOW:
+                self._close = np.empty((int(needed * 2 + 16) * chunks, 2), dtype=np.int64)
+            else:
+                break
         next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close = rest
         if code == kernel.GAMMA_MISMATCH:
             raise ParameterError(

@@ -23,7 +23,13 @@ The kernel reproduces, operation for operation, the reference pipeline of
    the same grid), the smallest barrier value of every world, and the pairs closer than a
    given distance.
 
-Aircraft of different worlds never sense each other. Everything is a pure function of the
+Aircraft of different worlds never sense each other.
+
+The kernel is compiled serial. Its loops are written as ``numba.prange`` over independent
+aircraft, pairs or chunks (no shared writes, reductions done serially afterwards), so compiling
+it with ``parallel=True`` gives the same bits on several threads; on this project's 2-core,
+shared machine that compile took about 100 s instead of about 10 s, added about 25 us per call,
+and did not pay (a parallel region waits for its slowest, descheduled thread). Everything is a pure function of the
 inputs; scratch buffers are passed in and may be too small, in which case the kernel reports
 the size it needs and writes nothing meaningful (the caller grows them and calls again).
 """
@@ -269,7 +275,7 @@ def _sort_by_id(values, begin, end, ids):
         values[b + 1] = value
 
 
-@numba.njit(cache=True, parallel=True)
+@numba.njit(cache=True)
 def advance(
     states, u_hat, dt, world, n_worlds,
     sensing_range, close_distance,
@@ -302,8 +308,9 @@ def advance(
         ``weights = "range"`` (the QP in units of the box's span).
     clip_nominal : bool
     chunks : int
-        The aircraft (in the layout order) are cut into this many chunks, searched and solved
-        in parallel (``prange``); each owns ``K / chunks`` rows of the scratch and
+        The aircraft (in the layout order) are cut into this many chunks, each searched and
+        solved on its own (the loops are ``prange`` loops: compiled with ``parallel=True`` they
+        run the chunks on several threads); each owns ``K / chunks`` rows of the scratch and
         ``C / chunks`` close pairs. The results do not depend on it.
     neighbours : ndarray (K,) int64; rows_a, qp_a : ndarray (K, 3); rows_b : ndarray (K,)
         Scratch for the neighbour lists and the rows.
