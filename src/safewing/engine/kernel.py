@@ -168,11 +168,11 @@ def _nearest_ring(pos, perm, w, world_first, cell_size, dims, cell_offset, cell_
 
 
 @numba.njit(cache=True)
-def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out):
+def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out, first, second):
     """h~ (or h_turn) of one pair and its Lie derivatives; the operations of barriers/turn.py.
 
     ``s1, c1, s2, c2`` are the sines and cosines of the two headings. Writes
-    ``out[0:3] = a_ij``, ``out[3:6] = a_ji`` and returns ``h``.
+    ``out[first] = a_ij``, ``out[second] = a_ji`` and returns ``h``.
     """
     sr = sigma * r
     db = (x1[0] - sr * s1) - (x2[0] - r * s2)
@@ -253,12 +253,12 @@ def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible,
         g5 *= slope
         g6 *= slope
         g7 *= slope
-    out[0] = g0 * c1 + g1 * s1
-    out[1] = g2
-    out[2] = g3
-    out[3] = g4 * c2 + g5 * s2
-    out[4] = g6
-    out[5] = g7
+    out[first, 0] = g0 * c1 + g1 * s1
+    out[first, 1] = g2
+    out[first, 2] = g3
+    out[second, 0] = g4 * c2 + g5 * s2
+    out[second, 1] = g6
+    out[second, 2] = g7
     return h
 
 
@@ -514,7 +514,6 @@ def advance(
     own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
     for k in numba.prange(count):
-        terms = np.empty(6)
         i = perm[k]
         slot = pair_start[i]
         for row in range(row_begin[k] + n_lower[k], row_end[k]):
@@ -524,12 +523,9 @@ def advance(
             while neighbours[mirror] != k:
                 mirror += 1
             h = _turn_pair(xs[k], xs[l], sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
-                           compatible, xi, beta, terms)  # fmt: skip
-            for c in range(3):
-                rows_a[row, c] = terms[c]
-                rows_a[mirror, c] = terms[3 + c]
-            own[slot, 0] = terms[0] * gamma1_v + terms[1] * turn_rate + terms[2] * 0.0
-            own[slot, 1] = terms[3] * speed + terms[4] * turn_rate + terms[5] * 0.0
+                           compatible, xi, beta, rows_a, row, mirror)  # fmt: skip
+            own[slot, 0] = rows_a[row, 0] * gamma1_v + rows_a[row, 1] * turn_rate + rows_a[row, 2] * 0.0
+            own[slot, 1] = rows_a[mirror, 0] * speed + rows_a[mirror, 1] * turn_rate + rows_a[mirror, 2] * 0.0
             pair_rows[slot, 0] = row
             pair_rows[slot, 1] = mirror
             pairs[slot, 0] = i
@@ -609,8 +605,8 @@ def advance(
     # ---- statuses, fallback, integration ------------------------------------------------------
     pi2 = 2.0 * np.pi
     for k in numba.prange(count):
-        command = np.empty(3)
         i = perm[k]
+        command = u[i]  # this aircraft's row of the output
         has_active = False
         for row in range(row_begin[k], row_end[k]):
             if active[row]:
@@ -638,8 +634,6 @@ def advance(
             for c in range(3):
                 command[c] = qp_u[k, c]
         status[i] = code
-        for c in range(3):
-            u[i, c] = command[c]
         # dynamics.step: the exact arc under a zero-order hold.
         theta = xs[k, 2]
         turn = command[1] * dt
