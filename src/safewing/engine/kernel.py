@@ -25,13 +25,16 @@ The kernel reproduces, operation for operation, the reference pipeline of
 
 Aircraft of different worlds never sense each other.
 
+Everything is a pure function of the inputs; scratch buffers are passed in and may be too
+small, in which case the kernel reports the size it needs and writes nothing meaningful (the
+caller grows them and calls again).
+
 The kernel is compiled serial. Its loops are written as ``numba.prange`` over independent
-aircraft, pairs or chunks (no shared writes, reductions done serially afterwards), so compiling
-it with ``parallel=True`` gives the same bits on several threads; on this project's 2-core,
-shared machine that compile took about 100 s instead of about 10 s, added about 25 us per call,
-and did not pay (a parallel region waits for its slowest, descheduled thread). Everything is a pure function of the
-inputs; scratch buffers are passed in and may be too small, in which case the kernel reports
-the size it needs and writes nothing meaningful (the caller grows them and calls again).
+aircraft, pairs or chunks (no shared writes; reductions are done serially afterwards), so
+compiling it with ``parallel=True`` gives the same bits on several threads. Measured on the
+project's shared 2-core machine (heavily loaded at the time), the parallel build compiled in
+about 100 s instead of 40 s, cost about 25 us more per call, and ran slower with two threads
+than with one (a parallel region waits for its slowest, descheduled thread).
 """
 
 from __future__ import annotations
@@ -41,12 +44,12 @@ import math
 import numba
 import numpy as np
 
+from ..barriers.turn import _GAP_FLOOR, _TINY
 from ..filters.qp import INFEASIBLE as QP_INFEASIBLE
 from ..filters.qp import MAXITER as QP_MAXITER
 from ..filters.qp import UNCONSTRAINED as QP_UNCONSTRAINED
 from ..filters.qp import _solve_batch_kernel
-
-UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = 0, 1, 2, 3
+from ..filters.safety_filter import _ROW_TOL, FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED
 
 #: Kernel return codes.
 OK = 0
@@ -54,9 +57,6 @@ NEIGHBOUR_OVERFLOW = 1
 CLOSE_OVERFLOW = 2
 GAMMA_MISMATCH = 3
 
-_TINY = 1e-12  # as barriers/turn.py
-_GAP_FLOOR = 1e-6  # as barriers/turn.py
-_ROW_TOL = 1e-7  # as filters/safety_filter.py
 _QP_TOL = 1e-9  # solve_batch's default
 _CELL_SLACK = 1.0 + 1e-9  # cells a hair wider than the reach: a pair within reach is never two cells apart
 _BRUTE_FORCE = 64  # worlds up to this size get the brute-force nearest distance
