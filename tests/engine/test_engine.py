@@ -295,6 +295,9 @@ def test_a_world_without_pairs_in_range_still_gets_its_exact_separation():
     assert out.min_separation[1] == pytest.approx(700.0, rel=1e-12)
     assert out.min_separation[2] == math.inf
     assert np.all(out.min_barrier == math.inf)
+    separation, close = engine.separation(states, world=labels)
+    np.testing.assert_array_equal(separation, out.min_separation)
+    assert close.shape == (0, 2)
 
 
 # --------------------------------------------------------------------------------------------

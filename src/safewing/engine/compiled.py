@@ -205,6 +205,23 @@ class CompiledEngine:
             close = close[np.lexsort((close[:, 1], close[:, 0]))]
         return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close)
 
+    def separation(self, states, world=None, n_worlds: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The metrics of :meth:`step` alone: smallest distance per world and the close pairs.
+
+        For the final state of a run (the states no step starts from). It runs one step with
+        zero nominal commands and keeps only its metrics, which do not depend on the commands.
+
+        Returns
+        -------
+        (ndarray (W,), ndarray (C, 2) int64)
+            As :attr:`EngineStep.min_separation` and :attr:`EngineStep.close_pairs`.
+        """
+        states = _validate.state_array("states", states, 4)
+        if states.ndim != 2:
+            raise ParameterError(f"states: expected shape (N, 4), got {states.shape}")
+        out = self.step(states, np.zeros((states.shape[0], 3)), 1.0, world=world, n_worlds=n_worlds)
+        return out.min_separation, out.close_pairs
+
 
 def _check_supported(filt) -> None:
     if not isinstance(filt, SafetyFilter):
