@@ -21,7 +21,7 @@ from typing import Any, Protocol, TypedDict, runtime_checkable
 import numpy as np
 
 from .dynamics import FixedWingLimits
-from .filters import FALLBACK, INFEASIBLE, OPTIMAL, FilterResult
+from .filters import FALLBACK, INFEASIBLE, OPTIMAL
 from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario
@@ -69,19 +69,46 @@ class RunInfo:
         return range(0, self.steps, self.record_every)
 
 
+@runtime_checkable
+class StepResult(Protocol):
+    """What every step engine reports: :class:`~safewing.filters.FilterResult` (the reference
+    pipeline) and the compiled engine's result both meet it."""
+
+    @property
+    def u(self) -> np.ndarray: ...
+
+    @property
+    def status(self) -> np.ndarray: ...
+
+    @property
+    def pairs(self) -> np.ndarray: ...
+
+    @property
+    def h(self) -> np.ndarray: ...
+
+    @property
+    def min_barrier(self) -> float: ...
+
+    def neighbour_counts(self, count: int) -> np.ndarray: ...
+
+
 @dataclass(frozen=True)
 class StepData:
     """One step as the recorders see it: the state before the step and what was decided.
 
-    ``active`` marks the aircraft in the airspace (None: all of them).
+    ``active`` marks the aircraft in the airspace (None: all of them). ``min_separation`` and
+    ``close_pairs`` are given when the engine measured them on the way (the compiled engine's
+    cell list), else None and the separation recorder measures them.
     """
 
     k: int
     t: float
     states: np.ndarray
     u_hat: np.ndarray
-    result: FilterResult
+    result: StepResult
     active: np.ndarray | None = None
+    min_separation: float | None = None
+    close_pairs: np.ndarray | None = None
 
 
 @dataclass
@@ -165,36 +192,59 @@ class SeparationRecorder:
         self.values[k] = distance
 
     def record(self, step: StepData) -> None:
-        self._measure(step.k, step.states, step.active)
         self.last_active = step.active
+        if step.min_separation is not None and step.close_pairs is not None:
+            self.close_pairs.update(map(tuple, step.close_pairs.tolist()))
+            self.values[step.k] = step.min_separation
+            return
+        self._measure(step.k, step.states, step.active)
+
+    def measured_final(self, distance: float, close: np.ndarray) -> None:
+        """Take the final state's separation from an engine that measured it (then ``finish``
+        does not measure again)."""
+        self.values[-1] = distance
+        self.close_pairs.update(map(tuple, close.tolist()))
+        self.final_given = True
 
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
-        self._measure(len(self.values) - 1, final_states, getattr(self, "last_active", None))
+        if not getattr(self, "final_given", False):
+            self._measure(len(self.values) - 1, final_states, getattr(self, "last_active", None))
         return RecorderOutput({"min_separation": self.values}, {"pairs_below_d_safe": len(self.close_pairs)})
 
 
 class FilterRecorder:
-    """Every step: each aircraft's filter status and neighbour count, and the smallest barrier."""
+    """The smallest barrier at every step; statuses and neighbour counts at the recorded steps.
+
+    The status counts of the summary (fallback, infeasible, constrained aircraft-steps) are
+    summed over every step as the run goes, so memory does not grow with ``N x T`` unless
+    ``record_every = 1``.
+    """
 
     name = "filter"
 
     def start(self, info: RunInfo) -> None:
         self.count = info.count
-        self.status = np.empty((info.steps, info.count), dtype=np.int8)
-        self.neighbours = np.empty((info.steps, info.count), dtype=np.int16)
+        self.every = info.record_every
+        recorded = len(info.recorded_steps)
+        self.status = np.empty((recorded, info.count), dtype=np.int8)
+        self.neighbours = np.empty((recorded, info.count), dtype=np.int16)
         self.min_barrier = np.empty(info.steps)
+        self.counts = np.zeros(4, dtype=np.int64)
 
     def record(self, step: StepData) -> None:
         out = step.result
         self.min_barrier[step.k] = out.min_barrier
-        self.status[step.k] = out.status
-        self.neighbours[step.k] = out.neighbour_counts(self.count)
+        self.counts += np.bincount(out.status, minlength=4)[:4]
+        if step.k % self.every == 0:
+            n = step.k // self.every
+            self.status[n] = out.status
+            self.neighbours[n] = out.neighbour_counts(self.count)
 
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
         stats = {
-            "fallback_steps": int(np.count_nonzero(self.status == FALLBACK)),
-            "infeasible_steps": int(np.count_nonzero(self.status == INFEASIBLE)),
-            "constrained_steps": int(np.count_nonzero(self.status == OPTIMAL)),
+            "fallback_steps": int(self.counts[FALLBACK]),
+            "infeasible_steps": int(self.counts[INFEASIBLE]),
+            "constrained_steps": int(self.counts[OPTIMAL]),
         }
         arrays: dict[str, np.ndarray] = {
             "status": self.status,
@@ -441,7 +491,7 @@ def summarize(result: SimResult) -> Summary:
         filter_bound_flips=per_component(stats["filter_bound_flips"], int),
         longest_filter_flip_streak=per_component(stats["longest_filter_flip_streak"], int),
         longest_flip_streak=per_component(stats["longest_flip_streak"], int),
-        **_liveness(stats, result.steps * scenario.sim.dt),
+        **_liveness(stats, result.steps * scenario.sim.dt),  # type: ignore[typeddict-item]
         wall_time_s=round(float(result.wall_time_s), 3),
     )
 

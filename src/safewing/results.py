@@ -38,14 +38,15 @@ class SimResult:
         Recorded states (every ``record_every`` steps, and the final state).
     u_nominal, u_safe : ndarray (K - 1, N, 3)
         Commands applied from each recorded state.
-    status : ndarray (T, N) int8
-        Filter status of every aircraft at every step (:class:`safewing.filters.FilterStatus`).
+    status : ndarray (K - 1, N) int8
+        Filter status of every aircraft at the recorded steps
+        (:class:`safewing.filters.FilterStatus`; the summary's counts cover every step).
     min_separation : ndarray (T + 1,)
         Smallest 3-D distance between any two aircraft at every state, m.
     min_barrier : ndarray (T,)
         Smallest barrier value over the sensed pairs at every step (inf when none), m.
-    neighbours : ndarray (T, N) int16
-        How many aircraft each one senses at every step.
+    neighbours : ndarray (K - 1, N) int16
+        How many aircraft each one senses at the recorded steps.
     sensed_pairs : ndarray (M, 3) int32
         ``(step, i, j)`` of every sensed pair at the recorded steps.
     stats : dict
@@ -87,7 +88,7 @@ class SimResult:
     @property
     def steps(self) -> int:
         """Number of simulation steps T."""
-        return int(self.status.shape[0])
+        return int(self.min_barrier.shape[0])
 
     @property
     def step_times(self) -> np.ndarray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import secrets
 import shutil
 import tempfile
 import zipfile
@@ -120,8 +121,10 @@ def write_run(
     directory = Path(directory)
     check_writable(directory, force)
     directory.absolute().parent.mkdir(parents=True, exist_ok=True)
-    staging = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".partial", dir=directory.absolute().parent))
+    # The name is chosen before the folder exists, so an interrupt at any point can remove it.
+    staging = directory.absolute().parent / f".{directory.name}.{os.getpid()}.{secrets.token_hex(4)}.partial"
     try:
+        staging.mkdir()
         (staging / "scenario.toml").write_text(to_toml(resolve(result.scenario)), encoding="utf-8")
         result.save(staging / "trajectory.npz")
         if figures:
@@ -189,8 +192,8 @@ def _check_against_scenario(result: SimResult, path: Path) -> None:
         "states": (recorded + 1, count, 4),
         "u_nominal": (recorded, count, 3),
         "u_safe": (recorded, count, 3),
-        "status": (steps, count),
-        "neighbours": (steps, count),
+        "status": (recorded, count),
+        "neighbours": (recorded, count),
         "min_separation": (steps + 1,),
         "min_barrier": (steps,),
         "times": (recorded + 1,),

@@ -15,6 +15,7 @@ trajectory itself is only recorded every ``record_every`` steps.
 
 from __future__ import annotations
 
+import functools
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import replace
@@ -26,7 +27,7 @@ from .controllers import Controller
 from .dynamics import FirstOrderLag, step_unchecked
 from .errors import ParameterError
 from .filters import FilterResult, SafetyFilterLike
-from .metrics import Recorder, RecorderOutput, RunInfo, StepData, default_recorders
+from .metrics import Recorder, RecorderOutput, RunInfo, SeparationRecorder, StepData, default_recorders
 from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario, expand_formation
@@ -171,13 +172,18 @@ def simulate(
     lag = None
     mission = scenario.mission
     missions = Missions(
-        [craft.route for craft in scenario.aircraft],
+        [np.array(craft.route) for craft in scenario.aircraft],
         mission.arrival_radius,
         mission.on_arrival,
         np.array([craft.spawn_time for craft in scenario.aircraft]),
     )
     spawn_check = _spawn_check(filt, scenario.barrier.d_safe)
+    wants_internals = any(getattr(r, "needs_filter_result", False) for r in recorders)
+    engine = _choose_engine(
+        scenario.sim.engine, filt, reasons=_reference_only(sensing, flags, autopilot_lag_s, wants_internals)
+    )
     core = default_recorders()
+    separation_recorder = next(r for r in core if isinstance(r, SeparationRecorder))
     everyone = [*core, *recorders]
     info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle, missions, cruise_speed(scenario))
     for recorder in everyone:
@@ -186,23 +192,30 @@ def simulate(
     start = time.perf_counter()
     for k in range(steps):
         t = k * dt
-        missions.update(t, positions(x), lambda i, active, states=x: spawn_check(i, states, active))
+        missions.update(t, positions(x), functools.partial(spawn_check, states=x))
         active = None if missions.active.all() else missions.active.copy()
         u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         if u_hat.shape != (count, 3):
             raise ParameterError(f"controller: expected commands of shape ({count}, 3), got {u_hat.shape}")
         if autopilot_lag_s is not None and lag is None:
             lag = FirstOrderLag(autopilot_lag_s, np.clip(u_hat, scenario.vehicle.lower, scenario.vehicle.upper))
-        observed = sensing.observe(k, x) if sensing is not None else None
-        x_next, out = advance(
-            x, u_hat, filt, dt, observations=observed, cooperative=flags, autopilot=lag, active=active
-        )
-        data = StepData(k, t, x, u_hat, out, active)
+        if engine is not None:
+            x_next, out, data = _compiled_step(engine, k, t, x, u_hat, dt, active)
+        else:
+            observed = sensing.observe(k, x) if sensing is not None else None
+            x_next, out = advance(
+                x, u_hat, filt, dt, observations=observed, cooperative=flags, autopilot=lag, active=active
+            )
+            data = StepData(k, t, x, u_hat, out, active)
         for recorder in everyone:
             recorder.record(data)
         x = x_next
         if progress is not None and (k % report_every == 0 or k == steps - 1):
             progress(k + 1, steps)
+    if engine is not None:  # the final state's separation, from the engine's cell list
+        world, worlds = _worlds(missions.active if not missions.active.all() else None, count)
+        separations, close = engine.separation(x, world, worlds)
+        separation_recorder.measured_final(float(separations[0]), close)
     outputs = [recorder.finish(x) for recorder in everyone]
     arrays: dict[str, np.ndarray] = {}
     stats: dict = {}
@@ -210,6 +223,7 @@ def simulate(
         arrays.update(output.arrays)
         stats.update(output.stats)
     extras = _namespaced(recorders, outputs[len(core) :], stats)
+    stats["engine"] = "compiled" if engine is not None else "reference"
     return SimResult(
         scenario=scenario,
         seed=scenario.sim.seed,
@@ -221,12 +235,86 @@ def simulate(
     )
 
 
+def _reference_only(sensing, flags, autopilot_lag_s, wants_internals) -> list[str]:
+    """What in a run only the reference pipeline does (empty: the compiled engine can run it)."""
+    reasons = []
+    if sensing is not None:
+        reasons.append("a sensor model")
+    if flags is not None:
+        reasons.append("non-cooperative aircraft")
+    if autopilot_lag_s is not None:
+        reasons.append("autopilot lag")
+    if wants_internals:
+        reasons.append("a recorder that reads the filter's rows")
+    return reasons
+
+
+def _choose_engine(choice: str, filt: SafetyFilterLike, reasons: list[str]):
+    """The compiled engine for ``sim.engine = "auto" | "compiled"`` when it can run, else None."""
+    if choice == "reference":
+        return None
+    problem = "; ".join(reasons) if reasons else None
+    engine = None
+    if problem is None:
+        from .engine import CompiledEngine
+
+        try:
+            engine = CompiledEngine.from_filter(filt)  # type: ignore[arg-type]
+        except ParameterError as exc:
+            problem = str(exc)
+    if engine is None and choice == "compiled":
+        raise ParameterError(f"sim.engine: expected a run the compiled engine supports, got one with {problem}")
+    return engine
+
+
+def _worlds(active: np.ndarray | None, count: int) -> tuple[np.ndarray | None, int]:
+    """World ids that hide inactive aircraft: world 0 is the airspace, each other aircraft its own."""
+    if active is None:
+        return None, 1
+    world = np.zeros(count, dtype=np.int64)
+    outside = np.flatnonzero(~active)
+    world[outside] = 1 + np.arange(len(outside))
+    return world, 1 + len(outside)
+
+
+class _CompiledResult:
+    """A compiled step seen as recorders see a filter result (:class:`~safewing.metrics.StepResult`)."""
+
+    __slots__ = ("_min_barrier", "_neighbours", "h", "pairs", "status", "u")
+
+    def __init__(self, step):
+        self.u, self.status, self.pairs, self.h = step.u, step.status, step.pairs, step.h
+        self._neighbours = step.neighbours
+        self._min_barrier = float(step.min_barrier[0])
+
+    @property
+    def min_barrier(self) -> float:
+        """Smallest barrier value over the sensed pairs of the airspace (inf when none), m."""
+        return self._min_barrier
+
+    def neighbour_counts(self, count: int) -> np.ndarray:
+        """How many aircraft each aircraft senses, (N,)."""
+        return self._neighbours
+
+
+def _compiled_step(engine, k, t, x, u_hat, dt, active):
+    world, worlds = _worlds(active, len(x))
+    step = engine.step(x, u_hat, dt, world=world, n_worlds=worlds)
+    x_next = step.next_states
+    if active is not None:
+        x_next = x_next.copy()
+        x_next[~active] = x[~active]
+    out = _CompiledResult(step)
+    data = StepData(k, t, x, u_hat, out, active, float(step.min_separation[0]), step.close_pairs)
+    return x_next, out, data
+
+
 def _spawn_check(filt: SafetyFilterLike, d_safe: float):
     """``check(i, states, active)``: may aircraft ``i`` enter now? Distance >= D_s to everyone and,
     for a filter with a barrier, ``h >= 0`` in every pair it would form within sensing range."""
     barrier = getattr(filt, "barrier", None)
 
-    def check(i: int, states: np.ndarray, active: np.ndarray) -> bool:
+    def check(i: int, active: np.ndarray, states: np.ndarray) -> bool:
         others = np.flatnonzero(active)
         if not others.size:
             return True

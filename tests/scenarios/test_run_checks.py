@@ -40,7 +40,7 @@ def test_estimate_by_hand_and_time_grows_with_the_fleet():
     size = estimate_run_size(load_scenario("circle-20"), record_every=50)
     steps, count, recorded = 24000, 20, 481
     floats = recorded + recorded * count * 4 + 2 * (recorded - 1) * count * 3 + (steps + 1) + steps
-    assert size == RunSize(steps, count, recorded, 8 * floats + 3 * steps * count, size.seconds)
+    assert size == RunSize(steps, count, recorded, 8 * floats + 3 * (recorded - 1) * count, size.seconds)
     bigger = estimate_run_size(load_scenario("circle-20", ["formation.count=200"]), record_every=50)
     assert bigger.seconds > size.seconds > 0.0
 

@@ -10,6 +10,7 @@ of its arguments.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -98,7 +99,8 @@ class CompiledEngine:
         _check_supported(filt)
         barrier = filt.barrier
         compatible = isinstance(barrier, SensorCompatible)
-        turn: TurnBarrier = barrier.barrier if compatible else barrier
+        turn = cast(TurnBarrier, barrier.unwrapped)  # _check_supported made sure of it
+        wrapper = cast(SensorCompatible, barrier)
         self.filter = filt
         self.close_distance = (
             turn.d_safe if close_distance is None else _validate.positive("close_distance", close_distance)
@@ -116,10 +118,10 @@ class CompiledEngine:
             float(turn.eps),
             float(turn.d_safe),
             compatible,
-            float(barrier.xi) if compatible else 0.0,
-            float(barrier.beta) if compatible else 0.0,
+            wrapper.level if compatible else 0.0,
+            float(wrapper.beta) if compatible else 0.0,
             isinstance(filt.alpha, Cubic),
-            float(filt.alpha.gain),
+            float(cast(Cubic, filt.alpha).gain),
             float(turn.speed),
             float(turn.turn_rate),
         )

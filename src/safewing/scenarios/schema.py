@@ -64,6 +64,7 @@ __all__ = [
 ]
 
 FILTER_MODES = ("decentralized", "centralized")
+ENGINES = ("auto", "compiled", "reference")
 FORMATION_KINDS = ("circle", "random")
 
 LENGTH_MAX = _validate.LENGTH_MAX
@@ -428,14 +429,21 @@ class SimConfig:
     ``dt`` s > 0 (the theory is continuous-time: the authors warn that a large dt can produce
     collisions), ``duration`` s > 0, ``>= dt`` and at most :data:`MAX_STEPS` steps of ``dt``,
     ``seed`` an integer in ``[0, 2^63 - 1]`` (generators and any randomness of a run draw from
-    ``numpy.random.default_rng(seed)``).
+    ``numpy.random.default_rng(seed)``). ``engine``: ``"auto"`` (default) steps with the compiled
+    engine (:mod:`safewing.engine`) whenever the run allows it (decentralised filter, turn
+    barrier, ideal sensor, cooperative aircraft without autopilot lag) and with the readable
+    reference pipeline otherwise; ``"compiled"`` insists (refusing what it cannot do);
+    ``"reference"`` always takes the reference. Both give the same numbers; the summary says
+    which ran.
     """
 
     dt: float = 0.005
     duration: float = 20.0
     seed: int = 1
+    engine: str = "auto"
 
     def __post_init__(self) -> None:
+        _set(self, "engine", choice("sim.engine", self.engine, ENGINES))
         _set(self, "dt", positive("sim.dt", self.dt))
         _set(self, "duration", positive("sim.duration", self.duration))
         _set(self, "seed", integer("sim.seed", self.seed, 0, SEED_MAX))
@@ -858,7 +866,7 @@ def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
 
     The memory model is that of :class:`safewing.sim.SimResult`: ``times`` (K,) and
     ``states`` (K, N, 4) float64, ``u_nominal`` and ``u_safe`` (K - 1, N, 3) float64,
-    ``status`` (T, N) int8, ``neighbours`` (T, N) int16, ``min_separation`` (T + 1,) and
+    ``status`` (K - 1, N) int8, ``neighbours`` (K - 1, N) int16, ``min_separation`` (T + 1,) and
     ``min_barrier`` (T,) float64, with ``K = ceil(T / record_every) + 1``. ``sensed_pairs``
     depends on the traffic and is not counted.
 
@@ -877,7 +885,7 @@ def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
     >>> from safewing.scenarios import load_scenario
     >>> size = estimate_run_size(load_scenario("circle-20"), record_every=50)
     >>> size.steps, size.aircraft, size.recorded, size.bytes
-    (24000, 20, 481, 2596496)
+    (24000, 20, 481, 1185296)
     """
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
@@ -886,7 +894,7 @@ def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
     steps, count = scenario.steps, scenario.count
     recorded = -(-steps // int(record_every)) + 1
     floats = recorded + recorded * count * 4 + 2 * (recorded - 1) * count * 3 + (steps + 1) + steps
-    size = 8 * floats + steps * count * (1 + 2)
+    size = 8 * floats + (recorded - 1) * count * (1 + 2)
     return RunSize(steps, count, recorded, size, steps * (SECONDS_PER_STEP + count * SECONDS_PER_AIRCRAFT_STEP))
 
 
