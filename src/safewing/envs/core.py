@@ -1,0 +1,471 @@
+r"""The pure core of the environments: fleet state, one decision step, observations and rewards.
+
+Nothing here imports gymnasium or pettingzoo; the environment classes
+(:mod:`safewing.envs.parallel`, :mod:`safewing.envs.single`) are thin stateful shells over
+these functions, in the spirit of Gymnasium's ``FuncEnv``.
+
+One decision step (:func:`transition`) holds each aircraft's command for ``substeps`` physics
+steps of ``dt`` and calls :func:`safewing.sim.advance` at every one of them, so the shield (the
+safety filter) sees every physics step, exactly as in :func:`safewing.simulate`. An aircraft
+within ``arrival_radius`` of its goal (3-D distance, checked after every physics step) leaves
+the fleet: the filter, the sensor and the separation check stop seeing it from the next physics
+step on. Scripted aircraft (the traffic of the single-agent environment) recompute their
+nominal command at every physics step from the scenario's controller, as in a simulation.
+
+Observation of aircraft ``i`` (a float32 vector of :func:`observation_size` entries):
+
+* own state, speed-free: ``p_i - g_i`` (m, world frame, 3), ``cos theta_i``, ``sin theta_i``,
+  altitude ``z_i`` (m);
+* its goal ``g_i`` (m, 3);
+* the ``K`` nearest neighbours it senses (3-D distance ``<= R``, the filter's sensing set),
+  nearest first, each ``[present, x_b, y_b, z_b, cos(theta_j - theta_i), sin(theta_j -
+  theta_i)]`` with ``(x_b, y_b)`` the neighbour's relative position rotated into ``i``'s body
+  frame (``x_b`` ahead, ``y_b`` to the left) and ``z_b`` the altitude difference, m; absent
+  slots are zeros (``present = 0``).
+
+Reward of aircraft ``i`` for one decision step (weights of :class:`Rewards`, all ``>= 0``)::
+
+    progress * (distance to goal before - after, m)
+    + arrival * [arrived in this step]
+    - intervention * (mean over the physics steps of |(u - clip(u_hat)) / (u_max - u_min)|)
+    - separation_loss * [closer than D_s to another aircraft at some physics step]
+
+The shield's change is measured against the command clipped to the actuator box, in units of
+the actuator range of each input, so the box itself is never counted as an intervention.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .. import _validate
+from ..dynamics import FixedWingLimits
+from ..errors import ParameterError
+from ..filters import FilterResult, FilterStatus, SafetyFilterLike
+from ..sensing import positions, sensed_pairs
+from ..sim import advance
+
+__all__ = [
+    "NEIGHBOUR_FEATURES",
+    "OWN_FEATURES",
+    "Fleet",
+    "PartialShield",
+    "Rewards",
+    "StepOutcome",
+    "StepRules",
+    "length_bound",
+    "observation_bounds",
+    "observation_size",
+    "observe",
+    "reward",
+    "transition",
+]
+
+#: Entries of the own-state and goal block of an observation.
+OWN_FEATURES = 9
+#: Entries per neighbour slot: present, x_b, y_b, z_b, cos, sin.
+NEIGHBOUR_FEATURES = 6
+#: Shield changes below this (range units) do not count as a change.
+CHANGE_TOLERANCE = 1e-9
+
+
+@dataclass(frozen=True)
+class Rewards:
+    """Weights of the reward terms (all ``>= 0``; set one to 0 to drop its term).
+
+    Parameters
+    ----------
+    progress : float
+        Per metre of distance to the goal gained in a step (3-D distance), 1/m.
+    arrival : float
+        Once, in the step an aircraft comes within the arrival radius of its goal.
+    intervention : float
+        Per unit of the shield's mean change of the command (actuator-range units, see the module
+        docstring); a step in which the shield replaces a full-range turn command costs about this.
+    separation_loss : float
+        Per step in which the aircraft comes closer than ``D_s`` to another aircraft.
+    """
+
+    progress: float = 0.01
+    arrival: float = 10.0
+    intervention: float = 1.0
+    separation_loss: float = 100.0
+
+    def __post_init__(self) -> None:
+        for name in ("progress", "arrival", "intervention", "separation_loss"):
+            object.__setattr__(self, name, _validate.nonnegative(f"rewards.{name}", getattr(self, name)))
+
+
+@dataclass(frozen=True)
+class Fleet:
+    """The world between two decisions (arrays are never modified in place).
+
+    Attributes
+    ----------
+    states : ndarray (N, 4)
+        ``[px, py, theta, pz]`` of every aircraft (a departed one keeps its last state).
+    goals : ndarray (N, 3)
+        Goal positions, m.
+    active : ndarray (N,) bool
+        Aircraft still flying (not arrived).
+    step : int
+        Physics steps done since the reset.
+    """
+
+    states: np.ndarray
+    goals: np.ndarray
+    active: np.ndarray
+    step: int = 0
+
+
+@dataclass(frozen=True)
+class StepRules:
+    """What does not change during an episode: the shield, the clock and the arrival rule.
+
+    Parameters
+    ----------
+    safety_filter : SafetyFilterLike
+        The shield (a :class:`~safewing.filters.SafetyFilter`) or ``Unfiltered(limits)``.
+    dt : float
+        Physics step, s.
+    substeps : int
+        Physics steps per decision (``decision_dt / dt``), >= 1.
+    horizon : int
+        Physics steps of an episode (the scenario's duration); the last decision is cut short.
+    arrival_radius : float
+        m, > 0.
+    d_safe : float
+        Safe distance D_s, m.
+    limits : FixedWingLimits
+        Actuator box.
+    controller : callable (t, states, goals) -> u_hat, optional
+        Nominal controller of the scripted aircraft.
+    scripted : ndarray (N,) bool, optional
+        Aircraft that fly ``controller`` instead of the command handed to :func:`transition`.
+    unshielded : ndarray (N,) bool, optional
+        Aircraft whose command bypasses the filter (only clipped to the box).
+    """
+
+    safety_filter: SafetyFilterLike
+    dt: float
+    substeps: int
+    horizon: int
+    arrival_radius: float
+    d_safe: float
+    limits: FixedWingLimits
+    controller: object = None
+    scripted: np.ndarray | None = None
+    unshielded: np.ndarray | None = None
+    scale: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "scale", self.limits.upper - self.limits.lower)
+        if (self.scripted is None) != (self.controller is None):
+            raise ParameterError("scripted: expected a mask together with a controller, got only one of them")
+
+
+@dataclass(frozen=True)
+class StepOutcome:
+    """What happened during one decision step (N aircraft, S physics steps).
+
+    Attributes
+    ----------
+    physics_steps : int
+        S, the physics steps taken (fewer than ``substeps`` at the horizon or when all left).
+    applied : ndarray (S, N, 3)
+        The commands flown at every physics step (NaN for aircraft not flying).
+    fleet_min_separation : ndarray (S,)
+        Smallest 3-D distance between two flying aircraft after each physics step, m (inf for
+        fewer than two).
+    change_mean, change_max : ndarray (N,)
+        Mean and largest shield change over the physics steps, actuator-range units.
+    min_barrier : ndarray (N,)
+        Smallest barrier value over the aircraft's sensed pairs and the physics steps, m (inf
+        when it sensed nobody or flew unshielded by :class:`~safewing.filters.Unfiltered`).
+    status : ndarray (N,) int8
+        Worst filter status over the physics steps (:class:`~safewing.filters.FilterStatus`).
+    min_separation : ndarray (N,)
+        Distance to its nearest flying neighbour, minimum over the physics steps, m.
+    lost : ndarray (N,) bool
+        Closer than D_s to another aircraft at some physics step.
+    arrived : ndarray (N,) bool
+        Came within the arrival radius in this step.
+    progress : ndarray (N,)
+        Distance to goal before minus after, m (0 for aircraft that were not flying).
+    """
+
+    physics_steps: int
+    applied: np.ndarray
+    fleet_min_separation: np.ndarray
+    change_mean: np.ndarray
+    change_max: np.ndarray
+    min_barrier: np.ndarray
+    status: np.ndarray
+    min_separation: np.ndarray
+    lost: np.ndarray
+    arrived: np.ndarray
+    progress: np.ndarray
+
+
+class PartialShield:
+    """A filter that shields only some aircraft; the others fly their command clipped to the box.
+
+    Parameters
+    ----------
+    safety_filter : SafetyFilterLike
+        The shield; it still sees (and constrains the others against) the unshielded aircraft.
+    unshielded : ndarray (N,) bool
+        For the fleet of the next call.
+    """
+
+    def __init__(self, safety_filter: SafetyFilterLike, unshielded: np.ndarray):
+        self.safety_filter = safety_filter
+        self.unshielded = np.asarray(unshielded, dtype=bool)
+        self.limits = safety_filter.limits
+        self.sensing_range = safety_filter.sensing_range
+
+    def __call__(self, states: np.ndarray, u_hat: np.ndarray) -> FilterResult:
+        result = self.safety_filter(states, u_hat)
+        if len(self.unshielded) != len(states):
+            raise ParameterError(
+                f"unshielded: expected a mask of {len(states)} aircraft, got {len(self.unshielded)} entries"
+            )
+        u = result.u.copy()
+        u[self.unshielded] = self.limits.clip(np.asarray(u_hat, dtype=float)[self.unshielded])
+        status = result.status.copy()
+        status[self.unshielded] = FilterStatus.UNCONSTRAINED
+        return replace(result, u=u, status=status)
+
+
+def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fleet, StepOutcome]:
+    """One decision step: hold ``commands`` for up to ``rules.substeps`` physics steps.
+
+    Parameters
+    ----------
+    fleet : Fleet
+    commands : ndarray (N, 3)
+        Nominal commands ``[v, omega, zeta]`` (rows of departed or scripted aircraft are ignored).
+    rules : StepRules
+
+    Returns
+    -------
+    next_fleet : Fleet
+    outcome : StepOutcome
+    """
+    commands = np.asarray(commands, dtype=float)
+    count = len(fleet.states)
+    if commands.shape != (count, 3):
+        raise ParameterError(f"commands: expected shape ({count}, 3), got {commands.shape}")
+    states = fleet.states.copy()
+    active = fleet.active.copy()
+    goals = fleet.goals
+    substeps = max(0, min(rules.substeps, rules.horizon - fleet.step))
+    before = _goal_distance(states, goals)
+    was_active = active.copy()
+
+    applied = np.full((substeps, count, 3), np.nan)
+    fleet_min = np.full(substeps, math.inf)
+    change_sum = np.zeros(count)
+    change_max = np.zeros(count)
+    flown = np.zeros(count, dtype=np.int64)
+    min_barrier = np.full(count, math.inf)
+    status = np.zeros(count, dtype=np.int8)
+    min_separation = np.full(count, math.inf)
+    lost = np.zeros(count, dtype=bool)
+    arrived = np.zeros(count, dtype=bool)
+    taken = 0
+    for sub in range(substeps):
+        index = np.flatnonzero(active)
+        if index.size == 0:
+            break
+        x = states[index]
+        u_hat = commands[index]
+        if rules.controller is not None:
+            scripted = rules.scripted[index]
+            if scripted.any():
+                t = (fleet.step + sub) * rules.dt
+                nominal = np.asarray(rules.controller(t, x, goals[index]), dtype=float)
+                u_hat = np.where(scripted[:, None], nominal, u_hat)
+        shield = rules.safety_filter
+        if rules.unshielded is not None and rules.unshielded[index].any():
+            shield = PartialShield(shield, rules.unshielded[index])
+        x_next, result = advance(x, u_hat, shield, rules.dt)
+        taken += 1
+
+        change = np.linalg.norm((result.u - rules.limits.clip(u_hat)) / rules.scale, axis=1)
+        change_sum[index] += change
+        change_max[index] = np.maximum(change_max[index], change)
+        flown[index] += 1
+        pairs, h = result.terms.pairs, result.terms.h
+        if len(pairs):
+            local = np.full(index.size, math.inf)
+            np.minimum.at(local, pairs[:, 0], h)
+            np.minimum.at(local, pairs[:, 1], h)
+            min_barrier[index] = np.minimum(min_barrier[index], local)
+        status[index] = np.maximum(status[index], result.status)
+        applied[sub, index] = result.u
+
+        states[index] = x_next
+        nearest = _nearest_distance(x_next)
+        min_separation[index] = np.minimum(min_separation[index], nearest)
+        lost[index] |= nearest < rules.d_safe
+        fleet_min[sub] = nearest.min() if nearest.size else math.inf
+        reached = _goal_distance(x_next, goals[index]) <= rules.arrival_radius
+        arrived[index[reached]] = True
+        active[index[reached]] = False
+
+    after = _goal_distance(states, goals)
+    progress = np.where(was_active, before - after, 0.0)
+    outcome = StepOutcome(
+        physics_steps=taken,
+        applied=applied[:taken],
+        fleet_min_separation=fleet_min[:taken],
+        change_mean=change_sum / np.maximum(flown, 1),
+        change_max=change_max,
+        min_barrier=min_barrier,
+        status=status,
+        min_separation=min_separation,
+        lost=lost,
+        arrived=arrived,
+        progress=progress,
+    )
+    return Fleet(states, goals, active, fleet.step + substeps), outcome
+
+
+def reward(outcome: StepOutcome, weights: Rewards) -> np.ndarray:
+    """Reward of every aircraft for one decision step, shape (N,) (see the module docstring)."""
+    return (
+        weights.progress * outcome.progress
+        + weights.arrival * outcome.arrived
+        - weights.intervention * outcome.change_mean
+        - weights.separation_loss * outcome.lost
+    )
+
+
+def observation_size(neighbours: int) -> int:
+    """Length of an observation with ``neighbours`` slots: ``9 + 6 K``."""
+    return OWN_FEATURES + NEIGHBOUR_FEATURES * neighbours
+
+
+def observation_bounds(neighbours: int, length_bound: float) -> tuple[np.ndarray, np.ndarray]:
+    """Lower and upper bounds of an observation (float32, shape (9 + 6 K,) each).
+
+    ``length_bound`` (m) bounds every length entry (positions, goal offsets, relative
+    positions); :func:`length_bound` gives one that holds for a whole episode.
+    """
+    size = observation_size(neighbours)
+    low = np.full(size, -length_bound, dtype=np.float32)
+    high = np.full(size, length_bound, dtype=np.float32)
+    low[3:5], high[3:5] = -1.0, 1.0
+    for slot in range(neighbours):
+        start = OWN_FEATURES + NEIGHBOUR_FEATURES * slot
+        low[start], high[start] = 0.0, 1.0
+        low[start + 4 : start + 6], high[start + 4 : start + 6] = -1.0, 1.0
+    return low, high
+
+
+def length_bound(extent: float, limits: FixedWingLimits, duration: float) -> float:
+    """A bound on every length entry of an observation over an episode, m.
+
+    Parameters
+    ----------
+    extent : float
+        Largest absolute coordinate of any start or goal, m (over every seed).
+    limits : FixedWingLimits
+    duration : float
+        Episode length, s.
+
+    Returns
+    -------
+    float
+        ``4 (extent + (v_max + zeta_max) duration)``: a coordinate moves by at most
+        ``(v_max + zeta_max) duration`` from its start, a difference of two coordinates is at most
+        twice that, and a rotation into a body frame multiplies a component by at most sqrt(2).
+    """
+    return 4.0 * (extent + (limits.v_max + limits.zeta_max) * duration)
+
+
+def observe(
+    states: np.ndarray,
+    goals: np.ndarray,
+    observers: np.ndarray,
+    visible: np.ndarray,
+    sensing_range: float,
+    neighbours: int,
+) -> np.ndarray:
+    """Observations of the ``observers`` (see the module docstring for the layout).
+
+    Parameters
+    ----------
+    states : ndarray (N, 4)
+    goals : ndarray (N, 3)
+    observers : ndarray (N,) bool
+        Aircraft whose rows are filled (the others are zeros).
+    visible : ndarray (N,) bool
+        Aircraft that can appear as neighbours (a subset of ``observers``).
+    sensing_range : float
+        m (``math.inf``: everyone in ``visible`` is sensed).
+    neighbours : int
+        K, slots per observation.
+
+    Returns
+    -------
+    ndarray (N, 9 + 6 K) float32
+    """
+    count = len(states)
+    obs = np.zeros((count, observation_size(neighbours)))
+    index = np.flatnonzero(observers)
+    x, g = states[index], goals[index]
+    cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
+    own = np.column_stack([x[:, 0] - g[:, 0], x[:, 1] - g[:, 1], x[:, 3] - g[:, 2], cos, sin, x[:, 3], g])
+    local = np.zeros((index.size, obs.shape[1]))
+    local[:, :OWN_FEATURES] = own
+    if neighbours and index.size > 1:
+        pairs = sensed_pairs(x, sensing_range)
+        first = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        second = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        seen = visible[index][second]
+        first, second = first[seen], second[seen]
+        p = positions(x)
+        offset = p[second] - p[first]
+        distance = np.linalg.norm(offset, axis=1)
+        order = np.lexsort((second, distance, first))
+        first, second, offset = first[order], second[order], offset[order]
+        rank = np.arange(len(first)) - np.searchsorted(first, first, side="left")
+        keep = rank < neighbours
+        first, second, offset, rank = first[keep], second[keep], offset[keep], rank[keep]
+        c, s = cos[first], sin[first]
+        turn = x[second, 2] - x[first, 2]
+        features = np.column_stack(
+            [
+                np.ones(len(first)),
+                c * offset[:, 0] + s * offset[:, 1],
+                -s * offset[:, 0] + c * offset[:, 1],
+                offset[:, 2],
+                np.cos(turn),
+                np.sin(turn),
+            ]
+        )
+        columns = OWN_FEATURES + NEIGHBOUR_FEATURES * rank[:, None] + np.arange(NEIGHBOUR_FEATURES)
+        local[first[:, None], columns] = features
+    obs[index] = local
+    return obs.astype(np.float32)
+
+
+def _goal_distance(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    return np.linalg.norm(positions(states) - goals, axis=1)
+
+
+def _nearest_distance(states: np.ndarray) -> np.ndarray:
+    """Distance of every aircraft to its nearest other one, m, shape (N,) (inf when alone)."""
+    count = len(states)
+    if count < 2:
+        return np.full(count, math.inf)
+    p = positions(states)
+    if count == 2:
+        return np.full(2, float(np.linalg.norm(p[0] - p[1])))
+    return cKDTree(p).query(p, k=2)[0][:, 1]

@@ -1,0 +1,221 @@
+"""The stateful shell shared by both environments: scenario -> rules, seeding, the current fleet.
+
+Everything that changes lives in one :class:`~safewing.envs.core.Fleet` replaced at every step;
+the maths are the pure functions of :mod:`safewing.envs.core`. Seeding follows Gymnasium: a
+``reset(seed=s)`` expands the scenario's formation with ``s`` (aircraft, headings, goals); a
+``reset()`` without a seed draws the next episode's seed from a generator seeded by the last
+explicit seed (or by ``scenario.sim.seed`` before any), so a sequence of resets is a function
+of the first seed.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from .. import _validate
+from ..errors import ParameterError
+from ..filters import STATUS_NAMES, Unfiltered
+from ..scenarios import Scenario, load_scenario
+from ..scenarios.build import build_controller, build_filter, resolve
+from ..sim import _reseed
+from .core import (
+    CHANGE_TOLERANCE,
+    Fleet,
+    Rewards,
+    StepOutcome,
+    StepRules,
+    length_bound,
+    observation_bounds,
+    observe,
+    reward,
+    transition,
+)
+
+__all__ = ["FleetShell", "as_scenario", "substeps_for"]
+
+#: Relative tolerance on ``decision_dt / dt`` being an integer.
+_RATIO_TOL = 1e-9
+
+
+def as_scenario(scenario: Scenario | str | Path, overrides=()) -> Scenario:
+    """A resolved scenario from a :class:`Scenario`, a TOML path or a built-in name."""
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ParameterError(f"overrides: expected none with a Scenario object, got {list(overrides)!r}")
+        return resolve(scenario)
+    if isinstance(scenario, (str, Path)):
+        return resolve(load_scenario(scenario, overrides))
+    raise ParameterError(f"scenario: expected a Scenario, a TOML path or a built-in name, got {scenario!r}")
+
+
+def substeps_for(decision_dt: float | None, dt: float) -> int:
+    """Physics steps per decision: ``decision_dt / dt``, which must be a whole number >= 1."""
+    if decision_dt is None:
+        return 1
+    decision_dt = _validate.positive("decision_dt", decision_dt)
+    ratio = decision_dt / dt
+    substeps = int(round(ratio))
+    if substeps < 1 or abs(ratio - substeps) > _RATIO_TOL * max(1.0, ratio):
+        raise ParameterError(f"decision_dt: expected a whole multiple of sim.dt = {dt!r} s, got {decision_dt!r}")
+    return substeps
+
+
+class FleetShell:
+    """Scenario, rules and the current fleet of one environment.
+
+    Parameters
+    ----------
+    scenario : Scenario or str or Path
+    overrides : sequence of str
+        ``"dotted.key=value"`` for a file or built-in.
+    shield : bool
+        Fly the scenario's safety filter (True) or only clip the commands to the box (False).
+    neighbours : int
+        K, neighbour slots per observation, >= 0.
+    decision_dt : float
+        Control period, s, a whole multiple of ``sim.dt``.
+    arrival_radius : float
+        m, > 0.
+    rewards : Rewards
+    ego : int, optional
+        Single-agent mode: the learning aircraft; the others are scripted and always shielded
+        (``shield`` then applies to the ego only).
+    """
+
+    def __init__(
+        self,
+        scenario,
+        *,
+        overrides=(),
+        shield: bool = True,
+        neighbours: int = 6,
+        decision_dt: float = 0.1,
+        arrival_radius: float = 50.0,
+        rewards: Rewards | None = None,
+        ego: int | None = None,
+    ):
+        self.base = as_scenario(scenario, overrides)
+        if not isinstance(shield, bool):
+            raise ParameterError(f"shield: expected True or False, got {shield!r}")
+        if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 0:
+            raise ParameterError(f"neighbours: expected an integer >= 0, got {neighbours!r}")
+        rewards = Rewards() if rewards is None else rewards
+        if not isinstance(rewards, Rewards):
+            raise ParameterError(f"rewards: expected a Rewards, got {rewards!r}")
+        count = self.base.count
+        if ego is not None and (
+            isinstance(ego, bool) or not isinstance(ego, (int, np.integer)) or not 0 <= ego < count
+        ):
+            raise ParameterError(f"ego: expected an aircraft index in [0, {count - 1}], got {ego!r}")
+        self.shield = shield
+        self.neighbours = int(neighbours)
+        self.rewards = rewards
+        self.ego = None if ego is None else int(ego)
+        sim = self.base.sim
+        substeps = substeps_for(decision_dt, sim.dt)
+        self.decision_dt = substeps * sim.dt
+        limits = self.base.vehicle
+        controller = scripted = unshielded = None
+        if self.ego is None:
+            safety_filter = build_filter(self.base) if shield else Unfiltered(limits)
+        else:
+            safety_filter = build_filter(self.base)
+            controller = build_controller(self.base)
+            scripted = np.ones(count, dtype=bool)
+            scripted[self.ego] = False
+            if not shield:
+                unshielded = ~scripted
+        self.rules = StepRules(
+            safety_filter=safety_filter,
+            dt=sim.dt,
+            substeps=substeps,
+            horizon=sim.steps,
+            arrival_radius=_validate.positive("arrival_radius", arrival_radius),
+            d_safe=self.base.barrier.d_safe,
+            limits=limits,
+            controller=controller,
+            scripted=scripted,
+            unshielded=unshielded,
+        )
+        self.sensing_range = self.base.sensing.range
+        self.scenario = self.base
+        self.fleet: Fleet | None = None
+        self.last_outcome: StepOutcome | None = None
+        self.episode_seed: int | None = None
+
+    def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Bounds (float32) that hold every observation of any episode of this scenario."""
+        extent = _extent(self.base)
+        return observation_bounds(self.neighbours, length_bound(extent, self.base.vehicle, self.base.sim.duration))
+
+    @property
+    def count(self) -> int:
+        """N, aircraft in the scenario."""
+        return self.base.count
+
+    @property
+    def max_decisions(self) -> int:
+        """Decision steps of a full episode, ``ceil(sim.steps / substeps)``."""
+        return math.ceil(self.rules.horizon / self.rules.substeps)
+
+    def reset(self, seed: int) -> np.ndarray:
+        """Start an episode from the scenario re-expanded with ``seed``; the observations (N, D)."""
+        self.episode_seed = int(seed)
+        scenario = self.base
+        if self.episode_seed != scenario.sim.seed:
+            scenario = _reseed(scenario, self.episode_seed)
+        self.scenario = scenario
+        states = scenario.initial_states()
+        self.fleet = Fleet(states, scenario.goals(), np.ones(len(states), dtype=bool), 0)
+        self.last_outcome = None
+        return self.observations(self.fleet.active)
+
+    def step(self, commands: np.ndarray) -> tuple[np.ndarray, StepOutcome, np.ndarray, np.ndarray]:
+        """Advance one decision; returns observations of the aircraft that flew, outcome, rewards, flown mask."""
+        if self.fleet is None:
+            raise ParameterError("step: expected reset() before the first step, got a step on an unreset environment")
+        flown = self.fleet.active.copy()
+        self.fleet, outcome = transition(self.fleet, commands, self.rules)
+        self.last_outcome = outcome
+        return self.observations(flown), outcome, reward(outcome, self.rewards), flown
+
+    @property
+    def truncated(self) -> bool:
+        """Whether the episode reached the scenario's duration."""
+        return self.fleet is not None and self.fleet.step >= self.rules.horizon
+
+    def observations(self, observers: np.ndarray) -> np.ndarray:
+        """Observations (N, D) float32 of ``observers``; only flying aircraft are sensed."""
+        fleet = self.fleet
+        return observe(fleet.states, fleet.goals, observers, fleet.active, self.sensing_range, self.neighbours)
+
+    def info(self, outcome: StepOutcome, index: int) -> dict:
+        """The info dict of aircraft ``index`` for one step (plain Python values)."""
+        return {
+            "shield_changed": bool(outcome.change_max[index] > CHANGE_TOLERANCE),
+            "shield_change": float(outcome.change_mean[index]),
+            "shield_change_max": float(outcome.change_max[index]),
+            "min_barrier": float(outcome.min_barrier[index]),
+            "status": STATUS_NAMES[int(outcome.status[index])],
+            "min_separation": float(outcome.min_separation[index]),
+            "lost_separation": bool(outcome.lost[index]),
+            "arrived": bool(outcome.arrived[index]),
+        }
+
+    def next_seed(self, generator: np.random.Generator) -> int:
+        """An episode seed drawn from ``generator`` (for a reset without a seed)."""
+        return int(generator.integers(0, 2**31 - 1))
+
+
+def _extent(scenario: Scenario) -> float:
+    """Largest absolute coordinate of a start or goal, m, for any seed of the formation."""
+    explicit = np.abs(np.concatenate([scenario.initial_states()[:, [0, 1, 3]], scenario.goals()])).max()
+    formation = scenario.formation
+    if formation is None:
+        return float(explicit)
+    if formation.kind == "circle":
+        return float(max(explicit, np.abs(formation.center).max() + formation.radius, abs(formation.altitude)))
+    return float(max(explicit, 0.5 * formation.size, 0.5 * formation.altitude_span))
