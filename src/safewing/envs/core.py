@@ -142,6 +142,9 @@ class StepRules:
         Safe distance D_s, m.
     limits : FixedWingLimits
         Actuator box.
+    sensing_range : float
+        The scenario's R, m: the reach of the separation measure (a pair farther apart is not
+        measured; every pair closer than D_s always is).
     controller : callable (t, states, goals) -> u_hat, optional
         Nominal controller of the scripted aircraft.
     scripted : ndarray (N,) bool, optional
@@ -157,13 +160,20 @@ class StepRules:
     arrival_radius: float
     d_safe: float
     limits: FixedWingLimits
+    sensing_range: float = math.inf
     controller: object = None
     scripted: np.ndarray | None = None
     unshielded: np.ndarray | None = None
     scale: np.ndarray = field(init=False, repr=False)
+    separation_range: float = field(init=False, repr=False)
+    reuse_pairs: bool = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "scale", self.limits.upper - self.limits.lower)
+        # A pair closer than D_s after a step was closer than D_s + 2 v_max dt before it.
+        reach = max(self.sensing_range, self.d_safe + 2.0 * self.limits.v_max * self.dt)
+        object.__setattr__(self, "separation_range", reach)
+        object.__setattr__(self, "reuse_pairs", self.safety_filter.sensing_range >= reach)
         if (self.scripted is None) != (self.controller is None):
             raise ParameterError("scripted: expected a mask together with a controller, got only one of them")
 
@@ -179,8 +189,8 @@ class StepOutcome:
     applied : ndarray (S, N, 3)
         The commands flown at every physics step (NaN for aircraft not flying).
     fleet_min_separation : ndarray (S,)
-        Smallest 3-D distance between two flying aircraft after each physics step, m (inf for
-        fewer than two).
+        Smallest 3-D distance between two flying aircraft after each physics step, m (inf when
+        no pair is within the sensing range; any pair closer than D_s is always measured).
     change_mean, change_max : ndarray (N,)
         Mean and largest shield change over the physics steps, actuator-range units.
     min_barrier : ndarray (N,)
@@ -189,7 +199,8 @@ class StepOutcome:
     status : ndarray (N,) int8
         Worst filter status over the physics steps (:class:`~safewing.filters.FilterStatus`).
     min_separation : ndarray (N,)
-        Distance to its nearest flying neighbour, minimum over the physics steps, m.
+        Distance to its nearest flying neighbour within the sensing range, minimum over the
+        physics steps, m (inf when none; a neighbour closer than D_s is always measured).
     lost : ndarray (N,) bool
         Closer than D_s to another aircraft at some physics step.
     arrived : ndarray (N,) bool
@@ -279,9 +290,14 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
     arrived = np.zeros(count, dtype=bool)
     taken = 0
     for sub in range(substeps):
-        index = np.flatnonzero(active)
-        if index.size == 0:
-            break
+        if active.all():
+            index = slice(None)  # the common case: plain views instead of gathers
+            flying = np.arange(count)
+        else:
+            flying = np.flatnonzero(active)
+            if flying.size == 0:
+                break
+            index = flying
         x = states[index]
         u_hat = commands[index]
         if rules.controller is not None:
@@ -302,21 +318,19 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
         flown[index] += 1
         pairs, h = result.terms.pairs, result.terms.h
         if len(pairs):
-            local = np.full(index.size, math.inf)
-            np.minimum.at(local, pairs[:, 0], h)
-            np.minimum.at(local, pairs[:, 1], h)
-            min_barrier[index] = np.minimum(min_barrier[index], local)
+            min_barrier[index] = np.minimum(min_barrier[index], _per_aircraft_min(pairs, h, len(x)))
         status[index] = np.maximum(status[index], result.status)
         applied[sub, index] = result.u
 
         states[index] = x_next
-        nearest = _nearest_distance(x_next)
+        nearest = _nearest_distance(x_next, pairs if rules.reuse_pairs else None, rules.separation_range)
         min_separation[index] = np.minimum(min_separation[index], nearest)
         lost[index] |= nearest < rules.d_safe
         fleet_min[sub] = nearest.min() if nearest.size else math.inf
         reached = _goal_distance(x_next, goals[index]) <= rules.arrival_radius
-        arrived[index[reached]] = True
-        active[index[reached]] = False
+        if reached.any():
+            arrived[flying[reached]] = True
+            active[flying[reached]] = False
 
     after = _goal_distance(states, goals)
     progress = np.where(was_active, before - after, 0.0)
@@ -460,12 +474,27 @@ def _goal_distance(states: np.ndarray, goals: np.ndarray) -> np.ndarray:
     return np.linalg.norm(positions(states) - goals, axis=1)
 
 
-def _nearest_distance(states: np.ndarray) -> np.ndarray:
-    """Distance of every aircraft to its nearest other one, m, shape (N,) (inf when alone)."""
+def _per_aircraft_min(pairs: np.ndarray, values: np.ndarray, count: int) -> np.ndarray:
+    """Smallest value over the pairs of each aircraft, shape (count,) (inf without pairs)."""
+    out = np.full(count, math.inf)
+    np.minimum.at(out, pairs[:, 0], values)
+    np.minimum.at(out, pairs[:, 1], values)
+    return out
+
+
+def _nearest_distance(states: np.ndarray, pairs: np.ndarray | None, within: float) -> np.ndarray:
+    """Distance of every aircraft to its nearest other one within ``within`` m, shape (N,) (inf: none).
+
+    With ``pairs`` (the pairs the shield sensed at the start of the step, which hold every pair
+    now closer than ``within - 2 v_max dt``) no second KD-tree is built.
+    """
     count = len(states)
+    p = positions(states)
+    if pairs is not None:
+        if not len(pairs):
+            return np.full(count, math.inf)
+        distance = np.linalg.norm(p[pairs[:, 0]] - p[pairs[:, 1]], axis=1)
+        return _per_aircraft_min(pairs, distance, count)
     if count < 2:
         return np.full(count, math.inf)
-    p = positions(states)
-    if count == 2:
-        return np.full(2, float(np.linalg.norm(p[0] - p[1])))
-    return cKDTree(p).query(p, k=2)[0][:, 1]
+    return cKDTree(p).query(p, k=2, distance_upper_bound=within)[0][:, 1]

@@ -178,24 +178,26 @@ class SafewingParallelEnv(ParallelEnv):
         """Hold every agent's action for one control period; returns the five PettingZoo dicts."""
         if not self.agents:
             return {}, {}, {}, {}, {}
-        commands = np.zeros((self._shell.count, 3))
-        for agent, action in actions.items():
-            if agent not in self._index or agent not in self.agents:
-                raise ParameterError(f"actions: expected actions only for live agents, got one for {agent!r}")
-            commands[self._index[agent]] = _command(agent, action)
-        missing = [agent for agent in self.agents if agent not in actions]
+        live = set(self.agents)
+        unknown = [agent for agent in actions if agent not in live]
+        if unknown:
+            raise ParameterError(f"actions: expected actions only for live agents, got one for {unknown[0]!r}")
+        missing = [agent for agent in self.agents if agent not in actions] if len(actions) != len(live) else []
         if missing:
             raise ParameterError(f"actions: expected an action for every live agent, got none for {missing[0]!r}")
+        commands = np.zeros((self._shell.count, 3))
+        commands[[self._index[agent] for agent in self.agents]] = _commands(self.agents, actions)
         obs, outcome, reward, _ = self._shell.step(commands)
         truncated = self._shell.truncated
         observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
+        infos_of = self._shell.infos(outcome)
         for agent in self.agents:
             i = self._index[agent]
             observations[agent] = obs[i]
             rewards[agent] = float(reward[i])
             terminations[agent] = bool(outcome.arrived[i])
             truncations[agent] = truncated and not terminations[agent]
-            infos[agent] = self._shell.info(outcome, i)
+            infos[agent] = infos_of[i]
         self.agents = [agent for agent in self.agents if not (terminations[agent] or truncations[agent])]
         return observations, rewards, terminations, truncations, infos
 
@@ -224,10 +226,18 @@ class SafewingParallelEnv(ParallelEnv):
         return agent
 
 
-def _command(agent: str, action) -> np.ndarray:
-    command = np.asarray(action, dtype=float)
-    if command.shape != (3,) or not np.all(np.isfinite(command)):
-        raise ParameterError(
-            f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {np.asarray(action).tolist()!r}"
-        )
-    return command
+def _commands(agents: list[str], actions: dict) -> np.ndarray:
+    """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named."""
+    try:
+        stacked = np.array([actions[agent] for agent in agents], dtype=float)
+    except (TypeError, ValueError):
+        stacked = None
+    if stacked is not None and stacked.shape == (len(agents), 3) and np.all(np.isfinite(stacked)):
+        return stacked
+    for agent in agents:
+        command = np.asarray(actions[agent])
+        if command.shape != (3,) or not np.all(np.isfinite(command.astype(float, casting="unsafe"))):
+            raise ParameterError(
+                f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {command.tolist()!r}"
+            )
+    raise ParameterError(f"actions: expected 3 finite numbers per agent, got {actions!r}")  # pragma: no cover

@@ -34,7 +34,19 @@ from .core import (
     transition,
 )
 
-__all__ = ["FleetShell", "as_scenario", "substeps_for"]
+__all__ = ["INFO_KEYS", "FleetShell", "as_scenario", "substeps_for"]
+
+#: Keys of an agent's info dict after a step (see :mod:`safewing.envs.parallel`).
+INFO_KEYS = (
+    "shield_changed",
+    "shield_change",
+    "shield_change_max",
+    "min_barrier",
+    "status",
+    "min_separation",
+    "lost_separation",
+    "arrived",
+)
 
 #: Relative tolerance on ``decision_dt / dt`` being an integer.
 _RATIO_TOL = 1e-9
@@ -136,6 +148,7 @@ class FleetShell:
             arrival_radius=_validate.positive("arrival_radius", arrival_radius),
             d_safe=self.base.barrier.d_safe,
             limits=limits,
+            sensing_range=self.base.sensing.range,
             controller=controller,
             scripted=scripted,
             unshielded=unshielded,
@@ -204,6 +217,20 @@ class FleetShell:
             "lost_separation": bool(outcome.lost[index]),
             "arrived": bool(outcome.arrived[index]),
         }
+
+    def infos(self, outcome: StepOutcome) -> list[dict]:
+        """The info dicts of every aircraft for one step, in index order (built column-wise)."""
+        columns = zip(
+            (outcome.change_max > CHANGE_TOLERANCE).tolist(),
+            outcome.change_mean.tolist(),
+            outcome.change_max.tolist(),
+            outcome.min_barrier.tolist(),
+            [STATUS_NAMES[code] for code in outcome.status.tolist()],
+            outcome.min_separation.tolist(),
+            outcome.lost.tolist(),
+            outcome.arrived.tolist(),
+        )
+        return [dict(zip(INFO_KEYS, values)) for values in columns]
 
     def next_seed(self, generator: np.random.Generator) -> int:
         """An episode seed drawn from ``generator`` (for a reset without a seed)."""

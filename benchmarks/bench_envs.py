@@ -1,0 +1,124 @@
+"""Throughput of the PettingZoo environment, against the bare ``advance`` loop on the same physics.
+
+Scenario: random traffic of N aircraft in a square box of side ``5000 sqrt(N / 100)`` m (the
+density of the built-in ``random-100``: about 1.5 neighbours within R = 350 m on average), starts
+400 m apart, product defaults for the shield (``eps = "auto"``, ``weights = "range"``,
+``clip_nominal``), dt = 0.005 s. Actions: commands drawn uniformly from the actuator box, one per
+aircraft and decision, drawn before timing (the same array drives both paths). The arrival
+radius is 1 mm so nobody leaves (both paths fly the same fleet).
+
+Columns:
+
+* ``env``: ``SafewingParallelEnv.step`` for ``--decisions`` decisions after ``reset`` (observations,
+  rewards, infos, separation and arrival checks included), in env steps per second and physics
+  steps per second;
+* ``advance``: the same physics as a plain loop, ``x, _ = advance(x, u, shield, dt)`` with each
+  decision's commands held for ``decision_dt / dt`` steps (what ``simulate`` does per step minus
+  the controller and recorders);
+* ``overhead``: env time / advance time - 1, and the largest difference of the final states of
+  the two paths (0: the env flies exactly the ``advance`` loop).
+
+Run from the repository root::
+
+    python benchmarks/bench_envs.py                                   # N = 20, 200
+    python benchmarks/bench_envs.py --sizes 20 200 --decision-dt 0.1 0.005 --decisions 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from safewing.envs import SafewingParallelEnv
+from safewing.scenarios import scenario_from_dict
+from safewing.sim import advance
+
+
+def traffic(count: int, duration: float, seed: int):
+    """Random traffic at the density of random-100, product defaults."""
+    return scenario_from_dict(
+        {
+            "name": f"random-{count}",
+            "sensing": {"range": 350.0},
+            "sim": {"duration": duration, "seed": seed},
+            "formation": {
+                "kind": "random",
+                "count": count,
+                "size": 5000.0 * math.sqrt(count / 100.0),
+                "min_spacing": 400.0,
+            },
+        }
+    )
+
+
+def run(count: int, decision_dt: float, decisions: int, seed: int) -> dict:
+    """Time both paths on one fleet; returns the numbers of one table row."""
+    scenario = traffic(count, duration=decision_dt * decisions + 1.0, seed=seed)
+    env = SafewingParallelEnv(scenario, decision_dt=decision_dt, arrival_radius=1e-3)
+    substeps = round(decision_dt / scenario.sim.dt)
+    limits = scenario.vehicle
+    rng = np.random.default_rng(seed)
+    commands = rng.uniform(limits.lower, limits.upper, (decisions, count, 3)).astype(np.float32)
+    actions = [{agent: commands[k, i] for i, agent in enumerate(env.possible_agents)} for k in range(decisions)]
+
+    env.reset(seed=seed)
+    env.step(actions[0])  # warm-up (numba's compiled kernels load on the first call)
+    env.reset(seed=seed)
+    start = time.perf_counter()
+    for k in range(decisions):
+        env.step(actions[k])
+    env_time = time.perf_counter() - start
+    env_final = env.states
+
+    shield = env.safety_filter
+    x = env.scenario.initial_states()
+    dt = scenario.sim.dt
+    start = time.perf_counter()
+    for k in range(decisions):
+        u = commands[k].astype(float)
+        for _ in range(substeps):
+            x, _ = advance(x, u, shield, dt)
+    advance_time = time.perf_counter() - start
+    physics = decisions * substeps
+    return {
+        "N": count,
+        "decision_dt": decision_dt,
+        "substeps": substeps,
+        "env_steps_per_s": decisions / env_time,
+        "env_physics_per_s": physics / env_time,
+        "advance_physics_per_s": physics / advance_time,
+        "overhead": env_time / advance_time - 1.0,
+        "max_state_difference": float(np.abs(env_final - x).max()),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--sizes", type=int, nargs="+", default=[20, 200], help="fleet sizes N")
+    parser.add_argument("--decision-dt", type=float, nargs="+", default=[0.1, 0.005], help="control periods, s")
+    parser.add_argument("--decisions", type=int, default=100, help="timed env steps per row")
+    parser.add_argument("--seed", type=int, default=0)
+    args = parser.parse_args(argv)
+    if min(args.sizes) < 2 or args.decisions < 2 or min(args.decision_dt) <= 0:
+        parser.error("expected sizes >= 2, decisions >= 2 and decision_dt > 0")
+    header = (
+        f"{'N':>5} {'decision_dt':>11} {'substeps':>8} {'env steps/s':>12} {'env phys/s':>11} "
+        f"{'advance phys/s':>15} {'overhead':>9} {'max |dx|':>9}"
+    )
+    print(header)
+    for count in args.sizes:
+        for decision_dt in args.decision_dt:
+            row = run(count, decision_dt, args.decisions, args.seed)
+            print(
+                f"{row['N']:>5} {row['decision_dt']:>11g} {row['substeps']:>8} {row['env_steps_per_s']:>12.1f} "
+                f"{row['env_physics_per_s']:>11.0f} {row['advance_physics_per_s']:>15.0f} "
+                f"{100 * row['overhead']:>8.1f}% {row['max_state_difference']:>9.2g}"
+            )
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
