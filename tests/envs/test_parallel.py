@@ -260,3 +260,31 @@ def test_builtin_name_and_overrides():
 def test_docstring_example():
     result = doctest.testmod(safewing.envs.parallel, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_an_arrived_aircraft_leaves_the_fleet_the_shield_sees():
+    # Aircraft 0 starts 10 m from its goal (behind it), head-on to aircraft 1 on 1's straight path. With a
+    # 20 m arrival radius 0 leaves at once, and 1 flies straight through where 0 stopped with its
+    # command untouched; when 0 cannot arrive (1 mm radius) the shield turns 1 away from it.
+    aircraft = [
+        {"position": [110.0, 0.0, 0.0], "heading": math.pi, "goal": [120.0, 0.0, 0.0]},
+        {"position": [-300.0, 0.0, 0.0], "heading": 0.0, "goal": [2000.0, 0.0, 0.0]},
+    ]
+    scenario = scenario_from_dict({"sensing": {"range": 350.0}, "sim": {"duration": 25.0}, "aircraft": aircraft})
+    straight = np.array([20.0, 0.0, 0.0], dtype=np.float32)
+
+    def fly(arrival_radius):
+        env = SafewingParallelEnv(scenario, decision_dt=0.5, arrival_radius=arrival_radius)
+        env.reset(seed=1)
+        changed = []
+        while "aircraft_1" in env.agents:
+            actions = {agent: straight for agent in env.agents}
+            _, _, _, _, infos = env.step(actions)
+            changed.append(infos["aircraft_1"]["shield_changed"])
+        return env, changed
+
+    env, changed = fly(arrival_radius=20.0)
+    assert not any(changed)
+    assert np.all(np.abs(env.states[1, 1]) < 1e-9)  # 1 never left the x-axis: it flew through 0's goal
+    _, changed = fly(arrival_radius=1e-3)
+    assert any(changed)
