@@ -9,9 +9,9 @@ radius is 1 mm so nobody leaves (both paths fly the same fleet).
 
 Columns:
 
-* ``env``: ``SafewingParallelEnv.step`` for ``--decisions`` decisions after ``reset`` (observations,
-  rewards, infos, separation and arrival checks included), in env steps per second and physics
-  steps per second;
+* ``env``: ``reset`` then ``SafewingParallelEnv.step`` for ``--decisions`` decisions (observations,
+  rewards, infos, separation and arrival checks included), best of ``--repeats``, in env steps
+  per second and physics steps per second;
 * ``advance``: the same physics as a plain loop, ``x, _ = advance(x, u, shield, dt)`` with each
   decision's commands held for ``decision_dt / dt`` steps (what ``simulate`` does per step minus
   the controller and recorders);
@@ -28,10 +28,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import time
 
 import numpy as np
 
+from _timing import best_time
 from safewing.envs import SafewingParallelEnv
 from safewing.scenarios import scenario_from_dict
 from safewing.sim import advance
@@ -54,7 +54,7 @@ def traffic(count: int, duration: float, seed: int):
     )
 
 
-def run(count: int, decision_dt: float, decisions: int, seed: int) -> dict:
+def run(count: int, decision_dt: float, decisions: int, seed: int, repeats: int) -> dict:
     """Time both paths on one fleet; returns the numbers of one table row."""
     scenario = traffic(count, duration=decision_dt * decisions + 1.0, seed=seed)
     env = SafewingParallelEnv(scenario, decision_dt=decision_dt, arrival_radius=1e-3)
@@ -66,22 +66,28 @@ def run(count: int, decision_dt: float, decisions: int, seed: int) -> dict:
 
     env.reset(seed=seed)
     env.step(actions[0])  # warm-up (numba's compiled kernels load on the first call)
-    env.reset(seed=seed)
-    start = time.perf_counter()
-    for k in range(decisions):
-        env.step(actions[k])
-    env_time = time.perf_counter() - start
-    env_final = env.states
+
+    def env_path():
+        env.reset(seed=seed)
+        for k in range(decisions):
+            env.step(actions[k])
 
     shield = env.safety_filter
-    x = env.scenario.initial_states()
     dt = scenario.sim.dt
-    start = time.perf_counter()
-    for k in range(decisions):
-        u = commands[k].astype(float)
-        for _ in range(substeps):
-            x, _ = advance(x, u, shield, dt)
-    advance_time = time.perf_counter() - start
+    final = {}
+
+    def advance_path():
+        x = env.scenario.initial_states()
+        for k in range(decisions):
+            u = commands[k].astype(float)
+            for _ in range(substeps):
+                x, _ = advance(x, u, shield, dt)
+        final["x"] = x
+
+    env_time = best_time(env_path, repeats)
+    advance_time = best_time(advance_path, repeats)
+    env_final = env.states
+    x = final["x"]
     physics = decisions * substeps
     return {
         "N": count,
@@ -100,10 +106,11 @@ def main(argv=None) -> int:
     parser.add_argument("--sizes", type=int, nargs="+", default=[20, 200], help="fleet sizes N")
     parser.add_argument("--decision-dt", type=float, nargs="+", default=[0.1, 0.005], help="control periods, s")
     parser.add_argument("--decisions", type=int, default=100, help="timed env steps per row")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs of each path (best kept)")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
-    if min(args.sizes) < 2 or args.decisions < 2 or min(args.decision_dt) <= 0:
-        parser.error("expected sizes >= 2, decisions >= 2 and decision_dt > 0")
+    if min(args.sizes) < 2 or args.decisions < 2 or min(args.decision_dt) <= 0 or args.repeats < 1:
+        parser.error("expected sizes >= 2, decisions >= 2, decision_dt > 0 and repeats >= 1")
     header = (
         f"{'N':>5} {'decision_dt':>11} {'substeps':>8} {'env steps/s':>12} {'env phys/s':>11} "
         f"{'advance phys/s':>15} {'overhead':>9} {'max |dx|':>9}"
@@ -111,7 +118,7 @@ def main(argv=None) -> int:
     print(header)
     for count in args.sizes:
         for decision_dt in args.decision_dt:
-            row = run(count, decision_dt, args.decisions, args.seed)
+            row = run(count, decision_dt, args.decisions, args.seed, args.repeats)
             print(
                 f"{row['N']:>5} {row['decision_dt']:>11g} {row['substeps']:>8} {row['env_steps_per_s']:>12.1f} "
                 f"{row['env_physics_per_s']:>11.0f} {row['advance_physics_per_s']:>15.0f} "
