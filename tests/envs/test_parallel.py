@@ -288,3 +288,43 @@ def test_an_arrived_aircraft_leaves_the_fleet_the_shield_sees():
     assert np.all(np.abs(env.states[1, 1]) < 1e-9)  # 1 never left the x-axis: it flew through 0's goal
     _, changed = fly(arrival_radius=1e-3)
     assert any(changed)
+
+
+def _observe_by_loops(states, goals, flying, sensing_range, neighbours):
+    """The observation layout written out aircraft by aircraft (an independent oracle)."""
+    rows = []
+    for i in range(len(states)):
+        px, py, theta, pz = states[i]
+        row = [px - goals[i, 0], py - goals[i, 1], pz - goals[i, 2], math.cos(theta), math.sin(theta), pz, *goals[i]]
+        others = []
+        for j in range(len(states)):
+            if j == i or not flying[j]:
+                continue
+            offset = np.array([states[j, 0] - px, states[j, 1] - py, states[j, 3] - pz])
+            distance = float(np.linalg.norm(offset))
+            if distance <= sensing_range:
+                others.append((distance, j, offset))
+        others.sort(key=lambda item: (item[0], item[1]))
+        for _, j, offset in others[:neighbours]:
+            turn = states[j, 2] - theta
+            row += [1.0, *_body(offset, theta), math.cos(turn), math.sin(turn)]
+        row += [0.0] * (6 * (neighbours - min(neighbours, len(others))))
+        rows.append(row)
+    return np.array(rows)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_observations_match_a_loop_over_aircraft(seed):
+    from safewing.envs.core import observe
+
+    rng = np.random.default_rng(seed)
+    count = 30
+    states = np.column_stack(
+        [rng.uniform(0, 900, (count, 2)), rng.uniform(-math.pi, math.pi, count), rng.uniform(-30, 30, count)]
+    )
+    goals = rng.uniform(-2000, 2000, (count, 3))
+    flying = rng.random(count) < 0.8
+    for sensing_range, neighbours in ((350.0, 4), (math.inf, 3), (200.0, 0)):
+        got = observe(states, goals, np.ones(count, dtype=bool), flying, sensing_range, neighbours)
+        expected = _observe_by_loops(states, goals, flying, sensing_range, neighbours)
+        np.testing.assert_allclose(got, expected.astype(np.float32), rtol=1e-6, atol=1e-3)
