@@ -15,8 +15,11 @@ Columns:
 * ``advance``: the same physics as a plain loop, ``x, _ = advance(x, u, shield, dt)`` with each
   decision's commands held for ``decision_dt / dt`` steps (what ``simulate`` does per step minus
   the controller and recorders);
-* ``overhead``: env time / advance time - 1, and the largest difference of the final states of
-  the two paths (0: the env flies exactly the ``advance`` loop).
+* ``simulate``: :func:`safewing.simulate` of the same physics (a controller replaying the same
+  commands, the same filter; its recorders and summary included);
+* ``vs advance``, ``vs simulate``: env time / that path's time - 1, and ``max |dx|`` the largest
+  difference of the final states of the env and the two other paths (0: the env flies exactly
+  the same physics).
 
 Run from the repository root::
 
@@ -28,13 +31,14 @@ from __future__ import annotations
 
 import argparse
 import math
+from dataclasses import replace
 
 import numpy as np
 
 from _timing import best_time
 from safewing.envs import SafewingParallelEnv
 from safewing.scenarios import scenario_from_dict
-from safewing.sim import advance
+from safewing.sim import advance, simulate
 
 
 def traffic(count: int, duration: float, seed: int):
@@ -84,8 +88,18 @@ def run(count: int, decision_dt: float, decisions: int, seed: int, repeats: int)
                 x, _ = advance(x, u, shield, dt)
         final["x"] = x
 
+    horizon = replace(env.scenario, sim=replace(env.scenario.sim, duration=decisions * decision_dt))
+
+    def replay(t, states, goals):
+        # The pre-drawn commands, held per decision (t is a multiple of dt; 1e-9 guards rounding).
+        return commands[min(int(t / decision_dt + 1e-9), decisions - 1)].astype(float)
+
+    def simulate_path():
+        final["simulate"] = simulate(horizon, controller=replay, safety_filter=shield).states[-1]
+
     env_time = best_time(env_path, repeats)
     advance_time = best_time(advance_path, repeats)
+    simulate_time = best_time(simulate_path, repeats)
     env_final = env.states
     x = final["x"]
     physics = decisions * substeps
@@ -96,8 +110,10 @@ def run(count: int, decision_dt: float, decisions: int, seed: int, repeats: int)
         "env_steps_per_s": decisions / env_time,
         "env_physics_per_s": physics / env_time,
         "advance_physics_per_s": physics / advance_time,
+        "simulate_physics_per_s": physics / simulate_time,
         "overhead": env_time / advance_time - 1.0,
-        "max_state_difference": float(np.abs(env_final - x).max()),
+        "overhead_simulate": env_time / simulate_time - 1.0,
+        "max_state_difference": float(max(np.abs(env_final - x).max(), np.abs(env_final - final["simulate"]).max())),
     }
 
 
@@ -113,7 +129,7 @@ def main(argv=None) -> int:
         parser.error("expected sizes >= 2, decisions >= 2, decision_dt > 0 and repeats >= 1")
     header = (
         f"{'N':>5} {'decision_dt':>11} {'substeps':>8} {'env steps/s':>12} {'env phys/s':>11} "
-        f"{'advance phys/s':>15} {'overhead':>9} {'max |dx|':>9}"
+        f"{'advance phys/s':>15} {'simulate phys/s':>16} {'vs advance':>10} {'vs simulate':>11} {'max |dx|':>9}"
     )
     print(header)
     for count in args.sizes:
@@ -122,7 +138,8 @@ def main(argv=None) -> int:
             print(
                 f"{row['N']:>5} {row['decision_dt']:>11g} {row['substeps']:>8} {row['env_steps_per_s']:>12.1f} "
                 f"{row['env_physics_per_s']:>11.0f} {row['advance_physics_per_s']:>15.0f} "
-                f"{100 * row['overhead']:>8.1f}% {row['max_state_difference']:>9.2g}"
+                f"{row['simulate_physics_per_s']:>16.0f} {100 * row['overhead']:>9.1f}% "
+                f"{100 * row['overhead_simulate']:>10.1f}% {row['max_state_difference']:>9.2g}"
             )
     return 0
 
