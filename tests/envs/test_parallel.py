@@ -213,7 +213,7 @@ def test_truncation_at_the_scenario_duration():
     while env.agents:
         _, _, terminations, truncations, _ = env.step({a: env.action_space(a).sample() for a in env.agents})
         steps += 1
-    assert steps == 7 == env.max_cycles
+    assert steps == 7 == env.max_decisions
     assert all(truncations.values()) and not any(terminations.values())
     assert env.last_outcome.physics_steps == 20
     assert env.step({}) == ({}, {}, {}, {}, {})
@@ -254,7 +254,7 @@ def test_bad_arguments_are_refused():
 
 def test_builtin_name_and_overrides():
     env = SafewingParallelEnv("circle-20", overrides=["sim.duration=2"])
-    assert len(env.possible_agents) == 20 and env.max_cycles == 20
+    assert len(env.possible_agents) == 20 and env.max_decisions == 20
 
 
 def test_docstring_example():

@@ -113,7 +113,6 @@ class SafewingParallelEnv(ParallelEnv):
         self._observation_spaces = {agent: spaces.Box(low, high, dtype=np.float32) for agent in self.possible_agents}
         self._generator: np.random.Generator | None = None
         self._renderer: FrameRenderer | None = None
-        self.max_cycles = self._shell.max_decisions
 
     # ------------------------------------------------------------------ spaces and properties
 
@@ -134,6 +133,11 @@ class SafewingParallelEnv(ParallelEnv):
     def decision_dt(self) -> float:
         """Control period, s."""
         return self._shell.decision_dt
+
+    @property
+    def max_decisions(self) -> int:
+        """Decisions of a full episode: ``ceil(sim.steps / (decision_dt / dt))`` (the horizon is the duration)."""
+        return self._shell.max_decisions
 
     @property
     def safety_filter(self):
