@@ -189,20 +189,19 @@ class SafewingParallelEnv(ParallelEnv):
         missing = [agent for agent in self.agents if agent not in actions] if len(actions) != len(live) else []
         if missing:
             raise ParameterError(f"actions: expected an action for every live agent, got none for {missing[0]!r}")
+        agents = self.agents
+        rows = [self._index[agent] for agent in agents]
         commands = np.zeros((self._shell.count, 3))
-        commands[[self._index[agent] for agent in self.agents]] = _commands(self.agents, actions)
+        commands[rows] = _commands(agents, actions)
         obs, outcome, reward, _ = self._shell.step(commands)
+        arrived = outcome.arrived[rows].tolist()
         truncated = self._shell.truncated
-        observations, rewards, terminations, truncations, infos = {}, {}, {}, {}, {}
-        infos_of = self._shell.infos(outcome)
-        for agent in self.agents:
-            i = self._index[agent]
-            observations[agent] = obs[i]
-            rewards[agent] = float(reward[i])
-            terminations[agent] = bool(outcome.arrived[i])
-            truncations[agent] = truncated and not terminations[agent]
-            infos[agent] = infos_of[i]
-        self.agents = [agent for agent in self.agents if not (terminations[agent] or truncations[agent])]
+        observations = dict(zip(agents, obs[rows]))
+        rewards = dict(zip(agents, reward[rows].tolist()))
+        terminations = dict(zip(agents, arrived))
+        truncations = dict(zip(agents, [truncated and not done for done in arrived]))
+        infos = dict(zip(agents, self._shell.infos(outcome, rows)))
+        self.agents = [agent for agent, done in zip(agents, arrived) if not (done or truncated)]
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> np.ndarray | None:

@@ -218,17 +218,17 @@ class FleetShell:
             "arrived": bool(outcome.arrived[index]),
         }
 
-    def infos(self, outcome: StepOutcome) -> list[dict]:
-        """The info dicts of every aircraft for one step, in index order (built column-wise)."""
+    def infos(self, outcome: StepOutcome, rows: list[int]) -> list[dict]:
+        """The info dicts of aircraft ``rows`` for one step, in that order (built column-wise)."""
         columns = zip(
-            (outcome.change_max > CHANGE_TOLERANCE).tolist(),
-            outcome.change_mean.tolist(),
-            outcome.change_max.tolist(),
-            outcome.min_barrier.tolist(),
-            [STATUS_NAMES[code] for code in outcome.status.tolist()],
-            outcome.min_separation.tolist(),
-            outcome.lost.tolist(),
-            outcome.arrived.tolist(),
+            (outcome.change_max[rows] > CHANGE_TOLERANCE).tolist(),
+            outcome.change_mean[rows].tolist(),
+            outcome.change_max[rows].tolist(),
+            outcome.min_barrier[rows].tolist(),
+            [STATUS_NAMES[code] for code in outcome.status[rows].tolist()],
+            outcome.min_separation[rows].tolist(),
+            outcome.lost[rows].tolist(),
+            outcome.arrived[rows].tolist(),
         )
         return [dict(zip(INFO_KEYS, values)) for values in columns]
 
