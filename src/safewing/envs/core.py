@@ -43,6 +43,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import _validate
+from ..controllers import Controller
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult, FilterStatus, SafetyFilterLike
@@ -161,7 +162,7 @@ class StepRules:
     d_safe: float
     limits: FixedWingLimits
     sensing_range: float = math.inf
-    controller: object = None
+    controller: Controller | None = None
     scripted: np.ndarray | None = None
     unshielded: np.ndarray | None = None
     scale: np.ndarray = field(init=False, repr=False)

@@ -24,7 +24,7 @@ class FrameRenderer:
         dpi = 80
         self.figure = Figure(figsize=(size / dpi, size / dpi), dpi=dpi)
         self.canvas = FigureCanvasAgg(self.figure)
-        self.ax = self.figure.add_axes((0.08, 0.08, 0.88, 0.86))
+        self.ax = self.figure.add_axes((0.13, 0.09, 0.83, 0.85))
         self.extent: tuple[float, float, float, float] | None = None
 
     def start(self, fleet: Fleet) -> None:
