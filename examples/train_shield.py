@@ -18,7 +18,7 @@ step). The same training runs twice, with ``shield=True`` and ``shield=False``; 
 the training episodes in which some pair came closer than D_s = 5 m, then evaluates the trained
 mean policy on ``--eval`` new seeds each way.
 
-Run from the repository root (a few minutes with the defaults)::
+Run from the repository root (about 7 minutes with the defaults on a loaded 2-core machine)::
 
     python examples/train_shield.py
     python examples/train_shield.py --episodes 40 --count 10
@@ -193,8 +193,8 @@ def summary(name: str, log: list) -> str:
 
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--episodes", type=int, default=12, help="training episodes per condition")
-    parser.add_argument("--eval", type=int, default=4, help="evaluation episodes per condition")
+    parser.add_argument("--episodes", type=int, default=20, help="training episodes per condition")
+    parser.add_argument("--eval", type=int, default=5, help="evaluation episodes per condition")
     parser.add_argument("--count", type=int, default=8, help="aircraft")
     parser.add_argument("--radius", type=float, default=250.0, help="circle radius, m")
     parser.add_argument("--duration", type=float, default=35.0, help="episode length, s")
