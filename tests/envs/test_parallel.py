@@ -268,9 +268,9 @@ def test_an_arrived_aircraft_leaves_the_fleet_the_shield_sees():
     # command untouched; when 0 cannot arrive (1 mm radius) the shield turns 1 away from it.
     aircraft = [
         {"position": [110.0, 0.0, 0.0], "heading": math.pi, "goal": [120.0, 0.0, 0.0]},
-        {"position": [-300.0, 0.0, 0.0], "heading": 0.0, "goal": [2000.0, 0.0, 0.0]},
+        {"position": [-150.0, 0.0, 0.0], "heading": 0.0, "goal": [2000.0, 0.0, 0.0]},
     ]
-    scenario = scenario_from_dict({"sensing": {"range": 350.0}, "sim": {"duration": 25.0}, "aircraft": aircraft})
+    scenario = scenario_from_dict({"sensing": {"range": 350.0}, "sim": {"duration": 15.0}, "aircraft": aircraft})
     straight = np.array([20.0, 0.0, 0.0], dtype=np.float32)
 
     def fly(arrival_radius):
@@ -285,7 +285,7 @@ def test_an_arrived_aircraft_leaves_the_fleet_the_shield_sees():
 
     env, changed = fly(arrival_radius=20.0)
     assert not any(changed)
-    assert np.all(np.abs(env.states[1, 1]) < 1e-9)  # 1 never left the x-axis: it flew through 0's goal
+    assert abs(env.states[1, 1]) < 1e-9 and env.states[1, 0] > 120.0  # straight along x, through 0's last place
     _, changed = fly(arrival_radius=1e-3)
     assert any(changed)
 
