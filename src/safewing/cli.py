@@ -109,8 +109,10 @@ def cmd_run(args) -> int:
     out = Path(args.out) if args.out is not None else Path("runs") / _safe_name(scenario.name)
     check_writable(out, args.force)
     _compile_notice(args.quiet)
-    result = simulate(scenario, record_every=args.record_every, progress=_Progress(scenario.name, args.quiet))
-    summary = write_run(result, out, figures=not args.no_plots, force=args.force)
+    recorders, replay = _replay_hooks(args.replay)
+    progress = _Progress(scenario.name, args.quiet)
+    result = simulate(scenario, record_every=args.record_every, recorders=recorders, progress=progress)
+    summary = write_run(result, out, figures=not args.no_plots, force=args.force, replay=replay)
     print(summary_line(summary))
     print(f"wrote {out}")
     return EXIT_UNSAFE if is_unsafe(summary) else EXIT_OK
@@ -284,6 +286,64 @@ def cmd_diagnose(args) -> int:
 # --- replay commands (issue #15) ---
 
 
+def _replay_hooks(wanted: bool):
+    """``safewing run --replay``: the replay recorder and the writer of ``replay.html`` (or nothing)."""
+    if not wanted:
+        return (), None
+    from .replay import ReplayRecorder, write_replay
+
+    return [ReplayRecorder()], lambda result, folder: write_replay(result, Path(folder) / "replay.html")
+
+
+def _refuse_existing(out: Path, force: bool, suffixes: tuple[str, ...]) -> None:
+    if out.suffix.lower() not in suffixes:
+        raise RunFolderError(f"--out: expected a file ending in {' or '.join(suffixes)}, got {str(out)!r}")
+    if out.exists() and not force:
+        raise RunFolderError(f"--out: {out} exists (pass --force to replace it)")
+
+
+def cmd_replay(args) -> int:
+    from .replay import write_replay
+
+    directory = Path(args.run_dir)
+    out = Path(args.out) if args.out is not None else directory / "replay.html"
+    _refuse_existing(out, args.force, (".html", ".htm"))
+    result = load_run(directory)
+    if "replay.frame_offsets" not in result.extras:
+        _warn(
+            f"{directory} was run without the replay recorder (safewing run --replay): the page shows "
+            "positions, statuses and sensed pairs, but no h~ and no active rows"
+        )
+    path = write_replay(result, out, stride=args.stride)
+    print(f"wrote {path} ({path.stat().st_size / 1e6:.2f} MB)")
+    return EXIT_OK
+
+
+class _FrameProgress(_Progress):
+    """The progress display of ``safewing animate`` (frames, not steps)."""
+
+    def __call__(self, done: int, total: int) -> None:
+        if self.tty or self.quiet:
+            return super().__call__(done, total)
+        if time.monotonic() - self.last >= self.every_s or done == total:
+            self.last = time.monotonic()
+            print(f"{self.label}: {done}/{total} frames ({100 * done // total}%)", file=sys.stderr, flush=True)
+
+
+def cmd_animate(args) -> int:
+    from .replay import write_animation
+
+    out = Path(args.out)
+    _refuse_existing(out, args.force, (".gif", ".mp4"))
+    result = load_run(Path(args.run_dir))
+    frames = write_animation(
+        result, out, fps=args.fps, stride=args.stride, max_frames=args.max_frames,
+        progress=_FrameProgress(f"animate {out.name}", args.quiet),
+    )  # fmt: skip
+    print(f"wrote {out} ({frames} frames, {out.stat().st_size / 1e6:.2f} MB)")
+    return EXIT_OK
+
+
 # --- comparison commands (issue #17) ---
 
 
@@ -319,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     output_args(p, required=False)
     p.add_argument("--record-every", type=int, default=1, help="record states every N steps (metrics see every step)")
     p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--replay", action="store_true", help="also record what a replay needs and write replay.html")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("check", help="validate a scenario and print it resolved, with R_min and xi")
@@ -374,6 +435,22 @@ def build_parser() -> argparse.ArgumentParser:
     # --- campaign parsers (issue #13) ---
 
     # --- replay parsers (issue #15) ---
+    p = sub.add_parser("replay", help="write a self-contained HTML replay of a run folder")
+    p.add_argument("run_dir")
+    p.add_argument("--out", default=None, help="the .html file (default: RUN_DIR/replay.html)")
+    p.add_argument("--stride", type=int, default=None, help="keep every N-th recorded frame (default: all)")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("animate", help="render a run folder to a GIF or MP4")
+    p.add_argument("run_dir")
+    p.add_argument("--out", required=True, help="FILE.gif or FILE.mp4")
+    p.add_argument("--fps", type=int, default=20)
+    p.add_argument("--stride", type=int, default=None, help="draw every N-th recorded frame")
+    p.add_argument("--max-frames", type=int, default=300, help="without --stride: at most this many frames")
+    p.add_argument("--force", action="store_true", help="replace an existing file")
+    p.add_argument("--quiet", action="store_true", help="no progress display")
+    p.set_defaults(func=cmd_animate)
 
     # --- comparison parsers (issue #17) ---
 
