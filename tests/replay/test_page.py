@@ -7,13 +7,12 @@ import re
 
 import numpy as np
 import pytest
-from conftest import HOSTILE_NAME, trajectory
 
 from safewing.cli import main
 from safewing.runs import load_run
 from safewing.scenarios.build import build_barrier, build_filter
 
-pytestmark = pytest.mark.filterwarnings("ignore::DeprecationWarning")
+from .replay_support import HOSTILE_NAME, trajectory
 
 
 def test_page_loads_from_file_without_console_error_or_request(circle_run, open_page):
