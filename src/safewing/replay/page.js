@@ -15,6 +15,7 @@
     time: 0,
     playing: false,
     speed: 4,
+    loop: false,
     selected: -1,
     neighbourLines: [],
     events: meta.events,
@@ -110,7 +111,7 @@
 
   // ------------------------------------------------------------------ view
   const map = $("map");
-  const ctx = map.getContext("2d");
+  const ctx = map.getContext("2d", { alpha: false });
   let width = 1;
   let height = 1;
   let dpr = 1;
@@ -230,16 +231,20 @@
     }
     ctx.stroke();
 
-    // fading trails: one path per age
-    const trail = Math.min(f, trailFrames);
-    ctx.lineWidth = 1.2;
-    for (let age = trail; age >= 1; age--) {
-      const a = f - age;
-      ctx.strokeStyle = "rgba(150,190,230," + (0.55 * (1 - (age - 1) / trail)).toFixed(3) + ")";
+    // fading trails over the last ~15 s: at most trailPoints segments per aircraft (about
+    // TRAIL_BUDGET segments in all), one path per age, older segments fainter
+    const back = Math.min(f, trailFrames);
+    const hop = Math.max(1, Math.ceil(back / trailPoints));
+    const segments = Math.ceil(back / hop);
+    ctx.lineWidth = 1;
+    for (let age = segments; age >= 1; age--) {
+      const a = Math.max(0, f - age * hop);
+      const b = f - (age - 1) * hop;
+      ctx.strokeStyle = "rgba(150,190,230," + (0.6 * (1 - (age - 1) / segments)).toFixed(3) + ")";
       ctx.beginPath();
       for (let i = 0; i < N; i++) {
         const k0 = 2 * (a * N + i);
-        const k1 = 2 * ((a + 1) * N + i);
+        const k1 = 2 * (b * N + i);
         const x0 = ox + xy[k0] * s;
         const y0 = oy - xy[k0 + 1] * s;
         const x1 = ox + xy[k1] * s;
@@ -438,7 +443,6 @@
   }
 
   // ------------------------------------------------------------------ strip charts
-  const chartCache = new Map();
   function chartFrame(canvas) {
     const w = canvas.width / dpr;
     const h = canvas.height / dpr;
@@ -487,13 +491,9 @@
     c.fillText("t [s] " + fmt(data.times[F - 1], 1), box.right - 60, box.h - 3);
   }
   function renderStatic(canvas, draw) {
-    const off = document.createElement("canvas");
-    off.width = canvas.width;
-    off.height = canvas.height;
-    const c = off.getContext("2d");
+    const c = canvas.getContext("2d");
     c.setTransform(dpr, 0, 0, dpr, 0, 0);
     draw(c, chartFrame(canvas));
-    chartCache.set(canvas.id, off);
   }
   function logRange(values, extra) {
     let lo = Infinity;
@@ -597,22 +597,18 @@
     });
     chartsDirty = false;
   }
+  function chartBox(canvas) {
+    return canvas.id === "chart-commands" ? { ...chartFrame(canvas), left: 70, top: 12 } : chartFrame(canvas);
+  }
   function drawCharts() {
+    // The cursors are DOM lines moved by a transform: the charts themselves are drawn once.
     const t = data.times[state.frame];
     for (const canvas of document.querySelectorAll("canvas.chart")) {
-      const c = canvas.getContext("2d");
-      c.setTransform(1, 0, 0, 1, 0, 0);
-      const cached = chartCache.get(canvas.id);
-      if (cached) c.drawImage(cached, 0, 0);
-      c.setTransform(dpr, 0, 0, dpr, 0, 0);
-      const box = canvas.id === "chart-commands" ? { ...chartFrame(canvas), left: 70 } : chartFrame(canvas);
-      const x = xOf(box, t);
-      c.strokeStyle = "#ffffff";
-      c.lineWidth = 1;
-      c.beginPath();
-      c.moveTo(x, box.top);
-      c.lineTo(x, box.bottom);
-      c.stroke();
+      const cursor = canvas.nextElementSibling;
+      const box = chartBox(canvas);
+      cursor.style.top = box.top + "px";
+      cursor.style.height = box.bottom - box.top + "px";
+      cursor.style.transform = "translateX(" + xOf(box, t).toFixed(1) + "px)";
     }
   }
 
@@ -690,11 +686,24 @@
   // ------------------------------------------------------------------ loop
   let lastTick = null;
   let trailFrames = 1;
-  function draw() {
+  let trailPoints = 1;
+  const TRAIL_BUDGET = 6000;
+  let panelAt = -Infinity;
+  function draw(now) {
+    const t0 = performance.now();
     if (chartsDirty) staticCharts();
+    const t1 = performance.now();
     drawMap();
-    updatePanel();
+    const t2 = performance.now();
+    // While playing, the text panel follows at about 8 Hz (its layout is the page's dearest part).
+    if (!state.playing || now === undefined || now - panelAt > 120) {
+      updatePanel();
+      panelAt = now === undefined ? -Infinity : now;
+    }
+    const t3 = performance.now();
     drawCharts();
+    const t4 = performance.now();
+    state.drawMs = { staticCharts: t1 - t0, map: t2 - t1, panel: t3 - t2, charts: t4 - t3 };
     state.drawCount++;
     dirty = false;
   }
@@ -704,16 +713,20 @@
         state.time += ((now - lastTick) / 1000) * state.speed;
         const end = data.times[F - 1];
         if (state.time >= end) {
-          state.time = end;
-          state.playing = false;
+          state.time = state.loop ? data.times[0] : end;
+          state.playing = state.loop;
+          dirty = true;
         }
-        state.frame = frameAt(state.time);
-        $("scrub").value = String(state.frame);
+        const frame = frameAt(state.time);
+        if (frame !== state.frame) {
+          state.frame = frame;
+          $("scrub").value = String(frame);
+          dirty = true;
+        }
       }
       lastTick = now;
-      dirty = true;
     }
-    if (dirty) draw();
+    if (dirty) draw(now);
     requestAnimationFrame(tick);
   }
 
@@ -733,6 +746,7 @@
     $("back").addEventListener("click", () => { pause(); seek(state.frame - 1); });
     $("fwd").addEventListener("click", () => { pause(); seek(state.frame + 1); });
     $("fit").addEventListener("click", fit);
+    $("loop").addEventListener("change", () => { state.loop = $("loop").checked; });
     const scrub = $("scrub");
     scrub.max = String(F - 1);
     scrub.addEventListener("input", () => { pause(); seek(Number(scrub.value)); });
@@ -772,7 +786,7 @@
     });
     for (const canvas of document.querySelectorAll("canvas.chart")) {
       canvas.addEventListener("click", (e) => {
-        const box = canvas.id === "chart-commands" ? { ...chartFrame(canvas), left: 70 } : chartFrame(canvas);
+        const box = chartBox(canvas);
         const end = data.times[F - 1] || 1;
         pause();
         seekTime(Math.max(0, Math.min(end, ((e.offsetX - box.left) / (box.right - box.left)) * end)));
@@ -814,6 +828,7 @@
     fit: () => { fit(); draw(); },
     focus: (x, y, span) => { focus(x, y, span); draw(); },
     setSpeed: (value) => { state.speed = value; },
+    setLoop: (value) => { state.loop = !!value; $("loop").checked = state.loop; },
     screenPosition: (i) => {
       const f = state.frame;
       const [sx, sy] = toScreen(data.xy[2 * (f * N + i)], data.xy[2 * (f * N + i) + 1]);
@@ -827,13 +842,15 @@
     .then((views) => {
       data = views;
       const frameSpan = F > 1 ? (data.times[F - 1] - data.times[0]) / (F - 1) : 1;
-      trailFrames = Math.max(1, Math.min(40, Math.round(15 / Math.max(frameSpan, 1e-9))));
+      trailFrames = Math.max(1, Math.round(15 / Math.max(frameSpan, 1e-9)));
+      trailPoints = Math.max(2, Math.min(40, Math.floor(TRAIL_BUDGET / Math.max(N, 1))));
       wire();
       resize();
       fit();
       buildTimeline();
       seek(0);
       draw();
+      state.loadMs = performance.now();
       state.ready = true;
       requestAnimationFrame(tick);
     })
