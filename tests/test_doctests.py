@@ -8,6 +8,7 @@ import pytest
 MODULES = [
     "safewing.filters.qp",
     "safewing.filters.safety_filter",
+    "safewing.replay.recorder",
     "safewing.scenarios.io",
 ]
 
