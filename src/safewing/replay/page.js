@@ -427,7 +427,8 @@
       "v        " + fmt(un[3 * k], 2) + " -> " + fmt(us[3 * k], 2) + " m/s\n" +
       "omega    " + fmt(un[3 * k + 1], 4) + " -> " + fmt(us[3 * k + 1], 4) + " rad/s\n" +
       "zeta     " + fmt(un[3 * k + 2], 3) + " -> " + fmt(us[3 * k + 2], 3) + " m/s\n" +
-      "senses   " + state.neighbourLines.length + " aircraft";
+      "senses   " + state.neighbourLines.length + " aircraft" +
+      (f === F - 1 && F > 1 ? "\n(final state: no filter call; status and\n commands of the last step)" : "");
     const shown = state.neighbourLines.slice().sort((a, b) => a.distance - b.distance).slice(0, 40);
     for (const line of shown) {
       const row = document.createElement("tr");
