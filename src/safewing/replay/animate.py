@@ -7,6 +7,7 @@ rings, a clock. Nothing global is changed: the ffmpeg path is set in an ``rc_con
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Callable
 from pathlib import Path
@@ -23,6 +24,8 @@ __all__ = ["animation_frames", "write_animation"]
 
 STATUS_COLOURS = ("#1f77b4", "#ff7f0e", "#9467bd", "#d62728")
 _FORMATS = (".gif", ".mp4")
+#: Each aircraft's trail is drawn as this many polylines of decreasing opacity.
+TRAIL_PIECES = 6
 
 
 def animation_frames(result: SimResult, stride: int | None = None, max_frames: int = 300) -> np.ndarray:
@@ -121,18 +124,21 @@ def write_animation(
     loss_mask = result.min_separation < d_safe
     rings = ax.scatter([], [], s=160, facecolors="none", edgecolors="#d62728", linewidths=1.5)
     trail_frames = max(1, int(round(trail_s / max(times[1] - times[0], 1e-9)))) if len(times) > 1 else 1
+    # Newest piece first: TRAIL_PIECES polylines per aircraft, each fainter than the last.
+    fade = 0.6 * (1 - np.arange(TRAIL_PIECES) / TRAIL_PIECES)
+    trail_colours = np.repeat(np.column_stack([np.tile([0.3, 0.45, 0.7], (TRAIL_PIECES, 1)), fade]), count, axis=0)
     writer, rc = _writer(path, fps)
+    # Lay the figure out once; every frame then draws it once (no layout pass per frame).
+    fig.canvas.draw()
+    fig.set_layout_engine("none")
 
     from matplotlib import rc_context
 
     with rc_context(rc):
         with writer.saving(fig, str(path), dpi):
             for done, frame in enumerate(frames):
-                first = max(0, frame - trail_frames)
-                segments = np.stack([states[first:frame, :, :2], states[first + 1 : frame + 1, :, :2]], axis=2)
-                age = np.repeat(np.arange(frame - first, 0, -1), count) if frame > first else np.empty(0)
-                trails.set_segments(segments.reshape(-1, 2, 2))
-                trails.set_color([(0.3, 0.45, 0.7, 0.6 * (1 - (a - 1) / trail_frames)) for a in age])
+                trails.set_segments(_trail_pieces(states, frame, trail_frames))
+                trails.set_color(trail_colours)
                 now = states[frame]
                 arrows.set_offsets(now[:, :2])
                 arrows.set_UVC(np.cos(now[:, 2]), np.sin(now[:, 2]))
@@ -145,6 +151,21 @@ def write_animation(
                 if progress is not None:
                     progress(done + 1, len(frames))
     return len(frames)
+
+
+def _trail_pieces(states: np.ndarray, frame: int, trail_frames: int) -> list[np.ndarray]:
+    """The last ``trail_frames`` recorded positions before ``frame``, cut into :data:`TRAIL_PIECES` polylines.
+
+    Returns ``TRAIL_PIECES * N`` arrays (newest piece of every aircraft first), each (k, 2); pieces
+    share their end points so the trail is continuous.
+    """
+    first = max(0, frame - trail_frames)
+    edges = np.linspace(frame, first, TRAIL_PIECES + 1).round().astype(int)
+    pieces = []
+    for newer, older in itertools.pairwise(edges):
+        path = states[older : newer + 1, :, :2]
+        pieces.extend(path[:, n] for n in range(states.shape[1]))
+    return pieces
 
 
 def _closest_midpoint(states: np.ndarray) -> np.ndarray:
