@@ -126,7 +126,7 @@ def write_animation(
     trail_frames = max(1, int(round(trail_s / max(times[1] - times[0], 1e-9)))) if len(times) > 1 else 1
     # Newest piece first: TRAIL_PIECES polylines per aircraft, each fainter than the last.
     fade = 0.6 * (1 - np.arange(TRAIL_PIECES) / TRAIL_PIECES)
-    trail_colours = np.repeat(np.column_stack([np.tile([0.3, 0.45, 0.7], (TRAIL_PIECES, 1)), fade]), count, axis=0)
+    trail_colours = [(0.3, 0.45, 0.7, float(a)) for a in np.repeat(fade, count)]
     writer, rc = _writer(path, fps)
     # Lay the figure out once; every frame then draws it once (no layout pass per frame).
     fig.canvas.draw()
@@ -161,7 +161,7 @@ def _trail_pieces(states: np.ndarray, frame: int, trail_frames: int) -> list[np.
     """
     first = max(0, frame - trail_frames)
     edges = np.linspace(frame, first, TRAIL_PIECES + 1).round().astype(int)
-    pieces = []
+    pieces: list[np.ndarray] = []
     for newer, older in itertools.pairwise(edges):
         path = states[older : newer + 1, :, :2]
         pieces.extend(path[:, n] for n in range(states.shape[1]))
