@@ -160,3 +160,29 @@ def test_run_with_replay_writes_the_page_into_the_run_folder(tmp_path):
     other = tmp_path / "again.html"
     write_replay(result, other)
     assert other.read_text() == (out / "replay.html").read_text()  # the folder's arrays give the same page
+
+
+def test_aircraft_out_of_the_airspace_are_recorded_when_the_simulator_says_so():
+    from types import SimpleNamespace
+
+    from safewing.metrics import RunInfo
+
+    scenario = sw.resolve(sw.load_scenario("circle-20", ["formation.radius=120"]))
+    filt = sw.build_filter(scenario)
+    states = scenario.initial_states()
+    u_hat = np.tile([20.0, 0.0, 0.0], (len(states), 1))
+    recorder = ReplayRecorder()
+    recorder.start(RunInfo(scenario, len(states), 4, scenario.sim.dt, 2, scenario.vehicle))
+    out = filt(states, u_hat)
+    for k in range(4):
+        active = None if k < 2 else np.arange(len(states)) != 3  # aircraft 3 removed at step 2
+        recorder.record(
+            SimpleNamespace(k=k, t=k * scenario.sim.dt, states=states, u_hat=u_hat, result=out, active=active)
+        )
+    airborne = recorder.finish(states).arrays["airborne"]
+    assert airborne.shape == (2, 20) and airborne[0].all() and not airborne[1, 3] and airborne[1].sum() == 19
+    # Without the simulator's mask nothing is stored.
+    plain = ReplayRecorder()
+    plain.start(RunInfo(scenario, len(states), 2, scenario.sim.dt, 1, scenario.vehicle))
+    plain.record(SimpleNamespace(k=0, t=0.0, states=states, u_hat=u_hat, result=out))
+    assert "airborne" not in plain.finish(states).arrays

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from safewing.cli import main
+from safewing.replay import write_replay
 from safewing.runs import load_run
 from safewing.scenarios.build import build_barrier, build_filter
 
@@ -230,3 +231,19 @@ def test_replay_command_refuses_to_replace_a_file_without_force(circle_run, tmp_
     assert main(["replay", str(circle_run), "--out", str(tmp_path / "r.txt")]) == 2
     assert main(["replay", str(circle_run), "--out", str(out), "--force", "--stride", "4"]) == 0
     assert re.search(r'"frameCount":16,', out.read_text())  # frames 0, 4, ..., 60
+
+
+def test_aircraft_out_of_the_airspace_are_not_drawn_nor_selectable(circle_run, open_page, tmp_path):
+    result = load_run(circle_run)
+    frames = len(result.extras["replay.frame_offsets"]) - 1
+    airborne = np.ones((frames, result.scenario.count), dtype=bool)
+    airborne[:, 7] = False  # as the simulator reports an aircraft that has not spawned
+    result.extras["replay.airborne"] = airborne
+    path = write_replay(result, tmp_path / "airborne.html")
+    page = open_page(path)
+    page.eval("safewingReplay.seek(10)")
+    assert page.eval("safewingReplay.airborne()") == [i != 7 for i in range(result.scenario.count)]
+    x, y = page.eval("(i) => safewingReplay.screenPosition(i)", 7)
+    page.page.mouse.click(x, y)
+    assert page.eval("safewingReplay.selected") != 7
+    assert page.errors == []

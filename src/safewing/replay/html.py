@@ -200,7 +200,8 @@ def replay_data(
         ``times`` (F,) f8; ``xy`` (F, N, 2) f4; ``z``, ``theta`` (F, N) f2; ``status`` (F, N) i1;
         ``u_nominal``, ``u_safe`` (F, N, 3) f2; ``goals`` (N, 2) f4; ``pair_offsets`` (F + 1,) u4;
         ``pairs`` (M, 2) u2 or u4; with the replay recorder ``h`` (M,) f2 and ``active`` (M,) u1;
-        ``chart_t``, ``chart_separation``, ``chart_barrier`` (B,) f4.
+        ``chart_t``, ``chart_separation``, ``chart_barrier`` (B,) f4; ``airborne`` (F, N) u1 when the
+        recorder saw aircraft out of the airspace (they are not drawn).
     """
     scenario = result.scenario
     states = result.states
@@ -244,6 +245,9 @@ def replay_data(
             "recorded without the replay recorder (safewing run --replay adds it): sensed pairs are "
             "shown without h~ and without active rows"
         )
+    if has_recorder and "replay.airborne" in result.extras:
+        airborne = np.asarray(result.extras["replay.airborne"], dtype=bool)
+        arrays["airborne"] = airborne[np.minimum(frames, len(airborne) - 1)].astype("u1")
     pair_offsets = np.concatenate([pair_offsets, np.full(len(frames) - len(usable), pair_offsets[-1])])
     arrays["pair_offsets"] = pair_offsets.astype("<u4")
     chart_t, chart_separation = _bin_min(result.min_separation, result.step_times, chart_points)

@@ -196,6 +196,9 @@
     return lines;
   }
 
+  // Aircraft out of the airspace (not yet spawned, removed on arrival) are not drawn.
+  const flying = (f, i) => !data.airborne || data.airborne[f * N + i] === 1;
+
   // ------------------------------------------------------------------ drawing the map
   function niceStep(span) {
     const power = Math.pow(10, Math.floor(Math.log10(span)));
@@ -243,6 +246,7 @@
       ctx.strokeStyle = "rgba(150,190,230," + (0.6 * (1 - (age - 1) / segments)).toFixed(3) + ")";
       ctx.beginPath();
       for (let i = 0; i < N; i++) {
+        if (!flying(a, i) || !flying(b, i)) continue;
         const k0 = 2 * (a * N + i);
         const k1 = 2 * (b * N + i);
         const x0 = ox + xy[k0] * s;
@@ -351,7 +355,7 @@
       ctx.beginPath();
       let any = false;
       for (let i = 0; i < N; i++) {
-        if (status[f * N + i] !== code) continue;
+        if (status[f * N + i] !== code || !flying(f, i)) continue;
         const px = ox + xy[2 * (f * N + i)] * s;
         const py = oy - xy[2 * (f * N + i) + 1] * s;
         if (!visible(px, py)) continue;
@@ -371,6 +375,7 @@
       ctx.lineWidth = 1;
       ctx.beginPath();
       for (let i = 0; i < N; i++) {
+        if (!flying(f, i)) continue;
         const px = ox + xy[2 * (f * N + i)] * s;
         const py = oy - xy[2 * (f * N + i) + 1] * s;
         if (px < -bodyRadius || px > width + bodyRadius || py < -bodyRadius || py > height + bodyRadius) continue;
@@ -674,6 +679,7 @@
     let best = -1;
     let bestDistance = 12;
     for (let i = 0; i < N; i++) {
+      if (!flying(f, i)) continue;
       const [px, py] = toScreen(xy[2 * (f * N + i)], xy[2 * (f * N + i) + 1]);
       const d = Math.hypot(px - sx, py - sy);
       if (d < bestDistance) {
@@ -820,6 +826,10 @@
 
   Object.assign(state, {
     positions: positions,
+    airborne: (frame) => {
+      const f = frame === undefined ? state.frame : frame;
+      return Array.from({ length: N }, (_, i) => flying(f, i));
+    },
     linesOf: (i, f) => linesOf(i, f === undefined ? state.frame : f),
     seek: (frame) => { pause(); seek(frame); draw(); },
     seekTime: (t) => { pause(); seekTime(t); draw(); },

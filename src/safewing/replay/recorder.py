@@ -24,6 +24,9 @@ summed over them:
     ``start_step, end_step, step_of_minimum, i, j, minimum_distance_m, x_m, y_m`` (x, y: the
     pair's midpoint at its minimum). At most :attr:`ReplayRecorder.max_losses` intervals are
     kept (the statistic ``replay.loss_intervals`` counts all).
+``airborne`` (F, N) bool, only when some aircraft was out of the airspace
+    Which aircraft were in the airspace at the recorded step (from ``StepData.active`` where the
+    simulator provides it: missions with spawn times or removal on arrival).
 ``closest`` (7,) float64
     ``step, i, j, distance_m, x_m, y_m, z_m`` of the smallest distance between sensed aircraft in
     the run (NaN when nobody was ever sensed, e.g. an unfiltered run).
@@ -103,6 +106,7 @@ class ReplayRecorder:
         self.closed: list[list[float]] = []
         self.loss_count = 0
         self.closest = [math.nan] * 7
+        self.airborne_log: list[np.ndarray | None] = []
 
     def record(self, step: StepData) -> None:
         out = step.result
@@ -114,6 +118,8 @@ class ReplayRecorder:
         if step.k % self.every:
             return
         self.offsets.append(self.offsets[-1] + len(pairs))
+        airborne = getattr(step, "active", None)
+        self.airborne_log.append(None if airborne is None else np.asarray(airborne, dtype=bool).copy())
         if len(pairs):
             self.pair_log.append(np.asarray(pairs))
             self.h_log.append(np.clip(out.h, -_FLOAT16_MAX, _FLOAT16_MAX).astype(np.float16))
@@ -164,4 +170,7 @@ class ReplayRecorder:
             "losses": np.asarray(sorted(self.closed), dtype=float).reshape(-1, 8),
             "closest": np.asarray(self.closest, dtype=float),
         }
+        if any(mask is not None for mask in self.airborne_log):
+            everyone = np.ones(self.count, dtype=bool)
+            arrays["airborne"] = np.array([everyone if m is None else m for m in self.airborne_log], dtype=bool)
         return RecorderOutput(arrays, {"loss_intervals": self.loss_count})
