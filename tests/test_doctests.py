@@ -9,6 +9,7 @@ MODULES = [
     "safewing.engine.compiled",
     "safewing.filters.qp",
     "safewing.filters.safety_filter",
+    "safewing.replay.recorder",
     "safewing.scenarios.io",
 ]
 
