@@ -18,7 +18,6 @@ from __future__ import annotations
 import functools
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import replace
 
 import numpy as np
 
@@ -30,8 +29,8 @@ from .filters import FilterResult, SafetyFilterLike
 from .metrics import Recorder, RecorderOutput, RunInfo, SeparationRecorder, StepData, default_recorders
 from .missions import Missions
 from .results import SimResult
-from .scenarios import Scenario, expand_formation
-from .scenarios.build import build_controller, build_filter, cruise_speed, resolve
+from .scenarios import Scenario
+from .scenarios.build import build_controller, build_filter, cruise_speed, reseed, resolve
 from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
@@ -150,7 +149,7 @@ def simulate(
         if not isinstance(extra, Recorder):
             raise ParameterError(f"recorders: expected objects with name, start, record and finish, got {extra!r}")
     if seed is not None and seed != scenario.sim.seed:
-        scenario = _reseed(scenario, seed)
+        scenario = reseed(scenario, seed)
     scenario = resolve(scenario)
     filt = safety_filter if safety_filter is not None else build_filter(scenario)
     control = controller if controller is not None else build_controller(scenario)
@@ -339,10 +338,3 @@ def _namespaced(recorders: Sequence[Recorder], outputs: list[RecorderOutput], st
         for key, value in output.stats.items():
             stats[f"{recorder.name}.{key}"] = value
     return extras
-
-
-def _reseed(scenario: Scenario, seed: int) -> Scenario:
-    sim = replace(scenario.sim, seed=seed)
-    if scenario.formation is None:
-        return replace(scenario, sim=sim)
-    return replace(scenario, sim=sim, aircraft=expand_formation(scenario.formation, seed))

@@ -25,8 +25,8 @@ from ..filters import Unfiltered
 from ..metrics import Summary, summarize
 from ..runs import load_any
 from ..scenarios import Scenario, to_toml
-from ..scenarios.build import resolve
-from ..sim import _reseed, simulate
+from ..scenarios.build import reseed, resolve
+from ..sim import simulate
 
 __all__ = ["ENGINE_VERSION", "Job", "grid", "local_executor", "run_job", "run_jobs"]
 
@@ -64,7 +64,7 @@ class Job:
             raise ParameterError(f"scenario: expected a Scenario, got {type(self.scenario).__name__}")
         scenario = self.scenario
         if self.seed is not None and self.seed != scenario.sim.seed:
-            scenario = _reseed(scenario, self.seed)
+            scenario = reseed(scenario, self.seed)
         object.__setattr__(self, "scenario", resolve(scenario))
         object.__setattr__(self, "seed", self.scenario.sim.seed)
 

@@ -19,8 +19,7 @@ from .. import _validate
 from ..errors import ParameterError
 from ..filters import STATUS_NAMES, Unfiltered
 from ..scenarios import Scenario, load_scenario
-from ..scenarios.build import build_controller, build_filter, resolve
-from ..sim import _reseed
+from ..scenarios.build import build_controller, build_filter, reseed, resolve
 from .core import (
     CHANGE_TOLERANCE,
     Fleet,
@@ -179,7 +178,7 @@ class FleetShell:
         self.episode_seed = int(seed)
         scenario = self.base
         if self.episode_seed != scenario.sim.seed:
-            scenario = _reseed(scenario, self.episode_seed)
+            scenario = reseed(scenario, self.episode_seed)
         self.scenario = scenario
         states = scenario.initial_states()
         self.fleet = Fleet(states, scenario.goals(), np.ones(len(states), dtype=bool), 0)

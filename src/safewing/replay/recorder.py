@@ -94,6 +94,9 @@ class ReplayRecorder:
     def __init__(self, max_losses: int = 10_000):
         self.max_losses = int(max_losses)
 
+    #: It reads the filter's rows (which are active): the simulator takes the reference pipeline.
+    needs_filter_result = True
+
     def start(self, info: RunInfo) -> None:
         self.every = info.record_every
         self.count = info.count

@@ -16,6 +16,7 @@ from dataclasses import replace
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
 from ..filters import SafetyFilter
+from .generators import expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario
 
@@ -25,6 +26,7 @@ __all__ = [
     "build_controller",
     "build_filter",
     "cruise_speed",
+    "reseed",
     "resolve",
     "robust_margin",
 ]
@@ -74,6 +76,14 @@ def robust_margin(scenario: Scenario) -> float:
     speed = evading_speed(limits, scenario.barrier.margin)
     radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
     return position + 2.0 * radius * heading
+
+
+def reseed(scenario: Scenario, seed: int) -> Scenario:
+    """The scenario with ``sim.seed = seed``; a formation is expanded again with the new seed."""
+    sim = replace(scenario.sim, seed=seed)
+    if scenario.formation is None:
+        return replace(scenario, sim=sim)
+    return replace(scenario, sim=sim, aircraft=expand_formation(scenario.formation, seed))
 
 
 def build_barrier(scenario: Scenario) -> PairBarrier:
