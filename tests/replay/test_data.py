@@ -107,7 +107,7 @@ def test_page_data_is_the_trajectory_quantised():
     theta = arrays["theta"].astype(float)
     np.testing.assert_allclose(np.cos(theta), np.cos(result.states[:, :, 2]), atol=2e-3)
     np.testing.assert_allclose(arrays["u_safe"][:-1].astype(float), result.u_safe, rtol=1e-3, atol=1e-4)
-    np.testing.assert_array_equal(arrays["status"][:-1], result.status[::10])
+    np.testing.assert_array_equal(arrays["status"][:-1], result.status)  # statuses are kept at the recorded steps
     # The charts keep the minimum of every bin: the run's minimum is never lost.
     _, few = replay_data(result, chart_points=7)
     assert len(few["chart_separation"]) <= 7

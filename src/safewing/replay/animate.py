@@ -95,7 +95,7 @@ def write_animation(
     states, times = result.states, result.times
     count = states.shape[1]
     every = result.record_every
-    status = result.status[np.minimum(frames * every, result.steps - 1)]
+    status = result.status[np.minimum(frames, len(result.status) - 1)]  # kept at recorded steps
     d_safe = result.scenario.barrier.d_safe
     goals = result.scenario.goals()
 

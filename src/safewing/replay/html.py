@@ -210,8 +210,8 @@ def replay_data(
     every = result.record_every
     stride = _choose_stride(recorded, count, stride, max_aircraft_frames)
     frames = _frame_indices(recorded, stride)
-    # Steps whose filter call the frame shows (the final state shows the last step's).
-    steps = np.minimum(frames * every, step_count - 1)
+    # The filter call each frame shows (status and commands are kept at the recorded steps; the
+    # final state shows the last recorded call).
     command_frame = np.minimum(frames, recorded - 2) if recorded >= 2 else frames
     notes = []
     if stride > 1:
@@ -223,7 +223,7 @@ def replay_data(
         "xy": states[frames][:, :, :2].astype("<f4"),
         "z": states[frames][:, :, 3].astype("<f2"),
         "theta": (np.mod(states[frames][:, :, 2] + np.pi, 2 * np.pi) - np.pi).astype("<f2"),
-        "status": result.status[steps].astype("i1"),
+        "status": result.status[command_frame].astype("i1"),  # statuses are kept at recorded steps
         "u_nominal": np.clip(result.u_nominal[command_frame], -65504, 65504).astype("<f2"),
         "u_safe": result.u_safe[command_frame].astype("<f2"),
         "goals": scenario.goals()[:, :2].astype("<f4"),
