@@ -1,0 +1,391 @@
+r"""Run a campaign: expand the jobs, skip the finished ones, spread the rest, commit each result.
+
+:func:`expand` turns a :class:`~safewing.campaign.spec.CampaignSpec` into
+:class:`CampaignJob` objects (every class x grid point x draw, the filtered job then its
+unfiltered twin). :func:`run_campaign` opens (or creates) the folder's ledger, leaves out the jobs
+whose key is already ``done``, packs the others into tasks of :func:`batch_size` jobs (a task is
+a list of jobs, :func:`run_batch`; small encounters go many to a task so that the overhead of a
+task stays small, long ones one to a task) and hands the tasks to
+:func:`safewing.campaign.jobs.run_jobs` on the chosen executor; the ledger commits a task's rows
+when it finishes, in this process. A ``kill -9`` of the driver therefore loses at most the tasks
+in flight, and a resumed run never runs a finished job again.
+
+Executors (:func:`open_executor`): ``serial`` (this process), ``process`` (a local process pool,
+all cores by default) and ``dask``: a :class:`distributed.LocalCluster` bound to 127.0.0.1 with
+its dashboard off, or with ``scheduler="tcp://HOST:PORT"`` a running cluster (for SLURM/PBS
+start one with ``dask-jobqueue``). A Dask scheduler runs whatever its clients send, so that
+address must be one you trust; use ``tls://`` and Dask's security settings (the
+``distributed.comm.tls`` configuration, which :class:`distributed.Client` reads) when the
+network is not. Tasks are submitted with ``pure=False`` and ``retries=2``; a worker that dies
+mid-task has its task re-run elsewhere by the scheduler, and the ledger's primary key keeps a
+job recorded once even if it ever ran twice.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import socket
+import time
+import tomllib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ..errors import ParameterError, RunFolderError, ScenarioError
+from ..metrics import flat_summary
+from ..scenarios.io import _toml_value
+from .generators import encounter
+from .jobs import Job, run_job, run_jobs
+from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
+from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
+
+__all__ = [
+    "EXECUTORS",
+    "TARGET_TASK_STEPS",
+    "CampaignJob",
+    "CampaignOutcome",
+    "batch_size",
+    "expand",
+    "load_folder_spec",
+    "open_executor",
+    "prepare_folder",
+    "run_batch",
+    "run_campaign",
+    "spec_to_toml",
+]
+
+EXECUTORS = ("serial", "process", "dask")
+#: "auto" batches hold about this many simulation steps per task (at most 64 jobs).
+TARGET_TASK_STEPS = 2000
+MAX_BATCH = 64
+SPEC_NAME = "spec.toml"
+
+
+@dataclass(frozen=True)
+class CampaignJob:
+    """A :class:`Job` with its place in the campaign (what the ledger records beside the results)."""
+
+    job: Job
+    encounter_class: str
+    point: int
+    point_label: str
+    draw: int
+    parameters: dict[str, Any] = field(compare=False)
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "key", self.job.key)
+
+    def row(self) -> dict[str, Any]:
+        """The parameter columns of the ledger row."""
+        return {
+            "key": self.key,
+            "class": self.encounter_class,
+            "point": self.point,
+            "point_label": self.point_label,
+            "draw": self.draw,
+            "seed": self.job.seed,
+            "filtered": self.job.filtered,
+            "parameters": self.parameters,
+        }
+
+
+def expand(spec: CampaignSpec) -> list[CampaignJob]:
+    """Every job of a campaign, in order (class, grid point, draw, filtered then unfiltered).
+
+    Raises
+    ------
+    ScenarioError
+        A draw cannot be built, or two jobs would have the same key.
+    """
+    jobs: list[CampaignJob] = []
+    for encounter_class in spec.classes:
+        for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
+            for draw in range(spec.draws):
+                scenario, parameters = encounter(spec, encounter_class, point, draw)
+                flights = (True, False) if spec.baseline else (True,)
+                for filtered in flights:
+                    job = Job(scenario, filtered=filtered, label=f"{encounter_class.name} {label} draw {draw}")
+                    jobs.append(CampaignJob(job, encounter_class.name, index, label, draw, parameters))
+    seen: dict[str, CampaignJob] = {}
+    for item in jobs:
+        if item.key in seen:
+            other = seen[item.key]
+            raise ScenarioError(
+                f"classes.{item.encounter_class}: expected distinct jobs, got draw {item.draw} at {item.point_label} "
+                f"identical to {other.encounter_class} draw {other.draw} at {other.point_label}"
+            )
+        seen[item.key] = item
+    return jobs
+
+
+def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) -> int:
+    """Jobs per task: the spec's ``batch``, or "auto".
+
+    "auto": about :data:`TARGET_TASK_STEPS` simulation steps per task (from the longest job),
+    at most :data:`MAX_BATCH` jobs, and at least four tasks per worker when there are enough jobs.
+    """
+    if spec.batch != BATCH_AUTO:
+        return int(spec.batch)
+    if not jobs:
+        return 1
+    steps = max(item.job.scenario.steps for item in jobs)
+    size = max(1, min(MAX_BATCH, TARGET_TASK_STEPS // max(1, steps)))
+    return max(1, min(size, math.ceil(len(jobs) / (4 * max(1, workers)))))
+
+
+def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Fly a task's jobs one after the other; one result row per job, in order.
+
+    A job that raises is recorded as ``failed`` with its error (type and first line) and the
+    others still run; the driver counts and reports failures. (A later engine's
+    ``simulate_many`` will fly a batch at once.)
+    """
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    rows = []
+    for job in jobs:
+        started = utc_now()
+        try:
+            metrics = flat_summary(run_job(job))
+        except Exception as exc:  # recorded in the ledger as a failed job, never dropped
+            text = str(exc).splitlines()[0] if str(exc) else ""
+            rows.append(
+                {"status": "failed", "error": f"{type(exc).__name__}: {text}", "metrics": None,
+                 "started_at": started, "finished_at": utc_now(), "worker": worker}
+            )  # fmt: skip
+            continue
+        rows.append(
+            {"status": "done", "error": None, "metrics": metrics, "started_at": started,
+             "finished_at": utc_now(), "worker": worker}
+        )  # fmt: skip
+    return rows
+
+
+# --------------------------------------------------------------------------- executors
+
+
+@contextlib.contextmanager
+def open_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """The executor of ``kind`` (None for ``serial``), shut down on exit.
+
+    Parameters
+    ----------
+    kind : {"serial", "process", "dask"}
+    workers : int, optional
+        Processes of the pool or of the local Dask cluster (default: all cores).
+    scheduler : str, optional
+        With ``dask``: the address of a running scheduler (trusted; see the module docstring).
+    """
+    if kind not in EXECUTORS:
+        raise ParameterError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {kind!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
+    if scheduler is not None and kind != "dask":
+        raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
+    if kind == "serial":
+        yield None
+        return
+    if kind == "process":
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+        try:
+            yield pool
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        return
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        raise ParameterError(
+            "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
+        ) from None
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            worker_dashboard_address=None,
+        )
+        client = Client(cluster)
+    else:
+        if not isinstance(scheduler, str) or "://" not in scheduler:
+            raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+        try:
+            client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
+    try:
+        yield client.get_executor(pure=False, retries=2)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# --------------------------------------------------------------------------- the folder
+
+
+def spec_to_toml(spec: CampaignSpec) -> str:
+    """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
+    data = spec.to_data()
+    lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
+    lines += [f"{key} = {_toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
+    lines += ["", "[base]"]
+    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["base"].items()]
+    for entry in data["variants"]:
+        lines += ["", "[[variants]]"]
+        lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in entry.items()]
+    lines += ["", "[grid]"]
+    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["grid"].items()]
+    for entry in data["classes"]:
+        lines += ["", "[[classes]]"]
+        for key, value in entry.items():
+            if isinstance(value, dict):
+                ((kind, values),) = value.items()
+                lines.append(f"{key} = {{ {kind} = {_toml_value(values)} }}")
+            else:
+                lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def load_folder_spec(directory: str | Path) -> CampaignSpec:
+    """The spec a campaign folder was made with (``spec.toml``), checked against its ledger."""
+    directory = Path(directory)
+    path = directory / SPEC_NAME
+    meta = check_ledger(directory / LEDGER_NAME)
+    try:
+        spec = spec_from_dict(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ScenarioError) as exc:
+        raise RunFolderError(f"{path}: expected the campaign's spec file, cannot read it ({exc})") from None
+    if spec.digest != meta.get("digest"):
+        raise RunFolderError(
+            f"{path}: expected the spec of the ledger (digest {meta.get('digest', '?')[:12]}), got another"
+        )
+    return spec
+
+
+def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
+    """Create the campaign folder (spec file, empty ledger) or check the one there; the ledger path.
+
+    Raises
+    ------
+    RunFolderError
+        The folder holds the ledger of another campaign (nothing is changed), or files but no
+        ledger, or is a file.
+    """
+    directory = Path(directory)
+    ledger = directory / LEDGER_NAME
+    if str(directory) in ("", "."):
+        raise RunFolderError(f"--out: expected a folder name, got {str(directory)!r}")
+    if directory.exists() and not directory.is_dir():
+        raise RunFolderError(f"--out: expected a folder, got the file {directory}")
+    if ledger.exists():
+        check_ledger(ledger, spec.digest)
+        return ledger
+    if directory.exists():
+        others = [p.name for p in directory.iterdir() if p.name != SPEC_NAME and not p.name.startswith(".")]
+        if others:
+            raise RunFolderError(
+                f"--out: {directory} exists and holds no campaign ledger ({others[0]}, ...); choose a new folder"
+            )
+    directory.mkdir(parents=True, exist_ok=True)
+    partial = directory / f".{SPEC_NAME}.partial"
+    partial.write_text(spec_to_toml(spec), encoding="utf-8")
+    os.replace(partial, directory / SPEC_NAME)
+    create_ledger(
+        ledger,
+        {"campaign": spec.name, "digest": spec.digest, "engine": f"safewing {__version__}", "jobs": str(total),
+         "created_at": utc_now()},
+    )  # fmt: skip
+    return ledger
+
+
+@dataclass(frozen=True)
+class CampaignOutcome:
+    """What a call of :func:`run_campaign` did."""
+
+    total: int
+    skipped: int
+    ran: int
+    failed: int
+    wall_time_s: float
+    executor: str
+    batch: int
+    files: tuple[Path, ...] = ()
+
+    @property
+    def jobs_per_second(self) -> float:
+        """Jobs run by this call per second of wall time."""
+        return self.ran / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    directory: str | Path,
+    *,
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+    jobs: Sequence[CampaignJob] | None = None,
+) -> CampaignOutcome:
+    """Run (or resume) a campaign into ``directory``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    directory : path
+        The campaign folder: ``spec.toml``, ``campaign.sqlite``, ``results.csv`` (and
+        ``results.parquet`` with pyarrow).
+    executor, workers, scheduler
+        See :func:`open_executor`.
+    progress : callable (done, total, failed), optional
+        Called in this process after the start and as each task finishes (``done`` counts
+        the jobs already in the ledger).
+    jobs : sequence of CampaignJob, optional
+        ``expand(spec)`` when already computed.
+    """
+    start = time.perf_counter()
+    jobs = list(expand(spec) if jobs is None else jobs)
+    ledger_path = prepare_folder(directory, spec, len(jobs))
+    with Ledger(ledger_path, spec.digest) as ledger:
+        finished = ledger.done_keys()
+        pending = [item for item in jobs if item.key not in finished]
+        skipped = len(jobs) - len(pending)
+        workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
+        size = batch_size(spec, pending, workers_hint)
+        tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
+        state = {"done": skipped, "failed": 0}
+        if progress is not None:
+            progress(state["done"], len(jobs), 0)
+
+        def on_result(index: int, rows: list[dict[str, Any]]) -> None:
+            task = tasks[index]
+            ledger.record({**item.row(), **row} for item, row in zip(task, rows))
+            state["done"] += len(rows)
+            state["failed"] += sum(row["status"] == "failed" for row in rows)
+            if progress is not None:
+                progress(state["done"], len(jobs), state["failed"])
+
+        if tasks:
+            with open_executor(executor, workers, scheduler) as pool:
+                run_jobs([[item.job for item in task] for task in tasks], pool, function=run_batch, on_result=on_result)
+    files = tuple(export(directory))
+    return CampaignOutcome(
+        total=len(jobs),
+        skipped=skipped,
+        ran=len(pending),
+        failed=state["failed"],
+        wall_time_s=time.perf_counter() - start,
+        executor=executor if scheduler is None else f"dask at {scheduler}",
+        batch=size,
+        files=files,
+    )

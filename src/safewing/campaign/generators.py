@@ -1,0 +1,327 @@
+r"""Encounter generators of campaigns: ``pair``, ``circle`` and ``box``.
+
+A generator turns one draw of its parameters (and, for its own jitter, the same random
+generator) into the aircraft of a scenario whose other sections come from the campaign's base
+keys and grid point (the *frame*). Every draw is a deterministic function of the campaign seed,
+the class name and the draw index (:func:`draw_rng`, a :class:`numpy.random.SeedSequence` with
+spawn key ``(crc32(class name), draw)``), so any draw can be re-created alone, and the same
+draw index gives the same encounter at every grid point (common random numbers: grid points are
+compared on the same encounters).
+
+``pair``
+    Two aircraft whose nominal paths meet. Aircraft 0 flies heading ``heading_deg`` through the
+    origin; aircraft 1 flies heading ``heading_deg + crossing_angle_deg`` (180: head-on, 90:
+    crossing, small angles: converging from behind). Both fly the frame's cruise speed ``v``
+    (the point controller with a far goal saturates at ``v_max``; the heading controller flies
+    ``nominal.speed``). With ``u_i`` the unit velocities, the relative velocity is
+    ``v_r = v (u_1 - u_0)``; at the closest point of approach, ``time_to_cpa`` seconds after
+    the start, aircraft 1 is at ``miss_distance`` (signed, m) along the left normal of
+    ``v_r`` and ``vertical_offset`` m above. Straight-line nominal paths then have the relative
+    position ``r(tau)`` with ``|r|^2 = miss^2 + dz^2 + |v_r|^2 tau^2`` at ``tau`` seconds before
+    the CPA. With ``out_of_range = true`` (default) the start is moved back, if needed, to
+    ``tau >= sqrt(R'^2 - miss^2 - dz^2) / |v_r|`` so that the aircraft start farther apart than
+    ``R' = 1.01 R + 1 m`` (``R`` the sensing range, or ``R_min`` of the exact turn barrier when
+    sensing is unlimited, beyond which ``h >= 0``); impossible when ``v_r = 0`` (same heading),
+    where the start stays as drawn. The time flown is recorded as ``time_to_cpa_flown``.
+    Goals lie far beyond the CPA on each path (the controller keeps its cruise speed).
+    One cruise speed for both aircraft is a limitation of the scenario schema (one
+    ``nominal.speed``): a faster overtaking aircraft needs per-aircraft speeds.
+``circle``
+    ``count`` aircraft equally spaced on a circle of ``radius`` about the origin, each heading
+    for the centre and bound for the antipode of its (jittered) start; jitter uniform in
+    ``+-position_jitter`` (m, each horizontal coordinate), ``+-altitude_jitter`` (m) and
+    ``+-heading_jitter_deg``.
+``box``
+    ``count`` aircraft in a square of side ``1000 sqrt(count / density)`` m (``density`` in
+    aircraft per km^2), starts at least ``min_spacing`` apart, random headings and goals
+    (:func:`safewing.scenarios.generators.random_traffic` seeded from the draw).
+``flows``
+    The traffic flows of the liveness issue: not available yet (a spec naming it is refused).
+"""
+
+from __future__ import annotations
+
+import math
+import zlib
+from collections.abc import Callable
+from dataclasses import dataclass, replace
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ..barriers import TurnBarrier
+from ..errors import ParameterError, ScenarioError
+from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic
+from ..scenarios import schema as checks
+
+__all__ = ["GENERATORS", "Parameter", "draw_rng", "draw_seed", "encounter", "parameter_table"]
+
+NOT_YET = {"flows": "the traffic flows of the liveness issue"}
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """A generator parameter: its default (file spelling), a check of one value, a description."""
+
+    default: Any
+    check: Callable[[str, Any], Any]
+    doc: str
+
+
+def _real(key, value):
+    return checks.real(key, value)
+
+
+def _positive(key, value):
+    return checks.positive(key, value)
+
+
+def _nonnegative(key, value):
+    return checks.nonnegative(key, value)
+
+
+def _flag(key, value):
+    return checks.flag(key, value)
+
+
+def _count(minimum):
+    def check(key, value):
+        return checks.integer(key, value, minimum)
+
+    return check
+
+
+def _angle(key, value):
+    value = checks.real(key, value)
+    if not -360.0 <= value <= 360.0:
+        raise ScenarioError(f"{key}: expected an angle in [-360, 360] degrees, got {value!r}")
+    return value
+
+
+# --------------------------------------------------------------------------- seeds
+
+
+def _class_word(name: str) -> int:
+    return zlib.crc32(name.encode("utf-8"))
+
+
+def draw_rng(seed: int, class_name: str, draw: int) -> np.random.Generator:
+    """The random generator of one draw: ``SeedSequence(seed, spawn_key=(crc32(class), draw))``."""
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=(_class_word(class_name), draw)))
+
+
+def draw_seed(seed: int, class_name: str, draw: int) -> int:
+    """The ``sim.seed`` of one draw (a 31-bit integer from its own branch of the seed sequence)."""
+    sequence = np.random.SeedSequence(seed, spawn_key=(_class_word(class_name), draw, 1))
+    return int(sequence.generate_state(1, dtype=np.uint32)[0] >> 1)
+
+
+# --------------------------------------------------------------------------- generators
+
+
+def _cruise_speed(frame: Scenario) -> float:
+    limits, nominal = frame.vehicle, frame.nominal
+    if nominal.kind == "heading":
+        return nominal.speed if nominal.speed is not None else 0.5 * (limits.v_min + limits.v_max)
+    if nominal.kind == "point":
+        return limits.v_max
+    raise ScenarioError(f"nominal.kind: expected 'point' or 'heading' for the pair generator, got {nominal.kind!r}")
+
+
+def _clear_distance(frame: Scenario) -> float:
+    """Start separation that is out of sensing range (or beyond R_min when sensing is unlimited)."""
+    if math.isfinite(frame.sensing.range):
+        return frame.sensing.range
+    barrier = frame.barrier
+    if barrier.kind != "turn":
+        return 0.0
+    try:
+        turn = TurnBarrier(
+            frame.vehicle,
+            d_safe=barrier.d_safe,
+            delta=barrier.delta,
+            margin=barrier.margin,
+            sigma=barrier.sigma,
+            eps=0.0 if barrier.eps == "auto" else barrier.eps,
+        )
+    except ParameterError as exc:
+        raise ScenarioError(f"barrier: {exc}") from None
+    return turn.min_sensing_range()
+
+
+class PairGenerator:
+    """Two aircraft whose nominal paths meet (see the module docstring)."""
+
+    parameters: ClassVar[dict[str, Parameter]] = {
+        "crossing_angle_deg": Parameter({"uniform": [0.0, 180.0]}, _angle, "angle between the two headings, deg"),
+        "miss_distance": Parameter(0.0, _real, "signed horizontal miss distance at the CPA, m"),
+        "vertical_offset": Parameter(0.0, _real, "altitude of aircraft 1 above aircraft 0, m"),
+        "time_to_cpa": Parameter(30.0, _positive, "time from the start to the closest point, s"),
+        "heading_deg": Parameter(0.0, _angle, "heading of aircraft 0, deg"),
+        "altitude": Parameter(0.0, _real, "altitude of aircraft 0, m"),
+        "out_of_range": Parameter(True, _flag, "start out of sensing range (move the start back)"),
+    }
+
+    def check_class(self, encounter) -> None:
+        return None
+
+    def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
+        speed = _cruise_speed(frame)
+        psi, chi = math.radians(p["heading_deg"]), math.radians(p["crossing_angle_deg"])
+        u0 = np.array([math.cos(psi), math.sin(psi)])
+        u1 = np.array([math.cos(psi + chi), math.sin(psi + chi)])
+        relative = speed * (u1 - u0)
+        closing = float(np.hypot(*relative))
+        normal = (
+            np.array([-relative[1], relative[0]]) / closing if closing > 1e-9 * speed else np.array([-u0[1], u0[0]])
+        )
+        miss, dz = p["miss_distance"], p["vertical_offset"]
+        tau = p["time_to_cpa"]
+        if p["out_of_range"] and closing > 1e-9 * speed:
+            need = 1.01 * _clear_distance(frame) + 1.0
+            tau = max(tau, math.sqrt(max(0.0, need**2 - miss**2 - dz**2)) / closing)
+        cpa0 = np.zeros(2)
+        cpa1 = miss * normal
+        start0, start1 = cpa0 - speed * tau * u0, cpa1 - speed * tau * u1
+        reach = speed * (tau + frame.sim.duration) + frame.vehicle.v_max / frame.nominal.gain + 100.0
+        goal0, goal1 = start0 + reach * u0, start1 + reach * u1
+        z0, z1 = p["altitude"], p["altitude"] + dz
+        aircraft = (
+            AircraftConfig((float(start0[0]), float(start0[1]), z0), psi, (float(goal0[0]), float(goal0[1]), z0)),
+            AircraftConfig((float(start1[0]), float(start1[1]), z1), psi + chi, (float(goal1[0]), float(goal1[1]), z1)),
+        )
+        separation = math.sqrt(float(np.sum((start1 - start0) ** 2)) + dz**2)
+        return aircraft, {"speed": speed, "time_to_cpa_flown": tau, "start_separation": separation}
+
+
+class CircleGenerator:
+    """``count`` aircraft on a circle flying to the antipode, with jitter."""
+
+    parameters: ClassVar[dict[str, Parameter]] = {
+        "count": Parameter(8, _count(2), "aircraft"),
+        "radius": Parameter(600.0, _positive, "radius of the circle, m"),
+        "altitude": Parameter(0.0, _real, "altitude, m"),
+        "position_jitter": Parameter(0.0, _nonnegative, "uniform jitter of each horizontal coordinate, +- m"),
+        "altitude_jitter": Parameter(0.0, _nonnegative, "uniform jitter of the altitude, +- m"),
+        "heading_jitter_deg": Parameter(0.0, _nonnegative, "uniform jitter of the heading, +- deg"),
+    }
+
+    def check_class(self, encounter) -> None:
+        return None
+
+    def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
+        count, radius = p["count"], p["radius"]
+        angles = 2.0 * math.pi * np.arange(count) / count
+        jitter_xy = rng.uniform(-1.0, 1.0, (count, 2)) * p["position_jitter"]
+        jitter_z = rng.uniform(-1.0, 1.0, count) * p["altitude_jitter"]
+        jitter_heading = rng.uniform(-1.0, 1.0, count) * math.radians(p["heading_jitter_deg"])
+        starts = -radius * np.column_stack([np.cos(angles), np.sin(angles)]) + jitter_xy
+        z = p["altitude"] + jitter_z
+        aircraft = tuple(
+            AircraftConfig(
+                (float(starts[k, 0]), float(starts[k, 1]), float(z[k])),
+                float(angles[k] + jitter_heading[k]),
+                (float(-starts[k, 0]), float(-starts[k, 1]), float(z[k])),
+            )
+            for k in range(count)
+        )
+        positions = np.column_stack([starts, z])
+        gaps = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
+        closest = float(np.min(gaps[np.triu_indices(count, 1)]))
+        if closest <= frame.barrier.d_safe:
+            raise ScenarioError(
+                f"radius: expected a circle on which {count} jittered aircraft start farther apart than "
+                f"barrier.d_safe = {frame.barrier.d_safe!r} m, got {radius!r} (closest start {closest:.3g} m)"
+            )
+        return aircraft, {"closest_start": closest}
+
+
+class BoxGenerator:
+    """``count`` aircraft at a given density, starts a spacing apart, random goals."""
+
+    parameters: ClassVar[dict[str, Parameter]] = {
+        "count": Parameter(20, _count(1), "aircraft"),
+        "density": Parameter(10.0, _positive, "aircraft per km^2"),
+        "min_spacing": Parameter(100.0, _positive, "smallest horizontal distance between two starts, m"),
+        "altitude_span": Parameter(0.0, _nonnegative, "altitudes uniform in +- span/2, m"),
+    }
+
+    def check_class(self, encounter) -> None:
+        return None
+
+    def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
+        size = 1000.0 * math.sqrt(p["count"] / p["density"])
+        if p["min_spacing"] <= frame.barrier.d_safe:
+            raise ScenarioError(
+                f"min_spacing: expected a spacing above barrier.d_safe = {frame.barrier.d_safe!r} m, "
+                f"got {p['min_spacing']!r}"
+            )
+        formation = FormationConfig(
+            kind="random",
+            count=p["count"],
+            size=size,
+            altitude_span=p["altitude_span"],
+            min_spacing=p["min_spacing"],
+        )
+        aircraft = random_traffic(formation, int(rng.integers(2**31)))
+        return aircraft, {"size": size}
+
+
+#: The campaign generators by name (a new one is a class with ``parameters``, ``check_class``,
+#: ``generate`` and an entry here).
+GENERATORS = {"pair": PairGenerator(), "circle": CircleGenerator(), "box": BoxGenerator()}
+
+
+def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
+    """The parameters of a generator, in its order.
+
+    Raises
+    ------
+    ScenarioError
+        Unknown generator, or one not available yet (``flows``).
+    """
+    if isinstance(name, str) and name in NOT_YET:
+        raise ScenarioError(
+            f"{key}: generator {name!r} ({NOT_YET[name]}) is not available yet; expected one of "
+            f"{', '.join(map(repr, GENERATORS))}"
+        )
+    if not isinstance(name, str) or name not in GENERATORS:
+        raise ScenarioError(f"{key}: expected one of {', '.join(map(repr, GENERATORS))}, got {name!r}")
+    return GENERATORS[name].parameters
+
+
+def encounter(spec, encounter_class, point, draw: int) -> tuple[Scenario, dict[str, Any]]:
+    """The scenario of one draw of a class at a grid point, and the parameters drawn.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    encounter_class : EncounterClass
+    point : tuple of (str, value)
+        A grid point of ``spec``.
+    draw : int
+        >= 0.
+
+    Returns
+    -------
+    scenario : Scenario
+        Named ``"{campaign}.{class}.{draw}"``, seeded with :func:`draw_seed`.
+    parameters : dict
+        The drawn parameters and what the generator derived from them (JSON-ready).
+
+    Raises
+    ------
+    ScenarioError
+        The draw cannot be built (``classes.NAME draw K: ...``).
+    """
+    frame = spec.frame(point)
+    rng = draw_rng(spec.seed, encounter_class.name, draw)
+    parameters = encounter_class.draw_parameters(rng)
+    generator = GENERATORS[encounter_class.generator]
+    try:
+        aircraft, derived = generator.generate(parameters, frame, rng)
+        sim = replace(frame.sim, seed=draw_seed(spec.seed, encounter_class.name, draw))
+        scenario = replace(frame, name=f"{spec.name}.{encounter_class.name}.{draw}", aircraft=aircraft, sim=sim)
+    except ScenarioError as exc:
+        raise ScenarioError(f"classes.{encounter_class.name} draw {draw}: {exc}") from None
+    return scenario, {**parameters, **derived}
