@@ -49,10 +49,13 @@ __all__ = [
     "CampaignJob",
     "CampaignOutcome",
     "batch_size",
+    "estimate",
     "expand",
+    "find_job",
     "load_folder_spec",
     "open_executor",
     "prepare_folder",
+    "rerun",
     "run_batch",
     "run_campaign",
     "spec_to_toml",
@@ -389,3 +392,82 @@ def run_campaign(
         batch=size,
         files=files,
     )
+
+
+# --------------------------------------------------------------------------- re-runs and estimates
+
+
+def find_job(directory: str | Path, prefix: str) -> CampaignJob:
+    """The job of a campaign folder whose key starts with ``prefix`` (at least 6 hex digits).
+
+    Raises
+    ------
+    RunFolderError
+        No job, or more than one, has that prefix.
+    """
+    spec = load_folder_spec(directory)
+    if not isinstance(prefix, str) or len(prefix) < 6 or any(c not in "0123456789abcdef" for c in prefix):
+        raise RunFolderError(f"KEY: expected at least 6 lowercase hex digits of a job key, got {prefix!r}")
+    matches = [item for item in expand(spec) if item.key.startswith(prefix)]
+    if len(matches) != 1:
+        raise RunFolderError(
+            f"KEY: expected the key (or a unique prefix) of one job of campaign {spec.name!r}, "
+            f"got {prefix!r} ({len(matches)} jobs match)"
+        )
+    return matches[0]
+
+
+def rerun(
+    directory: str | Path, prefix: str, out: str | Path, *, force: bool = False, figures: bool = True
+) -> tuple[dict[str, Any], CampaignJob]:
+    """Fly one job of a campaign again, recording every step, into an ordinary run folder.
+
+    Returns the run's summary and the job (its ``filtered`` flag says which filter flew).
+    """
+    from ..filters import Unfiltered
+    from ..runs import check_writable, write_run
+    from ..sim import simulate
+
+    item = find_job(directory, prefix)
+    check_writable(Path(out), force)
+    job = item.job
+    result = simulate(job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle))
+    return write_run(result, out, figures=figures, force=force), item
+
+
+def estimate(
+    spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int, calibration_steps: int = 200
+) -> dict[str, Any]:
+    """Run-time estimate from a short calibration.
+
+    Model: for each class, the seconds per step of draw 0 at the first grid point (filtered and
+    unfiltered, over ``calibration_steps`` steps after a warm-up that loads the compiled
+    solver), times the steps of every job of that class; divided by ``workers`` for the wall
+    time with ideal scaling (task overhead and start-up not included).
+
+    Returns
+    -------
+    dict
+        ``serial_s``, ``wall_s``, ``workers``, ``per_step_s`` ({class: {"filtered": s, "unfiltered": s}}).
+    """
+    from dataclasses import replace
+
+    per_step: dict[str, dict[str, float]] = {}
+    for encounter_class in spec.classes:
+        first = next(item for item in jobs if item.encounter_class == encounter_class.name)
+        scenario = first.job.scenario
+        steps = min(calibration_steps, scenario.steps)
+        short = replace(scenario, sim=replace(scenario.sim, duration=steps * scenario.sim.dt))
+        run_job(Job(replace(short, sim=replace(short.sim, duration=short.sim.dt))))  # warm-up
+        per_step[encounter_class.name] = {}
+        for filtered in (True, False):
+            started = time.perf_counter()
+            run_job(Job(short, filtered=filtered))
+            per_step[encounter_class.name]["filtered" if filtered else "unfiltered"] = (
+                time.perf_counter() - started
+            ) / steps
+    serial = sum(
+        per_step[item.encounter_class]["filtered" if item.job.filtered else "unfiltered"] * item.job.scenario.steps
+        for item in jobs
+    )
+    return {"serial_s": serial, "wall_s": serial / max(1, workers), "workers": workers, "per_step_s": per_step}

@@ -1,0 +1,241 @@
+r"""The campaign report: ``report.md`` and figures from a campaign folder's ledger.
+
+Per encounter class and grid point (:func:`cell_statistics`):
+
+- **loss of separation** (LoS): a run whose minimum separation is below ``d_safe``; its rate
+  among the filtered runs with a 95% Wilson interval, the same for the unfiltered twins, and the
+  risk ratio filtered / unfiltered with its Katz log interval (zero counts: 0.5 added to each
+  cell, see :mod:`safewing.campaign.stats`);
+- the minimum-separation distribution (CDF figure per class, log-scale axis so the region near
+  ``d_safe`` is readable);
+- infeasible and fallback rates: the share of runs with at least one such aircraft-step, and
+  such aircraft-steps per aircraft-step flown;
+- command smoothness: the median and largest per-step turn-rate change
+  (``max_command_step_omega``, rad/s), and the runs with bound-to-bound turn flips made by the
+  filter (``filter_bound_flips_omega > 0``);
+- arrival and delay when the summaries hold them (keys with ``arrival`` or ``delay``);
+- failed jobs.
+
+The worst filtered draws (smallest minimum separation) are listed with the command that re-runs
+each one as an ordinary run folder (``safewing campaign rerun DIR KEY --out RUN``); their
+resolved scenarios are written to ``DIR/worst/KEY.toml`` (``safewing run`` flies those).
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections import defaultdict
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..scenarios import to_toml
+from ..tables import markdown_table
+from .ledger import LEDGER_NAME, export, read_rows
+from .stats import risk_ratio, wilson_interval
+
+__all__ = ["cell_statistics", "write_report"]
+
+WORST = 10
+
+
+def _is_los(row: dict[str, Any]) -> bool:
+    separation = row["min_separation_m"]
+    return separation is not None and separation < row["d_safe_m"]
+
+
+def _rate(count: int, total: int) -> str:
+    if total == 0:
+        return "n/a"
+    low, high = wilson_interval(count, total)
+    return f"{count}/{total} = {count / total:.4f} [{low:.4f}, {high:.4f}]"
+
+
+def cell_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Statistics of one class at one grid point (rows of :func:`safewing.campaign.ledger.read_rows`).
+
+    Returns
+    -------
+    dict
+        ``filtered`` / ``unfiltered`` (runs, los, wilson), ``risk_ratio``, ``failed``,
+        ``any_fallback``, ``any_infeasible``, ``fallback_per_step``, ``infeasible_per_step``,
+        ``omega_step_median``, ``omega_step_max``, ``filter_flip_runs``, ``extras`` (means of
+        arrival / delay metrics), ``min_separation`` (filtered values, sorted).
+    """
+    done = [r for r in rows if r["status"] == "done"]
+    filtered = [r for r in done if r["filtered"]]
+    unfiltered = [r for r in done if not r["filtered"]]
+    out: dict[str, Any] = {"failed": sum(r["status"] == "failed" for r in rows)}
+    for name, group in (("filtered", filtered), ("unfiltered", unfiltered)):
+        los = sum(_is_los(r) for r in group)
+        out[name] = {"runs": len(group), "los": los, "wilson": wilson_interval(los, len(group))}
+    out["risk_ratio"] = (
+        risk_ratio(out["filtered"]["los"], len(filtered), out["unfiltered"]["los"], len(unfiltered))
+        if unfiltered
+        else None
+    )
+    aircraft_steps = sum(r["aircraft"] * r["steps"] for r in filtered) or 1
+    out["any_fallback"] = sum(r["fallback_steps"] > 0 for r in filtered)
+    out["any_infeasible"] = sum(r["infeasible_steps"] > 0 for r in filtered)
+    out["fallback_per_step"] = sum(r["fallback_steps"] for r in filtered) / aircraft_steps
+    out["infeasible_per_step"] = sum(r["infeasible_steps"] for r in filtered) / aircraft_steps
+    steps = [r["max_command_step_omega"] for r in filtered if r["max_command_step_omega"] is not None]
+    out["omega_step_median"] = statistics.median(steps) if steps else None
+    out["omega_step_max"] = max(steps) if steps else None
+    out["filter_flip_runs"] = sum((r["filter_bound_flips_omega"] or 0) > 0 for r in filtered)
+    extras: dict[str, float] = {}
+    names = sorted({k for r in filtered for k in r["metrics"] if "arrival" in k or "delay" in k})
+    for name in names:
+        values = [r["metrics"][name] for r in filtered if isinstance(r["metrics"].get(name), (int, float))]
+        if values:
+            extras[name] = float(np.mean(values))
+    out["extras"] = extras
+    out["min_separation"] = sorted(r["min_separation_m"] for r in filtered if r["min_separation_m"] is not None)
+    out["min_separation_unfiltered"] = sorted(
+        r["min_separation_m"] for r in unfiltered if r["min_separation_m"] is not None
+    )
+    return out
+
+
+def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[str, Any]]], d_safe: float) -> None:
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(6.5, 4.2), layout="constrained")
+    ax = fig.subplots()
+    for index, (label, stats) in enumerate(cells):
+        colour = f"C{index % 10}"
+        for key, style, suffix in (("min_separation", "-", ""), ("min_separation_unfiltered", "--", " (unfiltered)")):
+            values = np.maximum(np.asarray(stats[key], dtype=float), 1e-3)
+            if values.size:
+                ax.step(values, np.arange(1, values.size + 1) / values.size, where="post", ls=style, color=colour,
+                        label=f"{label}{suffix}")  # fmt: skip
+    ax.axvline(d_safe, color="red", lw=0.8, ls=":", label="d_safe")
+    ax.set_xscale("log")
+    ax.set_xlabel("minimum separation of a run [m] (log scale)")
+    ax.set_ylabel("fraction of runs")
+    ax.set_title(f"{encounter_class}: minimum separation CDF")
+    ax.legend(fontsize=7)
+    fig.savefig(path, dpi=110)
+
+
+def _fmt(value: Any, digits: int = 4) -> str:
+    if value is None:
+        return "n/a"
+    if isinstance(value, float):
+        return f"{value:.{digits}g}" if math.isfinite(value) else str(value)
+    return str(value)
+
+
+def write_report(directory: str | Path, worst: int = WORST) -> Path:
+    """Write ``report.md``, ``cdf_CLASS.png``, ``worst/KEY.toml`` and the exports; the report's path."""
+    from .driver import expand, load_folder_spec
+
+    directory = Path(directory)
+    meta, rows = read_rows(directory / LEDGER_NAME)
+    spec = load_folder_spec(directory)
+    labels = spec.labels()
+    groups: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
+    for row in rows:
+        groups[(row["class"], row["point"])].append(row)
+    total = int(meta.get("jobs", len(rows)))
+    done = sum(r["status"] == "done" for r in rows)
+    failed = sum(r["status"] == "failed" for r in rows)
+    lines = [
+        f"# Campaign {spec.name}",
+        "",
+        f"{done} of {total} jobs done, {failed} failed ({meta.get('engine')}, spec digest {spec.digest[:12]}); "
+        f"{spec.draws} draws per class and grid point, seed {spec.seed}, "
+        f"{'with' if spec.baseline else 'without'} unfiltered twins.",
+        "",
+        "LoS = a run whose minimum separation is below d_safe. Rates are `events/runs = rate [95% Wilson interval]`;",
+        "the risk ratio (filtered / unfiltered twins) has a 95% Katz log interval, with 0.5 added to every cell",
+        "when a count is zero (marked *), and treats the paired twins as independent groups.",
+        "",
+    ]
+    figures = []
+    for encounter_class in spec.classes:
+        name = encounter_class.name
+        cells = []
+        table = []
+        for index, label in enumerate(labels):
+            stats = cell_statistics(groups.get((name, index), []))
+            cells.append((label, stats))
+            ratio = stats["risk_ratio"]
+            if ratio is None or ratio.ratio is None:
+                ratio_text = "n/a"
+            else:
+                ratio_text = f"{ratio.ratio:.3g} [{ratio.low:.3g}, {ratio.high:.3g}]{'*' if ratio.corrected else ''}"
+            table.append(
+                {
+                    "grid point": label,
+                    "LoS filtered": _rate(stats["filtered"]["los"], stats["filtered"]["runs"]),
+                    "LoS unfiltered": _rate(stats["unfiltered"]["los"], stats["unfiltered"]["runs"]),
+                    "risk ratio": ratio_text,
+                    "runs with fallback": _rate(stats["any_fallback"], stats["filtered"]["runs"]),
+                    "runs infeasible": _rate(stats["any_infeasible"], stats["filtered"]["runs"]),
+                    "fallback / infeasible per aircraft-step": (
+                        f"{stats['fallback_per_step']:.3g} / {stats['infeasible_per_step']:.3g}"
+                    ),
+                    "turn-rate step median / max [rad/s]": (
+                        f"{_fmt(stats['omega_step_median'], 3)} / {_fmt(stats['omega_step_max'], 3)}"
+                    ),
+                    "runs with filter flips": stats["filter_flip_runs"],
+                    "failed": stats["failed"],
+                }
+            )
+        lines += [f"## Class {name} (generator {encounter_class.generator})", ""]
+        lines += markdown_table(table, list(table[0])) if table else []
+        extras = {label: stats["extras"] for label, stats in cells if stats["extras"]}
+        lines.append("")
+        if extras:
+            for label, values in extras.items():
+                lines.append(f"- {label}: " + ", ".join(f"mean {k} = {v:.4g}" for k, v in values.items()))
+        else:
+            lines.append("- arrival / delay: not recorded (the summaries of this engine have no arrival metric)")
+        d_safe = next((r["d_safe_m"] for r in rows if r["class"] == name and r["d_safe_m"]), 5.0)
+        figure = directory / f"cdf_{name}.png"
+        _cdf_figure(figure, name, cells, d_safe)
+        figures.append(figure)
+        lines += ["", f"![minimum separation CDF]({figure.name})", ""]
+
+    filtered = [r for r in rows if r["status"] == "done" and r["filtered"] and r["min_separation_m"] is not None]
+    filtered.sort(key=lambda r: (r["min_separation_m"], r["key"]))
+    chosen = filtered[:worst]
+    if chosen:
+        by_key = {item.key: item for item in expand(spec)} if chosen else {}
+        (directory / "worst").mkdir(exist_ok=True)
+        lines += [f"## The {len(chosen)} worst filtered draws", ""]
+        table = []
+        for row in chosen:
+            short = row["key"][:12]
+            item = by_key.get(row["key"])
+            if item is not None:
+                (directory / "worst" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
+            table.append(
+                {
+                    "key": short,
+                    "class": row["class"],
+                    "grid point": labels[row["point"]] if row["point"] < len(labels) else row["point"],
+                    "draw": row["draw"],
+                    "min separation [m]": row["min_separation_m"],
+                    "re-run": f"`safewing campaign rerun {directory} {short} --out runs/{short}`",
+                }
+            )
+        lines += markdown_table(table, list(table[0]))
+        lines += [
+            "",
+            f"Each draw's resolved scenario is also in `{directory / 'worst'}/KEY.toml` (`safewing run` flies it).",
+        ]
+    failures = [r for r in rows if r["status"] == "failed"]
+    if failures:
+        lines += ["", "## Failed jobs", ""]
+        lines += [f"- {r['key'][:12]} {r['class']} draw {r['draw']}: {r['error']}" for r in failures[:20]]
+    export(directory)
+    path = directory / "report.md"
+    partial = directory / ".report.md.partial"
+    partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    partial.replace(path)
+    return path
