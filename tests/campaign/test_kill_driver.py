@@ -1,0 +1,54 @@
+"""``kill -9`` of the driver at random moments: every job exactly once, results as uninterrupted."""
+
+from __future__ import annotations
+
+import random
+import signal
+import subprocess
+import sys
+import time
+
+from campaign_helpers import cli, comparable_rows, subprocess_env
+
+from safewing.campaign.ledger import LEDGER_NAME, read_rows
+
+
+def _count(directory):
+    path = directory / LEDGER_NAME
+    if not path.exists():
+        return 0
+    _, rows = read_rows(path)
+    assert len(rows) == len({r["key"] for r in rows})
+    return len(rows)
+
+
+def test_kill_9_then_resume(tmp_path, small_spec_file, serial_rows):
+    out = tmp_path / "c"
+    command = [sys.executable, "-m", "safewing", "campaign", "run", str(small_spec_file), "--out", str(out),
+               "--executor", "serial", "--quiet"]  # fmt: skip
+    rng = random.Random(20261215)
+    counts = []
+    # First at any moment from the launch (start-up, creating the folder, or running), then three
+    # times at random moments once jobs are being committed.
+    process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    time.sleep(rng.uniform(0.0, 4.0))
+    process.send_signal(signal.SIGKILL)
+    process.wait(timeout=30)
+    for _ in range(3):
+        process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # A random moment once jobs are being committed (start-up takes a few seconds).
+        deadline = time.monotonic() + 60.0
+        start = _count(out)
+        while _count(out) == start and process.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        time.sleep(rng.uniform(0.0, 0.6))
+        process.send_signal(signal.SIGKILL)
+        process.wait(timeout=30)
+        counts.append(_count(out))
+    assert all(0 < count < 200 for count in counts), counts
+    assert counts == sorted(counts)
+    finished = cli("campaign", "run", str(small_spec_file), "--out", str(out), "--executor", "serial", "--quiet")
+    assert finished.returncode in (0, 1), finished.stderr
+    assert f"{counts[-1]} already done, {200 - counts[-1]} run" in finished.stdout
+    assert _count(out) == 200
+    assert comparable_rows(out) == serial_rows

@@ -1,0 +1,110 @@
+"""The ledger: resume, one row per key, refusals (other campaign, other schema, pickles)."""
+
+from __future__ import annotations
+
+import hashlib
+import pickle
+import sqlite3
+import tomllib
+
+import pytest
+from campaign_helpers import SMALL_SPEC, comparable_rows, main_in_process
+
+from safewing.campaign.driver import expand, run_campaign
+from safewing.campaign.ledger import LEDGER_NAME, Ledger, export, read_rows
+from safewing.campaign.spec import spec_from_dict
+from safewing.errors import RunFolderError
+
+
+def _snapshot(directory):
+    return {p.name: hashlib.sha256(p.read_bytes()).hexdigest() for p in sorted(directory.iterdir()) if p.is_file()}
+
+
+def _tiny(draws=3, seed=11):
+    text = SMALL_SPEC.replace("draws = 100", f"draws = {draws}").replace("seed = 11", f"seed = {seed}")
+    return spec_from_dict(tomllib.loads(text))
+
+
+def test_resume_skips_finished_jobs(tmp_path):
+    spec = _tiny(draws=5)
+    first = run_campaign(spec, tmp_path / "c", executor="serial")
+    assert (first.ran, first.skipped) == (10, 0)
+    rows = comparable_rows(tmp_path / "c")
+    second = run_campaign(spec, tmp_path / "c", executor="serial")
+    assert (second.ran, second.skipped) == (0, 10)
+    assert comparable_rows(tmp_path / "c") == rows
+    _, raw = read_rows(tmp_path / "c" / LEDGER_NAME)
+    assert len({r["key"] for r in raw}) == len(raw) == 10
+    assert (tmp_path / "c" / "results.csv").read_text().count("\n") == 11
+
+
+def test_done_rows_are_never_replaced_failed_ones_are(tmp_path):
+    spec = _tiny(draws=1)
+    run_campaign(spec, tmp_path / "c", executor="serial")
+    item = expand(spec)[0]
+    with Ledger(tmp_path / "c" / LEDGER_NAME, spec.digest) as ledger:
+        before = ledger.connection.execute("SELECT * FROM jobs WHERE key = ?", (item.key,)).fetchall()
+        ledger.record([{**item.row(), "status": "failed", "error": "X: y", "metrics": None}])
+        assert ledger.connection.execute("SELECT * FROM jobs WHERE key = ?", (item.key,)).fetchall() == before
+        ledger.connection.execute("UPDATE jobs SET status = 'failed' WHERE key = ?", (item.key,))
+        assert item.key not in ledger.done_keys()
+    again = run_campaign(spec, tmp_path / "c", executor="serial")
+    assert again.ran == 1
+    _, rows = read_rows(tmp_path / "c" / LEDGER_NAME)
+    assert [r["status"] for r in rows] == ["done", "done"]
+
+
+def test_mismatched_out_refused_ledger_untouched(tmp_path, small_spec_file, capsys):
+    other = tmp_path / "other.toml"
+    other.write_text(SMALL_SPEC.replace("draws = 100", "draws = 2"), encoding="utf-8")
+    out = str(tmp_path / "c")
+    code, _, err = main_in_process(
+        capsys, "campaign", "run", str(other), "--out", out, "--executor", "serial", "--quiet"
+    )
+    assert code == 0, err
+    before = _snapshot(tmp_path / "c")
+    code, stdout, err = main_in_process(capsys, "campaign", "run", str(small_spec_file), "--out", out)
+    assert code == 2
+    assert err.count("\n") == 1 and "holds the ledger of campaign 'small'" in err
+    assert stdout == ""
+    assert _snapshot(tmp_path / "c") == before
+
+
+def test_folder_with_other_files_refused(tmp_path, small_spec_file, capsys):
+    (tmp_path / "c").mkdir()
+    (tmp_path / "c" / "notes.txt").write_text("mine")
+    code, _, err = main_in_process(capsys, "campaign", "run", str(small_spec_file), "--out", str(tmp_path / "c"))
+    assert code == 2 and "holds no campaign ledger" in err
+    assert sorted(p.name for p in (tmp_path / "c").iterdir()) == ["notes.txt"]
+
+
+def test_readers_refuse_what_is_not_a_ledger(tmp_path, capsys):
+    folder = tmp_path / "c"
+    folder.mkdir()
+    path = folder / LEDGER_NAME
+    path.write_bytes(pickle.dumps({"key": "value"}))
+    with pytest.raises(RunFolderError, match="another kind of file"):
+        read_rows(path)
+    path.unlink()
+    connection = sqlite3.connect(path)
+    connection.execute("CREATE TABLE jobs (key TEXT, payload BLOB)")
+    connection.commit()
+    connection.close()
+    with pytest.raises(RunFolderError, match="another layout"):
+        read_rows(path)
+    code, _, err = main_in_process(capsys, "campaign", "report", str(folder))
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_binary_values_refused(tmp_path):
+    spec = _tiny(draws=1)
+    run_campaign(spec, tmp_path / "c", executor="serial")
+    path = tmp_path / "c" / LEDGER_NAME
+    connection = sqlite3.connect(path)
+    connection.execute("UPDATE jobs SET metrics = ? WHERE rowid = 1", (pickle.dumps([1, 2]),))
+    connection.commit()
+    connection.close()
+    with pytest.raises(RunFolderError, match="binary data"):
+        read_rows(path)
+    with pytest.raises(RunFolderError):
+        export(tmp_path / "c")

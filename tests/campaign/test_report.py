@@ -1,0 +1,58 @@
+"""report.md with the statistics of the ledger, rerun of a worst draw, campaign check."""
+
+from __future__ import annotations
+
+import json
+
+from campaign_helpers import main_in_process
+
+from safewing.campaign.ledger import LEDGER_NAME, read_rows
+from safewing.campaign.report import cell_statistics
+from safewing.campaign.stats import risk_ratio, wilson_interval
+
+
+def test_report_numbers_match_the_ledger(serial_campaign, capsys):
+    code, _, err = main_in_process(capsys, "campaign", "report", str(serial_campaign))
+    assert code == 0, err
+    text = (serial_campaign / "report.md").read_text()
+    _, rows = read_rows(serial_campaign / LEDGER_NAME)
+    filtered = [r for r in rows if r["filtered"]]
+    twins = [r for r in rows if not r["filtered"]]
+    los = sum(r["min_separation_m"] < r["d_safe_m"] for r in filtered)
+    los_twins = sum(r["min_separation_m"] < r["d_safe_m"] for r in twins)
+    assert 0 < los_twins  # the short converging draws do lose separation without the filter
+    low, high = wilson_interval(los, len(filtered))
+    assert f"{los}/{len(filtered)} = {los / len(filtered):.4f} [{low:.4f}, {high:.4f}]" in text
+    stats = cell_statistics(rows)
+    assert stats["risk_ratio"] == risk_ratio(los, 100, los_twins, 100)
+    assert stats["filtered"]["runs"] == stats["unfiltered"]["runs"] == 100
+    assert (serial_campaign / "cdf_pairs.png").stat().st_size > 1000
+    assert (serial_campaign / "results.csv").read_text().count("\n") == 201
+    worst = min(filtered, key=lambda r: r["min_separation_m"])
+    assert f"campaign rerun {serial_campaign} {worst['key'][:12]} --out" in text
+    assert (serial_campaign / "worst" / f"{worst['key'][:12]}.toml").is_file()
+
+
+def test_rerun_reproduces_a_ledger_row(serial_campaign, tmp_path, capsys):
+    _, rows = read_rows(serial_campaign / LEDGER_NAME)
+    for row in (min(rows, key=lambda r: r["min_separation_m"]), next(r for r in rows if not r["filtered"])):
+        out = tmp_path / row["key"][:8]
+        code, out_text, err = main_in_process(
+            capsys, "campaign", "rerun", str(serial_campaign), row["key"][:12], "--out", str(out), "--no-plots"
+        )
+        assert code == (1 if row["min_separation_m"] < row["d_safe_m"] else 0), err
+        summary = json.loads((out / "summary.json").read_text())
+        assert summary["min_separation_m"] == row["min_separation_m"]
+        assert summary["fallback_steps"] == row["fallback_steps"]
+        assert ("unfiltered" in out_text) == (not row["filtered"])
+    # Unknown key: one line, exit 2.
+    code, _, err = main_in_process(capsys, "campaign", "rerun", str(serial_campaign), "ffffffffffff", "--out", "x")
+    assert code == 2 and err.count("\n") == 1 and "0 jobs match" in err
+
+
+def test_check_counts_and_estimates(small_spec_file, capsys):
+    code, out, err = main_in_process(capsys, "campaign", "check", str(small_spec_file), "--workers", "2")
+    assert code == 0, err
+    assert "1 classes x 1 grid points x 100 draws x 2 (unfiltered twins) = 200 jobs, 4 per task" in out
+    line = next(line for line in out.splitlines() if line.startswith("estimate:"))
+    assert "serial" in line and "on 2 workers" in line

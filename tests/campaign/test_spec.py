@@ -1,0 +1,195 @@
+"""Campaign files: validation (one line, exit 2), digests, generators, deterministic draws."""
+
+from __future__ import annotations
+
+import math
+import tomllib
+
+import numpy as np
+import pytest
+from campaign_helpers import SMALL_SPEC, cli, main_in_process
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from safewing.campaign import Job
+from safewing.campaign.driver import expand, spec_to_toml
+from safewing.campaign.generators import draw_rng, encounter
+from safewing.campaign.spec import load_spec, spec_from_dict
+from safewing.errors import ScenarioError
+
+BAD_SPECS = [
+    ("draws = 100", "draws = 0", "draws: expected an integer >= 1, got 0"),
+    ("draws = 100", 'draws = "many"', "draws: expected an integer >= 1, got 'many'"),
+    ("seed = 11", "seed = -3", "seed: expected an integer >= 0, got -3"),
+    ("baseline = true", "baseline = 1", "baseline: expected true or false, got 1"),
+    ("batch = 4", "batch = 0", 'batch: expected an integer >= 1 or "auto", got 0'),
+    ('name = "small"', 'name = "small"\nbogus = 1', "bogus: unknown key"),
+    ("sensing.range = 350.0", "sensing.range = 300.0", "base.sensing.range: expected a range above"),
+    ("sensing.range = 350.0", "sensing.rnage = 350.0", "base.sensing.rnage: unknown key"),
+    ("sensing.range = 350.0", "aircraft = 3", "base.aircraft: unknown key"),
+    ('generator = "pair"', 'generator = "flows"', "classes.pairs.generator: generator 'flows'"),
+    ('generator = "pair"', 'generator = "pear"', "classes.pairs.generator: expected one of 'pair'"),
+    ("time_to_cpa = 0.3", "time_to_cpa = -1.0", "classes.pairs.time_to_cpa: expected a number > 0, got -1.0"),
+    (
+        "time_to_cpa = 0.3",
+        "time_to_cpa = { uniform = [1.0] }",
+        "classes.pairs.time_to_cpa.uniform: expected [low, high]",
+    ),
+    ("time_to_cpa = 0.3", "time_to_cpa = { uniform = [2.0, 1.0] }", "expected low <= high"),
+    (
+        "time_to_cpa = 0.3",
+        "time_to_cpa = { normal = [2.0, 1.0] }",
+        "classes.pairs.time_to_cpa: expected a value or a table",
+    ),
+    ("time_to_cpa = 0.3", "time_to_cpa = 0.3\nspeed = 3", "classes.pairs.speed: unknown key for generator 'pair'"),
+    ("out_of_range = false", "out_of_range = 0", "classes.pairs.out_of_range: expected true or false, got 0"),
+    ("batch = 4", 'batch = 4\n[grid]\n"sim.dt" = [0.05, 0.05]', "grid.sim.dt: expected distinct values"),
+    ("batch = 4", 'batch = 4\n[grid]\n"sim.dt" = [0.05, -1.0]', "grid.sim.dt: expected a number > 0, got -1.0"),
+    ("batch = 4", 'batch = 4\n[[variants]]\nname = "x"\nfilter = { mode = "central" }', "variants.x.filter.mode"),
+    ('name = "small"', 'name = "small"\n[broken', "invalid TOML"),
+]
+
+
+@pytest.mark.parametrize(("old", "new", "message"), BAD_SPECS)
+def test_bad_spec_refused_in_one_line(tmp_path, old, new, message):
+    assert old in SMALL_SPEC
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL_SPEC.replace(old, new, 1), encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        load_spec(path)
+    assert message in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_bad_spec_cli_exit_2_and_nothing_written(tmp_path, capsys):
+    path = tmp_path / "bad.toml"
+    path.write_text(SMALL_SPEC.replace("draws = 100", "draws = 0"), encoding="utf-8")
+    done = cli("campaign", "run", str(path), "--out", str(tmp_path / "out"))  # the real command, in a child
+    assert done.returncode == 2, done.stderr
+    assert done.stderr == "safewing: error: draws: expected an integer >= 1, got 0\n"
+    code, _, err = main_in_process(capsys, "campaign", "check", str(path))
+    assert code == 2 and err == "safewing: error: draws: expected an integer >= 1, got 0\n"
+    code, _, err = main_in_process(capsys, "campaign", str(path), "--out", "x")
+    assert code == 2 and err.count("\n") == 1 and "invalid choice" in err
+    assert not (tmp_path / "out").exists() and not (tmp_path / "x").exists()
+
+
+def test_digest_ignores_spelling_and_roundtrips(small_spec):
+    respelled = SMALL_SPEC.replace("sim = { duration = 0.5, dt = 0.05 }", '"sim.dt" = 0.05\n"sim.duration" = 0.5')
+    respelled = "# a comment\n" + respelled
+    assert spec_from_dict(tomllib.loads(respelled)).digest == small_spec.digest
+    assert spec_from_dict(tomllib.loads(spec_to_toml(small_spec))).digest == small_spec.digest
+    changed = spec_from_dict(tomllib.loads(SMALL_SPEC.replace("seed = 11", "seed = 12")))
+    assert changed.digest != small_spec.digest
+
+
+def test_expansion_counts_order_and_twins(small_spec):
+    text = SMALL_SPEC.replace("draws = 100", "draws = 3") + '\n[grid]\n"sensing.range" = [340.0, 400.0]\n'
+    text += '\n[[variants]]\nname = "product"\n\n[[variants]]\nname = "paper"\nfilter = { weights = "identity" }\n'
+    spec = spec_from_dict(tomllib.loads(text))
+    jobs = expand(spec)
+    assert len(jobs) == spec.job_count == 1 * 4 * 3 * 2
+    assert spec.labels() == [
+        "product sensing.range=340.0", "product sensing.range=400.0", "paper sensing.range=340.0",
+        "paper sensing.range=400.0",
+    ]  # fmt: skip
+    assert [(j.point, j.draw, j.job.filtered) for j in jobs[:4]] == [
+        (0, 0, True),
+        (0, 0, False),
+        (0, 1, True),
+        (0, 1, False),
+    ]
+    assert jobs[-1].job.scenario.filter.weights == "identity" and jobs[-1].job.scenario.sensing.range == 400.0
+    assert len({j.key for j in jobs}) == len(jobs)
+    # Common random numbers: draw k is the same encounter geometry at every grid point.
+    by = {(j.point, j.draw, j.job.filtered): j for j in jobs}
+    assert by[(0, 2, True)].parameters["crossing_angle_deg"] == by[(3, 2, True)].parameters["crossing_angle_deg"]
+    assert by[(0, 2, True)].job.scenario.aircraft == by[(1, 2, True)].job.scenario.aircraft
+
+
+def test_any_draw_recreated_alone(small_spec):
+    jobs = expand(small_spec)
+    encounter_class = small_spec.classes[0]
+    for item in (jobs[0], jobs[77], jobs[-1]):
+        scenario, parameters = encounter(small_spec, encounter_class, small_spec.points()[item.point], item.draw)
+        assert Job(scenario, filtered=item.job.filtered).key == item.key
+        assert parameters == item.parameters
+    # The draw's parameters come from SeedSequence(seed, spawn_key=(crc32(class), draw)).
+    rng = draw_rng(small_spec.seed, "pairs", 5)
+    assert jobs[10].parameters["crossing_angle_deg"] == pytest.approx(rng.uniform(0.0, 180.0))
+
+
+def _pair_spec(**parameters) -> str:
+    lines = [f"{k} = {v}" for k, v in parameters.items()]
+    return (
+        'name = "geo"\ndraws = 1\n[base]\nsim = { duration = 60.0 }\nsensing.range = 350.0\n'
+        '[[classes]]\nname = "p"\ngenerator = "pair"\n' + "\n".join(lines) + "\n"
+    )
+
+
+def _straight_cpa(scenario, speed: float, horizon: float):
+    """Closest approach of the straight constant-speed nominal paths, sampled every 1 ms."""
+    t = np.arange(0.0, horizon, 1e-3)
+    paths = []
+    for craft in scenario.aircraft:
+        direction = np.array([math.cos(craft.heading), math.sin(craft.heading), 0.0])
+        paths.append(np.asarray(craft.position) + speed * t[:, None] * direction)
+    gap = np.linalg.norm(paths[1] - paths[0], axis=1)
+    k = int(np.argmin(gap))
+    return t[k], gap[k]
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    st.floats(5.0, 180.0), st.floats(-40.0, 40.0), st.floats(-5.0, 5.0), st.floats(20.0, 40.0),
+    st.floats(-180.0, 180.0), st.booleans(),
+)  # fmt: skip
+def test_pair_nominal_paths_meet_as_drawn(angle, miss, dz, tcpa, heading, out_of_range):
+    text = _pair_spec(
+        crossing_angle_deg=angle, miss_distance=miss, vertical_offset=dz, time_to_cpa=tcpa, heading_deg=heading,
+        out_of_range=str(out_of_range).lower(),
+    )  # fmt: skip
+    spec = spec_from_dict(tomllib.loads(text))
+    scenario, parameters = encounter(spec, spec.classes[0], (), 0)
+    speed = parameters["speed"]
+    assert speed == scenario.vehicle.v_max  # point controller with far goals
+    flown = parameters["time_to_cpa_flown"]
+    assert flown >= tcpa
+    start = np.linalg.norm(np.subtract(scenario.aircraft[1].position, scenario.aircraft[0].position))
+    if out_of_range:
+        assert start > scenario.sensing.range
+    else:
+        assert flown == tcpa
+    t, gap = _straight_cpa(scenario, speed, flown + 5.0)
+    assert t == pytest.approx(flown, abs=2e-3)
+    assert gap == pytest.approx(math.hypot(miss, dz), abs=1e-3 + 1e-3 * speed * 2)
+    # Goals lie ahead on each path, far enough for the point controller to stay at v_max.
+    for craft in scenario.aircraft:
+        ahead = np.subtract(craft.goal, craft.position)[:2]
+        assert ahead @ np.array([math.cos(craft.heading), math.sin(craft.heading)]) > 0.99 * np.linalg.norm(ahead)
+        assert np.linalg.norm(ahead) > speed * 60.0 + 250.0
+
+
+def test_circle_and_box_generators():
+    text = (
+        'name = "g"\ndraws = 4\n[base]\nsim = { duration = 1.0 }\n'
+        '[[classes]]\nname = "c"\ngenerator = "circle"\ncount = { integers = [3, 6] }\nradius = 200.0\n'
+        "position_jitter = 5.0\nheading_jitter_deg = 3.0\n"
+        '[[classes]]\nname = "b"\ngenerator = "box"\ncount = 12\ndensity = 20.0\nmin_spacing = 60.0\n'
+    )
+    spec = spec_from_dict(tomllib.loads(text))
+    for item in expand(spec):
+        scenario = item.job.scenario
+        positions = np.array([c.position for c in scenario.aircraft])
+        gaps = np.linalg.norm(positions[:, None] - positions[None], axis=-1)[np.triu_indices(len(positions), 1)]
+        if item.encounter_class == "c":
+            assert 3 <= scenario.count <= 6
+            assert np.allclose([c.goal for c in scenario.aircraft], positions * [-1, -1, 1])
+            assert np.all(np.abs(np.linalg.norm(positions[:, :2], axis=1) - 200.0) <= 5.0 * math.sqrt(2) + 1e-9)
+        else:
+            side = 1000.0 * math.sqrt(12 / 20.0)
+            assert scenario.count == 12 and np.all(np.abs(positions[:, :2]) <= side / 2)
+            assert gaps.min() >= 60.0
+    bad = text.replace("radius = 200.0", "radius = 1.0")
+    with pytest.raises(ScenarioError, match=r"classes.c draw 0: radius: expected a circle"):
+        expand(spec_from_dict(tomllib.loads(bad)))
