@@ -108,3 +108,18 @@ def test_binary_values_refused(tmp_path):
         read_rows(path)
     with pytest.raises(RunFolderError):
         export(tmp_path / "c")
+
+
+def test_parquet_export_matches_the_csv(serial_campaign):
+    pq = pytest.importorskip("pyarrow.parquet")
+    import csv
+
+    files = export(serial_campaign)
+    assert [p.name for p in files] == ["results.csv", "results.parquet"]
+    table = pq.read_table(serial_campaign / "results.parquet").to_pylist()
+    with open(serial_campaign / "results.csv", newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    assert len(table) == len(rows) == 200
+    assert [r["key"] for r in table] == [r["key"] for r in rows]
+    assert [r["min_separation_m"] for r in table] == [float(r["min_separation_m"]) for r in rows]
+    assert {"param_crossing_angle_deg", "eps_m2", "filtered"} <= set(table[0])

@@ -193,3 +193,15 @@ def test_circle_and_box_generators():
     bad = text.replace("radius = 200.0", "radius = 1.0")
     with pytest.raises(ScenarioError, match=r"classes.c draw 0: radius: expected a circle"):
         expand(spec_from_dict(tomllib.loads(bad)))
+
+
+def test_shipped_example_spec_is_valid():
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "campaigns" / "pairs.toml"
+    spec = load_spec(path)
+    assert [c.generator for c in spec.classes] == ["pair"] and spec.baseline
+    assert spec.labels() == ["product", "paper"]
+    paper = spec.frame(spec.points()[1])
+    assert (paper.filter.weights, paper.filter.clip_nominal, paper.barrier.eps) == ("identity", False, 0.0)
+    assert spec.job_count == 2 * spec.draws * 2

@@ -89,3 +89,12 @@ def test_risk_ratio_properties(n1, n2, data):
     swapped = risk_ratio(c, n2, a, n1)
     assert swapped.ratio == pytest.approx(1.0 / r.ratio, rel=1e-9)
     assert (swapped.low, swapped.high) == pytest.approx((1.0 / r.high, 1.0 / r.low), rel=1e-9)
+
+
+def test_docstring_examples():
+    import doctest
+
+    from safewing.campaign import stats
+
+    result = doctest.testmod(stats, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.attempted > 0 and result.failed == 0

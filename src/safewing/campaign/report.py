@@ -190,6 +190,16 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
         lines += markdown_table(table, list(table[0])) if table else []
         extras = {label: stats["extras"] for label, stats in cells if stats["extras"]}
         lines.append("")
+        late = [
+            r for r in rows
+            if r["class"] == name and r["filtered"] and r["steps"]
+            and r["parameters"].get("time_to_cpa_flown", 0.0) > r["steps"] * r["dt"]
+        ]  # fmt: skip
+        if late:
+            lines.append(
+                f"- {len(late)} filtered draws have their nominal closest point after the end of the run "
+                "(slow closing speed with an out-of-range start); they count as runs without LoS"
+            )
         if extras:
             for label, values in extras.items():
                 lines.append(f"- {label}: " + ", ".join(f"mean {k} = {v:.4g}" for k, v in values.items()))
