@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -71,14 +72,23 @@ def test_dask_scheduler_and_two_workers_one_killed(tmp_path, small_spec, serial_
         victim = processes[1]
         killed = {}
 
+        ledger = tmp_path / "c" / LEDGER_NAME
+
         def progress(done, total, failed):
-            # Kill one worker as soon as the first tasks are in: it has tasks in flight.
-            if done >= 8 and not killed:
+            # Kill one worker once both have finished tasks (so both are busy): it has a task in flight.
+            if killed or done == 0:
+                return
+            connection = sqlite3.connect(ledger)
+            try:
+                workers = connection.execute("SELECT count(DISTINCT worker) FROM jobs").fetchone()[0]
+            finally:
+                connection.close()
+            if workers == 2:
                 os.killpg(victim.pid, signal.SIGKILL)
                 killed["at"] = done
 
         outcome = run_campaign(small_spec, tmp_path / "c", executor="dask", scheduler=address, progress=progress)
-        assert killed and killed["at"] < 200
+        assert killed and killed["at"] < 150
         assert victim.wait(timeout=30) == -signal.SIGKILL
         assert outcome.ran == 200 and outcome.failed == 0
         _, rows = read_rows(tmp_path / "c" / LEDGER_NAME)

@@ -275,6 +275,12 @@ def load_folder_spec(directory: str | Path) -> CampaignSpec:
     return spec
 
 
+def _write_spec(directory: Path, spec: CampaignSpec) -> None:
+    partial = directory / f".{SPEC_NAME}.partial"
+    partial.write_text(spec_to_toml(spec), encoding="utf-8")
+    os.replace(partial, directory / SPEC_NAME)
+
+
 def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
     """Create the campaign folder (spec file, empty ledger) or check the one there; the ledger path.
 
@@ -292,6 +298,8 @@ def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Pat
         raise RunFolderError(f"--out: expected a folder, got the file {directory}")
     if ledger.exists():
         check_ledger(ledger, spec.digest)
+        if not (directory / SPEC_NAME).exists():  # the ledger proves it is this campaign's folder
+            _write_spec(directory, spec)
         return ledger
     if directory.exists():
         others = [p.name for p in directory.iterdir() if p.name != SPEC_NAME and not p.name.startswith(".")]
@@ -300,9 +308,7 @@ def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Pat
                 f"--out: {directory} exists and holds no campaign ledger ({others[0]}, ...); choose a new folder"
             )
     directory.mkdir(parents=True, exist_ok=True)
-    partial = directory / f".{SPEC_NAME}.partial"
-    partial.write_text(spec_to_toml(spec), encoding="utf-8")
-    os.replace(partial, directory / SPEC_NAME)
+    _write_spec(directory, spec)
     create_ledger(
         ledger,
         {"campaign": spec.name, "digest": spec.digest, "engine": f"safewing {__version__}", "jobs": str(total),
