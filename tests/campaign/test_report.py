@@ -56,3 +56,24 @@ def test_check_counts_and_estimates(small_spec_file, capsys):
     assert "1 classes x 1 grid points x 100 draws x 2 (unfiltered twins) = 200 jobs, 4 per task" in out
     line = next(line for line in out.splitlines() if line.startswith("estimate:"))
     assert "serial" in line and "on 2 workers" in line
+
+
+def test_run_prints_plain_progress_and_refuses_bad_executor_options(tmp_path, capsys):
+    from campaign_helpers import SMALL_SPEC
+
+    spec = tmp_path / "tiny.toml"
+    spec.write_text(SMALL_SPEC.replace("draws = 100", "draws = 5"), encoding="utf-8")
+    out = str(tmp_path / "c")
+    code, stdout, err = main_in_process(capsys, "campaign", "run", str(spec), "--out", out, "--executor", "serial")
+    assert code in (0, 1), err
+    lines = err.splitlines()
+    assert lines[0].startswith("campaign: 0/10 jobs (0%), 0 failed")
+    assert lines[-1].startswith("campaign: 10/10 jobs (100%), 0 failed")
+    assert stdout.startswith("10 jobs: 0 already done, 10 run on serial")
+    for argv, message in (
+        (["--executor", "serial", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler: expected --executor dask"),
+        (["--workers", "0"], "--workers: expected an integer >= 1, got 0"),
+        (["--scheduler", "127.0.0.1:1"], "--scheduler: expected an address like tcp://HOST:PORT"),
+    ):
+        code, _, err = main_in_process(capsys, "campaign", "run", str(spec), "--out", out, *argv)
+        assert code == 2 and err.count("\n") == 1 and message in err, err

@@ -49,6 +49,7 @@ __all__ = [
     "CampaignJob",
     "CampaignOutcome",
     "batch_size",
+    "check_executor_options",
     "estimate",
     "expand",
     "find_job",
@@ -171,6 +172,32 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
 # --------------------------------------------------------------------------- executors
 
 
+def check_executor_options(kind: str, workers: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse bad executor options before any work (see :func:`open_executor`).
+
+    Raises
+    ------
+    ParameterError
+        Unknown kind, workers not an integer >= 1, a scheduler without ``dask`` or not an
+        address, or ``dask`` without the distributed package.
+    """
+    if kind not in EXECUTORS:
+        raise ParameterError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {kind!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
+    if scheduler is not None and kind != "dask":
+        raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
+    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
+        raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+    if kind == "dask":
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise ParameterError(
+                "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
+            ) from None
+
+
 @contextlib.contextmanager
 def open_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
     """The executor of ``kind`` (None for ``serial``), shut down on exit.
@@ -183,12 +210,7 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
     scheduler : str, optional
         With ``dask``: the address of a running scheduler (trusted; see the module docstring).
     """
-    if kind not in EXECUTORS:
-        raise ParameterError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {kind!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
-    if scheduler is not None and kind != "dask":
-        raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
+    check_executor_options(kind, workers, scheduler)
     if kind == "serial":
         yield None
         return
@@ -201,12 +223,8 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
         finally:
             pool.shutdown(wait=True, cancel_futures=True)
         return
-    try:
-        from distributed import Client, LocalCluster
-    except ImportError:
-        raise ParameterError(
-            "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
-        ) from None
+    from distributed import Client, LocalCluster
+
     cluster = None
     if scheduler is None:
         cluster = LocalCluster(
@@ -219,8 +237,6 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
         )
         client = Client(cluster)
     else:
-        if not isinstance(scheduler, str) or "://" not in scheduler:
-            raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
         try:
             client = Client(scheduler, timeout=30)
         except (OSError, TimeoutError) as exc:
@@ -363,6 +379,7 @@ def run_campaign(
         ``expand(spec)`` when already computed.
     """
     start = time.perf_counter()
+    check_executor_options(executor, workers, scheduler)
     jobs = list(expand(spec) if jobs is None else jobs)
     ledger_path = prepare_folder(directory, spec, len(jobs))
     with Ledger(ledger_path, spec.digest) as ledger:
