@@ -109,11 +109,13 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
     jobs: list[CampaignJob] = []
     for encounter_class in spec.classes:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
+            frame = spec.frame(point)
             for draw in range(spec.draws):
-                scenario, parameters = encounter(spec, encounter_class, point, draw)
+                scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
                 flights = (True, False) if spec.baseline else (True,)
                 for filtered in flights:
                     job = Job(scenario, filtered=filtered, label=f"{encounter_class.name} {label} draw {draw}")
+                    scenario = job.scenario  # resolved once for both flights
                     jobs.append(CampaignJob(job, encounter_class.name, index, label, draw, parameters))
     seen: dict[str, CampaignJob] = {}
     for item in jobs:

@@ -290,7 +290,9 @@ def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
     return GENERATORS[name].parameters
 
 
-def encounter(spec, encounter_class, point, draw: int) -> tuple[Scenario, dict[str, Any]]:
+def encounter(
+    spec, encounter_class, point, draw: int, frame: Scenario | None = None
+) -> tuple[Scenario, dict[str, Any]]:
     """The scenario of one draw of a class at a grid point, and the parameters drawn.
 
     Parameters
@@ -301,6 +303,8 @@ def encounter(spec, encounter_class, point, draw: int) -> tuple[Scenario, dict[s
         A grid point of ``spec``.
     draw : int
         >= 0.
+    frame : Scenario, optional
+        ``spec.frame(point)`` when already built (it does not depend on the draw).
 
     Returns
     -------
@@ -314,7 +318,7 @@ def encounter(spec, encounter_class, point, draw: int) -> tuple[Scenario, dict[s
     ScenarioError
         The draw cannot be built (``classes.NAME draw K: ...``).
     """
-    frame = spec.frame(point)
+    frame = spec.frame(point) if frame is None else frame
     rng = draw_rng(spec.seed, encounter_class.name, draw)
     parameters = encounter_class.draw_parameters(rng)
     generator = GENERATORS[encounter_class.generator]
