@@ -16,6 +16,7 @@ from safewing.campaign.driver import expand, spec_to_toml
 from safewing.campaign.generators import draw_rng, encounter
 from safewing.campaign.spec import load_spec, spec_from_dict
 from safewing.errors import ScenarioError
+from safewing.scenarios.build import build_barrier, resolve
 
 BAD_SPECS = [
     ("draws = 100", "draws = 0", "draws: expected an integer >= 1, got 0"),
@@ -158,6 +159,9 @@ def test_pair_nominal_paths_meet_as_drawn(angle, miss, dz, tcpa, heading, out_of
     start = np.linalg.norm(np.subtract(scenario.aircraft[1].position, scenario.aircraft[0].position))
     if out_of_range:
         assert start > scenario.sensing.range
+        states = scenario.initial_states()
+        h, _ = build_barrier(resolve(scenario)).value_and_grad(states[0], states[1])
+        assert h >= 0.0
     else:
         assert flown == tcpa
     t, gap = _straight_cpa(scenario, speed, flown + 5.0)
