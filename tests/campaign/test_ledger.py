@@ -123,3 +123,14 @@ def test_parquet_export_matches_the_csv(serial_campaign):
     assert [r["key"] for r in table] == [r["key"] for r in rows]
     assert [r["min_separation_m"] for r in table] == [float(r["min_separation_m"]) for r in rows]
     assert {"param_crossing_angle_deg", "eps_m2", "filtered"} <= set(table[0])
+
+
+def test_second_driver_on_the_same_folder_refused(tmp_path):
+    fcntl = pytest.importorskip("fcntl")
+    spec = _tiny(draws=1)
+    run_campaign(spec, tmp_path / "c", executor="serial")
+    with open(tmp_path / "c" / ".campaign.lock", "a+") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)  # a driver that is running
+        with pytest.raises(RunFolderError, match="another safewing campaign is running"):
+            run_campaign(spec, tmp_path / "c", executor="serial")
+    assert run_campaign(spec, tmp_path / "c", executor="serial").skipped == 2

@@ -8,7 +8,9 @@ a list of jobs, :func:`run_batch`; small encounters go many to a task so that th
 task stays small, long ones one to a task) and hands the tasks to
 :func:`safewing.campaign.jobs.run_jobs` on the chosen executor; the ledger commits a task's rows
 when it finishes, in this process. A ``kill -9`` of the driver therefore loses at most the tasks
-in flight, and a resumed run never runs a finished job again.
+in flight, and a resumed run never runs a finished job again. A driver holds an exclusive
+``flock`` on ``DIR/.campaign.lock`` while it runs (the OS releases it when the process ends), so
+a second driver on the same folder is refused.
 
 Executors (:func:`open_executor`): ``serial`` (this process), ``process`` (a local process pool,
 all cores by default) and ``dask``: a :class:`distributed.LocalCluster` bound to 127.0.0.1 with
@@ -335,6 +337,28 @@ def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Pat
     return ledger
 
 
+LOCK_NAME = ".campaign.lock"
+
+
+@contextlib.contextmanager
+def _exclusive(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the folder (released by the OS when the process dies, even by kill -9)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, the ledger's primary key still keeps rows unique
+        yield
+        return
+    handle = open(directory / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise RunFolderError(f"--out: another safewing campaign is running in {directory}") from None
+        yield
+    finally:
+        handle.close()
+
+
 @dataclass(frozen=True)
 class CampaignOutcome:
     """What a call of :func:`run_campaign` did."""
@@ -384,7 +408,7 @@ def run_campaign(
     check_executor_options(executor, workers, scheduler)
     jobs = list(expand(spec) if jobs is None else jobs)
     ledger_path = prepare_folder(directory, spec, len(jobs))
-    with Ledger(ledger_path, spec.digest) as ledger:
+    with _exclusive(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
         finished = ledger.done_keys()
         pending = [item for item in jobs if item.key not in finished]
         skipped = len(jobs) - len(pending)
