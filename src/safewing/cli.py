@@ -364,7 +364,7 @@ def cmd_campaign_check(args) -> int:
     if args.no_calibrate:
         return EXIT_OK
     _compile_notice(False)
-    numbers = estimate(spec, jobs, workers)
+    numbers = estimate(spec, jobs, workers, calibration_steps=200 if args.quick else None)
     for name, per_step in numbers["per_step_s"].items():
         print(
             f"  {name}: {1e3 * per_step['filtered']:.3f} ms/step filtered, "
@@ -372,7 +372,8 @@ def cmd_campaign_check(args) -> int:
         )
     print(
         f"estimate: {_duration(numbers['serial_s'])} serial, {_duration(numbers['wall_s'])} on {workers} workers "
-        f"(calibrated on draw 0 of each class; ideal scaling, start-up not included)"
+        f"(calibrated on {'the first 200 steps of ' if args.quick else ''}draw 0 of each class; "
+        "ideal scaling, start-up not included)"
     )
     return EXIT_OK
 
@@ -505,6 +506,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("spec")
     q.add_argument("--workers", type=int, default=None, help="workers the estimate assumes (default: all cores)")
     q.add_argument("--no-calibrate", action="store_true", help="only validate and count (no timing runs)")
+    q.add_argument("--quick", action="store_true", help="calibrate on 200 steps instead of all of draw 0")
     q.set_defaults(func=cmd_campaign_check)
     q = campaign.add_parser("report", help="write DIR/report.md and figures from a campaign's ledger")
     q.add_argument("campaign_dir")

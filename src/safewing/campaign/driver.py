@@ -485,14 +485,16 @@ def rerun(
 
 
 def estimate(
-    spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int, calibration_steps: int = 200
+    spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int, calibration_steps: int | None = None
 ) -> dict[str, Any]:
-    """Run-time estimate from a short calibration.
+    """Run-time estimate from a calibration run.
 
     Model: for each class, the seconds per step of draw 0 at the first grid point (filtered and
-    unfiltered, over ``calibration_steps`` steps after a warm-up that loads the compiled
-    solver), times the steps of every job of that class; divided by ``workers`` for the wall
-    time with ideal scaling (task overhead and start-up not included).
+    unfiltered, after a one-step warm-up that loads the compiled solver), times the steps of
+    every job of that class; divided by ``workers`` for the wall time with ideal scaling (task
+    overhead and start-up not included). ``calibration_steps`` None flies draw 0 in full (a step
+    costs more while aircraft sense each other, so the whole flight is the honest sample); a
+    number flies only that many first steps (quick, but an out-of-range start underestimates).
 
     Returns
     -------
@@ -505,7 +507,7 @@ def estimate(
     for encounter_class in spec.classes:
         first = next(item for item in jobs if item.encounter_class == encounter_class.name)
         scenario = first.job.scenario
-        steps = min(calibration_steps, scenario.steps)
+        steps = scenario.steps if calibration_steps is None else min(calibration_steps, scenario.steps)
         short = replace(scenario, sim=replace(scenario.sim, duration=steps * scenario.sim.dt))
         run_job(Job(replace(short, sim=replace(short.sim, duration=short.sim.dt))))  # warm-up
         per_step[encounter_class.name] = {}
