@@ -6,10 +6,11 @@ import tomllib
 from pathlib import Path
 
 import pytest
-from campaign_helpers import SMALL_SPEC, comparable_rows
 
 from safewing.campaign.driver import run_campaign
 from safewing.campaign.spec import spec_from_dict
+
+from .campaign_helpers import SMALL_SPEC, comparable_rows
 
 
 @pytest.fixture(scope="session")

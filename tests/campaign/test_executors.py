@@ -10,10 +10,11 @@ import sys
 import time
 
 import pytest
-from campaign_helpers import comparable_rows, subprocess_env
 
 from safewing.campaign.driver import run_campaign
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
+
+from .campaign_helpers import comparable_rows, subprocess_env
 
 
 def test_process_pool_gives_the_serial_rows(tmp_path, small_spec, serial_rows):

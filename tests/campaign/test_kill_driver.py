@@ -8,9 +8,9 @@ import subprocess
 import sys
 import time
 
-from campaign_helpers import cli, comparable_rows, subprocess_env
-
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
+
+from .campaign_helpers import cli, comparable_rows, subprocess_env
 
 
 def _count(directory):

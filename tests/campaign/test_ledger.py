@@ -8,12 +8,13 @@ import sqlite3
 import tomllib
 
 import pytest
-from campaign_helpers import SMALL_SPEC, comparable_rows, main_in_process
 
 from safewing.campaign.driver import expand, run_campaign
 from safewing.campaign.ledger import LEDGER_NAME, Ledger, export, read_rows
 from safewing.campaign.spec import spec_from_dict
 from safewing.errors import RunFolderError
+
+from .campaign_helpers import SMALL_SPEC, comparable_rows, main_in_process
 
 
 def _snapshot(directory):
@@ -134,3 +135,19 @@ def test_second_driver_on_the_same_folder_refused(tmp_path):
         with pytest.raises(RunFolderError, match="another safewing campaign is running"):
             run_campaign(spec, tmp_path / "c", executor="serial")
     assert run_campaign(spec, tmp_path / "c", executor="serial").skipped == 2
+
+
+def test_metrics_with_numpy_scalars_and_nan_are_stored_as_json(tmp_path):
+    import numpy as np
+
+    spec = _tiny(draws=1)
+    run_campaign(spec, tmp_path / "c", executor="serial")
+    item = expand(spec)[0]
+    with Ledger(tmp_path / "c" / LEDGER_NAME, spec.digest) as ledger:
+        ledger.connection.execute("DELETE FROM jobs WHERE key = ?", (item.key,))
+        metrics = {"min_separation_m": np.float64("nan"), "steps": np.int64(10), "delay_mean_s": float("inf")}
+        ledger.record([{**item.row(), "status": "done", "metrics": metrics}])
+    _, rows = read_rows(tmp_path / "c" / LEDGER_NAME)
+    row = next(r for r in rows if r["key"] == item.key)
+    assert row["metrics"] == {"min_separation_m": None, "steps": 10, "delay_mean_s": None}
+    assert row["min_separation_m"] is None and row["steps"] == 10

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import json
 
-from campaign_helpers import main_in_process
-
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
 from safewing.campaign.report import cell_statistics
 from safewing.campaign.stats import risk_ratio, wilson_interval
+
+from .campaign_helpers import main_in_process
 
 
 def test_report_numbers_match_the_ledger(serial_campaign, capsys):
@@ -59,7 +59,7 @@ def test_check_counts_and_estimates(small_spec_file, capsys):
 
 
 def test_run_prints_plain_progress_and_refuses_bad_executor_options(tmp_path, capsys):
-    from campaign_helpers import SMALL_SPEC
+    from .campaign_helpers import SMALL_SPEC
 
     spec = tmp_path / "tiny.toml"
     spec.write_text(SMALL_SPEC.replace("draws = 100", "draws = 5"), encoding="utf-8")

@@ -7,7 +7,6 @@ import tomllib
 
 import numpy as np
 import pytest
-from campaign_helpers import SMALL_SPEC, cli, main_in_process
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -17,6 +16,8 @@ from safewing.campaign.generators import draw_rng, encounter
 from safewing.campaign.spec import load_spec, spec_from_dict
 from safewing.errors import ScenarioError
 from safewing.scenarios.build import build_barrier, resolve
+
+from .campaign_helpers import SMALL_SPEC, cli, main_in_process
 
 BAD_SPECS = [
     ("draws = 100", "draws = 0", "draws: expected an integer >= 1, got 0"),

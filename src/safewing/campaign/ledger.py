@@ -218,8 +218,19 @@ def _encode(value: Any) -> Any:
     return value
 
 
+def _plain(value: Any) -> Any:
+    """JSON-ready: numpy scalars to Python numbers, NaN and infinities to None (JSON has neither)."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_plain(v) for v in value]
+    if hasattr(value, "item") and not isinstance(value, (str, bytes)):
+        value = value.item()
+    return _encode(value)
+
+
 def _json(value: Any) -> str:
-    return json.dumps(value, sort_keys=True, allow_nan=False)
+    return json.dumps(_plain(value), sort_keys=True, allow_nan=False)
 
 
 class Ledger:
@@ -272,7 +283,7 @@ class Ledger:
             record = {
                 **{name: row[name] for name in ("key", *PARAMETER_COLUMNS, "status")},
                 "error": row.get("error"),
-                **{name: _encode(metrics.get(name)) for name in METRIC_COLUMNS},
+                **{name: _plain(metrics.get(name)) for name in METRIC_COLUMNS},
                 "metrics": _json(metrics) if metrics else None,
                 "wall_time_s": wall,
                 "started_at": row.get("started_at"),
