@@ -1,0 +1,524 @@
+r"""Run a campaign: expand the jobs, skip the finished ones, spread the rest, commit each result.
+
+:func:`expand` turns a :class:`~safewing.campaign.spec.CampaignSpec` into
+:class:`CampaignJob` objects (every class x grid point x draw, the filtered job then its
+unfiltered twin). :func:`run_campaign` opens (or creates) the folder's ledger, leaves out the jobs
+whose key is already ``done``, packs the others into tasks of :func:`batch_size` jobs (a task is
+a list of jobs, :func:`run_batch`; small encounters go many to a task so that the overhead of a
+task stays small, long ones one to a task) and hands the tasks to
+:func:`safewing.campaign.jobs.run_jobs` on the chosen executor; the ledger commits a task's rows
+when it finishes, in this process. A ``kill -9`` of the driver therefore loses at most the tasks
+in flight, and a resumed run never runs a finished job again. A driver holds an exclusive
+``flock`` on ``DIR/.campaign.lock`` while it runs (the OS releases it when the process ends), so
+a second driver on the same folder is refused.
+
+Executors (:func:`open_executor`): ``serial`` (this process), ``process`` (a local process pool,
+all cores by default) and ``dask``: a :class:`distributed.LocalCluster` bound to 127.0.0.1 with
+its dashboard off, or with ``scheduler="tcp://HOST:PORT"`` a running cluster (for SLURM/PBS
+start one with ``dask-jobqueue``). A Dask scheduler runs whatever its clients send, so that
+address must be one you trust; use ``tls://`` and Dask's security settings (the
+``distributed.comm.tls`` configuration, which :class:`distributed.Client` reads) when the
+network is not. Tasks are submitted with ``pure=False`` and ``retries=2``; a worker that dies
+mid-task has its task re-run elsewhere by the scheduler, and the ledger's primary key keeps a
+job recorded once even if it ever ran twice.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import os
+import socket
+import time
+import tomllib
+from collections.abc import Callable, Iterator, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .._version import __version__
+from ..errors import ParameterError, RunFolderError, ScenarioError
+from ..metrics import flat_summary
+from ..scenarios.io import _toml_value
+from .generators import encounter
+from .jobs import Job, run_job, run_jobs
+from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
+from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
+
+__all__ = [
+    "EXECUTORS",
+    "TARGET_TASK_STEPS",
+    "CampaignJob",
+    "CampaignOutcome",
+    "batch_size",
+    "check_executor_options",
+    "estimate",
+    "expand",
+    "find_job",
+    "load_folder_spec",
+    "open_executor",
+    "prepare_folder",
+    "rerun",
+    "run_batch",
+    "run_campaign",
+    "spec_to_toml",
+]
+
+EXECUTORS = ("serial", "process", "dask")
+#: "auto" batches hold about this many simulation steps per task (at most 64 jobs).
+TARGET_TASK_STEPS = 2000
+MAX_BATCH = 64
+SPEC_NAME = "spec.toml"
+
+
+@dataclass(frozen=True)
+class CampaignJob:
+    """A :class:`Job` with its place in the campaign (what the ledger records beside the results)."""
+
+    job: Job
+    encounter_class: str
+    point: int
+    point_label: str
+    draw: int
+    parameters: dict[str, Any] = field(compare=False)
+    key: str = ""
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "key", self.job.key)
+
+    def row(self) -> dict[str, Any]:
+        """The parameter columns of the ledger row."""
+        return {
+            "key": self.key,
+            "class": self.encounter_class,
+            "point": self.point,
+            "point_label": self.point_label,
+            "draw": self.draw,
+            "seed": self.job.seed,
+            "filtered": self.job.filtered,
+            "parameters": self.parameters,
+        }
+
+
+def expand(spec: CampaignSpec) -> list[CampaignJob]:
+    """Every job of a campaign, in order (class, grid point, draw, filtered then unfiltered).
+
+    Raises
+    ------
+    ScenarioError
+        A draw cannot be built, or two jobs would have the same key.
+    """
+    jobs: list[CampaignJob] = []
+    for encounter_class in spec.classes:
+        for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
+            frame = spec.frame(point)
+            for draw in range(spec.draws):
+                scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
+                flights = (True, False) if spec.baseline else (True,)
+                for filtered in flights:
+                    job = Job(scenario, filtered=filtered, label=f"{encounter_class.name} {label} draw {draw}")
+                    scenario = job.scenario  # resolved once for both flights
+                    jobs.append(CampaignJob(job, encounter_class.name, index, label, draw, parameters))
+    seen: dict[str, CampaignJob] = {}
+    for item in jobs:
+        if item.key in seen:
+            other = seen[item.key]
+            raise ScenarioError(
+                f"classes.{item.encounter_class}: expected distinct jobs, got draw {item.draw} at {item.point_label} "
+                f"identical to {other.encounter_class} draw {other.draw} at {other.point_label}"
+            )
+        seen[item.key] = item
+    return jobs
+
+
+def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) -> int:
+    """Jobs per task: the spec's ``batch``, or "auto".
+
+    "auto": about :data:`TARGET_TASK_STEPS` simulation steps per task (from the longest job),
+    at most :data:`MAX_BATCH` jobs, and at least four tasks per worker when there are enough jobs.
+    """
+    if spec.batch != BATCH_AUTO:
+        return int(spec.batch)
+    if not jobs:
+        return 1
+    steps = max(item.job.scenario.steps for item in jobs)
+    size = max(1, min(MAX_BATCH, TARGET_TASK_STEPS // max(1, steps)))
+    return max(1, min(size, math.ceil(len(jobs) / (4 * max(1, workers)))))
+
+
+def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
+    """Fly a task's jobs one after the other; one result row per job, in order.
+
+    A job that raises is recorded as ``failed`` with its error (type and first line) and the
+    others still run; the driver counts and reports failures. (A later engine's
+    ``simulate_many`` will fly a batch at once.)
+    """
+    worker = f"{socket.gethostname()}:{os.getpid()}"
+    rows = []
+    for job in jobs:
+        started = utc_now()
+        try:
+            metrics = flat_summary(run_job(job))
+        except Exception as exc:  # recorded in the ledger as a failed job, never dropped
+            text = str(exc).splitlines()[0] if str(exc) else ""
+            rows.append(
+                {"status": "failed", "error": f"{type(exc).__name__}: {text}", "metrics": None,
+                 "started_at": started, "finished_at": utc_now(), "worker": worker}
+            )  # fmt: skip
+            continue
+        rows.append(
+            {"status": "done", "error": None, "metrics": metrics, "started_at": started,
+             "finished_at": utc_now(), "worker": worker}
+        )  # fmt: skip
+    return rows
+
+
+# --------------------------------------------------------------------------- executors
+
+
+def check_executor_options(kind: str, workers: int | None = None, scheduler: str | None = None) -> None:
+    """Refuse bad executor options before any work (see :func:`open_executor`).
+
+    Raises
+    ------
+    ParameterError
+        Unknown kind, workers not an integer >= 1, a scheduler without ``dask`` or not an
+        address, or ``dask`` without the distributed package.
+    """
+    if kind not in EXECUTORS:
+        raise ParameterError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {kind!r}")
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
+        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
+    if scheduler is not None and kind != "dask":
+        raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
+    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
+        raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+    if kind == "dask":
+        try:
+            import distributed  # noqa: F401
+        except ImportError:
+            raise ParameterError(
+                "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
+            ) from None
+
+
+@contextlib.contextmanager
+def open_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
+    """The executor of ``kind`` (None for ``serial``), shut down on exit.
+
+    Parameters
+    ----------
+    kind : {"serial", "process", "dask"}
+    workers : int, optional
+        Processes of the pool or of the local Dask cluster (default: all cores).
+    scheduler : str, optional
+        With ``dask``: the address of a running scheduler (trusted; see the module docstring).
+    """
+    check_executor_options(kind, workers, scheduler)
+    if kind == "serial":
+        yield None
+        return
+    if kind == "process":
+        from concurrent.futures import ProcessPoolExecutor
+
+        pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+        try:
+            yield pool
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
+        return
+    from distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler is None:
+        cluster = LocalCluster(
+            n_workers=workers or os.cpu_count() or 1,
+            threads_per_worker=1,
+            processes=True,
+            host="127.0.0.1",
+            dashboard_address=None,
+            worker_dashboard_address=None,
+        )
+        client = Client(cluster)
+    else:
+        try:
+            client = Client(scheduler, timeout=30)
+        except (OSError, TimeoutError) as exc:
+            raise ParameterError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
+    try:
+        yield client.get_executor(pure=False, retries=2)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+# --------------------------------------------------------------------------- the folder
+
+
+def spec_to_toml(spec: CampaignSpec) -> str:
+    """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
+    data = spec.to_data()
+    lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
+    lines += [f"{key} = {_toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
+    lines += ["", "[base]"]
+    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["base"].items()]
+    for entry in data["variants"]:
+        lines += ["", "[[variants]]"]
+        lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in entry.items()]
+    lines += ["", "[grid]"]
+    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["grid"].items()]
+    for entry in data["classes"]:
+        lines += ["", "[[classes]]"]
+        for key, value in entry.items():
+            if isinstance(value, dict):
+                ((kind, values),) = value.items()
+                lines.append(f"{key} = {{ {kind} = {_toml_value(values)} }}")
+            else:
+                lines.append(f"{key} = {_toml_value(value)}")
+    return "\n".join(lines) + "\n"
+
+
+def load_folder_spec(directory: str | Path) -> CampaignSpec:
+    """The spec a campaign folder was made with (``spec.toml``), checked against its ledger."""
+    directory = Path(directory)
+    path = directory / SPEC_NAME
+    meta = check_ledger(directory / LEDGER_NAME)
+    try:
+        spec = spec_from_dict(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ScenarioError) as exc:
+        raise RunFolderError(f"{path}: expected the campaign's spec file, cannot read it ({exc})") from None
+    if spec.digest != meta.get("digest"):
+        raise RunFolderError(
+            f"{path}: expected the spec of the ledger (digest {meta.get('digest', '?')[:12]}), got another"
+        )
+    return spec
+
+
+def _write_spec(directory: Path, spec: CampaignSpec) -> None:
+    partial = directory / f".{SPEC_NAME}.partial"
+    partial.write_text(spec_to_toml(spec), encoding="utf-8")
+    os.replace(partial, directory / SPEC_NAME)
+
+
+def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
+    """Create the campaign folder (spec file, empty ledger) or check the one there; the ledger path.
+
+    Raises
+    ------
+    RunFolderError
+        The folder holds the ledger of another campaign (nothing is changed), or files but no
+        ledger, or is a file.
+    """
+    directory = Path(directory)
+    ledger = directory / LEDGER_NAME
+    if str(directory) in ("", "."):
+        raise RunFolderError(f"--out: expected a folder name, got {str(directory)!r}")
+    if directory.exists() and not directory.is_dir():
+        raise RunFolderError(f"--out: expected a folder, got the file {directory}")
+    if ledger.exists():
+        check_ledger(ledger, spec.digest)
+        if not (directory / SPEC_NAME).exists():  # the ledger proves it is this campaign's folder
+            _write_spec(directory, spec)
+        return ledger
+    if directory.exists():
+        others = [p.name for p in directory.iterdir() if p.name != SPEC_NAME and not p.name.startswith(".")]
+        if others:
+            raise RunFolderError(
+                f"--out: {directory} exists and holds no campaign ledger ({others[0]}, ...); choose a new folder"
+            )
+    directory.mkdir(parents=True, exist_ok=True)
+    _write_spec(directory, spec)
+    create_ledger(
+        ledger,
+        {"campaign": spec.name, "digest": spec.digest, "engine": f"safewing {__version__}", "jobs": str(total),
+         "created_at": utc_now()},
+    )  # fmt: skip
+    return ledger
+
+
+LOCK_NAME = ".campaign.lock"
+
+
+@contextlib.contextmanager
+def _exclusive(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on the folder (released by the OS when the process dies, even by kill -9)."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no lock, the ledger's primary key still keeps rows unique
+        yield
+        return
+    handle = open(directory / LOCK_NAME, "a+")
+    try:
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            raise RunFolderError(f"--out: another safewing campaign is running in {directory}") from None
+        yield
+    finally:
+        handle.close()
+
+
+@dataclass(frozen=True)
+class CampaignOutcome:
+    """What a call of :func:`run_campaign` did."""
+
+    total: int
+    skipped: int
+    ran: int
+    failed: int
+    wall_time_s: float
+    executor: str
+    batch: int
+    files: tuple[Path, ...] = ()
+
+    @property
+    def jobs_per_second(self) -> float:
+        """Jobs run by this call per second of wall time."""
+        return self.ran / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+
+def run_campaign(
+    spec: CampaignSpec,
+    directory: str | Path,
+    *,
+    executor: str = "process",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[int, int, int], None] | None = None,
+    jobs: Sequence[CampaignJob] | None = None,
+) -> CampaignOutcome:
+    """Run (or resume) a campaign into ``directory``.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    directory : path
+        The campaign folder: ``spec.toml``, ``campaign.sqlite``, ``results.csv`` (and
+        ``results.parquet`` with pyarrow).
+    executor, workers, scheduler
+        See :func:`open_executor`.
+    progress : callable (done, total, failed), optional
+        Called in this process after the start and as each task finishes (``done`` counts
+        the jobs already in the ledger).
+    jobs : sequence of CampaignJob, optional
+        ``expand(spec)`` when already computed.
+    """
+    start = time.perf_counter()
+    check_executor_options(executor, workers, scheduler)
+    jobs = list(expand(spec) if jobs is None else jobs)
+    ledger_path = prepare_folder(directory, spec, len(jobs))
+    with _exclusive(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
+        finished = ledger.done_keys()
+        pending = [item for item in jobs if item.key not in finished]
+        skipped = len(jobs) - len(pending)
+        workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
+        size = batch_size(spec, pending, workers_hint)
+        tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
+        state = {"done": skipped, "failed": 0}
+        if progress is not None:
+            progress(state["done"], len(jobs), 0)
+
+        def on_result(index: int, rows: list[dict[str, Any]]) -> None:
+            task = tasks[index]
+            ledger.record({**item.row(), **row} for item, row in zip(task, rows))
+            state["done"] += len(rows)
+            state["failed"] += sum(row["status"] == "failed" for row in rows)
+            if progress is not None:
+                progress(state["done"], len(jobs), state["failed"])
+
+        if tasks:
+            with open_executor(executor, workers, scheduler) as pool:
+                run_jobs([[item.job for item in task] for task in tasks], pool, function=run_batch, on_result=on_result)
+    files = tuple(export(directory))
+    return CampaignOutcome(
+        total=len(jobs),
+        skipped=skipped,
+        ran=len(pending),
+        failed=state["failed"],
+        wall_time_s=time.perf_counter() - start,
+        executor=executor if scheduler is None else f"dask at {scheduler}",
+        batch=size,
+        files=files,
+    )
+
+
+# --------------------------------------------------------------------------- re-runs and estimates
+
+
+def find_job(directory: str | Path, prefix: str) -> CampaignJob:
+    """The job of a campaign folder whose key starts with ``prefix`` (at least 6 hex digits).
+
+    Raises
+    ------
+    RunFolderError
+        No job, or more than one, has that prefix.
+    """
+    spec = load_folder_spec(directory)
+    if not isinstance(prefix, str) or len(prefix) < 6 or any(c not in "0123456789abcdef" for c in prefix):
+        raise RunFolderError(f"KEY: expected at least 6 lowercase hex digits of a job key, got {prefix!r}")
+    matches = [item for item in expand(spec) if item.key.startswith(prefix)]
+    if len(matches) != 1:
+        raise RunFolderError(
+            f"KEY: expected the key (or a unique prefix) of one job of campaign {spec.name!r}, "
+            f"got {prefix!r} ({len(matches)} jobs match)"
+        )
+    return matches[0]
+
+
+def rerun(
+    directory: str | Path, prefix: str, out: str | Path, *, force: bool = False, figures: bool = True
+) -> tuple[dict[str, Any], CampaignJob]:
+    """Fly one job of a campaign again, recording every step, into an ordinary run folder.
+
+    Returns the run's summary and the job (its ``filtered`` flag says which filter flew).
+    """
+    from ..filters import Unfiltered
+    from ..runs import check_writable, write_run
+    from ..sim import simulate
+
+    item = find_job(directory, prefix)
+    check_writable(Path(out), force)
+    job = item.job
+    result = simulate(job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle))
+    return write_run(result, out, figures=figures, force=force), item
+
+
+def estimate(
+    spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int, calibration_steps: int | None = None
+) -> dict[str, Any]:
+    """Run-time estimate from a calibration run.
+
+    Model: for each class, the seconds per step of draw 0 at the first grid point (filtered and
+    unfiltered, after a one-step warm-up that loads the compiled solver), times the steps of
+    every job of that class; divided by ``workers`` for the wall time with ideal scaling (task
+    overhead and start-up not included). ``calibration_steps`` None flies draw 0 in full (a step
+    costs more while aircraft sense each other, so the whole flight is the honest sample); a
+    number flies only that many first steps (quick, but an out-of-range start underestimates).
+
+    Returns
+    -------
+    dict
+        ``serial_s``, ``wall_s``, ``workers``, ``per_step_s`` ({class: {"filtered": s, "unfiltered": s}}).
+    """
+    from dataclasses import replace
+
+    per_step: dict[str, dict[str, float]] = {}
+    for encounter_class in spec.classes:
+        first = next(item for item in jobs if item.encounter_class == encounter_class.name)
+        scenario = first.job.scenario
+        steps = scenario.steps if calibration_steps is None else min(calibration_steps, scenario.steps)
+        short = replace(scenario, sim=replace(scenario.sim, duration=steps * scenario.sim.dt))
+        run_job(Job(replace(short, sim=replace(short.sim, duration=short.sim.dt))))  # warm-up
+        per_step[encounter_class.name] = {}
+        for filtered in (True, False):
+            started = time.perf_counter()
+            run_job(Job(short, filtered=filtered))
+            per_step[encounter_class.name]["filtered" if filtered else "unfiltered"] = (
+                time.perf_counter() - started
+            ) / steps
+    serial = sum(
+        per_step[item.encounter_class]["filtered" if item.job.filtered else "unfiltered"] * item.job.scenario.steps
+        for item in jobs
+    )
+    return {"serial_s": serial, "wall_s": serial / max(1, workers), "workers": workers, "per_step_s": per_step}
