@@ -10,8 +10,9 @@ ordinary scenario) and reacts to reaching its final waypoint in one of three way
 
 Intermediate waypoints are always passed on to the next one. An aircraft is *active* from its
 spawn until its removal; only active aircraft are sensed, filtered, integrated and measured.
-A spawn happens only where it is safe: :meth:`Missions.update` asks ``safe_to_spawn(i,
-states, active)`` and holds the departure otherwise (a held spawn counts as departure delay).
+A later spawn happens only where it is safe: :meth:`Missions.update` asks ``safe_to_spawn(i,
+active)`` and holds the departure otherwise (a held spawn counts as departure delay); the
+aircraft with spawn time 0 are the scenario's initial fleet and are there from the start.
 """
 
 from __future__ import annotations
@@ -105,7 +106,9 @@ class Missions:
         """
         waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
         for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
-            if safe_to_spawn is None or safe_to_spawn(int(i), self.active):
+            # The scenario's initial fleet (spawn time 0) is there from the start, whatever its
+            # geometry: a start that is not safe is the caller's to refuse (the CLI does).
+            if self.spawn_times[i] <= 0.0 or safe_to_spawn is None or safe_to_spawn(int(i), self.active):
                 self.active[i] = True
                 self.spawned_at[i] = t
         live = np.flatnonzero(self.active)

@@ -31,7 +31,7 @@ def test_kill_9_then_resume(tmp_path, small_spec_file, serial_rows):
     # First at any moment from the launch (start-up, creating the folder, or running), then three
     # times at random moments once jobs are being committed.
     process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    time.sleep(rng.uniform(0.0, 4.0))
+    time.sleep(rng.uniform(0.0, 2.0))
     process.send_signal(signal.SIGKILL)
     process.wait(timeout=30)
     for _ in range(3):
@@ -40,8 +40,9 @@ def test_kill_9_then_resume(tmp_path, small_spec_file, serial_rows):
         deadline = time.monotonic() + 60.0
         start = _count(out)
         while _count(out) == start and process.poll() is None and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(rng.uniform(0.0, 0.6))
+            time.sleep(0.005)
+        # (short: with the compiled engine a job of this campaign takes a few milliseconds)
+        time.sleep(rng.uniform(0.0, 0.1))
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=30)
         counts.append(_count(out))
