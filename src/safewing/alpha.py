@@ -19,17 +19,39 @@ class ClassK(Protocol):
     """An extended class-K function ``alpha(h)`` and its derivative (arrays of any shape).
 
     :class:`Linear` and :class:`Cubic` meet it; a new one is a class with both methods plus an
-    entry in :data:`safewing.scenarios.registry.ALPHAS`.
+    entry in :data:`~safewing.scenarios.registry.ALPHAS`.
     """
 
-    def __call__(self, h): ...
+    def __call__(self, h):
+        """``alpha(h)``, same shape as ``h`` (m, for ``h`` in m).
 
-    def derivative(self, h): ...
+        Parameters
+        ----------
+        h : float or ndarray
+            Barrier values, m.
+        """
+        ...
+
+    def derivative(self, h):
+        """``d alpha / d h``, same shape as ``h``.
+
+        Parameters
+        ----------
+        h : float or ndarray
+            Barrier values, m.
+        """
+        ...
 
 
 @dataclass(frozen=True)
 class Linear:
-    """``alpha(h) = gain * h`` (gain > 0, 1/s)."""
+    """``alpha(h) = gain * h`` (gain > 0, 1/s).
+
+    Parameters
+    ----------
+    gain : float
+        Slope, 1/s (default 1).
+    """
 
     gain: float = 1.0
 
@@ -46,7 +68,13 @@ class Linear:
 
 @dataclass(frozen=True)
 class Cubic:
-    """``alpha(h) = gain * h^3`` (gain > 0, 1/(s m^2)); the authors' default gain is 0.1."""
+    """``alpha(h) = gain * h^3`` (gain > 0, 1/(s m^2)); the authors' default gain is 0.1.
+
+    Parameters
+    ----------
+    gain : float
+        Coefficient, 1/(s m^2) (default 0.1, the paper's ``0.1 h^3``).
+    """
 
     gain: float = 0.1
 

@@ -34,7 +34,15 @@ class Controller(Protocol):
 
 @dataclass(frozen=True)
 class PointController:
-    """The authors' point controller (gain ``k``, 1/s; offset ``l``, m)."""
+    """The authors' point controller (gain ``k``, 1/s; offset ``l``, m).
+
+    Parameters
+    ----------
+    gain : float
+        ``k``, 1/s (default 0.1, the authors').
+    offset : float
+        ``l``, the look-ahead point's distance ahead of the aircraft, m (default 1).
+    """
 
     gain: float = 0.1
     offset: float = 1.0
@@ -54,7 +62,15 @@ class PointController:
 
 @dataclass(frozen=True)
 class HeadingController:
-    """Cruise at ``speed`` (m/s); ``omega = gain * heading error``; ``zeta = gain * (z_goal - z)``."""
+    """Cruise at ``speed`` (m/s); ``omega = gain * heading error``; ``zeta = gain * (z_goal - z)``.
+
+    Parameters
+    ----------
+    gain : float
+        Heading and altitude gain, 1/s (default 0.1).
+    speed : float
+        Cruise speed, m/s (default 20).
+    """
 
     gain: float = 0.1
     speed: float = 20.0

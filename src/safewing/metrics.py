@@ -91,11 +91,40 @@ class Recorder(Protocol):
 
     name: str
 
-    def start(self, info: RunInfo) -> None: ...
+    def start(self, info: RunInfo) -> None:
+        """Prepare for a run (allocate arrays for ``info.steps`` steps).
 
-    def record(self, step: StepData) -> None: ...
+        Parameters
+        ----------
+        info : RunInfo
+            The run's scenario, size and recording stride.
+        """
+        ...
 
-    def finish(self, final_states: np.ndarray) -> RecorderOutput: ...
+    def record(self, step: StepData) -> None:
+        """Measure one step (called once per step, before the state is advanced).
+
+        Parameters
+        ----------
+        step : StepData
+            The state before the step, the nominal command and the filter's result.
+        """
+        ...
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        """End the run and hand over what was measured.
+
+        Parameters
+        ----------
+        final_states : ndarray (N, 4)
+            The state after the last step.
+
+        Returns
+        -------
+        RecorderOutput
+            Arrays (into ``SimResult`` or its ``extras``) and scalar statistics.
+        """
+        ...
 
 
 class TrajectoryRecorder:
@@ -299,6 +328,14 @@ def summarize(result: SimResult) -> Summary:
     ``filter_bound_flips`` and ``longest_filter_flip_streak`` (those at steps where the clipped
     nominal command did not flip: the filter's own), ``eps_m2`` (the amplitude smoothing flown,
     resolved from ``"auto"``), ``steps``, ``aircraft``, ``dt``, ``seed``, ``wall_time_s``.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    Summary
     """
     scenario = result.scenario
     stats = result.stats

@@ -35,7 +35,7 @@ class StraightBarrier(PairBarrier):
     v1, v2 : float or ndarray
         Straight-line speeds of vehicle 1 and 2, m/s (> 0). Arrays broadcast against the batch
         of pair states; that is how a fleet gives every aircraft its own speed (see
-        :meth:`for_fleet`). Where ``v1 == v2`` and the headings coincide, ``|dv| = 0``.
+        :meth:`for_pairs` with ``fleet_speeds``). Where ``v1 == v2`` and the headings coincide, ``|dv| = 0``.
     zeta1, zeta2 : float
         Climb rates of the manoeuvre, m/s (default 0).
     fleet_speeds : ndarray, optional

@@ -229,6 +229,20 @@ def recommended_eps(barrier: TurnBarrier, dt: float, sensing_range: float = math
     ``4 r D_s omega_max dt``). For a sensor-compatible barrier it is capped at half of the
     largest admissible value, ``((R - 4r)^2 - 4 delta - D_s^2) / 2``, so xi stays positive and
     the minimum sensing range is that of the paper's barrier whatever dt is.
+
+    Parameters
+    ----------
+    barrier : TurnBarrier
+        The turn barrier to smooth (its radius, ``D_s``, ``delta`` and ``omega_max``).
+    dt : float
+        The control step, s (the command is held over it).
+    sensing_range : float
+        Metres (default unlimited: no cap).
+
+    Returns
+    -------
+    float
+        ``eps``, m^2 (88.9 m^2 for the paper's aircraft at dt = 0.005 s, R = 350 m).
     """
     dt = _validate.positive("dt", dt)
     eps = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max * dt

@@ -1,4 +1,4 @@
-"""Jobs and :func:`run_jobs`, the one place work is spread over processes.
+"""Jobs and ``run_jobs``, the one place work is spread over processes.
 
 A :class:`Job` is a resolved scenario plus how to fly it (seed, filtered or not, how often to
 record); :func:`run_job` flies one and returns its summary. :func:`run_jobs` runs many on any

@@ -128,7 +128,7 @@ class QPBatchSolution:
         :data:`UNCONSTRAINED`, :data:`OPTIMAL`, :data:`INFEASIBLE` or :data:`MAXITER`; names in
         :data:`STATUS_NAMES`.
     active : ndarray of bool, shape (R,)
-        General rows in the final active set (for :func:`solve_reference`: rows whose
+        General rows in the final active set (for :func:`~safewing.filters.qp_reference.solve_reference`: rows whose
         normalised slack is at most 1e-7).
     multipliers : ndarray of float64, shape (R,)
         KKT multipliers ``lambda_r >= 0`` of the general rows, in the units of the rows as
@@ -138,7 +138,7 @@ class QPBatchSolution:
         -1 where ``u`` sits on an active lower bound, +1 on an active upper bound, 0 free.
     iterations : ndarray of int32, shape (N,)
         Active-set steps taken (0 when unconstrained; clarabel's iteration count for
-        :func:`solve_reference`).
+        :func:`~safewing.filters.qp_reference.solve_reference`).
     """
 
     u: np.ndarray

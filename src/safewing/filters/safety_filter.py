@@ -60,7 +60,7 @@ class FilterResult:
     u : ndarray (N, 3)
         Safe commands ``[v, omega, zeta]``, inside the actuator box.
     status : ndarray (N,) int8
-        Codes of :data:`STATUS_NAMES`.
+        Codes of :class:`~safewing.filters.status.FilterStatus` (names in ``STATUS_NAMES``).
     gamma : ndarray (N, 3)
         Each aircraft's evading manoeuvre (NaN for an aircraft that senses nobody).
     terms : PairTerms
@@ -416,6 +416,11 @@ class Unfiltered:
 
     Same call and result type as :class:`SafetyFilter` (no pairs are ever evaluated), so a
     simulation can show what happens without a filter (the paper's Example 1).
+
+    Parameters
+    ----------
+    limits : FixedWingLimits
+        The actuator box the nominal commands are clipped to.
     """
 
     def __init__(self, limits: FixedWingLimits):

@@ -29,6 +29,15 @@ def resolve(scenario: Scenario) -> Scenario:
     barrier at ``sim.dt`` and the sensing range (unlimited when the barrier is not sensor
     compatible), and 0 for barrier kinds other than ``"turn"`` (no amplitude to smooth).
     A resolved scenario is returned unchanged (the same object).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    Scenario
+        With numbers only (what a run folder records).
     """
     config = scenario.barrier
     if config.eps != "auto":
@@ -59,7 +68,19 @@ def build_alpha(scenario: Scenario):
 
 
 def build_filter(scenario: Scenario) -> SafetyFilter:
-    """The safety filter of a scenario."""
+    """The safety filter of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved or not (``"auto"`` values are resolved here).
+
+    Returns
+    -------
+    SafetyFilter
+        Its barrier (``h~`` around the plain barrier when ``barrier.sensor_compatible``), class-K
+        function, limits, mode, sensing range, metric and nominal clipping.
+    """
     return SafetyFilter(
         build_barrier(scenario),
         alpha=build_alpha(scenario),

@@ -104,14 +104,17 @@ def _heading(scenario) -> HeadingController:
     return HeadingController(gain=nominal.gain, speed=speed)
 
 
+#: ``[barrier] kind`` -> ``builder(scenario) -> PairBarrier`` (turn, straight).
 BARRIERS: Registry = Registry("barrier.kind")
 BARRIERS.register("turn", _turn)
 BARRIERS.register("straight", _straight)
 
+#: ``[alpha] kind`` -> ``builder(gain) -> class-K function`` (linear, cubic).
 ALPHAS: Registry = Registry("alpha.kind")
 ALPHAS.register("linear", Linear)
 ALPHAS.register("cubic", Cubic)
 
+#: ``[nominal] kind`` -> ``builder(scenario) -> controller`` (point, heading).
 CONTROLLERS: Registry = Registry("nominal.kind")
 CONTROLLERS.register("point", _point)
 CONTROLLERS.register("heading", _heading)

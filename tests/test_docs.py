@@ -1,0 +1,171 @@
+"""Every public name has a numpydoc docstring and a page in the API reference.
+
+The Sphinx build (``bash .ci/docs``) renders these docstrings with numpydoc and fails on any
+unresolved reference; this test fails earlier, in the ordinary test run, when a public name has
+no docstring, when a callable that takes arguments documents none of them, or when a name of
+``safewing.__all__`` is missing from ``docs/api.rst``.
+"""
+
+from __future__ import annotations
+
+import enum
+import importlib
+import inspect
+import re
+from pathlib import Path
+
+import pytest
+
+import safewing
+
+ROOT = Path(__file__).resolve().parents[1]
+API_PAGE = ROOT / "docs" / "api.rst"
+
+# The main modules whose public names are documented on their own pages (docs/api.rst, Modules).
+MODULES = [
+    "safewing.alpha",
+    "safewing.barriers",
+    "safewing.controllers",
+    "safewing.dynamics",
+    "safewing.errors",
+    "safewing.filters",
+    "safewing.metrics",
+    "safewing.results",
+    "safewing.runs",
+    "safewing.scenarios",
+    "safewing.sensing",
+    "safewing.sensors",
+    "safewing.sim",
+]
+SECTIONS = ("Parameters", "Attributes", "Other Parameters")
+NOT_DOCUMENTED = {"__version__"}  # a string; documented on the API page itself
+# Module-level names (outside ``safewing.__all__``) whose docstrings still lack a Parameters or
+# Attributes section. Strict xfail: documenting one makes its test pass, which fails the run
+# until it is removed from this list; a new name without the section fails outright.
+KNOWN_GAPS = {
+    "safewing.barriers.evading_speed",
+    "safewing.barriers.rho_distance",
+    "safewing.barriers.rho_turn",
+    "safewing.barriers.straight_reference",
+    "safewing.barriers.turn_reference",
+    "safewing.dynamics.state_derivative",
+    "safewing.metrics.RecorderOutput",
+    "safewing.metrics.RunInfo",
+    "safewing.metrics.StepData",
+    "safewing.metrics.flat_summary",
+    "safewing.runs.check_writable",
+    "safewing.runs.is_unsafe",
+    "safewing.runs.load_any",
+    "safewing.runs.load_run",
+    "safewing.runs.summary_line",
+    "safewing.scenarios.AircraftConfig",
+    "safewing.scenarios.AlphaConfig",
+    "safewing.scenarios.FilterConfig",
+    "safewing.scenarios.FormationConfig",
+    "safewing.scenarios.SensingConfig",
+    "safewing.scenarios.SimConfig",
+    "safewing.scenarios.check_sensing_range",
+    "safewing.scenarios.expand_formation",
+    "safewing.scenarios.scenario_to_dict",
+    "safewing.scenarios.to_toml",
+    "safewing.sensing.positions",
+}
+
+
+def public_names(module) -> list[str]:
+    """``__all__`` where defined, else the module's own public functions and classes."""
+    if hasattr(module, "__all__"):
+        return list(module.__all__)
+    return [
+        name
+        for name, obj in vars(module).items()
+        if not name.startswith("_")
+        and (inspect.isfunction(obj) or inspect.isclass(obj))
+        and getattr(obj, "__module__", None) == module.__name__
+    ]
+
+
+def documented_objects():
+    seen = {}
+    for module_name in ["safewing", *MODULES]:
+        module = importlib.import_module(module_name)
+        for name in public_names(module):
+            if name in NOT_DOCUMENTED:
+                continue
+            obj = getattr(module, name)
+            if inspect.ismodule(obj) or not (callable(obj) or inspect.isclass(obj)):
+                continue  # constants are documented in their module's docstring
+            seen.setdefault(id(obj), (f"{module_name}.{name}", obj))
+    return sorted(seen.values(), key=lambda item: item[0])
+
+
+OBJECTS = documented_objects()
+
+
+def takes_arguments(obj) -> bool:
+    """Whether calling (or constructing) ``obj`` takes any argument besides ``self``."""
+    target = obj
+    if inspect.isclass(obj):
+        if issubclass(obj, (BaseException, enum.Enum)) or getattr(obj, "_is_protocol", False):
+            return False  # exceptions take one message, enums one value; protocols are not built
+        if obj.__init__ is object.__init__ and getattr(obj, "__new__", object.__new__) is object.__new__:
+            return False
+    try:
+        signature = inspect.signature(target)
+    except (TypeError, ValueError):
+        return False
+    return any(p.name != "self" for p in signature.parameters.values())
+
+
+def has_section(doc: str, sections=SECTIONS) -> bool:
+    return any(re.search(rf"^\s*{name}\n\s*-{{3,}}\s*$", doc, re.MULTILINE) for name in sections)
+
+
+def test_the_public_api_is_walked():
+    names = {qualified for qualified, _ in OBJECTS}
+    assert KNOWN_GAPS <= names, sorted(KNOWN_GAPS - names)
+    assert not KNOWN_GAPS & {f"safewing.{name}" for name in safewing.__all__}
+    assert len(OBJECTS) >= 40
+    assert {"safewing.SafetyFilter", "safewing.simulate", "safewing.TurnBarrier"} <= names
+
+
+def _cases():
+    for name, obj in OBJECTS:
+        marks = [pytest.mark.xfail(strict=True, reason="known gap, see KNOWN_GAPS")] if name in KNOWN_GAPS else []
+        yield pytest.param(name, obj, id=name, marks=marks)
+
+
+@pytest.mark.parametrize(("name", "obj"), list(_cases()))
+def test_public_name_has_a_numpydoc_docstring(name, obj):
+    doc = inspect.getdoc(obj)
+    assert doc and doc.strip(), f"{name}: no docstring"
+    summary = doc.strip().splitlines()[0]
+    assert len(summary) > 10, f"{name}: the docstring's first line should say what it is, got {summary!r}"
+    if takes_arguments(obj):
+        assert has_section(doc), f"{name}: takes arguments, so its docstring needs a Parameters or Attributes section"
+
+
+@pytest.mark.parametrize("name", [n for n in safewing.__all__ if n != "__version__"])
+def test_every_curated_name_has_an_api_page(name):
+    text = API_PAGE.read_text(encoding="utf-8")
+    assert re.search(rf"^   {re.escape(name)}$", text, re.MULTILINE), f"{name}: missing from docs/api.rst"
+
+
+def test_version_is_documented():
+    assert "__version__" in API_PAGE.read_text(encoding="utf-8")
+
+
+def test_the_checker_catches_a_missing_section():
+    def undocumented(x, y):
+        """Add two numbers together, but say nothing about them."""
+
+    def documented(x, y):
+        """Add two numbers.
+
+        Parameters
+        ----------
+        x, y : float
+        """
+
+    assert takes_arguments(undocumented) and not has_section(inspect.getdoc(undocumented))
+    assert has_section(inspect.getdoc(documented))
