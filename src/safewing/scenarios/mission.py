@@ -2,22 +2,22 @@ r"""Import the authors' SCRIMMAGE mission files (``barrier-certs-fw``) as scenar
 
 :func:`load_mission` maps a SCRIMMAGE runscript onto a :class:`~safewing.scenarios.Scenario`:
 
-=================================================  ============================================
-mission                                            scenario
-=================================================  ============================================
-``<run dt end start>``                             ``sim.dt``, ``sim.duration = end - start``
-``<seed>``                                         ``sim.seed``
-``Ds``, ``delta``, ``pct_offset``, ``sigma``,      ``barrier.d_safe``, ``delta``, ``margin``,
-``beta``, ``straight_pct_offset``, ``calc_type``   ``sigma``, ``beta``, ``straight_speed_offset``,
-                                                   ``kind``
-``vel_min``, ``vel_max``, ``turn_rate_max`` (deg), ``vehicle.v_min``, ``v_max``,
-``velocity_z_max``                                 ``turn_rate_max_deg``, ``climb_rate_max``
-``sensing_range`` (< 0: unlimited)                 ``sensing.range``
-``alpha_coef``                                     ``alpha`` cubic gain
-``centralized``                                    ``filter.mode``
-``UnicycleControllerPoint`` (``gain``, ``l``)      ``nominal`` point (defaults 0.1, 1)
-``<entity>`` ``x y z heading`` (deg), ``Wpt wpt``  ``[[aircraft]]`` position, heading, goal
-=================================================  ============================================
+===================================================  ===============================================
+mission                                              scenario
+===================================================  ===============================================
+``<run dt end start>``                               ``sim.dt``, ``sim.duration = end - start``
+``<seed>``                                           ``sim.seed``
+``Ds``, ``delta``, ``pct_offset``, ``sigma``,        ``barrier.d_safe``, ``delta``, ``margin``,
+``beta``, ``straight_pct_offset``, ``calc_type``     ``sigma``, ``beta``, ``straight_speed_offset``,
+                                                     ``kind``
+``vel_min``, ``vel_max``, ``turn_rate_max`` (deg),   ``vehicle.v_min``, ``v_max``,
+``velocity_z_max``                                   ``turn_rate_max_deg``, ``climb_rate_max``
+``sensing_range`` (< 0: unlimited)                   ``sensing.range``
+``alpha_coef``                                       ``alpha`` cubic gain
+``centralized``                                      ``filter.mode``
+``UnicycleControllerPoint`` (``gain``, ``l``)        ``nominal`` point (defaults 0.1, 1)
+``<entity>`` ``x y z heading`` (deg), ``Wpt wpt``    ``[[aircraft]]`` position, heading, goal
+===================================================  ===============================================
 
 The parameters are those of the ``param_common`` set the ``UnicycleControllerBarrier``
 controller references (attributes on the controller tag override them, as in SCRIMMAGE); an
