@@ -39,37 +39,6 @@ MODULES = [
 ]
 SECTIONS = ("Parameters", "Attributes", "Other Parameters")
 NOT_DOCUMENTED = {"__version__"}  # a string; documented on the API page itself
-# Module-level names (outside ``safewing.__all__``) whose docstrings still lack a Parameters or
-# Attributes section. Strict xfail: documenting one makes its test pass, which fails the run
-# until it is removed from this list; a new name without the section fails outright.
-KNOWN_GAPS = {
-    "safewing.barriers.evading_speed",
-    "safewing.barriers.rho_distance",
-    "safewing.barriers.rho_turn",
-    "safewing.barriers.straight_reference",
-    "safewing.barriers.turn_reference",
-    "safewing.dynamics.state_derivative",
-    "safewing.metrics.RecorderOutput",
-    "safewing.metrics.RunInfo",
-    "safewing.metrics.StepData",
-    "safewing.metrics.flat_summary",
-    "safewing.runs.check_writable",
-    "safewing.runs.is_unsafe",
-    "safewing.runs.load_any",
-    "safewing.runs.load_run",
-    "safewing.runs.summary_line",
-    "safewing.scenarios.AircraftConfig",
-    "safewing.scenarios.AlphaConfig",
-    "safewing.scenarios.FilterConfig",
-    "safewing.scenarios.FormationConfig",
-    "safewing.scenarios.SensingConfig",
-    "safewing.scenarios.SimConfig",
-    "safewing.scenarios.check_sensing_range",
-    "safewing.scenarios.expand_formation",
-    "safewing.scenarios.scenario_to_dict",
-    "safewing.scenarios.to_toml",
-    "safewing.sensing.positions",
-}
 
 
 def public_names(module) -> list[str]:
@@ -123,19 +92,11 @@ def has_section(doc: str, sections=SECTIONS) -> bool:
 
 def test_the_public_api_is_walked():
     names = {qualified for qualified, _ in OBJECTS}
-    assert KNOWN_GAPS <= names, sorted(KNOWN_GAPS - names)
-    assert not KNOWN_GAPS & {f"safewing.{name}" for name in safewing.__all__}
     assert len(OBJECTS) >= 40
     assert {"safewing.SafetyFilter", "safewing.simulate", "safewing.TurnBarrier"} <= names
 
 
-def _cases():
-    for name, obj in OBJECTS:
-        marks = [pytest.mark.xfail(strict=True, reason="known gap, see KNOWN_GAPS")] if name in KNOWN_GAPS else []
-        yield pytest.param(name, obj, id=name, marks=marks)
-
-
-@pytest.mark.parametrize(("name", "obj"), list(_cases()))
+@pytest.mark.parametrize(("name", "obj"), OBJECTS, ids=[name for name, _ in OBJECTS])
 def test_public_name_has_a_numpydoc_docstring(name, obj):
     doc = inspect.getdoc(obj)
     assert doc and doc.strip(), f"{name}: no docstring"

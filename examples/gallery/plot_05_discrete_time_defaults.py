@@ -19,7 +19,7 @@ stress suite is ``safewing stress --out DIR``.
 import matplotlib.pyplot as plt
 
 import safewing as sw
-from safewing.plots import plot_separation
+from safewing.plots import closest_approach, plot_separation
 
 dense = ["formation.radius=800", "formation.heading_noise_deg=1.0", "sim.duration=40"]
 paper = ["barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false"]
@@ -27,7 +27,7 @@ defaults = ['barrier.eps="auto"', 'filter.weights="range"', "filter.clip_nominal
 runs = {}
 for label, settings in (("paper's settings", paper), ("product defaults", defaults)):
     scenario = sw.resolve(sw.load_scenario("circle-50", dense + settings))
-    runs[label] = sw.simulate(scenario, record_every=50)
+    runs[label] = sw.simulate(scenario, record_every=10)
     summary = sw.summarize(runs[label])
     print(
         f"{label}: closest {summary['min_separation_m']:.3f} m, pairs below D_s "
@@ -36,13 +36,15 @@ for label, settings in (("paper's settings", paper), ("product defaults", defaul
     )
 
 # %%
-# The closest distance in the fleet over time for both runs, and the turn command of one
-# aircraft: with the paper's settings it chatters between its bounds through the crossing.
+# The closest distance in the fleet over time for both runs, and the turn command of the
+# aircraft in the paper run's closest pair: with the paper's settings it swings between its
+# bounds (+-0.227 rad/s) through the crossing.
+_, first, _ = closest_approach(runs["paper's settings"])
 fig, (ax_sep, ax_cmd) = plt.subplots(1, 2, figsize=(11, 4.5))
 for label, result in runs.items():
     plot_separation(ax_sep, result, label=label)
-    times = result.times[:-1]
-    ax_cmd.plot(times, result.u_safe[:, 0, 1], lw=0.8, label=label)
-ax_cmd.set(xlabel="t [s]", ylabel="turn rate of aircraft 0 [rad/s]", title="commands (recorded every 0.25 s)")
+    ax_cmd.plot(result.times[:-1], result.u_safe[:, first, 1], lw=0.8, label=label)
+ax_cmd.set(xlabel="t [s]", ylabel=f"turn rate of aircraft {first} [rad/s]", title="commands (every 50 ms)")
+ax_cmd.set_xlim(25.0, 40.0)
 ax_cmd.legend()
 fig.tight_layout()

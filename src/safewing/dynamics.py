@@ -74,7 +74,15 @@ class FixedWingLimits:
 
 
 def state_derivative(states: np.ndarray, inputs: np.ndarray) -> np.ndarray:
-    """Right-hand side of eq. 1, ``(..., 4)`` from states ``(..., 4)`` and inputs ``(..., 3)``."""
+    """Right-hand side of eq. 1, ``(..., 4)`` from states ``(..., 4)`` and inputs ``(..., 3)``.
+
+    Parameters
+    ----------
+    states : ndarray (..., 4)
+        ``[px, py, theta, pz]``, m, m, rad, m.
+    inputs : ndarray (..., 3)
+        ``[v, omega, zeta]``, m/s, rad/s, m/s.
+    """
     theta = states[..., THETA]
     v = inputs[..., V]
     return np.stack([v * np.cos(theta), v * np.sin(theta), inputs[..., OMEGA], inputs[..., ZETA]], axis=-1)

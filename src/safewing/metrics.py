@@ -46,7 +46,23 @@ COMPONENTS = ("v", "omega", "zeta")
 
 @dataclass(frozen=True)
 class RunInfo:
-    """What a recorder knows of a run before it starts."""
+    """What a recorder knows of a run before it starts.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario being flown.
+    count : int
+        Number of aircraft ``N``.
+    steps : int
+        Number of steps ``T``.
+    dt : float
+        Step, s.
+    record_every : int
+        States and commands are recorded every this many steps.
+    limits : FixedWingLimits
+        The actuator box.
+    """
 
     scenario: Scenario
     count: int
@@ -68,7 +84,21 @@ class RunInfo:
 
 @dataclass(frozen=True)
 class StepData:
-    """One step as the recorders see it: the state before the step and what was decided."""
+    """One step as the recorders see it: the state before the step and what was decided.
+
+    Attributes
+    ----------
+    k : int
+        Step index, from 0.
+    t : float
+        Time at the start of the step, s.
+    states : ndarray (N, 4)
+        States before the step.
+    u_hat : ndarray (N, 3)
+        Nominal commands.
+    result : FilterResult
+        The safety filter's answer (commands, statuses, sensed pairs).
+    """
 
     k: int
     t: float
@@ -79,7 +109,15 @@ class StepData:
 
 @dataclass
 class RecorderOutput:
-    """Arrays (saved in ``trajectory.npz``) and scalar statistics (JSON-ready) of a recorder."""
+    """Arrays (saved in ``trajectory.npz``) and scalar statistics (JSON-ready) of a recorder.
+
+    Attributes
+    ----------
+    arrays : dict of str to ndarray
+        Keyed by name; the simulator stores them as ``"recorder.key"``.
+    stats : dict of str to object
+        JSON-ready numbers.
+    """
 
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
@@ -374,7 +412,12 @@ def summarize(result: SimResult) -> Summary:
 
 
 def flat_summary(summary: Summary | dict) -> dict[str, Any]:
-    """One level of keys: ``max_command_step = {"v": ...}`` becomes ``max_command_step_v``."""
+    """One level of keys: ``max_command_step = {"v": ...}`` becomes ``max_command_step_v``.
+
+    Parameters
+    ----------
+    summary : Summary or dict
+    """
     flat: dict[str, Any] = {}
     for key, value in summary.items():
         if isinstance(value, dict):

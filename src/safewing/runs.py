@@ -42,7 +42,16 @@ RUN_FILES = ("scenario.toml", "trajectory.npz", "summary.json")
 def load_any(source: str, overrides: Sequence[str] = (), authors_delta: bool = False, warn=None) -> Scenario:
     """A scenario from a TOML file, a built-in name or a SCRIMMAGE mission (``.xml``).
 
-    ``warn(text)`` receives the list of ignored mission tags (default: nothing is said).
+    Parameters
+    ----------
+    source : str
+        A ``.toml`` path, a built-in name or a ``.xml`` mission path.
+    overrides : sequence of str
+        ``"dotted.key=value"`` strings (as ``--set``).
+    authors_delta : bool
+        For missions: the authors' ``radians(delta)`` (see :func:`~safewing.scenarios.load_mission`).
+    warn : callable (str), optional
+        Receives the list of ignored mission tags (default: nothing is said).
     """
     if str(source).lower().endswith(".xml"):
         scenario, ignored = load_mission(source, authors_delta=authors_delta)
@@ -56,12 +65,22 @@ def load_any(source: str, overrides: Sequence[str] = (), authors_delta: bool = F
 
 
 def is_unsafe(summary: Summary | dict) -> bool:
-    """Whether a run's summary shows a separation below d_safe."""
+    """Whether a run's summary shows a separation below d_safe.
+
+    Parameters
+    ----------
+    summary : Summary or dict
+    """
     return summary["min_separation_m"] is not None and summary["min_separation_m"] < summary["d_safe_m"]
 
 
 def summary_line(summary: Summary | dict) -> str:
-    """One line that says how a run went."""
+    """One line that says how a run went.
+
+    Parameters
+    ----------
+    summary : Summary or dict
+    """
     separation = summary["min_separation_m"]
     shown = "n/a (one aircraft)" if separation is None else f"{separation:.3f} m"
     return (
@@ -74,6 +93,13 @@ def summary_line(summary: Summary | dict) -> str:
 
 def check_writable(directory: Path, force: bool = False) -> None:
     """Refuse a run folder before any work: non-empty without ``force``, or not creatable.
+
+    Parameters
+    ----------
+    directory : Path
+        The run folder to be written.
+    force : bool
+        Allow replacing a non-empty folder.
 
     Raises
     ------
@@ -157,6 +183,11 @@ def _swap_into_place(staging: Path, directory: Path) -> None:
 
 def load_run(directory: str | Path) -> SimResult:
     """A run folder's result, without re-running, checked against its ``scenario.toml``.
+
+    Parameters
+    ----------
+    directory : str or Path
+        A folder written by ``safewing run`` (or :func:`write_run`).
 
     Raises
     ------

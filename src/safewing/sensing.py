@@ -17,7 +17,13 @@ from .dynamics import PX, PY, PZ
 
 
 def positions(states: np.ndarray) -> np.ndarray:
-    """3-D positions ``[px, py, pz]`` of states of shape (N, 4); shape (N, 3)."""
+    """3-D positions ``[px, py, pz]`` of states of shape (N, 4); shape (N, 3).
+
+    Parameters
+    ----------
+    states : ndarray (N, 4)
+        ``[px, py, theta, pz]``, m, m, rad, m.
+    """
     return states[:, [PX, PY, PZ]]
 
 

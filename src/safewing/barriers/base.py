@@ -125,6 +125,13 @@ def evading_speed(limits, margin: float) -> float:
 
     The one place this formula lives: the turn barrier's speed, the straight barrier's base speed
     and the scenario check of the straight manoeuvre's speeds all call it.
+
+    Parameters
+    ----------
+    limits : FixedWingLimits
+        The actuator box (``v_min``, ``v_max``, m/s).
+    margin : float
+        ``m`` in [0, 1) (0.1 in the paper).
     """
     return limits.v_min + margin * (limits.v_max - limits.v_min)
 

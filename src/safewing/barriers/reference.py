@@ -29,14 +29,32 @@ _GOLDEN = (math.sqrt(5.0) - 1.0) / 2.0
 
 
 def rho_turn(x1: np.ndarray, x2: np.ndarray, d_safe: float, delta: float) -> np.ndarray:
-    """``sqrt(d_12 - 2 delta + delta sin(theta_1) - delta cos(theta_1)) - D_s`` (3-D distance)."""
+    """``sqrt(d_12 - 2 delta + delta sin(theta_1) - delta cos(theta_1)) - D_s`` (paper eq. 9), m.
+
+    Parameters
+    ----------
+    x1, x2 : ndarray (..., 4)
+        States of the pair; ``d_12`` is their squared 3-D distance, m^2.
+    d_safe : float
+        ``D_s``, m.
+    delta : float
+        ``delta``, m^2.
+    """
     d = np.sum((x1[..., [0, 1, 3]] - x2[..., [0, 1, 3]]) ** 2, axis=-1)
     inner = d - 2.0 * delta + delta * np.sin(x1[..., 2]) - delta * np.cos(x1[..., 2])
     return np.sqrt(np.maximum(inner, 0.0)) - d_safe
 
 
 def rho_distance(x1: np.ndarray, x2: np.ndarray, d_safe: float) -> np.ndarray:
-    """``sqrt(d_12) - D_s`` (3-D distance)."""
+    """``sqrt(d_12) - D_s``, the 3-D distance minus the safe distance (paper eq. 11), m.
+
+    Parameters
+    ----------
+    x1, x2 : ndarray (..., 4)
+        States of the pair.
+    d_safe : float
+        ``D_s``, m.
+    """
     return np.sqrt(np.sum((x1[..., [0, 1, 3]] - x2[..., [0, 1, 3]]) ** 2, axis=-1)) - d_safe
 
 
@@ -161,6 +179,13 @@ def turn_reference(barrier, samples: int = 4000) -> ManeuverBarrier:
 
     The horizon is a little over one turn period (the pair trajectory is periodic), so a
     minimum just before the end of the first period is bracketed on both sides.
+
+    Parameters
+    ----------
+    barrier : TurnBarrier
+        Its turn, ``D_s`` and ``delta`` define the manoeuvre and ``rho``.
+    samples : int
+        Time samples over the horizon before the minimum is refined.
     """
     return ManeuverBarrier(
         rho=lambda a, b: rho_turn(a, b, barrier.d_safe, barrier.delta),
@@ -172,7 +197,17 @@ def turn_reference(barrier, samples: int = 4000) -> ManeuverBarrier:
 
 
 def straight_reference(barrier, horizon: float, samples: int = 4000) -> ManeuverBarrier:
-    """The numerical counterpart of a :class:`StraightBarrier` over ``[0, horizon]``."""
+    """The numerical counterpart of a :class:`StraightBarrier` over ``[0, horizon]``.
+
+    Parameters
+    ----------
+    barrier : StraightBarrier
+        Its speeds and ``D_s`` define the manoeuvre and ``rho``.
+    horizon : float
+        How far ahead the manoeuvre is flown, s.
+    samples : int
+        Time samples over the horizon before the minimum is refined.
+    """
     return ManeuverBarrier(
         rho=lambda a, b: rho_distance(a, b, barrier.d_safe),
         maneuver=lambda a, b: _arrays(barrier.evading_inputs(a, b)),

@@ -33,7 +33,18 @@ MAX_DRAWS_PER_AIRCRAFT = 2000
 
 
 def expand_formation(formation: FormationConfig, seed: int) -> tuple[AircraftConfig, ...]:
-    """The aircraft of ``formation`` (dispatch on its kind)."""
+    """The aircraft of ``formation`` (dispatch on its kind).
+
+    Parameters
+    ----------
+    formation : FormationConfig
+    seed : int
+        Seeds the heading noise (circle) or the positions and goals (random).
+
+    Returns
+    -------
+    tuple of AircraftConfig
+    """
     if formation.kind == "circle":
         return circle_formation(formation, seed)
     return random_traffic(formation, seed)

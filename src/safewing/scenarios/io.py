@@ -412,6 +412,10 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
 
     ``scenario_from_dict(scenario_to_dict(s)) == s``. The formation (provenance only) is not
     part of the result; :func:`to_toml` writes it as a comment.
+
+    Parameters
+    ----------
+    scenario : Scenario
     """
     limits = scenario.vehicle
     vehicle: dict[str, Any] = {"v_min": limits.v_min, "v_max": limits.v_max}
@@ -477,6 +481,11 @@ def to_toml(scenario: Scenario) -> str:
     Every key is written; floats with ``repr`` (exact round trip), an unlimited range as
     ``"inf"``, the aircraft expanded as ``[[aircraft]]`` so the file is self-contained. A
     formation the aircraft came from is recorded in comments.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved (numbers, no ``"auto"``) for an exact record of what was flown.
     """
     data = scenario_to_dict(scenario)
     lines = [f"# {scenario.name}: resolved scenario (every key explicit), written by safewing"]

@@ -207,6 +207,12 @@ class AlphaConfig:
 
     ``kind = "cubic"``: ``alpha(h) = gain h^3`` (the paper's, gain 0.1); ``"linear"``:
     ``alpha(h) = gain h``. ``gain`` > 0.
+
+    Attributes
+    ----------
+    kind : {"cubic", "linear"}
+    gain : float
+        1/(s m^2) for cubic, 1/s for linear.
     """
 
     kind: str = "cubic"
@@ -223,6 +229,11 @@ class SensingConfig:
 
     ``range``: a vehicle knows another's state when their 3-D distance is ``<= range``, m;
     > 0, ``math.inf`` for unlimited sensing (``"inf"`` in files).
+
+    Attributes
+    ----------
+    range : float
+        m.
     """
 
     range: float = math.inf
@@ -247,6 +258,12 @@ class FilterConfig:
     command into the box before the QP (safewing's default true; the authors' code does not).
     Both defaults were chosen on the stress suite (docs/discrete-time.md); the paper's
     built-ins and imported missions set the paper's values.
+
+    Attributes
+    ----------
+    mode : {"decentralized", "centralized"}
+    weights : {"range", "identity"}
+    clip_nominal : bool
     """
 
     mode: str = "decentralized"
@@ -298,6 +315,14 @@ class SimConfig:
     ``dt`` s > 0 (the theory is continuous-time: the authors warn that a large dt can produce
     collisions), ``duration`` s > 0 and ``>= dt``, ``seed`` an integer >= 0 (generators and any
     randomness of a run draw from ``numpy.random.default_rng(seed)``).
+
+    Attributes
+    ----------
+    dt : float
+        s.
+    duration : float
+        s.
+    seed : int
     """
 
     dt: float = 0.005
@@ -324,6 +349,15 @@ class AircraftConfig:
     """One aircraft: initial position (m), heading (rad, from +x toward +y) and goal (m).
 
     Files spell the heading ``heading_deg`` (degrees) or ``heading`` (radians).
+
+    Attributes
+    ----------
+    position : tuple of float
+        ``(x, y, z)``, m.
+    heading : float
+        rad.
+    goal : tuple of float
+        ``(x, y, z)``, m.
     """
 
     position: tuple[float, float, float]
@@ -346,6 +380,26 @@ class FormationConfig:
     ``count`` (>= 1), ``size`` (side of the square box centred on the origin, m),
     ``altitude_span`` (m, >= 0) and ``min_spacing`` (m, > 0). Fields of the other kind must
     keep their defaults. See :mod:`safewing.scenarios.generators`.
+
+    Attributes
+    ----------
+    kind : {"circle", "random"}
+    count : int
+        Number of aircraft.
+    radius : float or None
+        Circle radius, m.
+    altitude : float
+        Circle altitude, m.
+    heading_offset, heading_noise : float
+        rad.
+    center : tuple of float
+        ``(x, y)``, m.
+    size : float or None
+        Side of the random box, m.
+    altitude_span : float
+        m.
+    min_spacing : float or None
+        Smallest start distance of random traffic, m.
     """
 
     kind: str
@@ -511,6 +565,10 @@ def check_sensing_range(scenario: Scenario) -> float | None:
     ``h~`` exists only for ``R > R_min = 2 r_1 + 2 r_2 + sqrt(D_s^2 + 4 delta + eps)`` (paper eq.
     R_min_sensing; 318.4168 m for the paper's aircraft). The value comes from
     :meth:`safewing.barriers.TurnBarrier.min_sensing_range`.
+
+    Parameters
+    ----------
+    scenario : Scenario
 
     Returns
     -------
