@@ -49,6 +49,22 @@ COMPONENTS = ("v", "omega", "zeta")
 class RunInfo:
     """What a recorder knows of a run before it starts (``missions`` is updated as it runs)."""
 
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario being flown.
+    count : int
+        Number of aircraft ``N``.
+    steps : int
+        Number of steps ``T``.
+    dt : float
+        Step, s.
+    record_every : int
+        States and commands are recorded every this many steps.
+    limits : FixedWingLimits
+        The actuator box.
+    """
+
     scenario: Scenario
     count: int
     steps: int
@@ -113,7 +129,15 @@ class StepData:
 
 @dataclass
 class RecorderOutput:
-    """Arrays (saved in ``trajectory.npz``) and scalar statistics (JSON-ready) of a recorder."""
+    """Arrays (saved in ``trajectory.npz``) and scalar statistics (JSON-ready) of a recorder.
+
+    Attributes
+    ----------
+    arrays : dict of str to ndarray
+        Keyed by name; the simulator stores them as ``"recorder.key"``.
+    stats : dict of str to object
+        JSON-ready numbers.
+    """
 
     arrays: dict[str, np.ndarray] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
@@ -125,11 +149,40 @@ class Recorder(Protocol):
 
     name: str
 
-    def start(self, info: RunInfo) -> None: ...
+    def start(self, info: RunInfo) -> None:
+        """Prepare for a run (allocate arrays for ``info.steps`` steps).
 
-    def record(self, step: StepData) -> None: ...
+        Parameters
+        ----------
+        info : RunInfo
+            The run's scenario, size and recording stride.
+        """
+        ...
 
-    def finish(self, final_states: np.ndarray) -> RecorderOutput: ...
+    def record(self, step: StepData) -> None:
+        """Measure one step (called once per step, before the state is advanced).
+
+        Parameters
+        ----------
+        step : StepData
+            The state before the step, the nominal command and the filter's result.
+        """
+        ...
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        """End the run and hand over what was measured.
+
+        Parameters
+        ----------
+        final_states : ndarray (N, 4)
+            The state after the last step.
+
+        Returns
+        -------
+        RecorderOutput
+            Arrays (into ``SimResult`` or its ``extras``) and scalar statistics.
+        """
+        ...
 
 
 class TrajectoryRecorder:
@@ -456,6 +509,14 @@ def summarize(result: SimResult) -> Summary:
     (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
     ``stuck_aircraft`` (ever counted stuck), ``departure_delay_mean_s`` / ``_max_s`` (held
     spawns) and ``never_departed``.
+
+    Parameters
+    ----------
+    result : SimResult
+
+    Returns
+    -------
+    Summary
     """
     scenario = result.scenario
     stats = result.stats
@@ -539,7 +600,12 @@ def _liveness(stats: dict, duration: float) -> dict[str, Any]:
 
 
 def flat_summary(summary: Summary | dict) -> dict[str, Any]:
-    """One level of keys: ``max_command_step = {"v": ...}`` becomes ``max_command_step_v``."""
+    """One level of keys: ``max_command_step = {"v": ...}`` becomes ``max_command_step_v``.
+
+    Parameters
+    ----------
+    summary : Summary or dict
+    """
     flat: dict[str, Any] = {}
     for key, value in summary.items():
         if isinstance(value, dict):

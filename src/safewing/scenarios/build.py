@@ -41,6 +41,15 @@ def resolve(scenario: Scenario) -> Scenario:
     * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds.
 
     A resolved scenario is returned unchanged (the same object).
+
+    Parameters
+    ----------
+    scenario : Scenario
+
+    Returns
+    -------
+    Scenario
+        With numbers only (what a run folder records).
     """
     if scenario.robustness.margin == "auto":
         scenario = replace(scenario, robustness=replace(scenario.robustness, margin=robust_margin(scenario)))
@@ -108,7 +117,19 @@ def build_alpha(scenario: Scenario):
 
 
 def build_filter(scenario: Scenario) -> SafetyFilter:
-    """The safety filter of a scenario."""
+    """The safety filter of a scenario.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved or not (``"auto"`` values are resolved here).
+
+    Returns
+    -------
+    SafetyFilter
+        Its barrier (``h~`` around the plain barrier when ``barrier.sensor_compatible``), class-K
+        function, limits, mode, sensing range, metric and nominal clipping.
+    """
     return SafetyFilter(
         build_barrier(scenario),
         alpha=build_alpha(scenario),

@@ -272,6 +272,12 @@ class AlphaConfig:
 
     ``kind = "cubic"``: ``alpha(h) = gain h^3`` (the paper's, gain 0.1); ``"linear"``:
     ``alpha(h) = gain h``. ``gain`` in ``(0, 1e6]``.
+
+    Attributes
+    ----------
+    kind : {"cubic", "linear"}
+    gain : float
+        1/(s m^2) for cubic, 1/s for linear.
     """
 
     kind: str = "cubic"
@@ -296,6 +302,11 @@ class SensingConfig:
     ``falloff_m`` and ``edge_probability`` (detection probability falls linearly from 1 at
     ``range - falloff_m`` to ``edge_probability`` at ``range``), ``latency_s`` (age of every
     report, s), ``update_rate_hz`` (reports per second, held in between; ``"inf"``: every step).
+
+    Attributes
+    ----------
+    range : float
+        m.
     """
 
     range: float = math.inf
@@ -373,6 +384,12 @@ class FilterConfig:
     command into the box before the QP (safewing's default true; the authors' code does not).
     Both defaults were chosen on the stress suite (docs/discrete-time.md); the paper's
     built-ins and imported missions set the paper's values.
+
+    Attributes
+    ----------
+    mode : {"decentralized", "centralized"}
+    weights : {"range", "identity"}
+    clip_nominal : bool
     """
 
     mode: str = "decentralized"
@@ -435,6 +452,14 @@ class SimConfig:
     reference pipeline otherwise; ``"compiled"`` insists (refusing what it cannot do);
     ``"reference"`` always takes the reference. Both give the same numbers; the summary says
     which ran.
+
+    Attributes
+    ----------
+    dt : float
+        s.
+    duration : float
+        s.
+    seed : int
     """
 
     dt: float = 0.005
@@ -473,6 +498,15 @@ class AircraftConfig:
     aircraft wants to enter the airspace (it enters only where that is safe, see
     :mod:`safewing.missions`); ``cooperative = false`` makes it fly its nominal command and
     ignore the others (docs/robustness.md).
+
+    Attributes
+    ----------
+    position : tuple of float
+        ``(x, y, z)``, m.
+    heading : float
+        rad.
+    goal : tuple of float
+        ``(x, y, z)``, m.
     """
 
     position: tuple[float, float, float]
@@ -580,6 +614,26 @@ class FormationConfig:
     (m, in ``[0, 1e7]``) and ``min_spacing`` (m, > 0). The fields each kind uses are
     :attr:`FIELDS_BY_KIND`; the others must keep their defaults. See
     :mod:`safewing.scenarios.generators`.
+
+    Attributes
+    ----------
+    kind : {"circle", "random"}
+    count : int
+        Number of aircraft.
+    radius : float or None
+        Circle radius, m.
+    altitude : float
+        Circle altitude, m.
+    heading_offset, heading_noise : float
+        rad.
+    center : tuple of float
+        ``(x, y)``, m.
+    size : float or None
+        Side of the random box, m.
+    altitude_span : float
+        m.
+    min_spacing : float or None
+        Smallest start distance of random traffic, m.
     """
 
     #: The fields each kind uses (the file keys of ``[formation]`` derive from it).
@@ -791,6 +845,10 @@ def check_sensing_range(scenario: Scenario) -> float | None:
     ``h~`` exists only for ``R > R_min = 2 r_1 + 2 r_2 + sqrt(D_s^2 + 4 delta + eps)`` (paper eq.
     R_min_sensing; 318.4168 m for the paper's aircraft). The value comes from
     :meth:`safewing.barriers.TurnBarrier.min_sensing_range`.
+
+    Parameters
+    ----------
+    scenario : Scenario
 
     Returns
     -------
