@@ -161,6 +161,13 @@ def step_unchecked(states: np.ndarray, inputs: np.ndarray, dt: float | np.ndarra
     The caller guarantees float arrays of shapes ``(..., 4)`` and ``(..., 3)`` whose leading axes
     broadcast, and a finite ``dt > 0``; NaN and infinity pass straight through. Use
     :func:`step` for anything that has not been validated.
+
+    Parameters
+    ----------
+    states : ndarray (..., 4)
+    inputs : ndarray (..., 3)
+    dt : float or ndarray
+        Step, s (an array broadcasts against the states' leading axes).
     """
     theta = states[..., THETA]
     v = inputs[..., V]

@@ -47,7 +47,7 @@ COMPONENTS = ("v", "omega", "zeta")
 
 @dataclass(frozen=True)
 class RunInfo:
-    """What a recorder knows of a run before it starts (``missions`` is updated as it runs)."""
+    """What a recorder knows of a run before it starts (``missions`` is updated as it runs).
 
     Attributes
     ----------
@@ -63,6 +63,10 @@ class RunInfo:
         States and commands are recorded every this many steps.
     limits : FixedWingLimits
         The actuator box.
+    missions : Missions or None
+        The fleet's missions (goals, who is in the airspace, arrivals), updated every step.
+    cruise_speed : float
+        The speed direct flight is timed at, m/s.
     """
 
     scenario: Scenario
@@ -115,6 +119,25 @@ class StepData:
     ``active`` marks the aircraft in the airspace (None: all of them). ``min_separation`` and
     ``close_pairs`` are given when the engine measured them on the way (the compiled engine's
     cell list), else None and the separation recorder measures them.
+
+    Attributes
+    ----------
+    k : int
+        Step index, from 0.
+    t : float
+        Time at the start of the step, s.
+    states : ndarray (N, 4)
+        States before the step.
+    u_hat : ndarray (N, 3)
+        Nominal commands.
+    result : StepResult
+        The safety filter's answer (commands, statuses, sensed pairs).
+    active : ndarray (N,) bool or None
+        Aircraft in the airspace (None: all).
+    min_separation : float or None
+        Smallest distance in the airspace at ``states``, when the engine measured it, m.
+    close_pairs : ndarray (C, 2) int or None
+        Pairs closer than D_s at ``states``, when the engine listed them.
     """
 
     k: int

@@ -585,6 +585,13 @@ class RobustnessConfig:
     ``noise_sigmas`` standard deviations, report age ``latency_s + 1 / update_rate_hz``, the
     held step ``dt`` and the autopilot lag), resolved into a number by
     :func:`safewing.scenarios.build.resolve`.
+
+    Attributes
+    ----------
+    margin : float or "auto"
+        m.
+    noise_sigmas : float
+        How many standard deviations of noise the margin covers (default 3).
     """
 
     margin: float | str = 0.0
@@ -960,6 +967,15 @@ def check_run_size(
     scenario: Scenario, record_every: int = 1, max_bytes: float = MAX_RUN_BYTES, max_seconds: float = math.inf
 ) -> RunSize:
     """:func:`estimate_run_size`, refusing a run above ``max_bytes`` or ``max_seconds``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    record_every : int
+    max_bytes : float
+        Ceiling of the result arrays, bytes (default 4 GiB).
+    max_seconds : float
+        Ceiling of the estimated wall time, s (default none).
 
     Raises
     ------
