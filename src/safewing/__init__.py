@@ -31,6 +31,7 @@ from .errors import (
     SolverError,
 )
 from .filters import FilterResult, FilterStatus, SafetyFilter, SafetyFilterLike, Unfiltered
+from .many import simulate_many
 from .metrics import Recorder, summarize
 from .results import SimResult
 from .scenarios import Scenario, load_scenario
@@ -72,6 +73,7 @@ __all__ = [
     "recommended_eps",
     "resolve",
     "simulate",
+    "simulate_many",
     "step",
     "summarize",
 ]

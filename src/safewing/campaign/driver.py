@@ -41,7 +41,7 @@ from ..errors import ParameterError, RunFolderError, ScenarioError
 from ..metrics import flat_summary
 from ..scenarios.io import _toml_value
 from .generators import encounter
-from .jobs import Job, run_job, run_jobs
+from .jobs import Job, run_job, run_job_batch, run_jobs
 from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
 from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
 
@@ -149,11 +149,24 @@ def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) ->
 def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
     """Fly a task's jobs one after the other; one result row per job, in order.
 
-    A job that raises is recorded as ``failed`` with its error (type and first line) and the
-    others still run; the driver counts and reports failures. (A later engine's
-    ``simulate_many`` will fly a batch at once.)
+    The filtered jobs of a batch fly together (:func:`safewing.campaign.jobs.run_job_batch`,
+    packed worlds of the compiled engine). If that raises, the jobs are flown one by one so that
+    the one that fails is recorded as ``failed`` with its error (type and first line) and the
+    others still run; the driver counts and reports failures.
     """
     worker = f"{socket.gethostname()}:{os.getpid()}"
+    started = utc_now()
+    try:
+        packed = run_job_batch(jobs)
+    except Exception:  # find the failing job below, one at a time
+        packed = None
+    if packed is not None:
+        finished = utc_now()
+        return [
+            {"status": "done", "error": None, "metrics": flat_summary(summary), "started_at": started,
+             "finished_at": finished, "worker": worker}
+            for summary in packed
+        ]  # fmt: skip
     rows = []
     for job in jobs:
         started = utc_now()

@@ -28,7 +28,7 @@ from ..scenarios import Scenario, to_toml
 from ..scenarios.build import reseed, resolve
 from ..sim import simulate
 
-__all__ = ["ENGINE_VERSION", "Job", "grid", "local_executor", "run_job", "run_jobs"]
+__all__ = ["ENGINE_VERSION", "Job", "grid", "local_executor", "run_job", "run_job_batch", "run_jobs"]
 
 #: Part of every job key: results of another safewing version are other results.
 ENGINE_VERSION = f"safewing {__version__}"
@@ -85,6 +85,26 @@ def run_job(job: Job) -> Summary:
         job.scenario, safety_filter=None if job.filtered else Unfiltered(limits), record_every=job.record_every
     )
     return summarize(result)
+
+
+def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
+    """Fly several jobs at once: the filtered ones packed with :func:`safewing.many.simulate_many`
+    (one compiled call per step for all of them), the rest one by one. Same summaries as
+    :func:`run_job` of each."""
+    from ..many import simulate_many
+
+    summaries: list[Summary | None] = [None] * len(jobs)
+    by_record: dict[int, list[int]] = {}
+    for index, job in enumerate(jobs):
+        if job.filtered:
+            by_record.setdefault(job.record_every, []).append(index)
+        else:
+            summaries[index] = run_job(job)
+    for every, members in by_record.items():
+        results = simulate_many([jobs[i].scenario for i in members], record_every=every)
+        for index, result in zip(members, results):
+            summaries[index] = summarize(result)
+    return [summary for summary in summaries if summary is not None]
 
 
 def run_jobs(

@@ -1,0 +1,72 @@
+"""simulate_many: packed worlds give exactly what each scenario gives alone."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+import safewing as sw
+from safewing.many import simulate_many
+from safewing.results import SimResult
+from safewing.scenarios import load_scenario
+
+
+def scenarios(count=50):
+    rng = np.random.default_rng(7)
+    out = []
+    for n in range(count):
+        kind = n % 5
+        if kind == 0:
+            s = load_scenario("head-on", [f"sim.duration={rng.uniform(2.0, 6.0):.3f}", "sensing.range=350"])
+        elif kind == 1:
+            s = load_scenario(
+                "circle-20", [f"formation.count={rng.integers(2, 7)}", "formation.radius=200", "sim.duration=4"]
+            )
+        elif kind == 2:
+            s = load_scenario(
+                "random-100", ["formation.count=5", "formation.size=1200", f"sim.duration={rng.uniform(1, 4):.2f}"]
+            )
+        elif kind == 3:  # product defaults on a circle, another seed
+            s = load_scenario("random-100", ["formation.count=4", "formation.size=900", "sim.duration=3"])
+        else:  # a different filter setting: its own group
+            s = load_scenario("head-on", ["sim.duration=3", "sensing.range=360", "filter.weights=range"])
+        out.append(dataclasses.replace(s, name=f"s{n}"))
+    return out
+
+
+def assert_same(a: SimResult, b: SimResult) -> None:
+    for name in SimResult.ARRAYS:
+        np.testing.assert_array_equal(getattr(a, name), getattr(b, name), err_msg=name)
+    assert set(a.stats) == set(b.stats)
+    for key, value in a.stats.items():
+        np.testing.assert_array_equal(np.asarray(value), np.asarray(b.stats[key]), err_msg=key)
+    assert a.scenario == b.scenario and a.seed == b.seed
+
+
+def test_fifty_scenarios_packed_equal_fifty_separate_runs():
+    batch = scenarios()
+    seeds = [None if n % 3 else 100 + n for n in range(len(batch))]
+    packed = simulate_many(batch, seeds, record_every=7)
+    assert len(packed) == len(batch)
+    assert sum(r.stats["engine"] == "compiled" for r in packed) == len(batch)
+    for scenario, seed, result in zip(batch, seeds, packed):
+        assert_same(result, sw.simulate(scenario, seed, record_every=7))
+
+
+def test_scenarios_that_cannot_be_packed_run_alone_with_the_same_result():
+    lagged = load_scenario("head-on", ["sim.duration=2", "vehicle.autopilot_lag_s=0.3"])
+    noisy = load_scenario("head-on", ["sim.duration=2", "sensing.position_noise_m=0.5"])
+    plain = load_scenario("head-on", ["sim.duration=2"])
+    results = simulate_many([lagged, noisy, plain, plain])
+    assert [r.stats["engine"] for r in results] == ["reference", "reference", "compiled", "compiled"]
+    for scenario, result in zip([lagged, noisy, plain], results):
+        assert_same(result, sw.simulate(scenario))
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(sw.ParameterError, match="seeds"):
+        simulate_many([load_scenario("head-on")], [1, 2])
+    with pytest.raises(sw.ParameterError, match=r"scenarios\[0\]"):
+        simulate_many(["head-on"])
