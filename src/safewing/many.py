@@ -326,7 +326,8 @@ class _PackedLiveness:
         self.history.append(distance)
         if len(self.history) > self.window:
             old = self.history.pop(0)
-            waiting = live & np.isnan(self.arrived_at)
+            flying = k * self.dt - missions.spawned_at >= self.window * self.sample_every * self.dt
+            waiting = live & np.isnan(self.arrived_at) & flying
             self.stuck += np.where(waiting & (old - distance < self.progress), self.sample_every * self.dt, 0.0)
 
     def stats(self, w: int) -> dict:

@@ -435,7 +435,9 @@ class LivenessRecorder:
         self.history.append(distance)
         if len(self.history) > self.window:
             old = self.history.pop(0)
-            waiting = active & np.isnan(self.missions.arrived_at)
+            # Stuck: in the airspace for the whole window, not arrived, too little progress.
+            flying = step.t - self.missions.spawned_at >= self.window * self.sample_every * self.dt
+            waiting = active & np.isnan(self.missions.arrived_at) & flying
             stuck = waiting & (old - distance < self.progress)
             self.stuck += np.where(stuck, self.sample_every * self.dt, 0.0)
 
@@ -494,7 +496,8 @@ class Summary(TypedDict):
     longest_flip_streak: dict[str, int]
     arrivals: int
     arrived_fraction: float
-    on_time_fraction: float
+    due_aircraft: int
+    on_time_fraction: float | None
     delay_mean_s: float | None
     delay_p95_s: float | None
     delay_max_s: float | None
@@ -527,7 +530,8 @@ def summarize(result: SimResult) -> Summary:
     resolved from ``"auto"``), ``margin_m`` (the robustness margin flown), ``steps``,
     ``aircraft``, ``dt``, ``seed``, ``wall_time_s``, and liveness: ``arrivals`` and
     ``arrived_fraction`` (aircraft that reached their final waypoint), ``on_time_fraction``
-    (arrived within 1.5 x their direct flight time + 60 s), ``delay_mean_s`` / ``delay_p95_s`` /
+    (arrived within 1.5 x their direct flight time + 60 s after their requested entry, over the
+    ``due_aircraft`` whose deadline falls within the run; None when none is due), ``delay_mean_s`` / ``delay_p95_s`` /
     ``delay_max_s`` (flight time minus direct flight time, arrived aircraft), ``path_stretch_mean``
     (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
     ``stuck_aircraft`` (ever counted stuck), ``departure_delay_mean_s`` / ``_max_s`` (held
@@ -604,11 +608,17 @@ def _liveness(stats: dict, duration: float) -> dict[str, Any]:
     departed = ~np.isnan(spawned_at)
     waited = spawned_at[departed] - requested[departed]
     count = len(arrived_at)
-    on_time = int(np.count_nonzero(flight <= ON_TIME_FACTOR * direct[arrived] + ON_TIME_SLACK_S))
+    # On time: arrived within the deadline; counted over the aircraft whose deadline falls
+    # within the run (a flow's late entries could not be on time however they flew).
+    deadline = requested + ON_TIME_FACTOR * direct + ON_TIME_SLACK_S
+    due = deadline <= duration
+    on_time = int(np.count_nonzero(due & arrived & (np.nan_to_num(arrived_at, nan=np.inf) <= deadline)))
+    due_count = int(np.count_nonzero(due))
     return {
         "arrivals": int(np.count_nonzero(arrived)),
         "arrived_fraction": float(np.count_nonzero(arrived) / count) if count else 0.0,
-        "on_time_fraction": float(on_time / count) if count else 0.0,
+        "due_aircraft": due_count,
+        "on_time_fraction": float(on_time / due_count) if due_count else None,
         "delay_mean_s": _none_if_empty(delay, np.mean),
         "delay_p95_s": _none_if_empty(delay, lambda d: np.percentile(d, 95)),
         "delay_max_s": _none_if_empty(delay, np.max),

@@ -16,9 +16,10 @@ from dataclasses import replace
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
 from ..filters import SafetyFilter
-from .generators import expand_formation
+from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario
+from .schema import cruise_speed as schema_cruise_speed
 
 __all__ = [
     "build_alpha",
@@ -88,11 +89,17 @@ def robust_margin(scenario: Scenario) -> float:
 
 
 def reseed(scenario: Scenario, seed: int) -> Scenario:
-    """The scenario with ``sim.seed = seed``; a formation is expanded again with the new seed."""
+    """The scenario with ``sim.seed = seed``; a formation and flows are expanded again with it."""
     sim = replace(scenario.sim, seed=seed)
-    if scenario.formation is None:
+    if scenario.formation is None and not scenario.flows:
         return replace(scenario, sim=sim)
-    return replace(scenario, sim=sim, aircraft=expand_formation(scenario.formation, seed))
+    speed = cruise_speed(scenario)
+    from_flows = len(expand_flows(scenario.flows, scenario.sim.duration, speed, scenario.sim.seed))
+    base = scenario.aircraft[: len(scenario.aircraft) - from_flows]
+    if scenario.formation is not None:
+        base = expand_formation(scenario.formation, seed)
+    aircraft = (*base, *expand_flows(scenario.flows, scenario.sim.duration, speed, seed))
+    return replace(scenario, sim=sim, aircraft=aircraft)
 
 
 def build_barrier(scenario: Scenario) -> PairBarrier:
@@ -142,12 +149,8 @@ def build_filter(scenario: Scenario) -> SafetyFilter:
 
 
 def cruise_speed(scenario: Scenario) -> float:
-    """The speed direct flight is timed at, m/s: the heading controller's cruise speed, or
-    ``v_max`` for the point controller (it saturates there far from the goal) and other kinds."""
-    nominal, limits = scenario.nominal, scenario.vehicle
-    if nominal.kind == "heading":
-        return nominal.speed if nominal.speed is not None else 0.5 * (limits.v_min + limits.v_max)
-    return limits.v_max
+    """The speed direct flight is timed at, m/s (:func:`safewing.scenarios.schema.cruise_speed`)."""
+    return schema_cruise_speed(scenario.nominal, scenario.vehicle)
 
 
 def build_controller(scenario: Scenario):

@@ -25,9 +25,11 @@ from typing import cast
 import numpy as np
 
 from ..errors import ScenarioError
-from .schema import AircraftConfig, FormationConfig
+from .schema import AircraftConfig, FlowConfig, FormationConfig
 
-__all__ = ["MAX_DRAWS_PER_AIRCRAFT", "circle_formation", "expand_formation", "random_traffic"]
+__all__ = ["MAX_DRAWS_PER_AIRCRAFT", "circle_formation", "expand_flows", "expand_formation", "random_traffic"]
+
+_FLOW_STREAM = 0xF10  # the flows' random stream: SeedSequence([seed, flow index, this])
 
 #: Rejection budget of :func:`random_traffic`, draws per aircraft.
 MAX_DRAWS_PER_AIRCRAFT = 2000
@@ -141,3 +143,57 @@ def random_traffic(formation: FormationConfig, seed: int) -> tuple[AircraftConfi
         )
         for i in range(count)
     )
+
+
+def expand_flows(
+    flows: tuple[FlowConfig, ...], duration: float, cruise_speed: float, seed: int
+) -> tuple[AircraftConfig, ...]:
+    """The aircraft of traffic flows, each with the time it wants to enter (``spawn_time``).
+
+    Flow ``f`` enters aircraft at ``start_s``, ``start_s + g``, ... while the time is below
+    ``stop_s`` (default ``duration``), with gaps ``g = 3600 / rate_per_hour`` or ``spacing_m /
+    cruise_speed`` (exponential with that mean when ``poisson``). A start (goal) on a segment is
+    uniform along it. Each aircraft heads for its goal. Draws come from
+    ``default_rng(SeedSequence([seed, f, 0xF10]))`` in the order gaps, starts, goals.
+
+    Parameters
+    ----------
+    flows : tuple of FlowConfig
+    duration : float
+        The run's duration, s.
+    cruise_speed : float
+        m/s, for ``spacing_m``.
+    seed : int
+    """
+    aircraft: list[AircraftConfig] = []
+    for f, flow in enumerate(flows):
+        rng = np.random.default_rng(np.random.SeedSequence([seed, f, _FLOW_STREAM]))
+        gap = (
+            3600.0 / flow.rate_per_hour
+            if flow.rate_per_hour is not None
+            else cast(float, flow.spacing_m) / cruise_speed
+        )
+        stop = duration if flow.stop_s is None else min(flow.stop_s, duration)
+        times = []
+        t = flow.start_s
+        while t < stop and len(times) < 100000:
+            times.append(t)
+            t += rng.exponential(gap) if flow.poisson else gap
+        starts = _along(flow.origin, rng, len(times))
+        goals = _along(flow.destination, rng, len(times))
+        for when, start, goal in zip(times, starts, goals):
+            heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
+            aircraft.append(
+                AircraftConfig(position=tuple(start), heading=heading, goal=tuple(goal), spawn_time=float(when))
+            )
+    return tuple(aircraft)
+
+
+def _along(points, rng: np.random.Generator, count: int) -> np.ndarray:
+    """``count`` points: the one point, or uniform along the segment."""
+    first = np.asarray(points[0], dtype=float)
+    if len(points) == 1:
+        return np.repeat(first[None, :], count, axis=0)
+    second = np.asarray(points[1], dtype=float)
+    u = rng.random(count)[:, None]
+    return first + u * (second - first)

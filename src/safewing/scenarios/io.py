@@ -41,8 +41,8 @@ from typing import Any
 
 from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
-from .generators import expand_formation
-from .schema import AircraftConfig, FormationConfig, Scenario
+from .generators import expand_flows, expand_formation
+from .schema import AircraftConfig, FlowConfig, FormationConfig, Scenario, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
@@ -120,7 +120,9 @@ FORMATION_KEYS: dict[str, tuple[str, ...]] = {
 }
 #: Keys of an ``[[aircraft]]`` table.
 AIRCRAFT_KEYS = _keys("aircraft", AircraftConfig)
-TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft")
+#: Keys of a ``[[flow]]`` table.
+FLOW_KEYS = _keys("flow", FlowConfig)
+TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft", "flow")
 # Pairs of keys that say the same thing in two units: setting one (by override) drops the other.
 _TWINS = {
     key: other
@@ -389,15 +391,38 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
         table = _table(data, section)
         _known(table, section, SECTION_KEYS[section])
         sections[section] = _build(cls, table, section, section)
-    has_list, has_formation = "aircraft" in data, "formation" in data
-    if has_list == has_formation:
+    has_list, has_formation, has_flows = "aircraft" in data, "formation" in data, "flow" in data
+    if has_list == has_formation and not (has_flows and not has_list):
         raise ScenarioError(
             "aircraft: expected exactly one of an [[aircraft]] list or a [formation] table, got "
             + ("both" if has_list else "neither")
+            + ("" if has_list else " (or [[flow]] tables alone)")
         )
     formation = _formation(data) if has_formation else None
-    aircraft = expand_formation(formation, sections["sim"].seed) if formation is not None else _aircraft(data)
-    return Scenario(name=data.get("name", name), **sections, aircraft=aircraft, formation=formation)
+    seed = sections["sim"].seed
+    if formation is not None:
+        aircraft = expand_formation(formation, seed)
+    else:
+        aircraft = _aircraft(data) if has_list else ()
+    flows = _flows(data) if has_flows else ()
+    if flows:
+        speed = cruise_speed(sections["nominal"], sections["vehicle"])
+        aircraft = (*aircraft, *expand_flows(flows, sections["sim"].duration, speed, seed))
+    return Scenario(name=data.get("name", name), **sections, aircraft=aircraft, formation=formation, flows=flows)
+
+
+def _flows(data: Mapping) -> tuple[FlowConfig, ...]:
+    tables = data["flow"]
+    if not isinstance(tables, list) or not tables:
+        raise ScenarioError(f"flow: expected at least 1 [[flow]] table, got {tables!r}")
+    result = []
+    for index, table in enumerate(tables):
+        prefix = f"flow[{index}]"
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"{prefix}: expected a table with {', '.join(FLOW_KEYS)}, got {table!r}")
+        _known(table, prefix, FLOW_KEYS)
+        result.append(_build(FlowConfig, table, "flow", prefix))
+    return tuple(result)
 
 
 # --------------------------------------------------------------------------- Scenario -> dict / TOML
@@ -468,6 +493,11 @@ def to_toml(scenario: Scenario) -> str:
     """
     data = scenario_to_dict(scenario)
     lines = [f"# {scenario.name}: resolved scenario (every key explicit), written by safewing"]
+    for index, flow in enumerate(scenario.flows):
+        lines.append(f"# aircraft with spawn times came from [[flow]] {index} with sim.seed = {scenario.sim.seed}:")
+        lines.extend(
+            f"#   {key} = {_toml_value(value)}" for key, value in _write(flow, "flow").items() if value is not None
+        )
     if scenario.formation is not None:
         lines.append(f"# generated from this [formation] with sim.seed = {scenario.sim.seed}:")
         lines.extend(

@@ -48,6 +48,7 @@ __all__ = [
     "AlphaConfig",
     "BarrierConfig",
     "FilterConfig",
+    "FlowConfig",
     "FormationConfig",
     "MissionConfig",
     "NominalConfig",
@@ -59,6 +60,7 @@ __all__ = [
     "UnsafePair",
     "check_run_size",
     "check_sensing_range",
+    "cruise_speed",
     "estimate_run_size",
     "unsafe_start_pairs",
 ]
@@ -539,6 +541,82 @@ class AircraftConfig:
 ON_ARRIVAL = ("loiter", "remove", "next")
 
 
+def cruise_speed(nominal: NominalConfig, vehicle: FixedWingLimits) -> float:
+    """The speed direct flight is timed at, m/s: the heading controller's cruise speed, or
+    ``v_max`` for the point controller (it saturates there far from the goal) and other kinds."""
+    if nominal.kind == "heading":
+        return nominal.speed if nominal.speed is not None else 0.5 * (vehicle.v_min + vehicle.v_max)
+    return vehicle.v_max
+
+
+def _points(key: str, value: Any) -> tuple[tuple[float, float, float], ...]:
+    """One point ``[x, y, z]`` or a segment ``[[x, y, z], [x, y, z]]`` as a tuple of 1 or 2 points."""
+    if isinstance(value, (list, tuple)) and value and all(isinstance(item, (list, tuple)) for item in value):
+        if len(value) != 2:
+            raise ScenarioError(f"{key}: expected a point [x, y, z] or a segment of 2 points, got {_show(value)}")
+        return tuple(point(f"{key}[{k}]", item, 3) for k, item in enumerate(value))  # type: ignore[return-value]
+    return (point(key, value, 3),)  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class FlowConfig:
+    """A stream of aircraft entering over time (file tables ``[[flow]]``).
+
+    Parameters
+    ----------
+    origin, destination : point or segment
+        Where aircraft enter and where they fly to, m: one point ``[x, y, z]`` or a segment of
+        two points (each aircraft's start, and its goal, uniform along it).
+    rate_per_hour : float or None
+        Mean arrivals per hour.
+    spacing_m : float or None
+        Mean distance between consecutive aircraft at the cruise speed (instead of a rate).
+    poisson : bool
+        Exponential gaps (a Poisson stream) instead of a regular one.
+    start_s, stop_s : float
+        The stream's first entry time and the time after which none enters, s (``stop_s``
+        defaults to the end of the run).
+
+    Aircraft enter only where that is safe (:mod:`safewing.missions`); a held entry is
+    departure delay. Expanded with the scenario seed by
+    :func:`safewing.scenarios.generators.expand_flows`.
+    """
+
+    origin: tuple[tuple[float, float, float], ...]
+    destination: tuple[tuple[float, float, float], ...]
+    rate_per_hour: float | None = None
+    spacing_m: float | None = None
+    poisson: bool = False
+    start_s: float = 0.0
+    stop_s: float | None = None
+
+    def __post_init__(self) -> None:
+        _set(self, "origin", _points("flow.origin", self.origin))
+        _set(self, "destination", _points("flow.destination", self.destination))
+        if (self.rate_per_hour is None) == (self.spacing_m is None):
+            raise ScenarioError(
+                f"flow.rate_per_hour: expected exactly one of flow.rate_per_hour and flow.spacing_m, got "
+                f"{self.rate_per_hour!r} and {self.spacing_m!r}"
+            )
+        if self.rate_per_hour is not None:
+            _set(
+                self,
+                "rate_per_hour",
+                at_most("flow.rate_per_hour", positive("flow.rate_per_hour", self.rate_per_hour), 1e6),
+            )
+        if self.spacing_m is not None:
+            _set(self, "spacing_m", length("flow.spacing_m", self.spacing_m))
+        _set(self, "poisson", flag("flow.poisson", self.poisson))
+        _set(self, "start_s", at_most("flow.start_s", nonnegative("flow.start_s", self.start_s), DURATION_MAX, "s"))
+        if self.stop_s is not None:
+            stop = at_most("flow.stop_s", nonnegative("flow.stop_s", self.stop_s), DURATION_MAX, "s")
+            if stop < self.start_s:
+                raise ScenarioError(
+                    f"flow.stop_s: expected a time >= flow.start_s = {self.start_s!r}, got {self.stop_s!r}"
+                )
+            _set(self, "stop_s", stop)
+
+
 @dataclass(frozen=True)
 class MissionConfig:
     """What aircraft do at their goals, and when one counts as stuck (file section ``[mission]``).
@@ -713,6 +791,9 @@ class Scenario:
     formation : FormationConfig or None
         The generator the aircraft came from, if any. Provenance only: it takes no part in
         equality (the expanded ``aircraft`` are the scenario).
+    flows : tuple of FlowConfig
+        The streams part of the aircraft came from, if any (provenance only, like
+        ``formation``: the expanded aircraft, with their spawn times, are the scenario).
     mission, robustness
         Arrival and liveness settings (:class:`MissionConfig`) and the safety margin
         (:class:`RobustnessConfig`); defaults keep the paper's behaviour.
@@ -730,6 +811,7 @@ class Scenario:
     formation: FormationConfig | None = field(default=None, compare=False)
     mission: MissionConfig = field(default_factory=MissionConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
+    flows: tuple[FlowConfig, ...] = field(default=(), compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -752,16 +834,18 @@ class Scenario:
             raise ScenarioError(f"aircraft: expected at least 1 aircraft, got {_show(self.aircraft)}")
         if len(aircraft) > MAX_AIRCRAFT:
             raise ScenarioError(f"aircraft: expected at most {MAX_AIRCRAFT} aircraft, got {len(aircraft)}")
-        seen: dict[tuple[float, float, float], int] = {}
+        seen: dict[tuple[tuple[float, float, float], float], int] = {}
         for index, craft in enumerate(aircraft):
             if not isinstance(craft, AircraftConfig):
                 raise ScenarioError(f"aircraft[{index}]: expected an AircraftConfig, got {craft!r}")
-            if craft.position in seen:
+            # Two aircraft may enter at one point at different times (a flow's origin).
+            where = (craft.position, craft.spawn_time)
+            if where in seen:
                 raise ScenarioError(
                     f"aircraft[{index}].position: expected a position distinct from "
-                    f"aircraft[{seen[craft.position]}].position, got {list(craft.position)!r}"
+                    f"aircraft[{seen[where]}].position, got {list(craft.position)!r}"
                 )
-            seen[craft.position] = index
+            seen[where] = index
         _set(self, "aircraft", aircraft)
         limits = self.vehicle
         if self.nominal.speed is not None and not limits.v_min <= self.nominal.speed <= limits.v_max:
@@ -1068,6 +1152,9 @@ def unsafe_start_pairs(scenario: Scenario, barrier: Any = None) -> tuple[UnsafeP
             h = barrier.for_pairs(sensed[:, 0], sensed[:, 1]).value(states[sensed[:, 0]], states[sensed[:, 1]])
             h_of = {(int(i), int(j)): float(value) for (i, j), value in zip(sensed, np.atleast_1d(h))}
     candidates = {(int(i), int(j)) for i, j in close} | {pair for pair, value in h_of.items() if value < 0.0}
+    # Only the initial fleet starts together; later entries are checked when they enter.
+    initial = {index for index, craft in enumerate(scenario.aircraft) if craft.spawn_time <= 0.0}
+    candidates = {(i, j) for i, j in candidates if i in initial and j in initial}
     for i, j in sorted(candidates):
         found[(i, j)] = math.dist(states[i, [0, 1, 3]], states[j, [0, 1, 3]])
     return tuple(
