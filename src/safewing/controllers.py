@@ -9,15 +9,23 @@ filter's QP clips it (as in the authors' code).
   ``omega = (-sin(theta) d_x + cos(theta) d_y) / l``, ``zeta = k (z_goal - z)``, unclipped.
 * :class:`HeadingController` — fly at a cruise speed, turn toward the goal in proportion to
   the heading error (wrapped with atan2), climb toward the goal altitude.
+* :class:`AltitudeLayers` — wraps any controller: cruise on an altitude layer chosen by the
+  bearing to the goal (a semicircular-rule generalisation), the goal altitude near the goal.
+  Aircraft bound in different sectors fly ``spacing`` apart vertically, so the shared turning
+  manoeuvre no longer locks crossing pairs into mutual circling (issue 18). Only the nominal
+  changes: every barrier row of the safety filter, hence the guarantee, is untouched.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
 from . import _validate
+from .errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -57,3 +65,51 @@ class HeadingController:
         return np.column_stack(
             [np.full(len(states), self.speed), self.gain * error, self.gain * (goals[:, 2] - states[:, 3])]
         )
+
+
+@dataclass(frozen=True)
+class AltitudeLayers:
+    r"""Cruise on an altitude layer picked by the bearing to the goal, descend near the goal.
+
+    With the bearing ``b = atan2(y_g - y, x_g - x)`` in ``[-pi, pi]`` and the sector
+    ``s = floor((b + pi) / (2 pi) * sectors) mod sectors``, the wrapped controller is handed the
+    goal ``[x_g, y_g, z_g + spacing (s + 1)]`` while the horizontal distance to the goal exceeds
+    ``handover``, and the true goal inside it.
+
+    Parameters
+    ----------
+    inner : callable (t, states, goals) -> u_hat
+        The nominal controller to wrap (e.g. :class:`PointController`).
+    spacing : float
+        Vertical distance between layers, m (> 0).
+    sectors : int
+        Number of bearing sectors (>= 1), each ``2 pi / sectors`` wide.
+    handover : float
+        Horizontal distance to the goal inside which the aircraft flies to the goal altitude, m (>= 0).
+    """
+
+    inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    spacing: float = 15.0
+    sectors: int = 4
+    handover: float = 400.0
+
+    def __post_init__(self) -> None:
+        if not callable(self.inner):
+            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        object.__setattr__(self, "spacing", _validate.positive("spacing", self.spacing))
+        if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 1:
+            raise ParameterError(f"sectors: expected an integer >= 1, got {self.sectors!r}")
+        object.__setattr__(self, "handover", _validate.nonnegative("handover", self.handover))
+
+    def layer_goals(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The goals handed to the wrapped controller, shape (N, 3), m."""
+        dx = goals[:, 0] - states[:, 0]
+        dy = goals[:, 1] - states[:, 1]
+        sector = np.floor((np.arctan2(dy, dx) + math.pi) / (2.0 * math.pi) * self.sectors) % self.sectors
+        far = np.hypot(dx, dy) > self.handover
+        shifted = np.array(goals, dtype=float, copy=True)
+        shifted[:, 2] += np.where(far, self.spacing * (sector + 1.0), 0.0)
+        return shifted
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        return self.inner(t, states, self.layer_goals(states, goals))

@@ -1,0 +1,81 @@
+"""Nominal controllers: the altitude-layer wrapper (issue 18)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from safewing.controllers import AltitudeLayers, PointController
+from safewing.errors import ParameterError
+from safewing.scenarios import load_scenario
+from safewing.sim import simulate
+
+CIRCLING_PAIR = Path(__file__).parent / "data" / "circling-pair.toml"
+
+
+def test_layer_goals_follow_the_bearing_sectors():
+    layers = AltitudeLayers(PointController(), spacing=15.0, sectors=4, handover=400.0)
+    states = np.zeros((5, 4))
+    # Bearings 0 (east), pi/2 (north), pi (west), -pi/2 (south), and a goal inside the handover.
+    goals = np.array(
+        [[1000.0, 0.0, 7.0], [0.0, 1000.0, 7.0], [-1000.0, 0.0, 7.0], [0.0, -1000.0, 7.0], [300.0, 0.0, 7.0]]
+    )
+    # sector = floor((b + pi) / (2 pi) * 4) mod 4: east 2, north 3, west 4 mod 4 = 0, south 1.
+    expected = 7.0 + np.array([15.0 * 3, 15.0 * 4, 15.0 * 1, 15.0 * 2, 0.0])
+    shifted = layers.layer_goals(states, goals)
+    np.testing.assert_array_equal(shifted[:, 2], expected)
+    np.testing.assert_array_equal(shifted[:, :2], goals[:, :2])
+    np.testing.assert_array_equal(goals[:, 2], 7.0)  # the caller's goals are not modified
+
+
+def test_layers_change_only_the_climb_command_of_the_point_controller():
+    rng = np.random.default_rng(3)
+    states = np.column_stack(
+        [rng.uniform(-2e3, 2e3, (20, 2)), rng.uniform(-math.pi, math.pi, 20), rng.uniform(-50, 50, 20)]
+    )
+    goals = np.column_stack([rng.uniform(-2e3, 2e3, (20, 2)), np.zeros(20)])
+    inner = PointController()
+    layers = AltitudeLayers(inner, spacing=20.0, sectors=8)
+    plain, layered = inner(0.0, states, goals), layers(0.0, states, goals)
+    np.testing.assert_array_equal(layered[:, :2], plain[:, :2])
+    target = layers.layer_goals(states, goals)[:, 2]
+    np.testing.assert_allclose(layered[:, 2], inner.gain * (target - states[:, 3]))
+
+
+@pytest.mark.parametrize(
+    "kwargs, key",
+    [
+        ({"spacing": 0.0}, "spacing"),
+        ({"sectors": 0}, "sectors"),
+        ({"sectors": 2.0}, "sectors"),
+        ({"handover": -1.0}, "handover"),
+    ],
+)
+def test_layers_refuse_bad_parameters(kwargs, key):
+    with pytest.raises(ParameterError, match=key):
+        AltitudeLayers(PointController(), **kwargs)
+
+
+def test_layers_refuse_a_non_controller():
+    with pytest.raises(ParameterError, match="inner"):
+        AltitudeLayers(3.0)
+
+
+def _closest_approach(result, scenario) -> np.ndarray:
+    distance = np.linalg.norm(result.states[:, :, [0, 1, 3]] - scenario.goals()[None], axis=2)
+    return distance.min(axis=0)
+
+
+@pytest.mark.slow
+def test_circling_pair_locks_today_and_arrives_on_layers():
+    # Two aircraft from a 60-aircraft random box (product defaults, R = 350 m): with the point
+    # nominal they lock into mutual circling 1.2-1.6 km from their goals for the whole 300 s.
+    scenario = load_scenario(CIRCLING_PAIR)
+    today = simulate(scenario, record_every=20)
+    assert np.all(_closest_approach(today, scenario) > 1000.0)
+    layered = simulate(scenario, controller=AltitudeLayers(PointController()), record_every=20)
+    assert np.all(_closest_approach(layered, scenario) < 50.0)
+    assert layered.stats["pairs_below_d_safe"] == 0
