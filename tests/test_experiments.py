@@ -9,6 +9,7 @@ import pytest
 
 from safewing import experiments
 from safewing.campaign import grid, run_jobs
+from safewing.scenarios.build import PAPER_SETTINGS
 
 SHARED_SWEEP = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "paper_sensing_sweep.csv"
 
@@ -121,6 +122,6 @@ def test_the_papers_settings_lose_separation_where_the_defaults_do_not():
     # The stress suite can fail: the paper's continuous-time settings, run at dt = 0.005 s,
     # lose separation in the converging circle that the defaults keep safe.
     base = ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]
-    paper = ["barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false"]
+    paper = list(PAPER_SETTINGS)
     (summary,) = run_jobs(grid("circle-50", [], base + paper))
     assert summary["pairs_below_d_safe"] > 0 and summary["min_separation_m"] < 5.0

@@ -20,9 +20,10 @@ import matplotlib.pyplot as plt
 
 import safewing as sw
 from safewing.plots import closest_approach, plot_separation
+from safewing.scenarios.build import PAPER_SETTINGS
 
 dense = ["formation.radius=800", "formation.heading_noise_deg=1.0", "sim.duration=40"]
-paper = ["barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false"]
+paper = list(PAPER_SETTINGS)  # the eps, metric, nominal clip and level-flight keys
 defaults = ['barrier.eps="auto"', 'filter.weights="range"', "filter.clip_nominal=true"]
 runs = {}
 for label, settings in (("paper's settings", paper), ("product defaults", defaults)):

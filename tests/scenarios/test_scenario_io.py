@@ -25,7 +25,18 @@ from safewing.scenarios import (
 )
 from safewing.scenarios.generators import circle_formation
 
-BUILTINS = ["circle-100", "circle-20", "circle-20-unlimited", "circle-200", "circle-50", "head-on", "random-100"]
+BUILTINS = [
+    "circle-100",
+    "circle-20",
+    "circle-20-unlimited",
+    "circle-200",
+    "circle-50",
+    "crossing-streams",
+    "free-flight",
+    "head-on",
+    "opposing-streams",
+    "random-100",
+]
 
 
 @pytest.fixture
@@ -77,8 +88,8 @@ def test_str_path_loads_too(example_file):
 def test_head_on_builtin_is_the_example_file(example_file):
     builtin = load_scenario("head-on")
     assert builtin.name == "head-on"
-    # The built-in pins the paper's settings (eps = 0, identity QP weights, unclipped nominal);
-    # the example file takes safewing's defaults.
+    # The built-in pins the paper's settings (eps = 0, identity QP weights, unclipped nominal,
+    # level flight); the example file takes safewing's defaults.
     example = load_scenario(example_file)
     assert example.barrier.eps == "auto" and builtin.barrier.eps == 0.0
     assert (example.filter.weights, example.filter.clip_nominal) == ("range", True)
@@ -87,7 +98,9 @@ def test_head_on_builtin_is_the_example_file(example_file):
         example,
         barrier=dataclasses.replace(example.barrier, eps=0.0),
         filter=dataclasses.replace(example.filter, weights="identity", clip_nominal=False),
+        nominal=dataclasses.replace(example.nominal, layer_spacing=0.0),
     )
+    assert example.nominal.layer_spacing == 15.0 and builtin.nominal.layer_spacing == 0.0
     assert dataclasses.replace(builtin, name="encounter") == paper_example
 
 

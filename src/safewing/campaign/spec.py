@@ -19,6 +19,7 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
     name = "paper"
     filter = { weights = "identity", clip_nominal = false }
     barrier = { eps = 0.0 }
+    nominal = { layer_spacing = 0.0 }
 
     [grid]                 # dotted scenario keys -> lists of values, crossed with every class
     "sensing.range" = [330.0, 350.0]

@@ -15,6 +15,7 @@ from dataclasses import replace
 
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
+from ..controllers import AltitudeLayers
 from ..filters import SafetyFilter
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -22,6 +23,7 @@ from .schema import Scenario
 from .schema import cruise_speed as schema_cruise_speed
 
 __all__ = [
+    "PAPER_SETTINGS",
     "build_alpha",
     "build_barrier",
     "build_controller",
@@ -31,6 +33,12 @@ __all__ = [
     "resolve",
     "robust_margin",
 ]
+
+
+#: The overrides that turn a scenario's product defaults into the paper's exact settings
+#: (docs/discrete-time.md, docs/liveness.md): the continuous-time barrier, the SI metric, the
+#: unclipped nominal, level flight.
+PAPER_SETTINGS = ("barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false", "nominal.layer_spacing=0")
 
 
 def resolve(scenario: Scenario) -> Scenario:
@@ -154,5 +162,10 @@ def cruise_speed(scenario: Scenario) -> float:
 
 
 def build_controller(scenario: Scenario):
-    """The nominal controller of a scenario (``[nominal] kind``)."""
-    return CONTROLLERS.build(scenario.nominal.kind, scenario)
+    """The nominal controller of a scenario (``[nominal] kind``), on altitude layers when
+    ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`)."""
+    controller = CONTROLLERS.build(scenario.nominal.kind, scenario)
+    nominal = scenario.nominal
+    if nominal.layer_spacing > 0.0:
+        controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
+    return controller

@@ -347,7 +347,7 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             "weights": "identity",  # the authors' QP: unweighted, nominal unclipped
             "clip_nominal": False,
         },
-        "nominal": {"kind": "point", **nominal},
+        "nominal": {"kind": "point", "layer_spacing": 0.0, **nominal},  # level flight, as the authors
         "sim": sim,
         "aircraft": aircraft,
     }

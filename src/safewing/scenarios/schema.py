@@ -421,12 +421,26 @@ class NominalConfig:
     speed : float or None
         Cruise speed of the heading controller, m/s, in ``[v_min, v_max]``; None: the middle of
         that interval (``"auto"`` in files).
+    layer_spacing : float
+        Altitude layers (:class:`safewing.controllers.AltitudeLayers`): the nominal cruises
+        ``layer_spacing (s + 1)`` m above its goal, ``s`` the sector of the bearing to the goal,
+        and flies to the goal altitude within ``layer_handover`` m of it. Product default 15 m:
+        it ends the mutual circling the shared turning manoeuvre locks crossing pairs into
+        (docs/liveness.md); 0 switches it off (the paper's built-ins and imported missions).
+        It changes only the nominal command, never a barrier row.
+    layer_sectors : int
+        Number of bearing sectors (>= 1, default 4).
+    layer_handover : float
+        m (default 400).
     """
 
     kind: str = "point"
     gain: float = 0.1
     offset: float = 1.0
     speed: float | None = None
+    layer_spacing: float = 15.0
+    layer_sectors: int = 4
+    layer_handover: float = 400.0
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("nominal.kind", self.kind, registry.CONTROLLERS.names()))
@@ -439,6 +453,9 @@ class NominalConfig:
         _set(self, "offset", offset)
         if self.speed is not None:
             _set(self, "speed", at_most("nominal.speed", positive("nominal.speed", self.speed), SPEED_MAX, "m/s"))
+        _set(self, "layer_spacing", length("nominal.layer_spacing", self.layer_spacing, allow_zero=True))
+        _set(self, "layer_sectors", integer("nominal.layer_sectors", self.layer_sectors, 1, 360))
+        _set(self, "layer_handover", length("nominal.layer_handover", self.layer_handover, allow_zero=True))
 
 
 @dataclass(frozen=True)
