@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import safewing as sw
 from safewing.controllers import AltitudeLayers, PointController
 from safewing.errors import ParameterError
 from safewing.scenarios import load_scenario
@@ -69,13 +70,19 @@ def _closest_approach(result, scenario) -> np.ndarray:
     return distance.min(axis=0)
 
 
-@pytest.mark.slow
-def test_circling_pair_locks_today_and_arrives_on_layers():
-    # Two aircraft from a 60-aircraft random box (product defaults, R = 350 m): with the point
-    # nominal they lock into mutual circling 1.2-1.6 km from their goals for the whole 300 s.
-    scenario = load_scenario(CIRCLING_PAIR)
-    today = simulate(scenario, record_every=20)
-    assert np.all(_closest_approach(today, scenario) > 1000.0)
-    layered = simulate(scenario, controller=AltitudeLayers(PointController()), record_every=20)
-    assert np.all(_closest_approach(layered, scenario) < 50.0)
-    assert layered.stats["pairs_below_d_safe"] == 0
+def test_circling_pair_locks_in_level_flight_and_arrives_on_layers():
+    # Two aircraft from a 60-aircraft random box (product defaults, R = 350 m): in level flight
+    # (the paper's nominal) they lock into mutual circling 1.2-1.6 km from their goals for the
+    # whole 300 s; on the default altitude layers both arrive, and no pair comes below D_s.
+    level = load_scenario(CIRCLING_PAIR, ["nominal.layer_spacing=0"])
+    today = simulate(level, record_every=20)
+    assert np.all(_closest_approach(today, level) > 1000.0)
+    summary = sw.summarize(today)
+    assert summary["arrivals"] == 0 and summary["stuck_aircraft"] == 2
+    layered_scenario = load_scenario(CIRCLING_PAIR)
+    assert layered_scenario.nominal.layer_spacing == 15.0
+    layered = simulate(layered_scenario, record_every=20)
+    assert np.all(_closest_approach(layered, layered_scenario) < 50.0)
+    summary = sw.summarize(layered)
+    assert summary["arrivals"] == 2 and summary["stuck_aircraft"] == 0
+    assert layered.stats["pairs_below_d_safe"] == 0 and summary["min_separation_m"] >= 5.0
