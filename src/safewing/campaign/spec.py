@@ -61,6 +61,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenarios import Scenario, scenario_from_dict
+from ..scenarios.io import SECTION_CLASSES
 from ..scenarios.schema import is_number
 
 __all__ = [
@@ -74,8 +75,9 @@ __all__ = [
 
 TOP_KEYS = ("name", "seed", "draws", "baseline", "batch", "base", "variants", "grid", "classes")
 CLASS_KEYS = ("name", "generator")
-#: Scenario sections a campaign may set; the generator owns the aircraft.
-SCENARIO_SECTIONS = ("vehicle", "barrier", "alpha", "sensing", "filter", "nominal", "sim")
+#: Scenario sections a campaign may set (every section of a scenario file); the generator owns
+#: the aircraft.
+SCENARIO_SECTIONS = tuple(SECTION_CLASSES)
 DISTRIBUTION_KINDS = ("uniform", "integers", "choice")
 BATCH_AUTO = "auto"
 #: Two far-apart aircraft used to validate base and grid keys before any generator runs.
