@@ -189,7 +189,7 @@ def _run_packed(scenarios: list[Scenario], record_every: int) -> list[SimResult]
             if len(step.pairs):
                 pair_log.append(np.column_stack([np.full(len(step.pairs), k), step.pairs]).astype(np.int64))
         x = step.next_states
-        for w in np.flatnonzero(steps == k + 1):
+        for w in np.flatnonzero(steps == k + 1).tolist():
             block = segments.block(w)
             final_states[w] = x[block].copy()
             last, pairs = engine.separation(final_states[w])

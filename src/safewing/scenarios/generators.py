@@ -174,7 +174,7 @@ def expand_flows(
             else cast(float, flow.spacing_m) / cruise_speed
         )
         stop = duration if flow.stop_s is None else min(flow.stop_s, duration)
-        times = []
+        times: list[float] = []
         t = flow.start_s
         while t < stop and len(times) < 100000:
             times.append(t)

@@ -571,8 +571,9 @@ def _points(key: str, value: Any) -> tuple[tuple[float, float, float], ...]:
     if isinstance(value, (list, tuple)) and value and all(isinstance(item, (list, tuple)) for item in value):
         if len(value) != 2:
             raise ScenarioError(f"{key}: expected a point [x, y, z] or a segment of 2 points, got {_show(value)}")
-        return tuple(point(f"{key}[{k}]", item, 3) for k, item in enumerate(value))  # type: ignore[return-value]
-    return (point(key, value, 3),)  # type: ignore[return-value]
+        # point(..., 3) returns exactly 3 floats (it raises otherwise)
+        return tuple(cast(tuple[float, float, float], point(f"{key}[{k}]", item, 3)) for k, item in enumerate(value))
+    return (cast(tuple[float, float, float], point(key, value, 3)),)
 
 
 @dataclass(frozen=True)
