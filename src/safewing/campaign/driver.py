@@ -34,7 +34,7 @@ import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 from .._version import __version__
 from ..errors import ParameterError, RunFolderError, ScenarioError
@@ -167,7 +167,7 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
              "finished_at": finished, "worker": worker}
             for summary in packed
         ]  # fmt: skip
-    rows = []
+    rows: list[dict[str, Any]] = []
     for job in jobs:
         started = utc_now()
         try:
@@ -494,7 +494,8 @@ def rerun(
     check_writable(Path(out), force)
     job = item.job
     result = simulate(job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle))
-    return write_run(result, out, figures=figures, force=force), item
+    # a Summary is a TypedDict, i.e. a plain dict at run time
+    return cast(dict[str, Any], write_run(result, out, figures=figures, force=force)), item
 
 
 def estimate(

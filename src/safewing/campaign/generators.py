@@ -45,7 +45,7 @@ import math
 import zlib
 from collections.abc import Callable
 from dataclasses import dataclass, replace
-from typing import Any, ClassVar
+from typing import Any, ClassVar, cast
 
 import numpy as np
 
@@ -142,7 +142,7 @@ def _clear_distance(frame: Scenario) -> float:
             delta=barrier.delta,
             margin=barrier.margin,
             sigma=barrier.sigma,
-            eps=0.0 if barrier.eps == "auto" else barrier.eps,
+            eps=0.0 if barrier.eps == "auto" else cast(float, barrier.eps),  # BarrierConfig: a number unless "auto"
         )
     except ParameterError as exc:
         raise ScenarioError(f"barrier: {exc}") from None
@@ -269,7 +269,11 @@ class BoxGenerator:
 
 #: The campaign generators by name (a new one is a class with ``parameters``, ``check_class``,
 #: ``generate`` and an entry here).
-GENERATORS = {"pair": PairGenerator(), "circle": CircleGenerator(), "box": BoxGenerator()}
+GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator] = {
+    "pair": PairGenerator(),
+    "circle": CircleGenerator(),
+    "box": BoxGenerator(),
+}
 
 
 def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
