@@ -38,6 +38,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -290,6 +291,7 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
     lost = np.zeros(count, dtype=bool)
     arrived = np.zeros(count, dtype=bool)
     taken = 0
+    index: slice | np.ndarray
     for sub in range(substeps):
         if active.all():
             index = slice(None)  # the common case: plain views instead of gathers
@@ -302,14 +304,15 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
         x = states[index]
         u_hat = commands[index]
         if rules.controller is not None:
-            scripted = rules.scripted[index]
+            scripted = cast(np.ndarray, rules.scripted)[index]  # StepRules checks: a controller comes with a mask
             if scripted.any():
                 t = (fleet.step + sub) * rules.dt
                 nominal = np.asarray(rules.controller(t, x, goals[index]), dtype=float)
                 u_hat = np.where(scripted[:, None], nominal, u_hat)
         shield = rules.safety_filter
         if rules.unshielded is not None and rules.unshielded[index].any():
-            shield = PartialShield(shield, rules.unshielded[index])
+            # advance() below passes no observations/cooperative/active, so it calls shield(x, u_hat) only
+            shield = cast(SafetyFilterLike, PartialShield(shield, rules.unshielded[index]))
         x_next, result = advance(x, u_hat, shield, rules.dt)
         taken += 1
 
