@@ -35,7 +35,7 @@ Example
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar
+from typing import ClassVar, cast
 
 import numpy as np
 from gymnasium import spaces
@@ -44,7 +44,7 @@ from pettingzoo import ParallelEnv
 
 from ..errors import ParameterError
 from ..scenarios import Scenario
-from .core import Rewards, StepOutcome
+from .core import Fleet, Rewards, StepOutcome
 from .render import FrameRenderer
 from .shell import FleetShell
 
@@ -147,7 +147,10 @@ class SafewingParallelEnv(ParallelEnv):
     @property
     def states(self) -> np.ndarray:
         """States (N, 4) of every aircraft (departed ones at their last state); a copy."""
-        return self._shell.fleet.states.copy()
+        fleet = self._shell.fleet
+        if fleet is None:
+            raise ParameterError("states: expected reset() before, got a read on an unreset environment")
+        return fleet.states.copy()
 
     @property
     def last_outcome(self) -> StepOutcome | None:
@@ -174,7 +177,7 @@ class SafewingParallelEnv(ParallelEnv):
         obs = self._shell.reset(episode_seed)
         self.agents = self.possible_agents[:]
         if self._renderer is not None:
-            self._renderer.start(self._shell.fleet)
+            self._renderer.start(cast(Fleet, self._shell.fleet))  # set by reset() above
         observations = {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
         return observations, {agent: {} for agent in self.agents}
 
@@ -221,6 +224,8 @@ class SafewingParallelEnv(ParallelEnv):
     def state(self) -> np.ndarray:
         """Global state: every aircraft's ``[px, py, theta, pz, flying]``, float32, shape (N, 5)."""
         fleet = self._shell.fleet
+        if fleet is None:
+            raise ParameterError("state: expected reset() before, got a call on an unreset environment")
         return np.column_stack([fleet.states, fleet.active]).astype(np.float32)
 
     def _check_agent(self, agent: str) -> str:

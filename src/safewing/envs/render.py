@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
@@ -58,7 +60,7 @@ class FrameRenderer:
                 width=0.006,
                 scale=30,
             )
-        left, right, bottom, top = self.extent
+        left, right, bottom, top = cast(tuple[float, float, float, float], self.extent)  # set by start() above
         ax.set_xlim(left, right)
         ax.set_ylim(bottom, top)
         ax.set_aspect("equal", adjustable="box")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -202,6 +203,8 @@ class FleetShell:
     def observations(self, observers: np.ndarray) -> np.ndarray:
         """Observations (N, D) float32 of ``observers``; only flying aircraft are sensed."""
         fleet = self.fleet
+        if fleet is None:
+            raise ParameterError("observations: expected reset() before, got a call on an unreset environment")
         return observe(fleet.states, fleet.goals, observers, fleet.active, self.sensing_range, self.neighbours)
 
     def info(self, outcome: StepOutcome, index: int) -> dict:
@@ -244,4 +247,5 @@ def _extent(scenario: Scenario) -> float:
         return float(explicit)
     if formation.kind == "circle":
         return float(max(explicit, np.abs(formation.center).max() + formation.radius, abs(formation.altitude)))
-    return float(max(explicit, 0.5 * formation.size, 0.5 * formation.altitude_span))
+    size = cast(float, formation.size)  # FormationConfig: a random formation has a size
+    return float(max(explicit, 0.5 * size, 0.5 * formation.altitude_span))

@@ -25,7 +25,7 @@ Example
 from __future__ import annotations
 
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, cast
 
 import gymnasium
 import numpy as np
@@ -33,7 +33,7 @@ from gymnasium import spaces
 
 from ..errors import ParameterError
 from ..scenarios import Scenario
-from .core import Rewards, StepOutcome
+from .core import Fleet, Rewards, StepOutcome
 from .render import FrameRenderer
 from .shell import FleetShell
 
@@ -57,7 +57,8 @@ class SafewingEgoEnv(gymnasium.Env):
         As in :class:`~safewing.envs.parallel.SafewingParallelEnv`.
     """
 
-    metadata: ClassVar[dict] = {"render_modes": ["rgb_array"], "render_fps": 10}
+    # gymnasium.Env declares metadata as an instance attribute, so no ClassVar here
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self,
@@ -84,7 +85,7 @@ class SafewingEgoEnv(gymnasium.Env):
             rewards=rewards,
             ego=ego,
         )
-        self.ego = self._shell.ego
+        self.ego = cast(int, self._shell.ego)  # the shell was given an ego (an int), so it is set
         self.render_mode = render_mode
         limits = self._shell.base.vehicle
         self.action_space = spaces.Box(
@@ -107,7 +108,10 @@ class SafewingEgoEnv(gymnasium.Env):
     @property
     def states(self) -> np.ndarray:
         """States (N, 4) of every aircraft; a copy."""
-        return self._shell.fleet.states.copy()
+        fleet = self._shell.fleet
+        if fleet is None:
+            raise ParameterError("states: expected reset() before, got a read on an unreset environment")
+        return fleet.states.copy()
 
     @property
     def last_outcome(self) -> StepOutcome | None:
@@ -122,7 +126,7 @@ class SafewingEgoEnv(gymnasium.Env):
         episode_seed = int(seed) if seed is not None else self._shell.next_seed(self.np_random)
         obs = self._shell.reset(episode_seed)
         if self._renderer is not None:
-            self._renderer.start(self._shell.fleet)
+            self._renderer.start(cast(Fleet, self._shell.fleet))  # set by reset() above
         return obs[self.ego], {}
 
     def step(self, action):
