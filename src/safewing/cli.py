@@ -161,6 +161,8 @@ def cmd_plot(args) -> int:
 def cmd_check(args) -> int:
     scenario = resolve(_load(args))
     derived = build_barrier(scenario).derived()
+    # The barrier certifies D_s + margin (its d_safe_m); the metrics keep measuring D_s.
+    derived["robustness_margin_m"] = float(scenario.robustness.margin)
     if args.json:
         data = scenario_to_dict(scenario)
         print(json.dumps({"scenario": data, "derived": derived}, indent=2, default=_json_default))
