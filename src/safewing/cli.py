@@ -23,7 +23,7 @@ from . import experiments
 from .campaign import grid, local_executor, run_jobs
 from .errors import RunFolderError, SafewingError, ScenarioError
 from .metrics import flat_summary
-from .plots import write_run_figures
+from .plots import new_figure, write_run_figures
 from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
 from .scenarios import (
     Scenario,
@@ -204,8 +204,6 @@ def parse_grid(spec: str) -> tuple[str, list]:
 
 
 def cmd_sweep(args) -> int:
-    from matplotlib.figure import Figure
-
     axes = [parse_grid(spec) for spec in args.grid]
     out = Path(args.out)
     check_writable(out, args.force)
@@ -222,7 +220,7 @@ def cmd_sweep(args) -> int:
     rows = [{**dict(zip(keys, point)), **flat_summary(s)} for point, s in zip(points, summaries)]
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "sweep.csv", rows, [*keys, *SWEEP_COLUMNS])
-    fig = Figure(figsize=(6, 4), layout="constrained")
+    fig = new_figure(figsize=(6, 4), layout="constrained")
     ax = fig.subplots()
     ax.plot([point[0] for point in points], [s["min_separation_m"] for s in summaries], "o-", ms=3, label="safewing")
     ax.axhline(summaries[0]["d_safe_m"], color="red", ls="--", lw=0.8, label="D_s")

@@ -9,9 +9,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from .results import SimResult
+
+
+def new_figure(**kwargs):
+    """A matplotlib ``Figure`` (object-oriented API, no pyplot state).
+
+    matplotlib is imported here, on the first figure, not when safewing is imported: it costs
+    about 0.7 s, which a run that draws nothing (a campaign worker, ``--no-plots``) never pays.
+    """
+    from matplotlib.figure import Figure
+
+    return Figure(**kwargs)
 
 
 def plot_paths(ax, result: SimResult) -> None:
@@ -140,7 +150,7 @@ def write_run_figures(result: SimResult, directory: str | Path) -> list[Path]:
         ("barrier", plot_barrier, 1, 1, (6.0, 4.5)),
         ("commands", plot_commands, 3, 1, (6.0, 7.0)),
     ):
-        fig = Figure(figsize=size, layout="constrained")
+        fig = new_figure(figsize=size, layout="constrained")
         axes = fig.subplots(rows, columns, sharex=rows > 1) if rows * columns > 1 else fig.subplots()
         draw(axes, result)
         path = directory / f"{name}.png"

@@ -32,6 +32,7 @@ from typing import Any
 
 import numpy as np
 
+from ..plots import new_figure
 from ..scenarios import to_toml
 from ..tables import markdown_table
 from .ledger import LEDGER_NAME, export, read_rows
@@ -101,9 +102,8 @@ def cell_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
 
 
 def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[str, Any]]], d_safe: float) -> None:
-    from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(6.5, 4.2), layout="constrained")
+    fig = new_figure(figsize=(6.5, 4.2), layout="constrained")
     ax = fig.subplots()
     for index, (label, stats) in enumerate(cells):
         colour = f"C{index % 10}"

@@ -7,10 +7,10 @@ import json
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 from scipy.spatial import cKDTree
 
 from ..barriers import SensorCompatible, TurnBarrier, lie_derivative
+from ..plots import new_figure
 from ..runs import load_any
 from ..scenarios.build import build_barrier
 from ..sensing import positions
@@ -109,7 +109,7 @@ def diagnose(source: str, overrides, out: Path, window_s: float = 3.0) -> dict:
         "eps_m2": getattr(turn, "eps", None),
     }
     (out / "diagnosis.json").write_text(json.dumps(summary, indent=2) + "\n")
-    fig = Figure(figsize=(8, 9), layout="constrained")
+    fig = new_figure(figsize=(8, 9), layout="constrained")
     axes = fig.subplots(4, 1, sharex=True)
     t = steps * dt
     axes[0].plot(t, table[:, 2], label="distance")

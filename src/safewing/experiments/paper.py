@@ -14,13 +14,13 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
-from matplotlib.figure import Figure
 
 from ..barriers import SensorCompatible, StraightBarrier, TurnBarrier
 from ..campaign import Job, grid, run_jobs
 from ..controllers import HeadingController
 from ..filters import SafetyFilter, Unfiltered
 from ..metrics import Summary
+from ..plots import new_figure
 from ..runs import load_run, write_run
 from ..scenarios import AircraftConfig, load_scenario
 from ..scenarios.build import build_alpha, build_barrier
@@ -102,7 +102,7 @@ def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, executor: Executor | Non
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "sensing_sweep.csv", rows, SENSING_SWEEP_COLUMNS)
     r_min = build_barrier(load_scenario("head-on")).min_sensing_range()
-    fig = Figure(figsize=(6.5, 4.2), layout="constrained")
+    fig = new_figure(figsize=(6.5, 4.2), layout="constrained")
     ax = fig.subplots()
     x = [row["sensing_range_m"] for row in rows]
     ax.plot(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, "s", mfc="none", color="k", ms=6, label="paper (Fig. 4)")
@@ -139,7 +139,7 @@ def twenty(out: Path, executor: Executor | None = None, overrides=()) -> dict:
     ]
     limited, unlimited = run_jobs(tasks, executor, function=_fly_and_write)
     runs = {"limited": load_run(out / "twenty"), "unlimited": load_run(out / "twenty-unlimited")}
-    fig = Figure(figsize=(11, 4.5), layout="constrained")
+    fig = new_figure(figsize=(11, 4.5), layout="constrained")
     left, right = fig.subplots(1, 2)
     for label, result in runs.items():
         t = np.arange(len(result.min_separation)) * result.scenario.sim.dt
@@ -299,7 +299,7 @@ def _example2(out: Path) -> dict:
 
 
 def _example_figure(path: Path, results: dict, title: str, commands: bool = False) -> None:
-    fig = Figure(figsize=(11, 4), layout="constrained")
+    fig = new_figure(figsize=(11, 4), layout="constrained")
     axes = fig.subplots(1, 2)
     for label, result in results.items():
         for n in range(result.states.shape[1]):
