@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -210,3 +211,20 @@ def test_shipped_example_spec_is_valid():
     paper = spec.frame(spec.points()[1])
     assert (paper.filter.weights, paper.filter.clip_nominal, paper.barrier.eps) == ("identity", False, 0.0)
     assert spec.job_count == 2 * spec.draws * 2
+
+
+SHIPPED = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_every_shipped_campaign_file_is_valid(path):
+    spec = load_spec(path)
+    assert spec.job_count == len(expand(spec)) > 0
+
+
+def test_the_robustness_campaign_pairs_each_departure_with_its_margin():
+    spec = load_spec(Path(__file__).resolve().parents[2] / "campaigns" / "robustness.toml")
+    labels = spec.labels()
+    assert "ideal" in labels and "noise 1 m, margin" in labels
+    margined = spec.frame(spec.points()[labels.index("noise 1 m, margin")])
+    assert resolve(margined).robustness.margin > 0
