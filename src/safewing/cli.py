@@ -425,7 +425,16 @@ def cmd_campaign_report(args) -> int:
 def cmd_campaign_rerun(args) -> int:
     from .campaign.driver import rerun
 
-    summary, item = rerun(args.campaign_dir, args.key, args.out, force=args.force, figures=not args.no_plots)
+    recorders, replay = _replay_hooks(args.replay)
+    summary, item = rerun(
+        args.campaign_dir,
+        args.key,
+        args.out,
+        force=args.force,
+        figures=not args.no_plots,
+        recorders=recorders,
+        replay=replay,
+    )
     flown = "filtered" if item.job.filtered else "unfiltered (nominal commands clipped to the box)"
     print(f"{item.key[:12]} {item.encounter_class} {item.point_label} draw {item.draw}, {flown}")
     print(summary_line(summary))
@@ -618,6 +627,7 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--out", required=True)
     q.add_argument("--force", action="store_true", help="replace an existing non-empty output")
     q.add_argument("--no-plots", action="store_true")
+    q.add_argument("--replay", action="store_true", help="also write RUN/replay.html")
     q.set_defaults(func=cmd_campaign_rerun)
 
     # --- replay parsers (issue #15) ---

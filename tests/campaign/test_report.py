@@ -50,6 +50,31 @@ def test_rerun_reproduces_a_ledger_row(serial_campaign, tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1 and "0 jobs match" in err
 
 
+def test_the_worst_draw_reruns_with_its_replay(serial_campaign, tmp_path, capsys):
+    _, rows = read_rows(serial_campaign / LEDGER_NAME)
+    worst = min(rows, key=lambda r: r["min_separation_m"])
+    out = tmp_path / "worst"
+    code, _, err = main_in_process(
+        capsys,
+        "campaign",
+        "rerun",
+        str(serial_campaign),
+        worst["key"][:12],
+        "--out",
+        str(out),
+        "--no-plots",
+        "--replay",
+    )
+    assert code in (0, 1), err
+    page = (out / "replay.html").read_text()
+    assert page.startswith("<!DOCTYPE html>") and "Content-Security-Policy" in page
+    # The report lists, for each worst draw, the command that re-flies it with its replay.
+    from safewing.campaign.report import write_report
+
+    listed = [line for line in write_report(serial_campaign).read_text().splitlines() if "campaign rerun" in line]
+    assert listed and all(line.rstrip(" |").endswith("--replay`") for line in listed)
+
+
 def test_check_counts_and_estimates(small_spec_file, capsys):
     code, out, err = main_in_process(capsys, "campaign", "check", str(small_spec_file), "--workers", "2")
     assert code == 0, err

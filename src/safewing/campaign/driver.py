@@ -480,11 +480,21 @@ def find_job(directory: str | Path, prefix: str) -> CampaignJob:
 
 
 def rerun(
-    directory: str | Path, prefix: str, out: str | Path, *, force: bool = False, figures: bool = True
+    directory: str | Path,
+    prefix: str,
+    out: str | Path,
+    *,
+    force: bool = False,
+    figures: bool = True,
+    recorders: Sequence[Any] = (),
+    replay: Callable[[Any, Path], None] | None = None,
 ) -> tuple[dict[str, Any], CampaignJob]:
     """Fly one job of a campaign again, recording every step, into an ordinary run folder.
 
-    Returns the run's summary and the job (its ``filtered`` flag says which filter flew).
+    ``recorders`` and ``replay`` go to :func:`~safewing.sim.simulate` and
+    :func:`~safewing.runs.write_run` (``safewing campaign rerun ... --replay`` writes the run's
+    HTML replay this way). Returns the run's summary and the job (its ``filtered`` flag says
+    which filter flew).
     """
     from ..filters import Unfiltered
     from ..runs import check_writable, write_run
@@ -493,9 +503,11 @@ def rerun(
     item = find_job(directory, prefix)
     check_writable(Path(out), force)
     job = item.job
-    result = simulate(job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle))
+    result = simulate(
+        job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle), recorders=recorders
+    )
     # a Summary is a TypedDict, i.e. a plain dict at run time
-    return cast(dict[str, Any], write_run(result, out, figures=figures, force=force)), item
+    return cast(dict[str, Any], write_run(result, out, figures=figures, force=force, replay=replay)), item
 
 
 def estimate(

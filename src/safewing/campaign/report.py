@@ -231,7 +231,7 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
                     "grid point": labels[row["point"]] if row["point"] < len(labels) else row["point"],
                     "draw": row["draw"],
                     "min separation [m]": row["min_separation_m"],
-                    "re-run": f"`safewing campaign rerun {directory} {short} --out runs/{short}`",
+                    "re-run": f"`safewing campaign rerun {directory} {short} --out runs/{short} --replay`",
                 }
             )
         lines += markdown_table(table, list(table[0]))
