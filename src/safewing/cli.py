@@ -287,6 +287,46 @@ def cmd_diagnose(args) -> int:
 # --- comparison commands (issue #17) ---
 
 
+def cmd_compare(args) -> int:
+    from .compare import compare, load_specs, write_comparison
+
+    methods = [name.strip() for name in args.methods.split(",") if name.strip()]
+    scenarios = load_specs(args.spec, args.set)
+    out = Path(args.out)
+    check_writable(out, args.force)
+    _compile_notice(args.quiet)
+
+    def report(index, item):
+        name, run = item
+        if not args.quiet:
+            s = run.summary
+            print(f"{name} {run.method}: min separation {s['min_separation_m']} m, "
+                  f"{s['pairs_below_d_safe']} pairs below D_s", file=sys.stderr, flush=True)  # fmt: skip
+
+    executor = _executor(args, len(scenarios) * len(methods))
+    try:
+        comparison = compare(scenarios, methods, executor=executor, on_result=report)
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    for name, reason in comparison.skipped.items():
+        print(f"safewing: skipped method {name}: {reason}", file=sys.stderr)
+    line = " ".join(["safewing compare", args.spec, "--methods", ",".join(methods), *(f"--set {item}" for item in args.set),
+                     "--out", args.out])  # fmt: skip
+    written = write_comparison(comparison, out, command=line)
+    print(f"wrote {written[1]} and {len(written) - 1} more files")
+    own = [row for row in comparison.rows if row["method"].startswith("safewing")]
+    unsafe = any(row["pairs_below_d_safe"] for row in own)
+    return EXIT_UNSAFE if unsafe else EXIT_OK
+
+
+def cmd_bluesky_plugin_path(args) -> int:
+    from .adapters import bluesky_plugin_path
+
+    print(bluesky_plugin_path())
+    return EXIT_OK
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(
         prog="safewing",
@@ -376,6 +416,23 @@ def build_parser() -> argparse.ArgumentParser:
     # --- replay parsers (issue #15) ---
 
     # --- comparison parsers (issue #17) ---
+    p = sub.add_parser("compare", help="fly safewing, ORCA, BlueSky's MVP and unfiltered flight on the same encounters")
+    p.add_argument(
+        "spec",
+        help="scenario files, built-ins or shipped comparison scenarios/groups (circles, boxes, table), comma separated",
+    )
+    p.add_argument(
+        "--methods",
+        default="safewing,safewing-paper,orca,mvp,unfiltered",
+        help="comma separated: safewing, safewing-paper, unfiltered, orca, orca-native, mvp",
+    )
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key of every scenario")
+    output_args(p)
+    p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
+    p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("bluesky-plugin-path", help="print the BlueSky plugin file (copy or link it into BlueSky's plugins)")
+    p.set_defaults(func=cmd_bluesky_plugin_path)
 
     return parser
 

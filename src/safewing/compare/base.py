@@ -1,0 +1,303 @@
+r"""The comparison harness's common ground: the :class:`Method` protocol, the extra recorders
+(arrival, turn smoothness) and :func:`fly`, the loop for methods with their own dynamics.
+
+Every method flies the same :class:`~safewing.scenarios.Scenario`: the same aircraft, limits,
+nominal guidance (the scenario's controller), time step, duration and metrics. A method returns
+a :class:`MethodRun`: the run's :class:`~safewing.metrics.Summary` (same keys for every method,
+from :func:`safewing.metrics.summarize` of a :class:`~safewing.results.SimResult`) plus the
+comparison's own numbers (:data:`EXTRA_KEYS`).
+
+Arrival
+    An aircraft has *arrived* the first time its 3-D distance to its goal is at most
+    :data:`ARRIVAL_RADIUS` = 50 m. Its *delay* is its arrival time minus its direct flight time
+    ``(|goal - start| - 50 m) / v_cruise``: the straight line flown at the nominal cruise speed
+    (``nominal.speed`` of the heading controller, its default the middle of ``[v_min, v_max]``;
+    ``v_max`` for the point controller, which saturates there until about ``v_max / k`` from
+    the goal). Unfiltered flight of the heading controller on a circle has delays of about 0.
+
+Smoothness
+    ``mean_turn_accel`` is the mean over aircraft and steps of ``|omega_k - omega_{k-1}| / dt``
+    (rad/s^2) of the applied turn-rate commands: how hard a method works the turn actuator.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..errors import ParameterError
+from ..filters import FilterResult
+from ..filters.rows import PairTerms
+from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, default_recorders, summarize
+from ..results import SimResult
+from ..scenarios import Scenario
+from ..scenarios.build import build_controller, resolve
+
+__all__ = [
+    "ARRIVAL_RADIUS",
+    "EXTRA_KEYS",
+    "ArrivalRecorder",
+    "Method",
+    "MethodRun",
+    "MethodUnavailable",
+    "SmoothnessRecorder",
+    "comparison_recorders",
+    "cruise_speed",
+    "fly",
+    "plain_result",
+]
+
+#: Distance to the goal at which an aircraft counts as arrived, m.
+ARRIVAL_RADIUS = 50.0
+
+#: The comparison's numbers on top of the Summary keys.
+EXTRA_KEYS = ("arrival_fraction", "mean_delay_s", "max_delay_s", "mean_turn_accel", "throughput")
+
+
+class MethodUnavailable(RuntimeError):
+    """A method's package is not installed (the method is skipped, with this message)."""
+
+
+@dataclass
+class MethodRun:
+    """What one method did on one scenario.
+
+    Attributes
+    ----------
+    method : str
+    summary : Summary
+        :func:`safewing.metrics.summarize` of the run (the same keys for every method).
+    extra : dict
+        :data:`EXTRA_KEYS`: ``arrival_fraction`` (0..1, None without goals), ``mean_delay_s`` and
+        ``max_delay_s`` over the arrived aircraft (None when none arrived), ``mean_turn_accel``
+        (rad/s^2), ``throughput`` (aircraft-steps per second of wall time).
+    result : SimResult
+        The run's arrays (for figures).
+    notes : str
+        Method-specific remarks (settings, caveats).
+    """
+
+    method: str
+    summary: Summary
+    extra: dict[str, Any]
+    result: SimResult
+    notes: str = ""
+
+    @property
+    def row(self) -> dict[str, Any]:
+        """The summary and the extra numbers in one flat mapping (per-component dicts kept)."""
+        return {"method": self.method, **self.summary, **self.extra, "notes": self.notes}
+
+
+@runtime_checkable
+class Method(Protocol):
+    """A collision-avoidance method the harness can fly.
+
+    ``name`` is its key on the command line; ``available()`` says whether its package is
+    installed (a reason string when not, None when it is); ``run(scenario)`` flies the resolved
+    scenario with the scenario's nominal controller, limits, dt and duration and returns a
+    :class:`MethodRun`.
+    """
+
+    name: str
+    description: str
+
+    def available(self) -> str | None: ...
+
+    def run(self, scenario: Scenario) -> MethodRun: ...
+
+
+def cruise_speed(scenario: Scenario) -> float:
+    """The nominal cruise speed behind the direct flight time (see the module docstring), m/s."""
+    limits, nominal = scenario.vehicle, scenario.nominal
+    if nominal.kind == "heading":
+        return float(nominal.speed) if nominal.speed is not None else 0.5 * (limits.v_min + limits.v_max)
+    return float(limits.v_max)
+
+
+class ArrivalRecorder:
+    """First time each aircraft is within :data:`ARRIVAL_RADIUS` of its goal, and its delay."""
+
+    name = "arrival"
+
+    def __init__(self, radius: float = ARRIVAL_RADIUS):
+        if not (isinstance(radius, (int, float)) and math.isfinite(radius) and radius > 0):
+            raise ParameterError(f"radius: expected a number > 0 (m), got {radius!r}")
+        self.radius = float(radius)
+
+    def start(self, info: RunInfo) -> None:
+        scenario = info.scenario
+        self.goals = scenario.goals()
+        start = scenario.initial_states()
+        distance = np.linalg.norm(self.goals - start[:, [0, 1, 3]], axis=1)
+        self.direct = np.maximum(distance - self.radius, 0.0) / cruise_speed(scenario)
+        self.arrival = np.full(info.count, np.nan)
+        self.dt = info.dt
+        self.steps = info.steps
+
+    def _check(self, k: int, states: np.ndarray) -> None:
+        waiting = np.isnan(self.arrival)
+        if not waiting.any():
+            return
+        distance = np.linalg.norm(self.goals - states[:, [0, 1, 3]], axis=1)
+        self.arrival[waiting & (distance <= self.radius)] = k * self.dt
+
+    def record(self, step: StepData) -> None:
+        self._check(step.k, step.states)
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        self._check(self.steps, final_states)
+        arrived = ~np.isnan(self.arrival)
+        delay = self.arrival[arrived] - self.direct[arrived]
+        stats = {
+            "fraction": float(arrived.mean()) if len(arrived) else None,
+            "mean_delay_s": float(delay.mean()) if delay.size else None,
+            "max_delay_s": float(delay.max()) if delay.size else None,
+        }
+        return RecorderOutput({"time_s": self.arrival, "direct_s": self.direct}, stats)
+
+
+class SmoothnessRecorder:
+    """Mean absolute change of the applied turn-rate command per second, rad/s^2."""
+
+    name = "smoothness"
+
+    def start(self, info: RunInfo) -> None:
+        self.dt = info.dt
+        self.previous: np.ndarray | None = None
+        self.total = 0.0
+        self.count = 0
+
+    def record(self, step: StepData) -> None:
+        omega = step.result.u[:, 1]
+        if self.previous is not None:
+            self.total += float(np.abs(omega - self.previous).sum())
+            self.count += omega.size
+        self.previous = omega.copy()
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        mean = self.total / (self.count * self.dt) if self.count else 0.0
+        return RecorderOutput(stats={"mean_turn_accel": mean})
+
+
+def comparison_recorders() -> list[Recorder]:
+    """Fresh arrival and smoothness recorders for one run."""
+    return [ArrivalRecorder(), SmoothnessRecorder()]
+
+
+def extra_numbers(result: SimResult) -> dict[str, Any]:
+    """:data:`EXTRA_KEYS` of a run flown with :func:`comparison_recorders`."""
+    stats = result.stats
+    count = result.states.shape[1]
+    wall = max(result.wall_time_s, 1e-9)
+    return {
+        "arrival_fraction": stats["arrival.fraction"],
+        "mean_delay_s": stats["arrival.mean_delay_s"],
+        "max_delay_s": stats["arrival.max_delay_s"],
+        "mean_turn_accel": stats["smoothness.mean_turn_accel"],
+        "throughput": count * result.steps / wall,
+    }
+
+
+def method_run(name: str, result: SimResult, notes: str = "") -> MethodRun:
+    """Package a run flown with :func:`comparison_recorders` as a :class:`MethodRun`."""
+    return MethodRun(name, summarize(result), extra_numbers(result), result, notes)
+
+
+def plain_result(u: np.ndarray) -> FilterResult:
+    """A :class:`FilterResult` for methods that evaluate no barrier: commands ``u``, no pairs."""
+    count = len(u)
+    empty = np.empty((0, 3))
+    terms = PairTerms(np.empty((0, 2), dtype=np.int64), np.empty(0), empty, empty, empty, empty, np.empty(0))
+    return FilterResult(
+        np.asarray(u, dtype=float),
+        np.zeros(count, dtype=np.int8),
+        np.full((count, 3), np.nan),
+        terms,
+        None,
+        np.zeros(0, dtype=bool),
+    )
+
+
+#: ``stepper(t, states, u_hat) -> (next_states, applied_commands)``, shapes (N, 4), (N, 3).
+Stepper = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+
+
+@dataclass
+class _Clock:
+    start: float = field(default_factory=time.perf_counter)
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+
+def fly(
+    scenario: Scenario,
+    stepper: Stepper,
+    *,
+    initial_states: np.ndarray | None = None,
+    record_every: int = 1,
+    recorders: Sequence[Recorder] = (),
+) -> SimResult:
+    """The loop of :func:`safewing.sim.simulate` for a method with its own dynamics.
+
+    Each step: ``u_hat`` from the scenario's controller at the current states, then
+    ``stepper(t, states, u_hat)`` returns the next states and the commands it applied (what the
+    command recorders see). The recorders are simulate's own plus ``recorders`` (their stats
+    land in ``stats`` as ``"name.key"``), so :func:`safewing.metrics.summarize` reads the result
+    exactly as it reads a :func:`~safewing.sim.simulate` run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved here.
+    stepper : callable (t, states (N, 4), u_hat (N, 3)) -> (states (N, 4), u (N, 3))
+    initial_states : ndarray (N, 4), optional
+        Default: the scenario's.
+    record_every : int
+    recorders : sequence of Recorder
+    """
+    scenario = resolve(scenario)
+    control = build_controller(scenario)
+    dt, steps = scenario.sim.dt, scenario.sim.steps
+    x = scenario.initial_states() if initial_states is None else np.array(initial_states, dtype=float)
+    goals = scenario.goals()
+    core = default_recorders()
+    everyone = [*core, *recorders]
+    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle)
+    for recorder in everyone:
+        recorder.start(info)
+    clock = _Clock()
+    for k in range(steps):
+        t = k * dt
+        u_hat = np.asarray(control(t, x, goals), dtype=float)
+        x_next, u = stepper(t, x, u_hat)
+        data = StepData(k, t, x, u_hat, plain_result(u))
+        for recorder in everyone:
+            recorder.record(data)
+        x = np.asarray(x_next, dtype=float)
+    wall = clock.elapsed()
+    outputs = [recorder.finish(x) for recorder in everyone]
+    arrays: dict[str, np.ndarray] = {}
+    stats: dict = {}
+    for output in outputs[: len(core)]:
+        arrays.update(output.arrays)
+        stats.update(output.stats)
+    extras: dict[str, np.ndarray] = {}
+    for recorder, output in zip(recorders, outputs[len(core) :]):
+        extras.update({f"{recorder.name}.{key}": np.asarray(value) for key, value in output.arrays.items()})
+        stats.update({f"{recorder.name}.{key}": value for key, value in output.stats.items()})
+    return SimResult(
+        scenario=scenario,
+        seed=scenario.sim.seed,
+        record_every=record_every,
+        stats=stats,
+        extras=extras,
+        wall_time_s=wall,
+        **arrays,
+    )

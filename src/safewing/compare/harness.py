@@ -1,0 +1,213 @@
+"""Run methods on scenarios and write the comparison: ``comparison.md``, ``comparison.csv``, figures.
+
+:func:`load_specs` turns a SPEC (a scenario file, a built-in, a shipped comparison scenario or
+group, several comma separated) into scenarios; :func:`compare` flies every available method on
+every scenario through :func:`safewing.campaign.run_jobs` (serially, or on any executor) and
+returns one row per method x scenario; :func:`write_comparison` writes the table and figures.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from concurrent.futures import Executor
+from pathlib import Path
+from typing import Any
+
+from ..campaign import run_jobs
+from ..errors import ParameterError, ScenarioError
+from ..metrics import flat_summary
+from ..runs import load_any
+from ..scenarios import Scenario
+from ..tables import markdown_table, write_csv
+from .base import ARRIVAL_RADIUS, MethodRun
+from .methods import METHODS, get_method
+
+__all__ = [
+    "COLUMNS",
+    "GROUPS",
+    "SPEC_FOLDER",
+    "Comparison",
+    "compare",
+    "load_specs",
+    "shipped_specs",
+    "write_comparison",
+]
+
+#: The shipped comparison scenarios.
+SPEC_FOLDER = Path(__file__).with_name("specs")
+
+#: Groups of shipped scenarios by name.
+GROUPS = {
+    "circles": ("circle-20", "circle-50", "circle-100", "circle-200"),
+    "boxes": ("box-1", "box-2", "box-3"),
+}
+GROUPS["table"] = GROUPS["circles"] + GROUPS["boxes"]
+
+#: Columns of ``comparison.csv`` (and of the Markdown table).
+COLUMNS = (
+    "scenario",
+    "method",
+    "aircraft",
+    "min_separation_m",
+    "pairs_below_d_safe",
+    "arrival_fraction",
+    "mean_delay_s",
+    "max_delay_s",
+    "mean_turn_accel",
+    "max_command_step_omega",
+    "actuator_violations",
+    "throughput",
+    "wall_time_s",
+)
+
+
+def shipped_specs() -> list[str]:
+    """Names of the shipped comparison scenarios (``safewing compare NAME``)."""
+    return sorted(path.stem for path in SPEC_FOLDER.glob("*.toml"))
+
+
+def load_specs(spec: str, overrides: Sequence[str] = ()) -> list[Scenario]:
+    """The scenarios of a SPEC: comma-separated names of groups (:data:`GROUPS`), shipped
+    comparison scenarios (:func:`shipped_specs`), scenario files or built-ins, in that order of
+    lookup. ``overrides`` (``key=value``) apply to each."""
+    tokens = [token.strip() for token in str(spec).split(",") if token.strip()]
+    if not tokens:
+        raise ScenarioError(f"SPEC: expected one or more scenarios, got {spec!r}")
+    names: list[str] = []
+    for token in tokens:
+        names.extend(GROUPS.get(token, (token,)))
+    scenarios = []
+    for name in names:
+        shipped = SPEC_FOLDER / f"{name}.toml"
+        source = str(shipped) if shipped.is_file() and not Path(name).exists() else name
+        scenarios.append(load_any(source, overrides))
+    seen = [s.name for s in scenarios]
+    if len(set(seen)) != len(seen):
+        raise ScenarioError(f"SPEC: expected distinct scenario names, got {', '.join(seen)}")
+    return scenarios
+
+
+class Comparison:
+    """Rows (one per method x scenario), the runs behind them and the skipped methods."""
+
+    def __init__(self, runs: list[tuple[str, MethodRun]], skipped: dict[str, str]):
+        self.runs = runs
+        self.skipped = skipped
+
+    @property
+    def rows(self) -> list[dict[str, Any]]:
+        """Flat rows with at least :data:`COLUMNS`."""
+        rows = []
+        for scenario_name, run in self.runs:
+            row = {**flat_summary(run.summary), **run.extra}
+            row.update(scenario=scenario_name, method=run.method, notes=run.notes)
+            rows.append(row)
+        return rows
+
+
+def _fly(job: tuple[str, Scenario]) -> tuple[str, MethodRun]:
+    name, scenario = job
+    return scenario.name, get_method(name).run(scenario)
+
+
+def compare(
+    scenarios: Sequence[Scenario],
+    methods: Sequence[str],
+    executor: Executor | None = None,
+    on_result: Callable[[int, Any], None] | None = None,
+) -> Comparison:
+    """Fly every available method on every scenario.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    methods : sequence of str
+        Names from :data:`safewing.compare.methods.METHODS`; unknown names raise, methods whose
+        package is missing are skipped (``Comparison.skipped`` says why).
+    executor : concurrent.futures.Executor, optional
+        Passed to :func:`safewing.campaign.run_jobs` (None: serially in this process).
+    on_result : callable (index, (scenario name, MethodRun)), optional
+    """
+    unknown = [name for name in methods if name not in METHODS]
+    if unknown or not methods:
+        raise ParameterError(f"--methods: expected names from {', '.join(METHODS)}, got {', '.join(methods) or 'none'}")
+    skipped: dict[str, str] = {}
+    usable = []
+    for name in dict.fromkeys(methods):
+        reason = get_method(name).available()
+        if reason is None:
+            usable.append(name)
+        else:
+            skipped[name] = reason
+    jobs = [(name, scenario) for scenario in scenarios for name in usable]
+    runs = run_jobs(jobs, executor, function=_fly, on_result=on_result)
+    return Comparison(runs, skipped)
+
+
+def _definitions(d_safe: float) -> list[str]:
+    return [
+        "## Definitions",
+        "",
+        f"- `min_separation_m`: smallest 3-D distance between any two aircraft over every step; "
+        f"`pairs_below_d_safe`: distinct pairs that were ever closer than D_s = {d_safe:g} m.",
+        f"- `arrival_fraction`: aircraft that came within {ARRIVAL_RADIUS:g} m of their goal; "
+        "`mean_delay_s`, `max_delay_s`: arrival time minus the direct flight time "
+        f"(straight line less {ARRIVAL_RADIUS:g} m at the nominal cruise speed), over the arrived aircraft.",
+        "- `mean_turn_accel`: mean |change of the applied turn rate| per second, rad/s^2 (smoothness); "
+        "`max_command_step_omega`: largest one-step change of the turn rate, rad/s.",
+        "- `actuator_violations`: aircraft-steps with a command outside the fixed-wing box "
+        "(native ORCA is holonomic; BlueSky turns faster than omega_max below the cruise speed).",
+        "- `throughput`: aircraft-steps per second of wall time of the run's loop (one process).",
+        "",
+        "Method settings and caveats: `safewing.compare.methods`, `safewing.compare.orca`, "
+        "`safewing.compare.mvp` (MVP's formula at UAV scale, BlueSky's performance model).",
+    ]
+
+
+def write_comparison(comparison: Comparison, out: str | Path, command: str = "") -> list[Path]:
+    """Write ``comparison.csv``, ``comparison.md`` and one separation figure per scenario."""
+    from matplotlib.figure import Figure
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = comparison.rows
+    written = [out / "comparison.csv", out / "comparison.md"]
+    write_csv(written[0], rows, [*COLUMNS, "notes"])
+    display = [{key: ("-" if row.get(key) is None else row.get(key)) for key in COLUMNS} for row in rows]
+    lines = ["# Comparison", ""]
+    if command:
+        lines += ["Made with:", "", "```bash", command, "```", ""]
+    lines += markdown_table(display, COLUMNS)
+    lines += [""]
+    for name, reason in comparison.skipped.items():
+        lines.append(f"- skipped `{name}`: {reason}")
+    notes = {run.method: run.notes for _, run in comparison.runs if run.notes}
+    if notes:
+        lines += ["", "## Method settings", ""] + [f"- `{m}`: {text}" for m, text in notes.items()]
+    d_safe = comparison.runs[0][1].summary["d_safe_m"] if comparison.runs else 5.0
+    lines += ["", *_definitions(d_safe), ""]
+    written[1].write_text("\n".join(lines), encoding="utf-8")
+    by_scenario: dict[str, list[MethodRun]] = {}
+    for scenario_name, run in comparison.runs:
+        by_scenario.setdefault(scenario_name, []).append(run)
+    for scenario_name, runs in by_scenario.items():
+        fig = Figure(figsize=(7, 4), layout="constrained")
+        ax = fig.subplots()
+        for run in runs:
+            result = run.result
+            separation = result.min_separation
+            stride = max(1, len(separation) // 4000)
+            times = result.step_times[::stride]
+            values = [max(v, 1e-3) if math.isfinite(v) else math.nan for v in separation[::stride]]
+            ax.plot(times, values, lw=1.0, label=run.method)
+        ax.axhline(runs[0].summary["d_safe_m"], color="red", ls="--", lw=0.8, label="D_s")
+        ax.set_yscale("log")
+        ax.set_xlabel("time [s]")
+        ax.set_ylabel("minimum separation [m]")
+        ax.set_title(scenario_name)
+        ax.legend(fontsize=8)
+        path = out / f"separation-{scenario_name}.png"
+        fig.savefig(path, dpi=110)
+        written.append(path)
+    return written

@@ -1,0 +1,242 @@
+r"""ORCA (optimal reciprocal collision avoidance, van den Berg et al.) through pyrvo's RVO2.
+
+Two ways of flying it, both on the scenario's nominal commands:
+
+``orca`` (:class:`OrcaFilter`, projected onto the fixed-wing limits)
+    A safety filter in the sense of :class:`safewing.filters.SafetyFilterLike`. Each step every
+    aircraft's *preferred velocity* is where its nominal command would take it: speed
+    ``clip(v_hat, v_min, v_max)`` along ``theta + clip(omega_hat, +-omega_max) dt``. RVO2 is given
+    the true positions and current velocities, computes the ORCA velocities, and each is
+    projected onto what a fixed-wing aircraft can fly in one step: speed clipped to
+    ``[v_min, v_max]``, heading change clipped to ``+-omega_max dt`` (a velocity shorter than
+    1e-6 m/s, ORCA asking to stop, keeps the heading). The command ``[v, dtheta / dt, zeta_hat]``
+    is integrated by the same exact unicycle step as every other method.
+
+``orca-native`` (:func:`native_stepper`, holonomic)
+    The peer as it is: RVO2 owns the positions and moves each agent along its ORCA velocity
+    (any direction, any speed up to ``v_max``, no minimum speed). The preferred velocity points
+    at the goal with the speed the scenario's controller would command if the aircraft already
+    faced its goal, clipped to ``[0, v_max]`` (the point controller: ``min(k |goal - p|, v_max)``).
+    The heading recorded is the direction of the velocity; the commands recorded are the speed
+    and the heading change per second, so the actuator-violation count says how far it is from
+    flyable. ORCA is planar: altitude follows the nominal climb command clipped to the box.
+
+Parameters shared by both (documented choices, :class:`OrcaSettings`): agent radius
+``d_safe / 2 + radius_margin`` (margin 0.5 m: two agents keep 6 m apart, 1 m above D_s = 5 m),
+time horizon 10 s (at the head-on closing speed of 40 m/s ORCA reacts 400 m out, about the
+sensing range), neighbour distance = the sensing range (350 m when unlimited), at most 16
+neighbours. RVO2 computes in 32-bit floats: at 10 km from the origin positions are good to
+about 1 mm.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .. import _validate
+from ..dynamics import FixedWingLimits
+from ..errors import ParameterError
+from ..filters import FilterResult
+from ..scenarios import Scenario
+from ..scenarios.build import build_controller
+from .base import MethodUnavailable, plain_result
+
+__all__ = ["OrcaFilter", "OrcaSettings", "native_stepper", "orca_available", "project"]
+
+
+def orca_available() -> str | None:
+    """None when pyrvo imports, else the reason."""
+    try:
+        import pyrvo  # noqa: F401
+    except ImportError as exc:
+        return f"pyrvo is not installed ({exc}); pip install 'safewing[compare]'"
+    return None
+
+
+def _rvo():
+    reason = orca_available()
+    if reason is not None:
+        raise MethodUnavailable(reason)
+    import pyrvo
+
+    return pyrvo
+
+
+@dataclass(frozen=True)
+class OrcaSettings:
+    """RVO2 agent settings (see the module docstring for the choices).
+
+    Parameters
+    ----------
+    radius_margin : float
+        Added to ``d_safe / 2`` for the agent radius, m, >= 0.
+    time_horizon : float
+        ORCA's time horizon tau, s, > 0.
+    neighbour_distance : float or None
+        m; None: the scenario's sensing range (350 m when unlimited).
+    max_neighbours : int
+    """
+
+    radius_margin: float = 0.5
+    time_horizon: float = 10.0
+    neighbour_distance: float | None = None
+    max_neighbours: int = 16
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "radius_margin", _validate.nonnegative("radius_margin", self.radius_margin))
+        object.__setattr__(self, "time_horizon", _validate.positive("time_horizon", self.time_horizon))
+        if self.neighbour_distance is not None:
+            object.__setattr__(
+                self, "neighbour_distance", _validate.positive("neighbour_distance", self.neighbour_distance)
+            )
+        if isinstance(self.max_neighbours, bool) or not isinstance(self.max_neighbours, int) or self.max_neighbours < 1:
+            raise ParameterError(f"max_neighbours: expected an integer >= 1, got {self.max_neighbours!r}")
+
+    def radius(self, scenario: Scenario) -> float:
+        """Agent radius, m."""
+        return 0.5 * scenario.barrier.d_safe + self.radius_margin
+
+    def neighbours_within(self, scenario: Scenario) -> float:
+        """Neighbour distance, m."""
+        if self.neighbour_distance is not None:
+            return self.neighbour_distance
+        return 350.0 if math.isinf(scenario.sensing.range) else scenario.sensing.range
+
+
+def _new_simulator(pyrvo, dt: float, positions: np.ndarray, velocities: np.ndarray, settings: OrcaSettings,
+                   scenario: Scenario, max_speed: float):  # fmt: skip
+    simulator = pyrvo.RVOSimulator()
+    simulator.set_time_step(float(dt))
+    radius = settings.radius(scenario)
+    neighbours = settings.neighbours_within(scenario)
+    for p, v in zip(positions, velocities):
+        simulator.add_agent(
+            (float(p[0]), float(p[1])),
+            float(neighbours),
+            settings.max_neighbours,
+            float(settings.time_horizon),
+            float(settings.time_horizon),
+            float(radius),
+            float(max_speed),
+            (float(v[0]), float(v[1])),
+        )
+    return simulator
+
+
+class OrcaFilter:
+    """ORCA velocities projected onto the fixed-wing limits, as a safety filter.
+
+    ``filter(states, u_hat) -> FilterResult`` (commands inside the box, no barrier pairs).
+    Stateful: it remembers each aircraft's last applied speed (its current velocity for RVO2);
+    use one filter per run.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        For the limits, dt, D_s and sensing range.
+    settings : OrcaSettings
+    """
+
+    def __init__(self, scenario: Scenario, settings: OrcaSettings | None = None):
+        self.pyrvo = _rvo()
+        self.scenario = scenario
+        self.limits: FixedWingLimits = scenario.vehicle
+        self.dt = scenario.sim.dt
+        self.settings = settings or OrcaSettings()
+        self.sensing_range = self.settings.neighbours_within(scenario)
+        self.simulator = None
+        self.speed: np.ndarray | None = None
+
+    def __call__(self, states, u_hat) -> FilterResult:
+        states = _validate.state_array("states", states, 4)
+        u_hat = _validate.state_array("u_hat", u_hat, 3)
+        limits, dt = self.limits, self.dt
+        nominal = limits.clip(u_hat)
+        theta = states[:, 2]
+        if self.speed is None:
+            self.speed = nominal[:, 0].copy()
+        velocity = self.speed[:, None] * np.column_stack([np.cos(theta), np.sin(theta)])
+        preferred_heading = theta + nominal[:, 1] * dt
+        preferred = nominal[:, :1] * np.column_stack([np.cos(preferred_heading), np.sin(preferred_heading)])
+        if self.simulator is None:
+            self.simulator = _new_simulator(
+                self.pyrvo, dt, states[:, :2], velocity, self.settings, self.scenario, limits.v_max
+            )
+        simulator = self.simulator
+        for i in range(len(states)):
+            simulator.set_agent_position(i, (float(states[i, 0]), float(states[i, 1])))
+            simulator.set_agent_velocity(i, (float(velocity[i, 0]), float(velocity[i, 1])))
+            simulator.set_agent_pref_velocity(i, (float(preferred[i, 0]), float(preferred[i, 1])))
+        simulator.do_step()
+        wanted = np.array([simulator.get_agent_velocity(i).to_tuple() for i in range(len(states))])
+        u = project(states, wanted, nominal[:, 2], limits, dt)
+        self.speed = u[:, 0].copy()
+        return plain_result(u)
+
+
+def project(states: np.ndarray, velocity: np.ndarray, zeta: np.ndarray, limits: FixedWingLimits, dt: float) -> np.ndarray:
+    """Fixed-wing commands closest to planar velocities: speed and one step's heading change clipped.
+
+    Parameters
+    ----------
+    states : ndarray (N, 4)
+    velocity : ndarray (N, 2)
+        Wanted planar velocities, m/s.
+    zeta : ndarray (N,)
+        Climb commands, m/s (clipped to the box).
+    limits : FixedWingLimits
+    dt : float
+        s.
+
+    Returns
+    -------
+    ndarray (N, 3)
+        ``[clip(|v|, v_min, v_max), clip(wrap(atan2(v) - theta), +-omega_max dt) / dt, zeta]``.
+    """
+    speed = np.hypot(velocity[:, 0], velocity[:, 1])
+    wanted = np.arctan2(velocity[:, 1], velocity[:, 0])
+    change = np.arctan2(np.sin(wanted - states[:, 2]), np.cos(wanted - states[:, 2]))
+    change = np.where(speed > 1e-6, change, 0.0)
+    omega = np.clip(change / dt, -limits.omega_max, limits.omega_max)
+    return np.column_stack(
+        [np.clip(speed, limits.v_min, limits.v_max), omega, np.clip(zeta, -limits.zeta_max, limits.zeta_max)]
+    )
+
+
+def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
+    """The holonomic ORCA step for :func:`safewing.compare.base.fly` (see the module docstring)."""
+    pyrvo = _rvo()
+    settings = settings or OrcaSettings()
+    limits, dt = scenario.vehicle, scenario.sim.dt
+    goals = scenario.goals()
+    control = build_controller(scenario)
+    start = scenario.initial_states()
+    simulator = _new_simulator(pyrvo, dt, start[:, :2], np.zeros((len(start), 2)), settings, scenario, limits.v_max)
+    count = len(start)
+
+    def stepper(t: float, states: np.ndarray, u_hat: np.ndarray):
+        offset = goals[:, :2] - states[:, :2]
+        distance = np.hypot(offset[:, 0], offset[:, 1])
+        bearing = np.arctan2(offset[:, 1], offset[:, 0])
+        facing = states.copy()
+        facing[:, 2] = bearing
+        speed = np.clip(np.asarray(control(t, facing, goals), dtype=float)[:, 0], 0.0, limits.v_max)
+        speed = np.where(distance > 1e-9, speed, 0.0)
+        for i in range(count):
+            simulator.set_agent_pref_velocity(i, (float(speed[i] * math.cos(bearing[i])),
+                                                  float(speed[i] * math.sin(bearing[i]))))  # fmt: skip
+        simulator.do_step()
+        position = np.array([simulator.get_agent_position(i).to_tuple() for i in range(count)])
+        velocity = np.array([simulator.get_agent_velocity(i).to_tuple() for i in range(count)])
+        moving = np.hypot(velocity[:, 0], velocity[:, 1])
+        heading = np.where(moving > 1e-6, np.arctan2(velocity[:, 1], velocity[:, 0]), states[:, 2])
+        change = np.arctan2(np.sin(heading - states[:, 2]), np.cos(heading - states[:, 2]))
+        zeta = np.clip(u_hat[:, 2], -limits.zeta_max, limits.zeta_max)
+        following = np.column_stack([position, states[:, 2] + change, states[:, 3] + zeta * dt])
+        return following, np.column_stack([moving, change / dt, zeta])
+
+    return stepper
+
