@@ -311,8 +311,8 @@ def cmd_compare(args) -> int:
             executor.shutdown(cancel_futures=True)
     for name, reason in comparison.skipped.items():
         print(f"safewing: skipped method {name}: {reason}", file=sys.stderr)
-    line = " ".join(["safewing compare", args.spec, "--methods", ",".join(methods), *(f"--set {item}" for item in args.set),
-                     "--out", args.out])  # fmt: skip
+    overrides = [f"--set {item}" for item in args.set]
+    line = " ".join(["safewing compare", args.spec, "--methods", ",".join(methods), *overrides, "--out", args.out])
     written = write_comparison(comparison, out, command=line)
     print(f"wrote {written[1]} and {len(written) - 1} more files")
     own = [row for row in comparison.rows if row["method"].startswith("safewing")]
@@ -419,7 +419,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("compare", help="fly safewing, ORCA, BlueSky's MVP and unfiltered flight on the same encounters")
     p.add_argument(
         "spec",
-        help="scenario files, built-ins or shipped comparison scenarios/groups (circles, boxes, table), comma separated",
+        help="scenario files, built-ins or shipped comparison scenarios or groups (circles, boxes, table), "
+        "comma separated",
     )
     p.add_argument(
         "--methods",
@@ -431,7 +432,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=1, help="processes (default 1)")
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("bluesky-plugin-path", help="print the BlueSky plugin file (copy or link it into BlueSky's plugins)")
+    p = sub.add_parser(
+        "bluesky-plugin-path", help="print the BlueSky plugin file (copy or link it into BlueSky's plugins)"
+    )
     p.set_defaults(func=cmd_bluesky_plugin_path)
 
     return parser

@@ -118,7 +118,9 @@ def start_bluesky(workdir: str | Path | None = None, quiet: bool = True):
 
     if _SESSION:
         return bs
-    folder = Path(workdir or os.environ.get("SAFEWING_BLUESKY_WORKDIR") or Path(tempfile.gettempdir()) / "safewing-bluesky")
+    folder = Path(
+        workdir or os.environ.get("SAFEWING_BLUESKY_WORKDIR") or Path(tempfile.gettempdir()) / "safewing-bluesky"
+    )
     folder.mkdir(parents=True, exist_ok=True)
     import bluesky.plugins
 
@@ -181,4 +183,3 @@ def bank_for_turn_rate(turn_rate: float, speed: float, gravity: float = 9.80665)
     BlueSky turns at ``g tan(bank) / V``, so a fixed bank turns faster at lower speeds.
     """
     return math.degrees(math.atan(turn_rate * speed / gravity))
-

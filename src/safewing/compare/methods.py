@@ -115,7 +115,8 @@ class OrcaMethod:
             recorders=comparison_recorders(),
         )
         s = self.settings
-        notes = f"radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s, neighbours<={s.neighbours_within(scenario):g} m"
+        reach = s.neighbours_within(scenario)
+        notes = f"radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s, neighbours<={reach:g} m"
         return method_run(self.name, result, notes)
 
 
@@ -150,9 +151,12 @@ METHODS = {
         "safewing", "safewing, product defaults (eps auto, range weights, clipped nominal)", "auto", "range", True
     ),
     "safewing-paper": lambda: SafewingMethod(
-        "safewing-paper", "safewing, the paper's settings (eps 0, identity weights, unclipped nominal)",
-        0.0, "identity", False,
-    ),  # fmt: skip
+        "safewing-paper",
+        "safewing, the paper's settings (eps 0, identity weights, unclipped nominal)",
+        0.0,
+        "identity",
+        False,
+    ),
     "unfiltered": UnfilteredMethod,
     "orca": OrcaMethod,
     "orca-native": OrcaNativeMethod,

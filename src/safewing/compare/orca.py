@@ -177,7 +177,9 @@ class OrcaFilter:
         return plain_result(u)
 
 
-def project(states: np.ndarray, velocity: np.ndarray, zeta: np.ndarray, limits: FixedWingLimits, dt: float) -> np.ndarray:
+def project(
+    states: np.ndarray, velocity: np.ndarray, zeta: np.ndarray, limits: FixedWingLimits, dt: float
+) -> np.ndarray:
     """Fixed-wing commands closest to planar velocities: speed and one step's heading change clipped.
 
     Parameters
@@ -239,4 +241,3 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
         return following, np.column_stack([moving, change / dt, zeta])
 
     return stepper
-
