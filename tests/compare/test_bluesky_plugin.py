@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,6 +16,14 @@ from safewing.sensing import nearest_distance
 pytestmark = pytest.mark.skipif(bridge.bluesky_available() is not None, reason="bluesky-simulator not installed")
 
 D_SAFE = 5.0
+README = Path(__file__).resolve().parents[2] / "README.md"
+
+
+def readme_scenario() -> str:
+    """The BlueSky scenario file shown in the README."""
+    blocks = re.findall(r"```text\n(00:00:00.00>.*?)```", README.read_text(), flags=re.S)
+    assert len(blocks) == 1
+    return blocks[0]
 
 
 def circle_scenario_file(path, count=8, radius=400.0, speed=15.0):
@@ -58,8 +68,13 @@ def bluesky():
     return bridge.start_bluesky()
 
 
+def test_readme_scenario_is_the_documented_circle(tmp_path):
+    assert circle_scenario_file(tmp_path / "circle.scn").read_text() == readme_scenario()
+
+
 def test_plugin_keeps_a_converging_circle_apart_and_mvp_flies_the_same_file(bluesky, tmp_path, record_property):
-    path = circle_scenario_file(tmp_path / "circle.scn")
+    path = tmp_path / "circle.scn"
+    path.write_text(readme_scenario())
     # Unresolved, the eight aircraft meet at the centre after 400 m / 15 m/s = 27 s.
     smallest, method = fly_file(bluesky, path, 60.0)
     assert method == "Safewing"

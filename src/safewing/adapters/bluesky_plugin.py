@@ -42,7 +42,6 @@ from bluesky.traffic.asas import ConflictResolution
 import safewing as sw
 from safewing.adapters import bluesky_bridge as bridge
 from safewing.errors import SafewingError
-from safewing.filters import FilterStatus
 
 
 def init_plugin():
@@ -83,7 +82,7 @@ class Safewing(ConflictResolution):
         self._key = None
         self._filter = None
         self.limits: sw.FixedWingLimits | None = None
-        self.status_counts = np.zeros(len(FilterStatus), dtype=np.int64)
+        self.status_counts = np.zeros(len(sw.FilterStatus), dtype=np.int64)
         self.min_barrier = math.inf
 
     def reset(self):
@@ -165,7 +164,7 @@ class Safewing(ConflictResolution):
     @stack.command(name="SAFEWING")
     def status(self):
         """SAFEWING: the method's limits, D_s, range and the filter statuses counted so far."""
-        counts = ", ".join(f"{name} {int(n)}" for name, n in zip(FilterStatus.names(), self.status_counts))
+        counts = ", ".join(f"{name} {int(n)}" for name, n in zip(sw.FilterStatus.names(), self.status_counts))
         d_safe = self._key[1] if self._key else float("nan")
         return True, (
             f"safewing: limits {self.limits}, D_s {d_safe:.4g} m, range {self.sensing_range:g} m, "
