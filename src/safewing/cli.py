@@ -301,7 +301,9 @@ def cmd_compare(args) -> int:
         if not args.quiet:
             s = run.summary
             print(f"{name} {run.method}: min separation {s['min_separation_m']} m, "
-                  f"{s['pairs_below_d_safe']} pairs below D_s", file=sys.stderr, flush=True)  # fmt: skip
+                  f"{s['pairs_below_d_safe']} pairs below D_s, arrived {run.extra['arrival_fraction']}, "
+                  f"mean delay {run.extra['mean_delay_s']} s, {run.extra['throughput']:.0f} aircraft-steps/s",
+                  file=sys.stderr, flush=True)  # fmt: skip
 
     executor = _executor(args, len(scenarios) * len(methods))
     try:
