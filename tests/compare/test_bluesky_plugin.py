@@ -138,3 +138,36 @@ def test_unit_conversions_round_trip():
 def test_plugin_path_is_a_bluesky_plugin_file():
     text = bluesky_plugin_path().read_text()
     assert "def init_plugin" in text and "'plugin_type': 'sim'" in text.replace('"', "'")
+
+
+def _plugin_module():
+    import sys
+
+    from bluesky.core.plugin import Plugin
+
+    Plugin.load("SAFEWING")  # (False, "already loaded") the second time: fine
+    return sys.modules["bluesky.plugins.bluesky_plugin"]
+
+
+class _Envelope:
+    def __init__(self, v_min, v_max, vs_min, vs_max, bank_deg):
+        self.ntraf = len(v_min)
+        self.perf = self
+        self.ap = self
+        self.limits = tuple(np.asarray(a, dtype=float) for a in (v_min, v_max, vs_min, vs_max))
+        self.bankdef = np.radians(np.asarray(bank_deg, dtype=float))
+
+    def currentlimits(self):
+        return self.limits
+
+
+def test_plugin_limits_come_from_the_fleet_envelope_when_it_is_usable(bluesky):
+    plugin = _plugin_module()
+    fleet = _Envelope([14.0, 16.0], [30.0, 26.0], [-4.0, -5.0], [6.0, 5.0], [30.0, 25.0])
+    limits = plugin.envelope_limits(fleet)
+    # The most restrictive envelope: largest v_min, smallest v_max and climb rate, and the turn
+    # rate g tan(bank) / v_max of the smallest bank at the fleet's v_max.
+    assert (limits.v_min, limits.v_max, limits.zeta_max) == (16.0, 26.0, 4.0)
+    assert limits.omega_max == pytest.approx(9.80665 * math.tan(math.radians(25.0)) / 26.0)
+    rotorcraft = _Envelope([-18.0], [18.0], [-5.0], [5.0], [25.0])
+    assert plugin.envelope_limits(rotorcraft) is None  # can hover: the configured limits apply

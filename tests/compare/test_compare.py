@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import safewing as sw
 from safewing.adapters.bluesky_bridge import bluesky_available
@@ -177,3 +179,23 @@ def test_mvp_row_has_the_same_summary_keys(compared):
     row = rows["mvp"]
     assert all(row[key] != "" for key in ("min_separation_m", "pairs_below_d_safe", "throughput"))
     assert "zone 5 m" in row["notes"]
+
+
+@given(
+    theta=st.floats(-10.0, 10.0),
+    vx=st.floats(-40.0, 40.0),
+    vy=st.floats(-40.0, 40.0),
+    zeta=st.floats(-10.0, 10.0),
+    dt=st.floats(1e-3, 0.5),
+)
+def test_projection_is_always_flyable(theta, vx, vy, zeta, dt):
+    limits = sw.FixedWingLimits()
+    states = np.array([[0.0, 0.0, theta, 0.0]])
+    u = project(states, np.array([[vx, vy]]), np.array([zeta]), limits, dt)
+    assert limits.contains(u).all()
+
+
+def test_bluesky_plugin_path_command_prints_the_plugin_file(capsys):
+    assert main(["bluesky-plugin-path"]) == 0
+    printed = capsys.readouterr().out.strip()
+    assert printed.endswith("bluesky_plugin.py") and "def init_plugin" in open(printed).read()
