@@ -116,7 +116,7 @@ def start_bluesky(workdir: str | Path | None = None, quiet: bool = True):
     """
     import bluesky as bs
 
-    if _SESSION:
+    if _SESSION or bs.traf is not None:  # started here before, or by BlueSky itself
         return bs
     folder = Path(
         workdir or os.environ.get("SAFEWING_BLUESKY_WORKDIR") or Path(tempfile.gettempdir()) / "safewing-bluesky"
