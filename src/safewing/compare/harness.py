@@ -201,7 +201,7 @@ def write_comparison(comparison: Comparison, out: str | Path, command: str = "")
             times = result.step_times[::stride]
             values = [max(v, 1e-3) if math.isfinite(v) else math.nan for v in separation[::stride]]
             ax.plot(times, values, lw=1.0, label=run.method)
-        ax.axhline(runs[0].summary["d_safe_m"], color="red", ls="--", lw=0.8, label="D_s")
+        ax.axhline(runs[0].summary["d_safe_m"], color="black", ls=":", lw=1.0, label="D_s")
         ax.set_yscale("log")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("minimum separation [m]")
