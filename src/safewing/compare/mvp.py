@@ -149,7 +149,10 @@ class MvpMethod:
             traffic.selalt[:] = goals_altitude
             traffic.selvs[:] = np.maximum(np.abs(nominal[:, 2]), 0.11)
             traffic.swlnav[:] = False
-            bs.sim.step()
+            # MVP's vertical rule evaluates both branches of an np.where, dividing by a zero
+            # vertical speed in the branch it then discards: silence that numpy warning only.
+            with np.errstate(divide="ignore", invalid="ignore"):
+                bs.sim.step()
             following = bridge.traffic_states(traffic)
             turn = np.angle(np.exp(1j * (following[:, 2] - states[:, 2])))
             following[:, 2] = states[:, 2] + turn
