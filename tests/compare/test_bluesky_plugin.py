@@ -72,6 +72,7 @@ def test_readme_scenario_is_the_documented_circle(tmp_path):
     assert circle_scenario_file(tmp_path / "circle.scn").read_text() == readme_scenario()
 
 
+@pytest.mark.filterwarnings("ignore:divide by zero:RuntimeWarning")  # inside BlueSky's MVP
 def test_plugin_keeps_a_converging_circle_apart_and_mvp_flies_the_same_file(bluesky, tmp_path, record_property):
     path = tmp_path / "circle.scn"
     path.write_text(readme_scenario())
