@@ -13,7 +13,10 @@ from safewing.adapters import bluesky_bridge as bridge
 from safewing.adapters import bluesky_plugin_path
 from safewing.sensing import nearest_distance
 
-pytestmark = pytest.mark.skipif(bridge.bluesky_available() is not None, reason="bluesky-simulator not installed")
+pytestmark = [
+    pytest.mark.skipif(bridge.bluesky_available() is not None, reason="bluesky-simulator not installed"),
+    pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning"),  # BlueSky's own code
+]
 
 D_SAFE = 5.0
 README = Path(__file__).resolve().parents[2] / "README.md"

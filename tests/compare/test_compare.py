@@ -19,6 +19,9 @@ from safewing.compare.methods import METHODS, OrcaMethod, with_settings
 from safewing.compare.orca import orca_available, project
 from safewing.metrics import RunInfo, StepData
 
+# BlueSky's state-based conflict detection builds numpy matrices (its code, not safewing's).
+pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
+
 SMALL_CIRCLE = """\
 name = "small-circle"
 [sensing]
