@@ -34,7 +34,7 @@ from .scenarios.build import build_controller, build_filter, cruise_speed, resee
 from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
-__all__ = ["advance", "simulate"]
+__all__ = ["advance", "missions_of", "simulate"]
 
 _SENSOR_STREAM = 0x5E45  # the sensor's random stream: SeedSequence([seed, this])
 
@@ -169,13 +169,7 @@ def simulate(
     if autopilot_lag_s is None:
         autopilot_lag_s = scenario.vehicle.autopilot_lag_s or None
     lag = None
-    mission = scenario.mission
-    missions = Missions(
-        [np.array(craft.route) for craft in scenario.aircraft],
-        mission.arrival_radius,
-        mission.on_arrival,
-        np.array([craft.spawn_time for craft in scenario.aircraft]),
-    )
+    missions = missions_of(scenario)
     spawn_check = _spawn_check(filt, scenario.barrier.d_safe)
     wants_internals = any(getattr(r, "needs_filter_result", False) for r in recorders)
     engine = _choose_engine(
@@ -231,6 +225,17 @@ def simulate(
         extras=extras,
         wall_time_s=time.perf_counter() - start,
         **arrays,
+    )
+
+
+def missions_of(scenario: Scenario) -> Missions:
+    """The :class:`~safewing.missions.Missions` of a scenario's aircraft and ``[mission]`` section."""
+    mission = scenario.mission
+    return Missions(
+        [np.array(craft.route) for craft in scenario.aircraft],
+        mission.arrival_radius,
+        mission.on_arrival,
+        np.array([craft.spawn_time for craft in scenario.aircraft]),
     )
 
 

@@ -113,7 +113,7 @@ class Safewing(ConflictResolution):
             return
         interval = float(bs.traf.asastimer.dt_act)
         safety_filter = self._safety_filter(ownship, conf, interval)
-        limits = self.limits
+        limits = safety_filter.limits  # the filter's own box (set with it)
         reference = (float(np.mean(ownship.lat)), float(np.mean(ownship.lon)))
         states = bridge.traffic_states(ownship, reference)
         ap = ownship.ap

@@ -36,7 +36,8 @@ from ..filters.rows import PairTerms
 from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, default_recorders, summarize
 from ..results import SimResult
 from ..scenarios import Scenario
-from ..scenarios.build import build_controller, resolve
+from ..scenarios.build import build_controller, cruise_speed, resolve
+from ..sim import missions_of
 
 __all__ = [
     "ARRIVAL_RADIUS",
@@ -110,14 +111,6 @@ class Method(Protocol):
     def available(self) -> str | None: ...
 
     def run(self, scenario: Scenario) -> MethodRun: ...
-
-
-def cruise_speed(scenario: Scenario) -> float:
-    """The nominal cruise speed behind the direct flight time (see the module docstring), m/s."""
-    limits, nominal = scenario.vehicle, scenario.nominal
-    if nominal.kind == "heading":
-        return float(nominal.speed) if nominal.speed is not None else 0.5 * (limits.v_min + limits.v_max)
-    return float(limits.v_max)
 
 
 class ArrivalRecorder:
@@ -266,16 +259,17 @@ def fly(
     control = build_controller(scenario)
     dt, steps = scenario.sim.dt, scenario.sim.steps
     x = scenario.initial_states() if initial_states is None else np.array(initial_states, dtype=float)
-    goals = scenario.goals()
+    missions = missions_of(scenario)
     core = default_recorders()
     everyone = [*core, *recorders]
-    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle)
+    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle, missions, cruise_speed(scenario))
     for recorder in everyone:
         recorder.start(info)
     clock = _Clock()
     for k in range(steps):
         t = k * dt
-        u_hat = np.asarray(control(t, x, goals), dtype=float)
+        missions.update(t, x[:, [0, 1, 3]])
+        u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         x_next, u = stepper(t, x, u_hat)
         data = StepData(k, t, x, u_hat, plain_result(u))
         for recorder in everyone:

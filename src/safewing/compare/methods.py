@@ -4,7 +4,7 @@
 ``safewing``        the product defaults: ``barrier.eps = "auto"``, ``filter.weights = "range"``,
                     ``filter.clip_nominal = true`` (whatever the scenario file says)
 ``safewing-paper``  the paper's settings: ``barrier.eps = 0``, ``filter.weights = "identity"``,
-                    ``filter.clip_nominal = false``
+                    ``filter.clip_nominal = false``, ``nominal.layer_spacing = 0``
 ``unfiltered``      the nominal commands clipped to the box (:class:`safewing.Unfiltered`)
 ``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`.orca`)
 ``orca-native``     holonomic ORCA, the peer as it is (:mod:`.orca`)
@@ -46,26 +46,28 @@ def record_every_for(scenario: Scenario) -> int:
     return max(1, round(0.5 / scenario.sim.dt))
 
 
-def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool) -> Scenario:
-    """The scenario with the barrier smoothing and filter settings replaced, resolved."""
+def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False) -> Scenario:
+    """The scenario with the barrier smoothing and filter settings replaced (and, ``level``, the
+    altitude layers of the nominal off), resolved."""
     barrier = replace(scenario.barrier, eps=eps)
     config = replace(scenario.filter, weights=weights, clip_nominal=clip_nominal)
-    return resolve(replace(scenario, barrier=barrier, filter=config))
+    nominal = replace(scenario.nominal, layer_spacing=0.0) if level else scenario.nominal
+    return resolve(replace(scenario, barrier=barrier, filter=config, nominal=nominal))
 
 
 class SafewingMethod:
     """safewing's decentralised filter with given settings, flown by :func:`safewing.simulate`."""
 
-    def __init__(self, name: str, description: str, eps, weights: str, clip_nominal: bool):
+    def __init__(self, name: str, description: str, eps, weights: str, clip_nominal: bool, level: bool = False):
         self.name, self.description = name, description
-        self.eps, self.weights, self.clip_nominal = eps, weights, clip_nominal
+        self.eps, self.weights, self.clip_nominal, self.level = eps, weights, clip_nominal, level
 
     def available(self) -> str | None:
         return None
 
     def scenario_for(self, scenario: Scenario) -> Scenario:
         """The scenario as this method flies it."""
-        return with_settings(scenario, self.eps, self.weights, self.clip_nominal)
+        return with_settings(scenario, self.eps, self.weights, self.clip_nominal, self.level)
 
     def run(self, scenario: Scenario) -> MethodRun:
         flown = self.scenario_for(scenario)
@@ -152,10 +154,11 @@ METHODS = {
     ),
     "safewing-paper": lambda: SafewingMethod(
         "safewing-paper",
-        "safewing, the paper's settings (eps 0, identity weights, unclipped nominal)",
+        "safewing, the paper's settings (eps 0, identity weights, unclipped nominal, level flight)",
         0.0,
         "identity",
         False,
+        True,
     ),
     "unfiltered": UnfilteredMethod,
     "orca": OrcaMethod,

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -147,10 +148,14 @@ class OrcaFilter:
         self.dt = scenario.sim.dt
         self.settings = settings or OrcaSettings()
         self.sensing_range = self.settings.neighbours_within(scenario)
-        self.simulator = None
+        self.simulator: Any = None  # pyrvo's simulator, made at the first call
         self.speed: np.ndarray | None = None
 
-    def __call__(self, states, u_hat) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
+        if observations is not None or cooperative is not None or active is not None:
+            raise ParameterError(
+                "orca: expected the exact sensor, a cooperative fleet all in the airspace (ORCA has no such model)"
+            )
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
         limits, dt = self.limits, self.dt
