@@ -229,7 +229,12 @@ def simulate(
 
 
 def missions_of(scenario: Scenario) -> Missions:
-    """The :class:`~safewing.missions.Missions` of a scenario's aircraft and ``[mission]`` section."""
+    """The :class:`~safewing.missions.Missions` of a scenario's aircraft and ``[mission]`` section.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    """
     mission = scenario.mission
     return Missions(
         [np.array(craft.route) for craft in scenario.aircraft],
