@@ -34,7 +34,7 @@ from .scenarios.build import build_controller, build_filter, cruise_speed, resee
 from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
-__all__ = ["advance", "missions_of", "simulate"]
+__all__ = ["advance", "collect_result", "missions_of", "simulate"]
 
 _SENSOR_STREAM = 0x5E45  # the sensor's random stream: SeedSequence([seed, this])
 
@@ -209,21 +209,48 @@ def simulate(
         world, worlds = _worlds(missions.active if not missions.active.all() else None, count)
         separations, close = engine.separation(x, world, worlds)
         separation_recorder.measured_final(float(separations[0]), close)
-    outputs = [recorder.finish(x) for recorder in everyone]
+    result = collect_result(scenario, record_every, core, recorders, x, time.perf_counter() - start)
+    result.stats["engine"] = "compiled" if engine is not None else "reference"
+    return result
+
+
+def collect_result(
+    scenario: Scenario,
+    record_every: int,
+    core: Sequence[Recorder],
+    recorders: Sequence[Recorder],
+    final_states: np.ndarray,
+    wall_time_s: float,
+) -> SimResult:
+    """Finish every recorder and assemble the :class:`SimResult` (for loops other than
+    :func:`simulate`'s own, e.g. a comparison method with its own dynamics).
+
+    Parameters
+    ----------
+    scenario : Scenario
+        The resolved scenario that was flown.
+    record_every : int
+    core : sequence of Recorder
+        :func:`safewing.metrics.default_recorders`, started and fed by the loop.
+    recorders : sequence of Recorder
+        The extra recorders (their arrays land in ``extras``, their stats as ``"name.key"``).
+    final_states : ndarray (N, 4)
+    wall_time_s : float
+    """
+    outputs = [recorder.finish(final_states) for recorder in [*core, *recorders]]
     arrays: dict[str, np.ndarray] = {}
     stats: dict = {}
     for output in outputs[: len(core)]:
         arrays.update(output.arrays)
         stats.update(output.stats)
     extras = _namespaced(recorders, outputs[len(core) :], stats)
-    stats["engine"] = "compiled" if engine is not None else "reference"
     return SimResult(
         scenario=scenario,
         seed=scenario.sim.seed,
         record_every=record_every,
         stats=stats,
         extras=extras,
-        wall_time_s=time.perf_counter() - start,
+        wall_time_s=wall_time_s,
         **arrays,
     )
 

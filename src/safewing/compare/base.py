@@ -37,7 +37,7 @@ from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, defa
 from ..results import SimResult
 from ..scenarios import Scenario
 from ..scenarios.build import build_controller, cruise_speed, resolve
-from ..sim import missions_of
+from ..sim import collect_result, missions_of
 
 __all__ = [
     "ARRIVAL_RADIUS",
@@ -275,23 +275,4 @@ def fly(
         for recorder in everyone:
             recorder.record(data)
         x = np.asarray(x_next, dtype=float)
-    wall = clock.elapsed()
-    outputs = [recorder.finish(x) for recorder in everyone]
-    arrays: dict[str, np.ndarray] = {}
-    stats: dict = {}
-    for output in outputs[: len(core)]:
-        arrays.update(output.arrays)
-        stats.update(output.stats)
-    extras: dict[str, np.ndarray] = {}
-    for recorder, output in zip(recorders, outputs[len(core) :]):
-        extras.update({f"{recorder.name}.{key}": np.asarray(value) for key, value in output.arrays.items()})
-        stats.update({f"{recorder.name}.{key}": value for key, value in output.stats.items()})
-    return SimResult(
-        scenario=scenario,
-        seed=scenario.sim.seed,
-        record_every=record_every,
-        stats=stats,
-        extras=extras,
-        wall_time_s=wall,
-        **arrays,
-    )
+    return collect_result(scenario, record_every, core, recorders, x, clock.elapsed())
