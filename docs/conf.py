@@ -69,6 +69,8 @@ nitpick_ignore_regex = [
         "py:(class|obj|mod)",
         r"abc\.ABC|tomllib|concurrent\.futures\..*|Executor|enum\..*|IntEnum|argparse\..*|sqlite3\..*",
     ),
+    # shape letters numpydoc's type parser reads as names ("ndarray (C, 2)", "(K_i, 3)").
+    ("py:obj", r"[A-Z](_\w+)?"),
 ]
 
 # --- autodoc / autosummary / numpydoc -------------------------------------------------------

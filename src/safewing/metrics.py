@@ -36,6 +36,7 @@ __all__ = [
     "RunInfo",
     "SeparationRecorder",
     "StepData",
+    "StepResult",
     "Summary",
     "TrajectoryRecorder",
     "flat_summary",

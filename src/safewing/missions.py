@@ -101,8 +101,9 @@ class Missions:
             Time of ``positions``, s.
         positions : ndarray (N, 3)
             3-D positions of every aircraft (those of inactive ones are ignored).
-        safe_to_spawn : callable (i, active) -> bool, optional
-            Whether aircraft ``i`` may appear now among the ``active`` ones; default always.
+        safe_to_spawn : callable, optional
+            ``safe_to_spawn(i, active) -> bool``: may aircraft ``i`` appear now among the
+            ``active`` ones; default always.
         """
         waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
         for i in waiting:  # in id order: an earlier spawn this step is seen by a later one

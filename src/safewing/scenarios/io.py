@@ -10,8 +10,8 @@ degrees would not read back to the very same float. ``sensing.range`` takes a nu
 ``"inf"``; ``nominal.speed`` a number or ``"auto"``.
 
 The keys are not listed by hand: a section's keys are the fields of its dataclass
-(:data:`SECTION_CLASSES`, read off :class:`Scenario`) plus the file-only spellings of
-:data:`SPELLINGS` (degree twins, words). Reading a file only translates spellings and units
+(``SECTION_CLASSES``, read off :class:`Scenario`) plus the file-only spellings of
+``SPELLINGS`` (degree twins, words). Reading a file only translates spellings and units
 and reports unknown or missing keys; every value is checked once, by the dataclass's
 ``__post_init__``, whose message is re-keyed to the file's dotted key (``vehicle.v_min``,
 ``aircraft[1].heading_deg``) and, for a key in degrees, shows the value as written.

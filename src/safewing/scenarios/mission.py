@@ -45,7 +45,7 @@ a list of ignored names, each once: ``tag`` for a top-level tag,
 ``tag[Plugin]`` for a plugin tag, ``tag/@attribute`` for an attribute,
 ``param_common/key`` for a parameter, ``entity/tag`` for an entity tag and
 ``entity_common[name]`` for an unused ``entity_common``. Two readings that are not a plain
-copy are reported there too: ``<delta>0</delta>`` is read as :data:`ZERO_DELTA` (safewing's
+copy are reported there too: ``<delta>0</delta>`` is read as ``ZERO_DELTA`` (safewing's
 h_turn needs delta > 0), noted as ``param_common/delta=0 (...)``.
 
 Numbers are read as SCRIMMAGE reads them (``std::istringstream >> double``, its

@@ -17,7 +17,7 @@ read by :mod:`safewing.scenarios.io`, which only translates the file's spellings
 
 Bounds that keep derived quantities finite (an input such as ``1e308`` is refused at load time
 instead of overflowing mid-run): coordinates and lengths ``<= 1e7`` m
-(:data:`~safewing._validate.LENGTH_MAX`), speeds ``<= 1e4`` m/s, turn rates ``<= 1e3`` rad/s,
+(``safewing._validate.LENGTH_MAX``), speeds ``<= 1e4`` m/s, turn rates ``<= 1e3`` rad/s,
 areas (``delta``, ``eps``) ``<= 1e14`` m^2, gains ``<= 1e6``, the look-ahead ``offset`` in
 ``[1e-6, 1e7]`` m, the turn barrier's evading radius ``<= 1e7`` m, at most :data:`MAX_STEPS`
 steps and :data:`MAX_AIRCRAFT` aircraft, seeds in ``[0, 2^63 - 1]``. :func:`estimate_run_size`
@@ -466,7 +466,7 @@ class SimConfig:
     collisions), ``duration`` s > 0, ``>= dt`` and at most :data:`MAX_STEPS` steps of ``dt``,
     ``seed`` an integer in ``[0, 2^63 - 1]`` (generators and any randomness of a run draw from
     ``numpy.random.default_rng(seed)``). ``engine``: ``"auto"`` (default) steps with the compiled
-    engine (:mod:`safewing.engine`) whenever the run allows it (decentralised filter, turn
+    engine (``safewing.engine``) whenever the run allows it (decentralised filter, turn
     barrier, ideal sensor, cooperative aircraft without autopilot lag) and with the readable
     reference pipeline otherwise; ``"compiled"`` insists (refusing what it cannot do);
     ``"reference"`` always takes the reference. Both give the same numbers; the summary says
@@ -582,7 +582,7 @@ class FlowConfig:
 
     Parameters
     ----------
-    origin, destination : point or segment
+    origin, destination : tuple of 1 or 2 points
         Where aircraft enter and where they fly to, m: one point ``[x, y, z]`` or a segment of
         two points (each aircraft's start, and its goal, uniform along it).
     rate_per_hour : float or None
