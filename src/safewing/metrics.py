@@ -39,6 +39,7 @@ __all__ = [
     "StepResult",
     "Summary",
     "TrajectoryRecorder",
+    "default_recorders",
     "flat_summary",
     "summarize",
 ]

@@ -88,7 +88,7 @@ def run_job(job: Job) -> Summary:
 
 
 def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
-    """Fly several jobs at once: the filtered ones packed with :func:`safewing.many.simulate_many`
+    """Fly several jobs at once: the filtered ones packed with :func:`safewing.simulate_many`
     (one compiled call per step for all of them), the rest one by one. Same summaries as
     :func:`run_job` of each."""
     from ..many import simulate_many

@@ -51,6 +51,7 @@ __all__ = [
     "cruise_speed",
     "fly",
     "plain_result",
+    "record_every_for",
 ]
 
 #: Distance to the goal at which an aircraft counts as arrived, m.
@@ -111,6 +112,11 @@ class Method(Protocol):
     def available(self) -> str | None: ...
 
     def run(self, scenario: Scenario) -> MethodRun: ...
+
+
+def record_every_for(scenario: Scenario) -> int:
+    """Record the trajectory about every 0.5 s (metrics still see every step)."""
+    return max(1, round(0.5 / scenario.sim.dt))
 
 
 class ArrivalRecorder:

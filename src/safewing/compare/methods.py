@@ -26,7 +26,7 @@ from ..filters import Unfiltered
 from ..scenarios import Scenario
 from ..scenarios.build import resolve
 from ..sim import simulate
-from .base import MethodRun, comparison_recorders, fly, method_run
+from .base import MethodRun, comparison_recorders, fly, method_run, record_every_for
 from .orca import OrcaFilter, OrcaSettings, native_stepper, orca_available
 
 __all__ = [
@@ -36,14 +36,8 @@ __all__ = [
     "SafewingMethod",
     "UnfilteredMethod",
     "get_method",
-    "record_every_for",
     "with_settings",
 ]
-
-
-def record_every_for(scenario: Scenario) -> int:
-    """Record the trajectory about every 0.5 s (metrics still see every step)."""
-    return max(1, round(0.5 / scenario.sim.dt))
 
 
 def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False) -> Scenario:

@@ -41,8 +41,15 @@ from .. import _validate
 from ..adapters import bluesky_bridge as bridge
 from ..scenarios import Scenario
 from ..scenarios.build import build_controller, resolve
-from .base import MethodRun, MethodUnavailable, comparison_recorders, cruise_speed, fly, method_run
-from .methods import record_every_for
+from .base import (
+    MethodRun,
+    MethodUnavailable,
+    comparison_recorders,
+    cruise_speed,
+    fly,
+    method_run,
+    record_every_for,
+)
 
 __all__ = ["MvpMethod", "MvpSettings", "bluesky_fleet"]
 

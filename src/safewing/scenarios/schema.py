@@ -582,7 +582,7 @@ class FlowConfig:
 
     Parameters
     ----------
-    origin, destination : tuple of 1 or 2 points
+    origin, destination : tuple of tuple of float
         Where aircraft enter and where they fly to, m: one point ``[x, y, z]`` or a segment of
         two points (each aircraft's start, and its goal, uniform along it).
     rate_per_hour : float or None
