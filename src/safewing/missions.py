@@ -74,11 +74,6 @@ class Missions:
         """Number of aircraft N (spawned or not)."""
         return len(self.waypoints)
 
-    @property
-    def trivial(self) -> bool:
-        """Every aircraft active from the start and loitering: today's simulator, nothing to do."""
-        return self.on_arrival == "loiter" and not np.any(self.spawn_times > 0)
-
     def path_length(self, start: np.ndarray) -> np.ndarray:
         """Length of each aircraft's route from its start through its waypoints, m, (N,)."""
         lengths = np.empty(self.count)

@@ -37,6 +37,7 @@ from .. import _validate
 from ..barriers import TurnBarrier, evading_speed
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
+from ..missions import ON_ARRIVAL
 from . import registry
 
 __all__ = [
@@ -553,9 +554,6 @@ class AircraftConfig:
     def route(self) -> tuple[tuple[float, float, float], ...]:
         """The waypoints then the goal: everything this aircraft flies to, in order."""
         return (*self.waypoints, self.goal)
-
-
-ON_ARRIVAL = ("loiter", "remove", "next")
 
 
 def cruise_speed(nominal: NominalConfig, vehicle: FixedWingLimits) -> float:
