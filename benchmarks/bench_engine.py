@@ -7,8 +7,9 @@ filter is the scenario files' default: h~ of h_turn (R = 350 m, beta = 0.5, eps 
 ``recommended_eps`` at dt = 0.005 s), alpha = 0.1 h^3, ``weights = "range"``,
 ``clip_nominal = True``, decentralised. All rows are measured in this one process:
 
-* ``compiled``: ``PointController`` + ``CompiledEngine.step`` in closed loop (the engine's
-  share in brackets);
+* ``compiled``: ``PointController`` + ``CompiledEngine.step`` in closed loop on one thread
+  (``threads=1``; the engine's share in brackets), then ``auto``: the same with
+  ``threads="auto"`` (the parallel build on every core for N >= ``PARALLEL_MIN``);
 * ``reference``: ``PointController`` + ``SafetyFilter.__call__`` + ``dynamics.step``;
 * ``ORCA doStep``: pyrvo's ``RVOSimulator.do_step`` alone on the same positions (2-D;
   neighbour distance 350 m, 10 neighbours, time horizon 5 s, radius 2.5 m, max speed 25 m/s,
@@ -17,8 +18,8 @@ filter is the scenario files' default: h~ of h_turn (R = 350 m, beta = 0.5, eps 
   agent), ``do_step``, and the positions read back (one call per agent), as a simulator
   driving ORCA would.
 
-All of these run on one thread (pyrvo's RVO2 is built without OpenMP, the engine is compiled
-serial).
+All but ``auto`` run on one thread (pyrvo's RVO2 is built without OpenMP); ``cmp/ORCA`` compares
+the one-thread engine with ORCA's one thread, ``auto/ORCA`` what a user gets from this machine.
 
 Then batches of K two-aircraft encounters packed as K worlds in one ``step`` call (each pair
 within 200-600 m of each other, converging; the worlds overlap in space), as aircraft-steps/s
@@ -47,7 +48,7 @@ import safewing as sw
 from safewing.barriers.turn import recommended_eps
 from safewing.controllers import PointController
 from safewing.dynamics import step
-from safewing.engine import CompiledEngine
+from safewing.engine import PARALLEL_MIN, CompiledEngine
 
 DT = 0.005
 RANGE = 350.0
@@ -174,16 +175,20 @@ def main(argv=None) -> int:
 
     rng = np.random.default_rng(args.seed)
     filt = make_filter()
-    engine = CompiledEngine.from_filter(filt)
+    engine = CompiledEngine.from_filter(filt, threads=1)
+    parallel = CompiledEngine.from_filter(filt)
     controller = PointController(gain=0.1, offset=1.0)
     warm_states, warm_goals = make_fleet(rng, 20)
     engine.step(warm_states, controller(0.0, warm_states, warm_goals), DT)  # numba (cache load)
+    warm_states, warm_goals = make_fleet(rng, PARALLEL_MIN)
+    parallel.step(warm_states, controller(0.0, warm_states, warm_goals), DT)
     filt(warm_states, controller(0.0, warm_states, warm_goals))
 
     print(f"numba {numba.__version__}, numpy {np.__version__}, {os.cpu_count()} cores; dt = {DT} s, R = {RANGE} m")
     header = (
-        f"{'N':>7s} {'nbrs':>5s} {'compiled':>10s} {'(engine)':>10s} {'reference':>10s} "
-        f"{'ORCA step':>10s} {'ORCA py':>10s} {'cmp/ref':>8s} {'cmp/ORCA':>8s} {'cmp/ORCApy':>10s}"
+        f"{'N':>7s} {'nbrs':>5s} {'compiled':>9s} {'(engine)':>9s} {'auto':>7s} {'(engine)':>9s} "
+        f"{'reference':>9s} {'ORCA step':>9s} {'ORCA py':>8s} {'cmp/ref':>7s} {'cmp/ORCA':>8s} {'auto/ORCA':>9s} "
+        f"{'cmp/ORCApy':>10s}"
     )
     print("aircraft-steps per second (M), closed loop")
     print(header)
@@ -193,6 +198,8 @@ def main(argv=None) -> int:
         neighbours = first.neighbours.mean()
         loop, inside = closed_loop_compiled(engine, controller, states, goals, s := steps_for(count, args.seconds, 2e6))
         compiled, engine_only = s * count / loop, s * count / inside
+        loop, inside = closed_loop_compiled(parallel, controller, states, goals, s)
+        auto, auto_engine = s * count / loop, s * count / inside
         s = steps_for(count, args.seconds, 2e5)
         reference = s * count / closed_loop_reference(filt, controller, states, goals, s)
         s = steps_for(count, args.seconds, 1e6)
@@ -200,13 +207,14 @@ def main(argv=None) -> int:
         s = steps_for(count, args.seconds, 4e5)
         orca_driven = s * count / orca(states, goals, s, driven=True)
         print(
-            f"{count:7d} {neighbours:5.2f} {compiled / 1e6:10.3f} {engine_only / 1e6:10.3f} {reference / 1e6:10.3f} "
-            f"{orca_bare / 1e6:10.3f} {orca_driven / 1e6:10.3f} {compiled / reference:8.1f} "
-            f"{compiled / orca_bare:8.2f} {compiled / orca_driven:10.2f}",
+            f"{count:7d} {neighbours:5.2f} {compiled / 1e6:9.3f} {engine_only / 1e6:9.3f} {auto / 1e6:7.3f} "
+            f"{auto_engine / 1e6:9.3f} {reference / 1e6:9.3f} {orca_bare / 1e6:9.3f} {orca_driven / 1e6:8.3f} "
+            f"{compiled / reference:7.1f} {compiled / orca_bare:8.2f} {auto / orca_bare:9.2f} "
+            f"{compiled / orca_driven:10.2f}",
             flush=True,
         )
 
-    print("batches of two-aircraft encounters packed as worlds (one step call per step)")
+    print("batches of two-aircraft encounters packed as worlds (one step call per step, one thread)")
     print(f"{'K':>7s} {'M aircraft-steps/s':>19s} {'(engine)':>10s} {'1-min encounters/s':>19s}")
     for count in args.encounters:
         states, goals, world = make_encounters(rng, count)

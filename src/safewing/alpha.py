@@ -83,7 +83,9 @@ class Cubic:
 
     def __call__(self, h):
         h = np.asarray(h, dtype=float)
-        return self.gain * h**3
+        # Three products, not h**3: numpy's SIMD pow and libm's differ in the last bit, and the
+        # compiled engine (safewing.engine.kernel) computes exactly these products.
+        return self.gain * (h * h * h)
 
     def derivative(self, h):
         """``d alpha / d h``, same shape as ``h``."""

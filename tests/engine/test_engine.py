@@ -18,7 +18,7 @@ import pytest
 import safewing as sw
 from safewing.controllers import PointController
 from safewing.dynamics import step
-from safewing.engine import CompiledEngine
+from safewing.engine import PARALLEL_MIN, CompiledEngine
 from safewing.errors import ParameterError
 from safewing.filters import FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED, Unfiltered
 from safewing.sensing import nearest_distance
@@ -136,6 +136,23 @@ def test_every_kind_of_sensing_matches(kind):
         count = int(rng.integers(2, 120))
         states = random_fleet(rng, count, spacing_for(filt, rng))
         assert_step_matches(filt, engine, states, random_commands(rng, count), 0.005)
+
+
+@pytest.mark.parametrize("height", [0.0, 40.0, 3000.0])
+def test_flat_and_tall_worlds_match(height):
+    # The neighbour search reads one run of cells per column when the world is at most three
+    # cells tall, and cell by cell otherwise: both must find the reference's pairs.
+    rng = np.random.default_rng(int(height) + 3)
+    filt = random_filter(rng, "compatible")
+    reach = filt.sensing_range
+    count = 400
+    side = 0.8 * reach * math.sqrt(count / 4)
+    states = np.column_stack(
+        [rng.uniform(0.0, side, (count, 2)), rng.uniform(-np.pi, np.pi, count), rng.uniform(0.0, height + 1e-9, count)]
+    )
+    engine = CompiledEngine.from_filter(filt)
+    out, _ = assert_step_matches(filt, engine, states, random_commands(rng, count), 0.005)
+    assert out.pairs.shape[0] > count // 4
 
 
 def test_weights_range_keeps_an_unconstrained_nominal_bit_for_bit():
@@ -357,3 +374,39 @@ def test_bad_inputs_are_refused():
         engine.step(states, u_hat, 0.0)
     with pytest.raises(ParameterError, match="states: expected finite"):
         engine.step(np.full((2, 4), np.nan), u_hat, 0.005)
+
+
+@pytest.mark.slow
+def test_parallel_build_gives_the_same_bits():
+    # The parallel build (compiled on first use, 15-40 s) against the serial one, on a fleet
+    # large enough for "auto" to choose it, and with every chunk count a thread count gives.
+    import numba
+
+    rng = np.random.default_rng(33)
+    filt = random_filter(rng, "compatible")
+    count = 3000
+    states = random_fleet(rng, count, spacing_for(filt, rng))
+    u_hat = random_commands(rng, count)
+    serial = CompiledEngine.from_filter(filt, threads=1).step(states, u_hat, 0.005)
+    threads = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(threads)  # conftest's fixture made it 1 (and restores it)
+    auto = CompiledEngine.from_filter(filt)
+    assert auto.threads_for(count) == threads
+    assert auto.threads_for(PARALLEL_MIN - 1) == 1
+    for n in sorted({1, 2, threads} & set(range(1, threads + 1))):
+        out = CompiledEngine.from_filter(filt, threads=n).step(states, u_hat, 0.005)
+        for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
+            np.testing.assert_array_equal(getattr(out, name), getattr(serial, name))
+    # A forced parallel step with more chunks than aircraft per thread still agrees.
+    tiny = random_fleet(rng, 5, spacing_for(filt, rng))
+    np.testing.assert_array_equal(
+        CompiledEngine.from_filter(filt, threads=threads).step(tiny, u_hat[:5], 0.005).u,
+        CompiledEngine.from_filter(filt, threads=1).step(tiny, u_hat[:5], 0.005).u,
+    )
+
+
+def test_threads_is_validated():
+    filt = random_filter(np.random.default_rng(1), "compatible")
+    for bad in (0, -1, 1.5, True, "all", 10_000):
+        with pytest.raises(ParameterError, match="threads: expected 'auto' or an integer"):
+            CompiledEngine.from_filter(filt, threads=bad)

@@ -5,6 +5,6 @@ followed by :func:`~safewing.dynamics.step` (the numpy pipeline stays the readab
 and the oracle of the tests).
 """
 
-from .compiled import CompiledEngine, EngineStep
+from .compiled import PARALLEL_MIN, CompiledEngine, EngineStep
 
-__all__ = ["CompiledEngine", "EngineStep"]
+__all__ = ["PARALLEL_MIN", "CompiledEngine", "EngineStep"]

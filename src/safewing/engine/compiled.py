@@ -9,9 +9,13 @@ of its arguments.
 
 from __future__ import annotations
 
+import multiprocessing
+import os
+import threading
 from dataclasses import dataclass
 from typing import cast
 
+import numba
 import numpy as np
 
 from .. import _validate
@@ -21,6 +25,20 @@ from ..barriers.turn import TurnBarrier
 from ..errors import ParameterError
 from ..filters.safety_filter import SafetyFilter
 from . import kernel
+
+# The parallel build runs on numba's OpenMP layer when there is one. OpenMP's default lets idle
+# threads spin; on a machine whose cores are busy with other work a spinning thread takes the core
+# that the thread a parallel region waits for needs, and a step got 5-15x slower than the
+# serial build (measured on this project's 2-core machine under load 5; passive waiting kept
+# two threads at 0.9-1.3x serial there). A user's own OMP_WAIT_POLICY is kept; it must be set
+# before the first parallel step (OpenMP reads it once).
+os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
+#: Fleets from this size up use the parallel build when ``threads = "auto"``. Measured on this
+#: project's 2-core machine, idle (benchmarks/bench_engine.py): two threads gave 1.4-1.6x at
+#: N = 1000, 1.7x at 1e4 and 2x at 1e5; below a few hundred aircraft starting the threads costs
+#: more than it saves.
+PARALLEL_MIN = 1000
 
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
@@ -80,6 +98,12 @@ class CompiledEngine:
     close_distance : float, optional
         Pairs strictly closer than this are listed in :attr:`EngineStep.close_pairs`, m.
         Default: the barrier's ``d_safe`` (the pairs ``sensing.nearest_distance`` reports).
+    threads : int or "auto"
+        Threads for one step (the results are the same bits with any number). ``"auto"``:
+        ``numba.get_num_threads()`` (all cores, or ``NUMBA_NUM_THREADS``) for fleets of at least
+        :data:`PARALLEL_MIN` aircraft flown from the main thread of a main process, one thread
+        otherwise: a worker of a process pool or of Dask stays on its core, the executor
+        already spreads the work over the others. ``1``: always the serial build.
 
     Examples
     --------
@@ -95,8 +119,16 @@ class CompiledEngine:
     ([1, 1], [[0, 1]], [50.0])
     """
 
-    def __init__(self, filt: SafetyFilter, close_distance: float | None = None):
+    def __init__(self, filt: SafetyFilter, close_distance: float | None = None, threads: int | str = "auto"):
         _check_supported(filt)
+        most = int(numba.config.NUMBA_NUM_THREADS)  # type: ignore[attr-defined]
+        if threads != "auto" and (
+            isinstance(threads, bool) or not isinstance(threads, int) or not 1 <= threads <= most
+        ):
+            raise ParameterError(
+                f"threads: expected 'auto' or an integer in 1..{most} (NUMBA_NUM_THREADS), got {threads!r}"
+            )
+        self.threads = threads
         barrier = filt.barrier
         compatible = isinstance(barrier, SensorCompatible)
         turn = cast(TurnBarrier, barrier.unwrapped)  # _check_supported made sure of it
@@ -131,16 +163,31 @@ class CompiledEngine:
         self._rows_b = np.empty(0)
         self._qp_a = np.empty((0, 3))
         self._close = np.empty((16, 2), dtype=np.int64)
-        # Chunks of the kernel (for a parallel build; the results do not depend on it).
+        # Chunks of the serial kernel (the parallel build cuts 2 per thread; the results do
+        # not depend on it).
         self._chunks = 1
 
     @classmethod
-    def from_filter(cls, filt: SafetyFilter, close_distance: float | None = None) -> CompiledEngine:
+    def from_filter(
+        cls, filt: SafetyFilter, close_distance: float | None = None, threads: int | str = "auto"
+    ) -> CompiledEngine:
         """The engine that reproduces ``filt`` (see the class docstring for what is supported)."""
-        return cls(filt, close_distance=close_distance)
+        return cls(filt, close_distance=close_distance, threads=threads)
 
     def __repr__(self) -> str:
-        return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r})"
+        return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r}, threads={self.threads!r})"
+
+    def threads_for(self, count: int) -> int:
+        """Threads a step of ``count`` aircraft runs on (see ``threads``)."""
+        if self.threads != "auto":
+            return int(self.threads)
+        if (
+            count < PARALLEL_MIN
+            or multiprocessing.parent_process() is not None
+            or threading.current_thread() is not threading.main_thread()
+        ):
+            return 1
+        return int(numba.get_num_threads())
 
     def _grow(self, rows: int) -> None:
         size = max(rows, 16)
@@ -181,20 +228,19 @@ class CompiledEngine:
         dt = _validate.positive("dt", dt)
         world, n_worlds = _worlds(world, n_worlds, states.shape[0])
         count = states.shape[0]
+        threads = self.threads_for(count)
+        chunks = self._chunks if threads == 1 else 2 * threads
         if self._neighbours.shape[0] < 8 * count:
             self._grow(8 * count)
-        chunks = self._chunks
-        while True:
-            code, needed, *rest = kernel.advance(
-                states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
-                chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
-            )  # fmt: skip
-            if code == kernel.NEIGHBOUR_OVERFLOW:
-                self._grow(int(needed * 1.5) * chunks)
-            elif code == kernel.CLOSE_OVERFLOW:
-                self._close = np.empty((int(needed * 2 + 16) * chunks, 2), dtype=np.int64)
-            else:
-                break
+        run = kernel.advance if threads == 1 else kernel.advance_parallel
+        previous = numba.get_num_threads()
+        if threads != 1 and threads != previous:
+            numba.set_num_threads(threads)  # for this thread's parallel regions
+        try:
+            code, needed, rest = self._run(run, states, u_hat, dt, world, n_worlds, chunks)
+        finally:
+            if threads != 1 and threads != previous:
+                numba.set_num_threads(previous)
         next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close = rest
         if code == kernel.GAMMA_MISMATCH:
             raise ParameterError(
@@ -206,6 +252,20 @@ class CompiledEngine:
         if n_close > 1:
             close = close[np.lexsort((close[:, 1], close[:, 0]))]
         return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close)
+
+    def _run(self, run, states, u_hat, dt, world, n_worlds, chunks):
+        """Call the kernel, growing the scratch buffers until they are large enough."""
+        while True:
+            code, needed, *rest = run(
+                states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
+                chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
+            )  # fmt: skip
+            if code == kernel.NEIGHBOUR_OVERFLOW:
+                self._grow(int(needed * 1.5) * chunks)
+            elif code == kernel.CLOSE_OVERFLOW:
+                self._close = np.empty((int(needed * 2 + 16) * chunks, 2), dtype=np.int64)
+            else:
+                return code, needed, rest
 
     def separation(self, states, world=None, n_worlds: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         """The metrics of :meth:`step` alone: smallest distance per world and the close pairs.

@@ -29,17 +29,18 @@ Everything is a pure function of the inputs; scratch buffers are passed in and m
 small, in which case the kernel reports the size it needs and writes nothing meaningful (the
 caller grows them and calls again).
 
-The kernel is compiled serial. Its loops are written as ``numba.prange`` over independent
-aircraft, pairs or chunks (no shared writes; reductions are done serially afterwards), so
-compiling it with ``parallel=True`` gives the same bits on several threads. Measured on the
-project's shared 2-core machine (heavily loaded at the time), the parallel build compiled in
-about 100 s instead of 40 s, cost about 25 us more per call, and ran slower with two threads
-than with one (a parallel region waits for its slowest, descheduled thread).
+The kernel has two builds of the same code: :func:`advance` (serial) and
+:data:`advance_parallel` (``parallel=True``). Its loops are written as ``numba.prange`` over
+independent aircraft, pairs or chunks (no shared writes; reductions are done serially
+afterwards), so both builds give the same bits (tested). The parallel build compiles in
+roughly 15-40 s the first time (then it is cached) and costs some microseconds per call to
+start its threads, so :class:`~safewing.engine.CompiledEngine` uses it only for large fleets.
 """
 
 from __future__ import annotations
 
 import math
+import types
 
 import numba
 import numpy as np
@@ -402,6 +403,7 @@ def advance(
     row_end = np.empty(count, dtype=np.int64)
     n_lower = np.zeros(count, dtype=np.int64)
     nearest2 = np.full(count, np.inf)  # nearest higher-id aircraft of each, squared
+    pair_min = np.full(count, np.inf)  # smallest h of each aircraft's higher-id pairs
     chunk_used = np.zeros(chunks, dtype=np.int64)
     chunk_closes = np.zeros(chunks, dtype=np.int64)
     for chunk in numba.prange(chunks):
@@ -415,6 +417,7 @@ def advance(
             w = world[i]
             px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
             x_lo = x_hi = y_lo = y_hi = z_lo = z_hi = 0
+            columns = False
             if unlimited:
                 n_blocks = 1
             else:
@@ -422,10 +425,18 @@ def advance(
                 x_lo, x_hi = max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1)
                 y_lo, y_hi = max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1)
                 z_lo, z_hi = max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1)
-                n_blocks = (x_hi - x_lo + 1) * (y_hi - y_lo + 1)
+                # When the z range is the world's whole height (a flat world: up to 3 layers of
+                # cells), the cells (ax, y_lo..y_hi, every z) are one contiguous run.
+                columns = z_lo == 0 and z_hi == dims[w, 2] - 1
+                n_blocks = (x_hi - x_lo + 1) if columns else (x_hi - x_lo + 1) * (y_hi - y_lo + 1)
+            lower = 0
+            nearest = np.inf
             for block in range(n_blocks):
                 if unlimited:
                     first, last = world_first[w], world_first[w + 1]
+                elif columns:
+                    first = cell_start[_cell_index(w, x_lo + block, y_lo, z_lo, dims, cell_offset)]
+                    last = cell_start[_cell_index(w, x_lo + block, y_hi, z_hi, dims, cell_offset) + 1]
                 else:
                     # One block: the cells (ax, ay, z_lo..z_hi), contiguous in the layout.
                     ax = x_lo + block // (y_hi - y_lo + 1)
@@ -439,20 +450,23 @@ def advance(
                     dy = py - pos[l, 1]
                     dz = pz - pos[l, 2]
                     d2 = dx * dx + dy * dy + dz * dz
+                    other = perm[l]
                     if d2 <= range2:
                         if cursor < chunk_rows:
                             neighbours[base + cursor] = l
                         cursor += 1
-                        if perm[l] < i:
-                            n_lower[k] += 1
-                    if perm[l] > i:
-                        if d2 < nearest2[k]:
-                            nearest2[k] = d2
+                        if other < i:
+                            lower += 1
+                    if other > i:
+                        if d2 < nearest:
+                            nearest = d2
                         if d2 <= close2:
                             if n_close < chunk_close:
                                 close_buffer[close_base + n_close, 0] = i
-                                close_buffer[close_base + n_close, 1] = perm[l]
+                                close_buffer[close_base + n_close, 1] = other
                             n_close += 1
+            n_lower[k] = lower
+            nearest2[k] = nearest
             row_end[k] = base + cursor
             if cursor <= chunk_rows:
                 _sort_by_id(neighbours, row_begin[k], base + cursor, perm)
@@ -498,24 +512,25 @@ def advance(
         min_separation[w] = math.sqrt(best[w])
 
     # ---- pairs, barrier, rows ---------------------------------------------------------------
-    # Output slot of each aircraft's pairs: lexicographic order of the ids.
+    # Pairs are computed in the layout order (aircraft k's higher-id neighbours, in id order):
+    # every read and write but the outputs ``pairs`` and ``h`` (lexicographic in the ids, from
+    # slot pair_start[i]) touches memory that neighbours share.
     pair_start = np.empty(count + 1, dtype=np.int64)
     pair_start[0] = 0
     for k in range(count):
+        higher = row_end[k] - row_begin[k] - n_lower[k]
         degree[perm[k]] = row_end[k] - row_begin[k]
-        pair_start[perm[k] + 1] = row_end[k] - row_begin[k] - n_lower[k]
+        pair_start[perm[k] + 1] = higher
     for i in range(count):
         pair_start[i + 1] += pair_start[i]
     n_pairs = pair_start[count]
     is_first = np.zeros(count, dtype=np.bool_)  # by internal index
     pairs = np.empty((n_pairs, 2), dtype=np.int64)
     h_out = np.empty(n_pairs)
-    pair_rows = np.empty((n_pairs, 2), dtype=np.int64)
-    own = np.empty((n_pairs, 2))
     gamma1_v = sigma * speed
     for k in numba.prange(count):
         i = perm[k]
-        slot = pair_start[i]
+        out = pair_start[i]
         for row in range(row_begin[k] + n_lower[k], row_end[k]):
             l = neighbours[row]
             is_first[k] = True
@@ -524,31 +539,24 @@ def advance(
                 mirror += 1
             h = _turn_pair(xs[k], xs[l], sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
                            compatible, xi, beta, rows_a, row, mirror)  # fmt: skip
-            own[slot, 0] = rows_a[row, 0] * gamma1_v + rows_a[row, 1] * turn_rate + rows_a[row, 2] * 0.0
-            own[slot, 1] = rows_a[mirror, 0] * speed + rows_a[mirror, 1] * turn_rate + rows_a[mirror, 2] * 0.0
-            pair_rows[slot, 0] = row
-            pair_rows[slot, 1] = mirror
-            pairs[slot, 0] = i
-            pairs[slot, 1] = perm[l]
-            h_out[slot] = h
-            slot += 1
-    for p in range(n_pairs):
-        w = world[pairs[p, 0]]
-        if h_out[p] < min_barrier[w]:
-            min_barrier[w] = h_out[p]
-    alpha = np.empty(n_pairs)
-    if cubic:
-        # numpy's own power (SIMD on some CPUs) differs from libm's pow in the last bit for about
-        # 1% of arguments; the reference computes alpha with numpy, so the engine does too.
-        with numba.objmode():
-            alpha[:] = gain * h_out**3
-    else:
-        for p in range(n_pairs):
-            alpha[p] = gain * h_out[p]
-    for p in numba.prange(n_pairs):
-        half_slack = 0.5 * (own[p, 0] + own[p, 1] + alpha[p])
-        rows_b[pair_rows[p, 0]] = own[p, 0] - half_slack
-        rows_b[pair_rows[p, 1]] = own[p, 1] - half_slack
+            own_first = rows_a[row, 0] * gamma1_v + rows_a[row, 1] * turn_rate + rows_a[row, 2] * 0.0
+            own_second = rows_a[mirror, 0] * speed + rows_a[mirror, 1] * turn_rate + rows_a[mirror, 2] * 0.0
+            # sw.Cubic computes gain * (h * h * h), the same three products (not a pow call,
+            # whose last bit differs between numpy's SIMD loop and libm).
+            alpha = gain * (h * h * h) if cubic else gain * h
+            half_slack = 0.5 * (own_first + own_second + alpha)
+            rows_b[row] = own_first - half_slack
+            rows_b[mirror] = own_second - half_slack
+            pairs[out, 0] = i
+            pairs[out, 1] = perm[l]
+            h_out[out] = h
+            if h < pair_min[k]:
+                pair_min[k] = h
+            out += 1
+    for k in range(count):
+        w = world[perm[k]]
+        if pair_min[k] < min_barrier[w]:
+            min_barrier[w] = pair_min[k]
 
     # The shared-manoeuvre check of the reference (_fleet_gamma): only sigma != 1 can fail it.
     if abs(gamma1_v - speed) > 1e-12:
@@ -647,3 +655,21 @@ def advance(
         next_states[i, 2] = theta + turn
         next_states[i, 3] = xs[k, 3] + command[2] * dt
     return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
+
+
+def _parallel_build(function):
+    """``function`` compiled with ``parallel=True``, cached under its own name.
+
+    numba's cache is keyed by the function's qualified name, line and bytecode, not by its
+    compile flags, so the parallel build is made from a copy of the function with another
+    name: the two builds never overwrite each other's cache files.
+    """
+    source = function.py_func
+    twin = types.FunctionType(source.__code__, source.__globals__, source.__name__ + "_parallel", source.__defaults__)
+    twin.__qualname__ = source.__qualname__ + "_parallel"
+    twin.__doc__ = source.__doc__
+    return numba.njit(parallel=True, cache=True)(twin)
+
+
+#: :func:`advance` compiled with ``parallel=True`` (compiled on its first call).
+advance_parallel = _parallel_build(advance)
