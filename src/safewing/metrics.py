@@ -23,7 +23,7 @@ import numpy as np
 from .dynamics import FixedWingLimits
 from .filters import FALLBACK, INFEASIBLE, OPTIMAL
 from .missions import Missions
-from .results import SimResult
+from .results import SimResult, neighbour_dtype
 from .scenarios import Scenario
 from .sensing import nearest_distance
 
@@ -305,7 +305,7 @@ class FilterRecorder:
         self.every = info.record_every
         recorded = len(info.recorded_steps)
         self.status = np.empty((recorded, info.count), dtype=np.int8)
-        self.neighbours = np.empty((recorded, info.count), dtype=np.int16)
+        self.neighbours = np.empty((recorded, info.count), dtype=neighbour_dtype(info.count))
         self.min_barrier = np.empty(info.steps)
         self.counts = np.zeros(4, dtype=np.int64)
 

@@ -16,7 +16,14 @@ import numpy as np
 
 from .scenarios import Scenario
 
-__all__ = ["SimResult"]
+__all__ = ["SimResult", "neighbour_dtype"]
+
+
+def neighbour_dtype(count: int) -> type[np.integer]:
+    """The integer type of ``SimResult.neighbours`` for ``count`` aircraft (int16 up to 32768,
+    where no aircraft can sense more than 32767 others; int32 above)."""
+    return np.int16 if count <= 2**15 else np.int32
+
 
 _EXTRA = "extra__"
 
@@ -45,7 +52,7 @@ class SimResult:
         Smallest 3-D distance between any two aircraft at every state, m.
     min_barrier : ndarray (T,)
         Smallest barrier value over the sensed pairs at every step (inf when none), m.
-    neighbours : ndarray (K - 1, N) int16
+    neighbours : ndarray (K - 1, N) int16 (int32 above 32768 aircraft, :func:`neighbour_dtype`)
         How many aircraft each one senses at the recorded steps.
     sensed_pairs : ndarray (M, 3) int32
         ``(step, i, j)`` of every sensed pair at the recorded steps.

@@ -11,7 +11,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .dynamics import PX, PY, PZ
 
@@ -48,6 +47,8 @@ def sensed_pairs(states: np.ndarray, sensing_range: float) -> np.ndarray:
     if math.isinf(sensing_range):
         first, second = np.triu_indices(count, k=1)
         return np.column_stack([first, second]).astype(np.int64)
+    from scipy.spatial import cKDTree  # here: a run on the compiled engine never imports scipy.spatial
+
     pairs = cKDTree(positions(states)).query_pairs(sensing_range, output_type="ndarray")
     if pairs.size == 0:
         return np.empty((0, 2), dtype=np.int64)
@@ -77,6 +78,8 @@ def nearest_distance(states: np.ndarray, closer_than: float = 0.0) -> tuple[floa
     if states.shape[0] == 2:
         distance = float(np.linalg.norm(p[0] - p[1]))
         return distance, (np.array([[0, 1]]) if distance < closer_than else none)
+    from scipy.spatial import cKDTree
+
     tree = cKDTree(p)
     distance = float(tree.query(p, k=2)[0][:, 1].min())
     if distance >= closer_than:

@@ -42,7 +42,7 @@ BOUNDS = [
         "formation.radius: expected a circle within +-1e+07 m (|center| + radius = 1.00005e+07 m), got 1500.0",
     ),
     ("circle-20", "formation.altitude=1e308", "formation.altitude: expected a number in [-1e+07, 1e+07] m, got 1e+308"),
-    ("circle-20", "formation.count=100000", "formation.count: expected an integer in [2, 32767], got 100000"),
+    ("circle-20", "formation.count=2000000", "formation.count: expected an integer in [2, 1048576], got 2000000"),
     (
         "circle-20",
         "formation.heading_noise_deg=1000",

@@ -39,7 +39,7 @@ from typing import Any, cast
 from .._version import __version__
 from ..errors import ParameterError, RunFolderError, ScenarioError
 from ..metrics import flat_summary
-from ..scenarios.io import _toml_value
+from ..scenarios.io import toml_value
 from .generators import encounter
 from .jobs import Job, run_job, run_job_batch, run_jobs
 from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
@@ -273,22 +273,22 @@ def spec_to_toml(spec: CampaignSpec) -> str:
     """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
     data = spec.to_data()
     lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
-    lines += [f"{key} = {_toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
+    lines += [f"{key} = {toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
     lines += ["", "[base]"]
-    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["base"].items()]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["base"].items()]
     for entry in data["variants"]:
         lines += ["", "[[variants]]"]
-        lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in entry.items()]
+        lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in entry.items()]
     lines += ["", "[grid]"]
-    lines += [f"{_toml_value(key)} = {_toml_value(value)}" for key, value in data["grid"].items()]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["grid"].items()]
     for entry in data["classes"]:
         lines += ["", "[[classes]]"]
         for key, value in entry.items():
             if isinstance(value, dict):
                 ((kind, values),) = value.items()
-                lines.append(f"{key} = {{ {kind} = {_toml_value(values)} }}")
+                lines.append(f"{key} = {{ {kind} = {toml_value(values)} }}")
             else:
-                lines.append(f"{key} = {_toml_value(value)}")
+                lines.append(f"{key} = {toml_value(value)}")
     return "\n".join(lines) + "\n"
 
 

@@ -51,6 +51,7 @@ __all__ = [
     "scenario_from_dict",
     "scenario_to_dict",
     "to_toml",
+    "toml_value",
 ]
 
 
@@ -496,31 +497,31 @@ def to_toml(scenario: Scenario) -> str:
     for index, flow in enumerate(scenario.flows):
         lines.append(f"# aircraft with spawn times came from [[flow]] {index} with sim.seed = {scenario.sim.seed}:")
         lines.extend(
-            f"#   {key} = {_toml_value(value)}" for key, value in _write(flow, "flow").items() if value is not None
+            f"#   {key} = {toml_value(value)}" for key, value in _write(flow, "flow").items() if value is not None
         )
     if scenario.formation is not None:
         lines.append(f"# generated from this [formation] with sim.seed = {scenario.sim.seed}:")
         lines.extend(
-            f"#   {key} = {_toml_value(value)}" for key, value in _formation_to_dict(scenario.formation).items()
+            f"#   {key} = {toml_value(value)}" for key, value in _formation_to_dict(scenario.formation).items()
         )
-    lines.append(f"name = {_toml_value(data.pop('name'))}")
+    lines.append(f"name = {toml_value(data.pop('name'))}")
     for section, table in data.items():
         if isinstance(table, list):
             for item in table:
                 lines.append("")
                 lines.append(f"[[{section}]]")
-                lines.extend(f"{key} = {_toml_value(value)}" for key, value in item.items())
+                lines.extend(f"{key} = {toml_value(value)}" for key, value in item.items())
         else:
             lines.append("")
             lines.append(f"[{section}]")
-            lines.extend(f"{key} = {_toml_value(value)}" for key, value in table.items())
+            lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items())
     return "\n".join(lines) + "\n"
 
 
 _ESCAPES = {'"': '\\"', "\\": "\\\\", "\b": "\\b", "\t": "\\t", "\n": "\\n", "\f": "\\f", "\r": "\\r"}
 
 
-def _toml_value(value: Any) -> str:
+def toml_value(value: Any) -> str:
     """One TOML value: bool, int, float (repr; inf/nan spelled), string or list of values."""
     if isinstance(value, bool):
         return "true" if value else "false"
@@ -543,5 +544,5 @@ def _toml_value(value: Any) -> str:
                 out.append(char)
         return '"' + "".join(out) + '"'
     if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(_toml_value(item) for item in value) + "]"
+        return "[" + ", ".join(toml_value(item) for item in value) + "]"
     raise TypeError(f"cannot write {type(value).__name__} {value!r} as a TOML value")

@@ -80,8 +80,9 @@ GAIN_MAX = 1e6
 OFFSET_MIN = 1e-6
 #: Largest number of simulation steps ``round(sim.duration / sim.dt)``.
 MAX_STEPS = 10**8
-#: Largest fleet: the simulator counts neighbours in int16.
-MAX_AIRCRAFT = 2**15 - 1
+#: Largest fleet (2^20). What fits in memory and time is bounded per run by
+#: :func:`check_run_size`; neighbour counts are int16 up to 32768 aircraft and int32 above.
+MAX_AIRCRAFT = 2**20
 #: Largest seed (numpy's generators take any int; run folders store it as int64).
 SEED_MAX = 2**63 - 1
 #: Largest time key other than the duration (latency, burst, spawn time, windows), s.
@@ -1031,7 +1032,8 @@ def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
 
     The memory model is that of :class:`safewing.sim.SimResult`: ``times`` (K,) and
     ``states`` (K, N, 4) float64, ``u_nominal`` and ``u_safe`` (K - 1, N, 3) float64,
-    ``status`` (K - 1, N) int8, ``neighbours`` (K - 1, N) int16, ``min_separation`` (T + 1,) and
+    ``status`` (K - 1, N) int8, ``neighbours`` (K - 1, N) int16 (int32 above 32768 aircraft),
+    ``min_separation`` (T + 1,) and
     ``min_barrier`` (T,) float64, with ``K = ceil(T / record_every) + 1``. ``sensed_pairs``
     depends on the traffic and is not counted.
 
@@ -1059,7 +1061,7 @@ def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
     steps, count = scenario.steps, scenario.count
     recorded = -(-steps // int(record_every)) + 1
     floats = recorded + recorded * count * 4 + 2 * (recorded - 1) * count * 3 + (steps + 1) + steps
-    size = 8 * floats + (recorded - 1) * count * (1 + 2)
+    size = 8 * floats + (recorded - 1) * count * (1 + (2 if count <= 2**15 else 4))
     return RunSize(steps, count, recorded, size, steps * (SECONDS_PER_STEP + count * SECONDS_PER_AIRCRAFT_STEP))
 
 
