@@ -87,7 +87,7 @@ CLI_CASES = [
     (["run", "head-on", "--set", "vehicle.turn_rate_max_deg=nan"], "vehicle.turn_rate_max_deg"),
     # options
     (["run", "head-on", "--record-every", "0"], "--record-every"),
-    (["run", "head-on", "--record-every", "x"], "invalid int"),
+    (["run", "head-on", "--record-every", "x"], "--record-every: expected 'auto' or an integer >= 1, got 'x'"),
     (["run"], "required"),
     (["frobnicate"], "invalid choice"),
     # output folders

@@ -92,3 +92,15 @@ def test_unfiltered_baseline_clips_only():
     scenario = load_scenario("head-on", ["sim.duration=1"])
     result = simulate(scenario, safety_filter=sw.filters.Unfiltered(scenario.vehicle))
     np.testing.assert_allclose(result.u_safe, scenario.vehicle.clip(result.u_nominal))
+
+
+def test_auto_record_every_keeps_small_runs_whole_and_fits_large_ones():
+    from safewing.scenarios import auto_record_every, estimate_run_size
+
+    assert auto_record_every(load_scenario("circle-20")) == 1
+    big = load_scenario("circle-20", ["formation.count=2000", "formation.radius=130000", "sim.duration=600"])
+    every = auto_record_every(big, max_bytes=64 * 2**20)
+    # The smallest that fits: one less does not.
+    assert estimate_run_size(big, every).bytes <= 64 * 2**20 < estimate_run_size(big, every - 1).bytes
+    # A budget below the every-step series alone gets the fewest recorded states.
+    assert auto_record_every(big, max_bytes=1.0) == big.steps

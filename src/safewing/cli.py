@@ -27,6 +27,7 @@ from .plots import new_figure, write_run_figures
 from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
 from .scenarios import (
     Scenario,
+    auto_record_every,
     builtin_descriptions,
     check_run_size,
     scenario_to_dict,
@@ -113,10 +114,22 @@ def _load(args) -> Scenario:
     return load_any(args.scenario, args.set, args.authors_delta, warn=_warn)
 
 
+def _record_every(text: str, scenario: Scenario) -> int:
+    """``--record-every``: an integer >= 1, or "auto" (:func:`safewing.scenarios.auto_record_every`)."""
+    if text == "auto":
+        return auto_record_every(scenario)
+    try:
+        every = int(text)
+    except ValueError:
+        every = 0
+    if every < 1:
+        raise ScenarioError(f"--record-every: expected 'auto' or an integer >= 1, got {text!r}")
+    return every
+
+
 def cmd_run(args) -> int:
-    if args.record_every < 1:
-        raise ScenarioError(f"--record-every: expected an integer >= 1, got {args.record_every}")
     scenario = resolve(_load(args))
+    args.record_every = _record_every(args.record_every, scenario)
     check_run_size(scenario, args.record_every)
     _check_start(scenario, args.allow_unsafe_start)
     out = Path(args.out) if args.out is not None else Path("runs") / _safe_name(scenario.name)
@@ -578,7 +591,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a scenario and write its run folder")
     scenario_args(p)
     output_args(p, required=False)
-    p.add_argument("--record-every", type=int, default=1, help="record states every N steps (metrics see every step)")
+    p.add_argument(
+        "--record-every",
+        default="auto",
+        help="record states every N steps (metrics see every step); default auto: every step while the "
+        "recorded arrays fit in 256 MiB, else the smallest N that fits",
+    )
     p.add_argument("--no-plots", action="store_true")
     p.add_argument(
         "--allow-unsafe-start",

@@ -59,6 +59,7 @@ __all__ = [
     "SensingConfig",
     "SimConfig",
     "UnsafePair",
+    "auto_record_every",
     "check_run_size",
     "check_sensing_range",
     "cruise_speed",
@@ -1099,6 +1100,40 @@ def check_run_size(
             f"got an estimated {size.seconds:.3g} s ({shape})"
         )
     return size
+
+
+#: What ``record_every = "auto"`` keeps of a run's recorded arrays, bytes (256 MiB).
+AUTO_RECORD_BYTES = 256 * 2**20
+
+
+def auto_record_every(scenario: Scenario, max_bytes: float = AUTO_RECORD_BYTES) -> int:
+    """The smallest ``record_every`` whose run fits in ``max_bytes`` (:func:`estimate_run_size`).
+
+    Small runs keep every step (1); a run of 1e5 aircraft for a minute at dt = 0.005 s keeps
+    about every 400th. The every-step series (minimum separation and barrier, 16 B a step) are kept
+    whatever it is, so a run longer than ``max_bytes / 16`` steps gets the one that records the
+    fewest states (the whole run once).
+
+    Examples
+    --------
+    >>> from safewing.scenarios import load_scenario
+    >>> auto_record_every(load_scenario("circle-20"))
+    1
+    >>> big = ["formation.count=2000", "formation.radius=130000", "sim.duration=600"]
+    >>> auto_record_every(load_scenario("circle-20", big))
+    75
+    """
+    steps = scenario.steps
+    low, high = 1, max(1, steps)
+    if estimate_run_size(scenario, low).bytes <= max_bytes:
+        return low
+    while low < high:  # the size falls as record_every grows
+        middle = (low + high) // 2
+        if estimate_run_size(scenario, middle).bytes <= max_bytes:
+            high = middle
+        else:
+            low = middle + 1
+    return high
 
 
 # --------------------------------------------------------------------------- unsafe starts
