@@ -1,17 +1,26 @@
-"""Many independent worlds in one compiled call per step: :func:`simulate_many`.
+"""Many independent worlds in one call per step: :func:`simulate_many`.
 
 Monte Carlo studies fly thousands of small encounters (2 to 20 aircraft). Stepping each alone
 pays the fixed cost of a step (a few hundred Python calls) once per encounter and step; packed
-together, the compiled engine (:mod:`safewing.engine`) advances every world at once and no
-aircraft senses another world. The per-step measurements are vectorised over the worlds
-(segment reductions over each world's block of aircraft), so the cost per step stays that of
-one large fleet.
+together, every world is advanced at once and no aircraft senses another world. Two packed
+paths exist:
 
-``simulate_many(scenarios)[i]`` equals ``simulate(scenarios[i])``, array for array and number
-for number (``wall_time_s`` aside). Scenarios that cannot be packed (another dt, filter,
-controller or mission setting than their group, a sensor model, non-cooperative aircraft,
-autopilot lag, spawns or removals, or a configuration the compiled engine does not support) are
-run alone with :func:`safewing.sim.simulate`; :attr:`SimResult.stats` says ``"engine"`` for each.
+* the compiled engine (:mod:`safewing.engine`) for runs it supports (ideal sensor, cooperative
+  aircraft, no autopilot lag, a turn barrier);
+* the vectorised numpy pipeline (:func:`safewing.sim.advance`) for the rest: a sensor model
+  (:class:`safewing.sensors.Sensor` over :class:`~safewing.sensors.Worlds`, whose random draws
+  are hashes of each world's own seed), non-cooperative aircraft, autopilot lag, other
+  barriers, ``sim.engine = "reference"``, and unfiltered runs (``filtered=False``, the nominal
+  clipped to the box).
+
+The per-step measurements are vectorised over the worlds (segment reductions over each world's
+block of aircraft), so the cost per step stays that of one large fleet.
+
+``simulate_many(scenarios)[i]`` equals ``simulate(scenarios[i])`` (with ``Unfiltered`` when
+``filtered[i]`` is False), array for array and number for number (``wall_time_s`` aside). Scenarios
+that cannot be packed (another dt, filter, controller, sensor or mission setting than their group,
+spawns or removals, a centralised filter, more than :data:`MAX_PACKED_AIRCRAFT` aircraft) are run
+alone with :func:`safewing.sim.simulate`; :attr:`SimResult.stats` says ``"engine"`` for each.
 """
 
 from __future__ import annotations
@@ -19,22 +28,36 @@ from __future__ import annotations
 import time
 from collections import defaultdict
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from .dynamics import FirstOrderLag, step_unchecked
 from .engine import CompiledEngine
 from .errors import ParameterError
+from .filters import SafetyFilter, Unfiltered
+from .filters.rows import pair_terms
+from .filters.safety_filter import _fleet_gamma
 from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario
 from .scenarios.build import build_controller, build_filter, cruise_speed, reseed, resolve
-from .sim import simulate
+from .sensing import nearest_distance
+from .sensors import Observations, Sensor, Worlds
+from .sim import advance, simulate
 
-__all__ = ["simulate_many"]
+__all__ = ["MAX_PACKED_AIRCRAFT", "simulate_many"]
+
+#: Worlds larger than this run alone (the packed metrics look at every pair of a world).
+MAX_PACKED_AIRCRAFT = 200
 
 
 def simulate_many(
-    scenarios: Sequence[Scenario], seeds: Sequence[int | None] | None = None, *, record_every: int = 1
+    scenarios: Sequence[Scenario],
+    seeds: Sequence[int | None] | None = None,
+    *,
+    record_every: int = 1,
+    filtered: bool | Sequence[bool] = True,
 ) -> list[SimResult]:
     """Run independent scenarios together; the results are those of running each alone.
 
@@ -45,6 +68,9 @@ def simulate_many(
         One per scenario (overrides its ``sim.seed``, as :func:`~safewing.sim.simulate` does).
     record_every : int
         As for :func:`~safewing.sim.simulate`.
+    filtered : bool or sequence of bool
+        One for all or one per scenario. False flies the nominal commands clipped to the box
+        (``simulate(scenario, safety_filter=Unfiltered(scenario.vehicle))``).
 
     Returns
     -------
@@ -59,6 +85,11 @@ def simulate_many(
         raise ParameterError(f"seeds: expected one per scenario ({len(scenarios)}), got {len(seeds)}")
     if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
         raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    flags = [filtered] * len(scenarios) if isinstance(filtered, bool) else list(filtered)
+    if len(flags) != len(scenarios) or not all(isinstance(flag, (bool, np.bool_)) for flag in flags):
+        raise ParameterError(
+            f"filtered: expected True, False or one bool per scenario ({len(scenarios)}), got {filtered!r}"
+        )
     prepared = []
     for index, (scenario, seed) in enumerate(zip(scenarios, seeds)):
         if not isinstance(scenario, Scenario):
@@ -67,46 +98,181 @@ def simulate_many(
             scenario = reseed(scenario, seed)
         prepared.append(resolve(scenario))
     results: list[SimResult | None] = [None] * len(prepared)
+
+    def alone(index: int) -> None:
+        scenario = prepared[index]
+        chosen = None if flags[index] else Unfiltered(scenario.vehicle)
+        results[index] = simulate(scenario, safety_filter=chosen, record_every=record_every)
+
     groups: dict[tuple, list[int]] = defaultdict(list)
     for index, scenario in enumerate(prepared):
-        key = _group_key(scenario)
+        key = _group_key(scenario, bool(flags[index]))
         if key is None:
-            results[index] = simulate(scenario, record_every=record_every)
+            alone(index)
         else:
             groups[key].append(index)
-    for members in groups.values():
+    for key, members in groups.items():
         if len(members) == 1:
-            results[members[0]] = simulate(prepared[members[0]], record_every=record_every)
+            alone(members[0])
             continue
-        for index, result in zip(members, _run_packed([prepared[i] for i in members], record_every)):
+        batch = [prepared[i] for i in members]
+        stepper = _stepper(key, batch)
+        if stepper is None:
+            for index in members:
+                alone(index)
+            continue
+        for index, result in zip(members, _run_packed(batch, record_every, stepper)):
             results[index] = result
     return [result for result in results if result is not None]
 
 
-def _group_key(scenario: Scenario) -> tuple | None:
-    """What worlds packed together must share; None when the scenario cannot be packed."""
-    sensing = scenario.sensing
+def _group_key(scenario: Scenario, filtered: bool) -> tuple | None:
+    """What worlds packed together must share (and which path flies them); None: run alone."""
     if (
-        scenario.sim.engine == "reference"
-        or not sensing.model(scenario.sim.dt).ideal
-        or scenario.vehicle.autopilot_lag_s > 0
-        or scenario.mission.on_arrival != "loiter"
-        or any(not craft.cooperative or craft.spawn_time > 0 for craft in scenario.aircraft)
-        or scenario.barrier.kind != "turn"
-        or scenario.filter.mode != "decentralized"
+        scenario.mission.on_arrival != "loiter"
+        or any(craft.spawn_time > 0 for craft in scenario.aircraft)
+        or scenario.count > MAX_PACKED_AIRCRAFT
     ):
         return None
-    return (
+    dt = scenario.sim.dt
+    if not filtered:  # the nominal clipped: no barrier, sensor or cooperation is involved
+        if scenario.sim.engine == "compiled":
+            return None  # alone, this is refused
+        return ("unfiltered", scenario.vehicle, scenario.barrier.d_safe, scenario.nominal, dt, scenario.mission)
+    if scenario.filter.mode != "decentralized":
+        return None
+    sensing = scenario.sensing
+    ideal = sensing.model(dt).ideal
+    cooperative = all(craft.cooperative for craft in scenario.aircraft)
+    shared = (
         scenario.vehicle,
         scenario.barrier,
         scenario.alpha,
         sensing,
         scenario.filter,
         scenario.nominal,
-        scenario.sim.dt,
+        dt,
         scenario.mission,
         scenario.robustness,
     )
+    compiled = (
+        scenario.sim.engine != "reference"
+        and ideal
+        and cooperative
+        and scenario.vehicle.autopilot_lag_s <= 0
+        and scenario.barrier.kind == "turn"
+    )
+    if compiled:
+        return ("compiled", scenario.sim.engine, *shared)
+    if scenario.sim.engine == "compiled":
+        return None  # alone, this is refused
+    return ("observed" if not ideal or not cooperative else "paper", *shared)
+
+
+def _stepper(key: tuple, scenarios: list[Scenario]):
+    """The packed path for a group (None: the compiled engine refuses its filter, run alone)."""
+    if key[0] == "compiled":
+        try:
+            return _CompiledStepper(CompiledEngine.from_filter(build_filter(scenarios[0])), scenarios)
+        except ParameterError:
+            return None if key[1] == "compiled" else _ReferenceStepper(scenarios, "paper")
+    return _ReferenceStepper(scenarios, key[0])
+
+
+@dataclass
+class _Step:
+    """One packed step as the loop needs it (the fields of :class:`safewing.engine.EngineStep`)."""
+
+    u: np.ndarray
+    status: np.ndarray
+    pairs: np.ndarray
+    neighbours: np.ndarray
+    min_separation: np.ndarray
+    min_barrier: np.ndarray
+    close_pairs: np.ndarray
+    next_states: np.ndarray
+
+
+class _CompiledStepper:
+    """Every world in one call of the compiled engine."""
+
+    name = "compiled"
+
+    def __init__(self, engine: CompiledEngine, scenarios: list[Scenario]):
+        self.engine = engine
+        self.segments = _Segments([s.count for s in scenarios])
+
+    def step(self, k: int, x: np.ndarray, u_hat: np.ndarray, dt: float):
+        segments = self.segments
+        return self.engine.step(x, u_hat, dt, world=segments.world, n_worlds=len(segments.counts))
+
+    def final(self, states: np.ndarray) -> tuple[float, np.ndarray]:
+        last, pairs = self.engine.separation(states)
+        return float(last[0]), pairs
+
+
+class _ReferenceStepper:
+    """Every world in one call of the numpy pipeline (the path :func:`safewing.sim.simulate`
+    takes alone for these runs), with sensing and metrics restricted to each world.
+
+    ``path``: ``"paper"`` (exact sensing, every aircraft cooperative: split rows),
+    ``"observed"`` (each aircraft's rows from its observations), ``"unfiltered"``.
+    """
+
+    name = "reference"
+
+    def __init__(self, scenarios: list[Scenario], path: str):
+        first = self.first = scenarios[0]
+        self.path = path
+        self.dt = first.sim.dt
+        self.filt = Unfiltered(first.vehicle) if path == "unfiltered" else build_filter(first)
+        self.worlds = Worlds([s.count for s in scenarios])
+        self.d_safe = first.barrier.d_safe
+        model = first.sensing.model(self.dt)
+        senses = path == "observed" and self.filt.sensing_range > 0.0 and not model.ideal
+        seeds = [s.sim.seed for s in scenarios]
+        self.sensor = Sensor(model, self.filt.sensing_range, self.worlds.counts.tolist(), seeds) if senses else None
+        cooperative = np.array([craft.cooperative for s in scenarios for craft in s.aircraft], dtype=bool)
+        self.cooperative = None if cooperative.all() else cooperative
+        self.lag_s = first.vehicle.autopilot_lag_s if first.vehicle.autopilot_lag_s > 0 else None
+        self.lag: FirstOrderLag | None = None
+
+    def step(self, k: int, x: np.ndarray, u_hat: np.ndarray, dt: float) -> _Step:
+        filt, worlds = self.filt, self.worlds
+        vehicle = self.first.vehicle
+        if self.lag_s is not None and self.lag is None:
+            self.lag = FirstOrderLag(self.lag_s, np.clip(u_hat, vehicle.lower, vehicle.upper))
+        if self.path == "unfiltered":
+            x_next, out = advance(x, u_hat, filt, dt, autopilot=self.lag)
+        elif self.path == "observed":
+            observed = self.sensor.observe(k, x) if self.sensor is not None else self._exact(x)
+            x_next, out = advance(
+                x, u_hat, filt, dt, observations=observed, cooperative=self.cooperative, autopilot=self.lag
+            )
+        else:  # SafetyFilter.__call__'s own path, with each world's pairs
+            assert isinstance(filt, SafetyFilter)
+            nominal = np.clip(u_hat, filt.limits.lower, filt.limits.upper) if filt.clip_nominal else u_hat
+            terms = pair_terms(filt.barrier, filt.alpha, x, worlds.pairs(x, filt.sensing_range))
+            out = filt._decentralized(nominal, terms, _fleet_gamma(terms, len(x)))
+            flown = out.u if self.lag is None else self.lag(out.u, dt)
+            x_next = step_unchecked(x, flown, dt)
+        separation, close = worlds.nearest(x, self.d_safe)
+        barrier = np.full(len(worlds), np.inf)
+        if len(out.pairs):
+            np.minimum.at(barrier, worlds.world[out.pairs[:, 0]], out.h)
+        return _Step(out.u, out.status, out.pairs, out.neighbour_counts(len(x)), separation, barrier, close, x_next)
+
+    def _exact(self, x: np.ndarray) -> Observations:
+        """The exact range sensor of each world (what the filter computes alone without a sensor)."""
+        pairs = self.worlds.pairs(x, self.filt.sensing_range)
+        observer = np.concatenate([pairs[:, 0], pairs[:, 1]])
+        target = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        order = np.lexsort((target, observer))
+        observer, target = observer[order], target[order]
+        return Observations(observer, target, x[target])
+
+    def final(self, states: np.ndarray) -> tuple[float, np.ndarray]:
+        return nearest_distance(states, self.d_safe)
 
 
 class _Segments:
@@ -127,11 +293,9 @@ class _Segments:
         return slice(int(self.offsets[w]), int(self.offsets[w] + self.counts[w]))
 
 
-def _run_packed(scenarios: list[Scenario], record_every: int) -> list[SimResult]:
+def _run_packed(scenarios: list[Scenario], record_every: int, stepper) -> list[SimResult]:
     """Run scenarios that share every setting but their aircraft, seed and duration."""
     first = scenarios[0]
-    filt = build_filter(first)
-    engine = CompiledEngine.from_filter(filt)
     control = build_controller(first)
     limits = first.vehicle
     dt = first.sim.dt
@@ -167,7 +331,7 @@ def _run_packed(scenarios: list[Scenario], record_every: int) -> list[SimResult]
         missions.update(t, x[:, [0, 1, 3]])
         u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         running = k < steps  # (W,) worlds still flying at this step
-        step = engine.step(x, u_hat, dt, world=segments.world, n_worlds=worlds)
+        step = stepper.step(k, x, u_hat, dt)
         separation[k, running] = step.min_separation[running]
         barrier[k, running] = step.min_barrier[running]
         if len(step.close_pairs):
@@ -192,8 +356,8 @@ def _run_packed(scenarios: list[Scenario], record_every: int) -> list[SimResult]
         for w in np.flatnonzero(steps == k + 1).tolist():
             block = segments.block(w)
             final_states[w] = x[block].copy()
-            last, pairs = engine.separation(final_states[w])
-            separation[k + 1, w] = last[0]
+            last, pairs = stepper.final(final_states[w])
+            separation[k + 1, w] = last
             close[w].update(map(tuple, pairs.tolist()))
     wall = time.perf_counter() - start
     all_pairs = np.concatenate(pair_log) if pair_log else np.empty((0, 3), dtype=np.int64)
@@ -212,7 +376,7 @@ def _run_packed(scenarios: list[Scenario], record_every: int) -> list[SimResult]
             "constrained_steps": int(counts[w, 1]),
             **commands.stats(w),
             **liveness.stats(w),
-            "engine": "compiled",
+            "engine": stepper.name,
         }
         results.append(
             SimResult(

@@ -74,8 +74,9 @@ def nearest_distance(states: np.ndarray, closer_than: float = 0.0) -> tuple[floa
     if states.shape[0] < 2:
         return math.inf, none
     p = positions(states)
-    if states.shape[0] == 2:
-        distance = float(np.linalg.norm(p[0] - p[1]))
+    if states.shape[0] == 2:  # summed over x, y, z in order, as the KD-tree does for more
+        d = p[0] - p[1]
+        distance = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
         return distance, (np.array([[0, 1]]) if distance < closer_than else none)
     tree = cKDTree(p)
     distance = float(tree.query(p, k=2)[0][:, 1].min())

@@ -14,25 +14,34 @@ A :class:`SensorModel` departs from that in the ways fielded sensors do, each of
 * latency: a report describes the target ``latency_steps`` steps ago;
 * update rate: a new report every ``update_steps`` steps, the last one held in between.
 
-:class:`Sensor` runs a model over a run (it holds the random state, the delay line and the held
+:class:`Sensor` runs a model over a run (it holds the delay line, the burst states and the held
 reports) and returns :class:`Observations`: for every observer, the targets it is told about
 and their reported states. Detection is decided on the reported (delayed) geometry. An ideal
 model returns None, and the filter then takes today's exact path (bit-identical results).
+
+A sensor can run several independent worlds packed as contiguous blocks of one fleet
+(:class:`Worlds`, used by :func:`safewing.simulate_many`): no aircraft senses another world.
+Its random draws are counter-based: every uniform is a hash (splitmix64's finaliser, chained)
+of the world's seed, the step, the world-local observer and target and the draw's index, and
+normals come from pairs of uniforms by Box-Muller. A world's reports therefore do not depend
+on what else is packed with it, and a world run alone gets the same draws.
 """
 
 from __future__ import annotations
 
 import math
 from collections import deque
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from . import _validate
 from .errors import ParameterError
-from .sensing import positions, sensed_pairs
+from .sensing import positions
 
-__all__ = ["Observations", "Sensor", "SensorModel"]
+__all__ = ["Observations", "Sensor", "SensorModel", "Worlds", "counter_uniforms"]
 
 
 @dataclass(frozen=True)
@@ -113,29 +122,187 @@ class Observations:
     states: np.ndarray
 
 
+class Worlds:
+    """Independent worlds packed as contiguous blocks of one fleet: who may sense whom.
+
+    Parameters
+    ----------
+    counts : sequence of int
+        Aircraft per world, in fleet order (world ``w`` owns the aircraft
+        ``offsets[w] .. offsets[w] + counts[w] - 1``).
+
+    Notes
+    -----
+    Distances are those of :func:`safewing.sensing.sensed_pairs` and
+    :func:`safewing.sensing.nearest_distance` bit for bit: the squared distance summed over x, y,
+    z in that order, compared with ``R * R`` (what ``cKDTree`` does), so a world packed with
+    others sees exactly the pairs it sees alone.
+    """
+
+    def __init__(self, counts: Sequence[int]):
+        self.counts = np.array(counts, dtype=np.int64).reshape(-1)
+        if not len(self.counts) or np.any(self.counts < 1):
+            raise ParameterError(f"counts: expected one count >= 1 per world, got {list(counts)!r}")
+        self.offsets = np.concatenate([[0], np.cumsum(self.counts)[:-1]]).astype(np.int64)
+        self.total = int(self.counts.sum())
+        self.world = np.repeat(np.arange(len(self.counts)), self.counts)
+        self.local = np.arange(self.total) - self.offsets[self.world]
+        self._all_pairs: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.counts)
+
+    @property
+    def all_pairs(self) -> np.ndarray:
+        """Every pair ``(i, j)``, ``i < j``, of one world, (P, 2) int64, sorted lexicographically."""
+        if self._all_pairs is None:
+            blocks = []
+            for offset, count in zip(self.offsets.tolist(), self.counts.tolist()):
+                first, second = np.triu_indices(count, k=1)
+                blocks.append(np.column_stack([first, second]).astype(np.int64) + offset)
+            self._all_pairs = np.concatenate(blocks) if blocks else np.empty((0, 2), dtype=np.int64)
+        return self._all_pairs
+
+    def pairs(self, states: np.ndarray, sensing_range: float) -> np.ndarray:
+        """Pairs of one world within ``sensing_range`` (3-D), as :func:`~safewing.sensing.sensed_pairs`.
+
+        Parameters
+        ----------
+        states : ndarray (N, 4)
+        sensing_range : float
+            m (``math.inf``: every pair of a world).
+
+        Returns
+        -------
+        ndarray (P, 2) int64
+            ``i < j``, sorted lexicographically (so by world, then as each world alone).
+        """
+        if math.isinf(sensing_range):
+            return self.all_pairs
+        p = positions(states)
+        if len(self) == 1:
+            search = p
+        else:  # worlds side by side along x, further apart than R: the search alone is offset
+            span = float(p[:, 0].max() - p[:, 0].min()) + 2.0 * sensing_range + 1.0
+            search = p.copy()
+            search[:, 0] += self.world * span
+        radius = sensing_range * (1.0 + 1e-9) + 1e-6
+        candidates = cKDTree(search).query_pairs(radius, output_type="ndarray")
+        if candidates.size == 0:
+            return np.empty((0, 2), dtype=np.int64)
+        candidates = np.sort(candidates.astype(np.int64), axis=1)
+        keep = _squared_distance(p, candidates) <= sensing_range * sensing_range
+        candidates = candidates[keep]
+        return candidates[np.lexsort((candidates[:, 1], candidates[:, 0]))]
+
+    def nearest(self, states: np.ndarray, closer_than: float) -> tuple[np.ndarray, np.ndarray]:
+        """Smallest distance per world and the pairs closer than ``closer_than``, as
+        :func:`~safewing.sensing.nearest_distance` of each world alone.
+
+        Returns
+        -------
+        (ndarray (W,), ndarray (C, 2) int64)
+            ``inf`` for a world of one aircraft; pairs in fleet indices, ``i < j``.
+        """
+        pairs = self.all_pairs
+        squared = _squared_distance(positions(states), pairs)
+        owner = self.world[pairs[:, 0]]
+        least = np.full(len(self), np.inf)
+        np.minimum.at(least, owner, squared)
+        distance = np.sqrt(least)
+        # Alone, two aircraft are close when closer than closer_than; more, when the smallest
+        # distance is and then by cKDTree.query_pairs(closer_than * (1 - 1e-12)).
+        two = self.counts[owner] == 2
+        limit = closer_than * (1.0 - 1e-12)
+        close = np.where(
+            two, np.sqrt(squared) < closer_than, (squared <= limit * limit) & (distance[owner] < closer_than)
+        )
+        return distance, pairs[close]
+
+
+def _squared_distance(p: np.ndarray, pairs: np.ndarray) -> np.ndarray:
+    d = p[pairs[:, 0]] - p[pairs[:, 1]]
+    return d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
+
+
+_GAMMA = np.uint64(0x9E3779B97F4A7C15)
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_STREAM = 0x5E45  # the sensor's stream within a run's seed
+
+
+def _mix(z: np.ndarray) -> np.ndarray:
+    """splitmix64's finaliser of ``z + gamma`` (uint64 arrays, wrapping)."""
+    z = z + _GAMMA
+    z = (z ^ (z >> np.uint64(30))) * _M1
+    z = (z ^ (z >> np.uint64(27))) * _M2
+    return z ^ (z >> np.uint64(31))
+
+
+def counter_uniforms(seed, *counters) -> np.ndarray:
+    """Uniforms in [0, 1) that are a pure function of their counters (a chained splitmix64 hash).
+
+    Parameters
+    ----------
+    seed : int or ndarray of uint64
+        One seed, or one per draw.
+    *counters : int or ndarray of int
+        E.g. step, observer, target, draw index; broadcast together.
+
+    Returns
+    -------
+    ndarray of float
+        53-bit uniforms, the broadcast shape of the arguments.
+    """
+    with np.errstate(over="ignore"):
+        h = _mix(np.asarray(seed, dtype=np.uint64))
+        for counter in counters:
+            h = _mix(h ^ np.asarray(counter).astype(np.uint64))
+    return (h >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)
+
+
+def _seed64(seed) -> int:
+    """A run's seed (int, or a Generator to draw one from) as the sensor's 64-bit stream seed."""
+    if isinstance(seed, np.random.Generator):
+        seed = int(seed.integers(0, 2**63))
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)):
+        raise ParameterError(f"seed: expected an integer or a numpy Generator, got {seed!r}")
+    value = np.array([int(seed) & 0xFFFFFFFFFFFFFFFF], dtype=np.uint64)
+    with np.errstate(over="ignore"):
+        return int(_mix(_mix(value) ^ np.uint64(_STREAM))[0])
+
+
 class Sensor:
-    """A :class:`SensorModel` run over one simulation (stateful: random draws, delay, holds).
+    """A :class:`SensorModel` run over one simulation (stateful: delay line, bursts, holds).
 
     Parameters
     ----------
     model : SensorModel
     sensing_range : float
         R, m (``math.inf`` for unlimited).
-    count : int
-        Number of aircraft N.
-    rng : numpy.random.Generator
-        The run's generator (the sensor draws nothing when the model is ideal).
+    count : int or sequence of int
+        Number of aircraft N, or the aircraft of each packed world (:class:`Worlds`).
+    seed : int or numpy.random.Generator or sequence of int
+        The run's seed (one per world when packed); a Generator gives one draw to seed from.
+        Every random draw is a hash of it with the step, observer, target and draw index
+        (:func:`counter_uniforms`), so a world's reports do not depend on the others.
     """
 
-    def __init__(self, model: SensorModel, sensing_range: float, count: int, rng: np.random.Generator):
+    def __init__(self, model: SensorModel, sensing_range: float, count, seed):
         if not isinstance(model, SensorModel):
             raise ParameterError(f"model: expected a SensorModel, got {type(model).__name__}")
         self.model = model
         self.sensing_range = _validate.positive_or_inf("sensing_range", sensing_range)
-        self.count = count
-        self.rng = rng
+        self.worlds = Worlds([int(count)] if isinstance(count, (int, np.integer)) else [int(c) for c in count])
+        self.count = self.worlds.total
+        seeds = [seed] if isinstance(seed, (int, np.integer, np.random.Generator)) else list(seed)
+        if len(seeds) != len(self.worlds):
+            raise ParameterError(f"seed: expected one per world ({len(self.worlds)}), got {len(seeds)}")
+        self.seeds = np.array([_seed64(s) for s in seeds], dtype=np.uint64)
         self.history: deque[np.ndarray] = deque(maxlen=model.latency_steps + 1)
-        self.bad: dict[int, bool] = {}  # Gilbert-Elliott state per observer-target pair
+        # Gilbert-Elliott state per observer-target pair, as sorted keys and their states.
+        self._keys = np.empty(0, dtype=np.int64)
+        self._bad = np.empty(0, dtype=bool)
         self.held: Observations | None = None
 
     def observe(self, k: int, states: np.ndarray) -> Observations | None:
@@ -147,47 +314,65 @@ class Sensor:
         if self.held is not None and k % model.update_steps:
             return self.held
         past = self.history[0]  # the state latency_steps ago (or the oldest one at the start)
-        pairs = sensed_pairs(past, self.sensing_range)
+        pairs = self.worlds.pairs(past, self.sensing_range)
         observer = np.concatenate([pairs[:, 0], pairs[:, 1]])
         target = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        keep = self._detected(observer, target, past)
-        observer, target = observer[keep], target[keep]
         order = np.lexsort((target, observer))
         observer, target = observer[order], target[order]
+        keep = self._detected(k, observer, target, past)
+        observer, target = observer[keep], target[keep]
         reported = past[target].copy()
         if model.position_noise_m > 0.0:
-            reported[:, [0, 1, 3]] += self.rng.normal(0.0, model.position_noise_m, (len(target), 3))
+            noise = self._normals(k, observer, target, [2, 4, 6])
+            reported[:, [0, 1, 3]] += model.position_noise_m * noise
         if model.heading_noise > 0.0:
-            reported[:, 2] += self.rng.normal(0.0, model.heading_noise, len(target))
+            reported[:, 2] += model.heading_noise * self._normals(k, observer, target, [8])[:, 0]
         self.held = Observations(observer, target, reported)
         return self.held
 
-    def _detected(self, observer: np.ndarray, target: np.ndarray, states: np.ndarray) -> np.ndarray:
+    def _uniforms(self, k: int, observer: np.ndarray, target: np.ndarray, draw) -> np.ndarray:
+        """Uniforms (P, D) for the reports (observer, target) at step ``k``, draws ``draw`` (D,)."""
+        worlds = self.worlds
+        seed = self.seeds[worlds.world[observer]][:, None]
+        draw = np.asarray(draw)[None, :]
+        return counter_uniforms(seed, k, worlds.local[observer][:, None], worlds.local[target][:, None], draw)
+
+    def _normals(self, k: int, observer: np.ndarray, target: np.ndarray, draws: list[int]) -> np.ndarray:
+        """Standard normals (P, D) by Box-Muller from the uniform draws ``d`` and ``d + 1``."""
+        first = self._uniforms(k, observer, target, draws)
+        second = self._uniforms(k, observer, target, [d + 1 for d in draws])
+        return np.sqrt(-2.0 * np.log1p(-first)) * np.cos(2.0 * np.pi * second)
+
+    def _detected(self, k: int, observer: np.ndarray, target: np.ndarray, states: np.ndarray) -> np.ndarray:
         model = self.model
         keep = np.ones(len(observer), dtype=bool)
         if model.falloff_m > 0.0 and model.edge_probability < 1.0 and math.isfinite(self.sensing_range):
             distance = np.linalg.norm(positions(states)[observer] - positions(states)[target], axis=1)
             depth = np.clip((self.sensing_range - distance) / model.falloff_m, 0.0, 1.0)
             probability = model.edge_probability + (1.0 - model.edge_probability) * depth
-            keep &= self.rng.random(len(observer)) < probability
+            keep &= self._uniforms(k, observer, target, [0])[:, 0] < probability
         if model.dropout > 0.0:
-            keep &= ~self._missed(observer, target)
+            keep &= ~self._missed(k, observer, target)
         return keep
 
-    def _missed(self, observer: np.ndarray, target: np.ndarray) -> np.ndarray:
+    def _missed(self, k: int, observer: np.ndarray, target: np.ndarray) -> np.ndarray:
         model = self.model
-        draws = self.rng.random(len(observer))
+        draws = self._uniforms(k, observer, target, [1])[:, 0]
         if model.burst_steps <= 1.0:
             return draws < model.dropout
         to_bad = model.dropout / ((1.0 - model.dropout) * model.burst_steps)
         to_good = 1.0 / model.burst_steps
-        missed = np.empty(len(observer), dtype=bool)
-        for n, key in enumerate((observer * self.count + target).tolist()):
-            bad = self.bad.get(key)
-            if bad is None:  # a new pair starts in the chain's stationary distribution
-                bad = draws[n] < model.dropout
-            else:
-                bad = draws[n] >= to_good if bad else draws[n] < to_bad
-            self.bad[key] = bad
-            missed[n] = bad
-        return missed
+        key = observer * self.count + target
+        where = np.searchsorted(self._keys, key)
+        slot = np.minimum(where, max(len(self._keys) - 1, 0))
+        known = (where < len(self._keys)) & (self._keys[slot] == key) if len(self._keys) else np.zeros(len(key), bool)
+        previous = self._bad[slot] if len(self._keys) else np.zeros(len(key), dtype=bool)
+        # A new pair starts in the chain's stationary distribution.
+        bad = np.where(known, np.where(previous, draws >= to_good, draws < to_bad), draws < model.dropout)
+        self._bad[slot[known]] = bad[known]
+        if not known.all():
+            keys = np.concatenate([self._keys, key[~known]])
+            states = np.concatenate([self._bad, bad[~known]])
+            order = np.argsort(keys, kind="stable")
+            self._keys, self._bad = keys[order], states[order]
+        return bad

@@ -36,8 +36,6 @@ from .sensors import Observations, Sensor, SensorModel
 
 __all__ = ["advance", "collect_result", "missions_of", "simulate"]
 
-_SENSOR_STREAM = 0x5E45  # the sensor's random stream: SeedSequence([seed, this])
-
 
 def advance(
     states: np.ndarray,
@@ -127,8 +125,8 @@ def simulate(
         Called about a hundred times during the run.
     sensor : SensorModel, optional
         Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default: the
-        scenario's ``[sensing]`` keys. Its random draws come from the run's seed. Metrics
-        measure the truth.
+        scenario's ``[sensing]`` keys. Its random draws are hashes of the run's seed, the step,
+        the observer and the target (:class:`safewing.sensors.Sensor`). Metrics measure the truth.
     cooperative : array_like (N,) bool, optional
         False for aircraft that fly their nominal and ignore the others; default: the
         aircraft's ``cooperative`` keys.
@@ -158,8 +156,9 @@ def simulate(
     count = len(x)
 
     model = sensor if sensor is not None else scenario.sensing.model(dt)
-    rng = np.random.default_rng(np.random.SeedSequence([scenario.sim.seed, _SENSOR_STREAM]))
-    sensing = Sensor(model, filt.sensing_range, count, rng) if not model.ideal else None
+    # A filter that senses nobody (Unfiltered) is told nothing: no sensor to run.
+    senses = filt.sensing_range > 0.0
+    sensing = Sensor(model, filt.sensing_range, count, scenario.sim.seed) if senses and not model.ideal else None
     if cooperative is None:
         cooperative = np.array([craft.cooperative for craft in scenario.aircraft])
     mask = np.asarray(cooperative, dtype=bool)

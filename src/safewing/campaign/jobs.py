@@ -88,20 +88,19 @@ def run_job(job: Job) -> Summary:
 
 
 def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
-    """Fly several jobs at once: the filtered ones packed with :func:`safewing.simulate_many`
-    (one compiled call per step for all of them), the rest one by one. Same summaries as
-    :func:`run_job` of each."""
+    """Fly several jobs at once, packed with :func:`safewing.simulate_many` (one call per step
+    for all of them: the compiled engine, or the numpy pipeline for sensor models, lag,
+    intruders and the unfiltered twins). Same summaries as :func:`run_job` of each."""
     from ..many import simulate_many
 
     summaries: list[Summary | None] = [None] * len(jobs)
     by_record: dict[int, list[int]] = {}
     for index, job in enumerate(jobs):
-        if job.filtered:
-            by_record.setdefault(job.record_every, []).append(index)
-        else:
-            summaries[index] = run_job(job)
+        by_record.setdefault(job.record_every, []).append(index)
     for every, members in by_record.items():
-        results = simulate_many([jobs[i].scenario for i in members], record_every=every)
+        results = simulate_many(
+            [jobs[i].scenario for i in members], record_every=every, filtered=[jobs[i].filtered for i in members]
+        )
         for index, result in zip(members, results):
             summaries[index] = summarize(result)
     return [summary for summary in summaries if summary is not None]
