@@ -35,7 +35,6 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from . import _validate
 from .errors import ParameterError
@@ -187,6 +186,8 @@ class Worlds:
             search = p.copy()
             search[:, 0] += self.world * span
         radius = sensing_range * (1.0 + 1e-9) + 1e-6
+        from scipy.spatial import cKDTree  # only the reference path needs it (see sensing.py)
+
         candidates = cKDTree(search).query_pairs(radius, output_type="ndarray")
         if candidates.size == 0:
             return np.empty((0, 2), dtype=np.int64)
