@@ -417,12 +417,12 @@ def cmd_campaign_check(args) -> int:
     numbers = estimate(spec, jobs, workers, calibration_steps=200 if args.quick else None)
     for name, per_step in numbers["per_step_s"].items():
         print(
-            f"  {name}: {1e3 * per_step['filtered']:.3f} ms/step filtered, "
-            f"{1e3 * per_step['unfiltered']:.3f} unfiltered"
+            f"  {name}: {1e3 * per_step['filtered']:.4f} ms per job-step filtered, "
+            f"{1e3 * per_step['unfiltered']:.4f} unfiltered ({numbers['calibrated_on'][name]} jobs flown packed)"
         )
     print(
         f"estimate: {_duration(numbers['serial_s'])} serial, {_duration(numbers['wall_s'])} on {workers} workers "
-        f"(calibrated on {'the first 200 steps of ' if args.quick else ''}draw 0 of each class; "
+        f"(calibrated on {'the first 200 steps of ' if args.quick else ''}the first task of each class; "
         "ideal scaling, start-up not included)"
     )
     return EXIT_OK

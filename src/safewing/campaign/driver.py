@@ -47,7 +47,8 @@ from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
 
 __all__ = [
     "EXECUTORS",
-    "TARGET_TASK_STEPS",
+    "TARGET_TASK_AIRCRAFT",
+    "TARGET_TASK_WORK",
     "CampaignJob",
     "CampaignOutcome",
     "batch_size",
@@ -65,9 +66,14 @@ __all__ = [
 ]
 
 EXECUTORS = ("serial", "process", "dask")
-#: "auto" batches hold about this many simulation steps per task (at most 64 jobs).
-TARGET_TASK_STEPS = 2000
-MAX_BATCH = 64
+#: "auto" batches pack about this many aircraft into one task's fleet: the per-step cost of a
+#: step call is paid once for the whole pack (benchmarks/bench_engine.py: 1000 two-aircraft
+#: encounters packed run at 3-5 M aircraft-steps/s against 0.1-0.2 M for one pair alone) ...
+TARGET_TASK_AIRCRAFT = 1024
+#: ... and at most this much flying (aircraft x steps), so that a task stays short: a killed
+#: driver loses at most the tasks in flight.
+TARGET_TASK_WORK = 2.5e7
+MAX_BATCH = 512
 SPEC_NAME = "spec.toml"
 
 
@@ -134,15 +140,18 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
 def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) -> int:
     """Jobs per task: the spec's ``batch``, or "auto".
 
-    "auto": about :data:`TARGET_TASK_STEPS` simulation steps per task (from the longest job),
-    at most :data:`MAX_BATCH` jobs, and at least four tasks per worker when there are enough jobs.
+    "auto": as many jobs as pack :data:`TARGET_TASK_AIRCRAFT` aircraft into a task, with at
+    most :data:`TARGET_TASK_WORK` aircraft-steps of flying and :data:`MAX_BATCH` jobs (judged
+    by the largest and longest job), and at least four tasks per worker when there are enough
+    jobs. One-minute pair encounters go 512 to a task; a 200-aircraft circle goes alone.
     """
     if spec.batch != BATCH_AUTO:
         return int(spec.batch)
     if not jobs:
         return 1
-    steps = max(item.job.scenario.steps for item in jobs)
-    size = max(1, min(MAX_BATCH, TARGET_TASK_STEPS // max(1, steps)))
+    aircraft = max(item.job.scenario.count for item in jobs)
+    work = max(item.job.scenario.count * item.job.scenario.steps for item in jobs)
+    size = min(MAX_BATCH, TARGET_TASK_AIRCRAFT // aircraft, int(TARGET_TASK_WORK // max(1, work)))
     return max(1, min(size, math.ceil(len(jobs) / (4 * max(1, workers)))))
 
 
@@ -513,38 +522,56 @@ def rerun(
 def estimate(
     spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int, calibration_steps: int | None = None
 ) -> dict[str, Any]:
-    """Run-time estimate from a calibration run.
+    """Run-time estimate from a calibration run flown the way the campaign flies its tasks.
 
-    Model: for each class, the seconds per step of draw 0 at the first grid point (filtered and
-    unfiltered, after a one-step warm-up that loads the compiled solver), times the steps of
-    every job of that class; divided by ``workers`` for the wall time with ideal scaling (task
-    overhead and start-up not included). ``calibration_steps`` None flies draw 0 in full (a step
-    costs more while aircraft sense each other, so the whole flight is the honest sample); a
-    number flies only that many first steps (quick, but an out-of-range start underestimates).
+    Model: for each class, the first task's worth of its jobs at the first grid point
+    (:func:`batch_size` of them, at most 64, filtered and unfiltered) is flown packed, as
+    :func:`run_batch` flies a task, after a one-step warm-up that loads the compiled code; the
+    seconds per job-step measured there, times the steps of every job of that class, make the
+    serial time, divided by ``workers`` for the wall time with ideal scaling (task overhead and
+    start-up not included). ``calibration_steps`` None flies the calibration jobs in full (a
+    step costs more while aircraft sense each other, so the whole flight is the honest sample);
+    a number flies only that many first steps (quick, but an out-of-range start underestimates).
 
     Returns
     -------
     dict
-        ``serial_s``, ``wall_s``, ``workers``, ``per_step_s`` ({class: {"filtered": s, "unfiltered": s}}).
+        ``serial_s``, ``wall_s``, ``workers``, ``per_step_s`` ({class: {"filtered": s,
+        "unfiltered": s}}, seconds per job-step) and ``calibrated_on`` ({class: jobs flown packed}).
     """
     from dataclasses import replace
 
+    size = min(64, batch_size(spec, jobs, workers))
     per_step: dict[str, dict[str, float]] = {}
+    calibrated: dict[str, int] = {}
     for encounter_class in spec.classes:
-        first = next(item for item in jobs if item.encounter_class == encounter_class.name)
-        scenario = first.job.scenario
-        steps = scenario.steps if calibration_steps is None else min(calibration_steps, scenario.steps)
-        short = replace(scenario, sim=replace(scenario.sim, duration=steps * scenario.sim.dt))
-        run_job(Job(replace(short, sim=replace(short.sim, duration=short.sim.dt))))  # warm-up
+        mine = [item.job for item in jobs if item.encounter_class == encounter_class.name and item.job.filtered]
+        sample = []
+        for job in mine[:size]:
+            scenario = job.scenario
+            steps = scenario.steps if calibration_steps is None else min(calibration_steps, scenario.steps)
+            sample.append(
+                replace(job, scenario=replace(scenario, sim=replace(scenario.sim, duration=steps * scenario.sim.dt)))
+            )
+        first = sample[0].scenario
+        run_job(Job(replace(first, sim=replace(first.sim, duration=first.sim.dt))))  # warm-up
         per_step[encounter_class.name] = {}
+        calibrated[encounter_class.name] = len(sample)
         for filtered in (True, False):
+            batch = [replace(job, filtered=filtered) for job in sample]
             started = time.perf_counter()
-            run_job(Job(short, filtered=filtered))
+            run_job_batch(batch)
             per_step[encounter_class.name]["filtered" if filtered else "unfiltered"] = (
                 time.perf_counter() - started
-            ) / steps
+            ) / sum(job.scenario.steps for job in batch)
     serial = sum(
         per_step[item.encounter_class]["filtered" if item.job.filtered else "unfiltered"] * item.job.scenario.steps
         for item in jobs
     )
-    return {"serial_s": serial, "wall_s": serial / max(1, workers), "workers": workers, "per_step_s": per_step}
+    return {
+        "serial_s": serial,
+        "wall_s": serial / max(1, workers),
+        "workers": workers,
+        "per_step_s": per_step,
+        "calibrated_on": calibrated,
+    }
