@@ -1,7 +1,8 @@
 """Peak memory of a large run against its duration: N = 1e5 aircraft, ``record_every = 200``.
 
 The ``random-100`` built-in (random traffic) with N aircraft in a square at one aircraft per
-0.09 km^2 (side ``300 sqrt(N)`` m, starts at least 100 m apart), each flying to a random goal,
+0.36 km^2 (side ``600 sqrt(N)`` m, starts at least 400 m apart, so h >= 0 for any heading, as the
+built-in), each flying to a random goal,
 the scenario files' default filter (R = 350 m) on the compiled engine. Each run is its own
 process; the script prints the resident set before the run (the interpreter, numpy, numba and
 the scenario), its peak during the run (``ru_maxrss``), the result arrays' size and the
@@ -28,11 +29,11 @@ import json, math, resource, sys, time
 from safewing.scenarios import estimate_run_size, load_scenario
 from safewing.sim import simulate
 count, steps, every = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3])
-side = 300.0 * math.sqrt(count)
+side = 600.0 * math.sqrt(count)
 simulate(load_scenario("circle-20", ["sim.duration=0.01"]))  # numba's cache load
 scenario = load_scenario("random-100", [
     f"formation.count={count}", f"formation.size={side}",
-    "formation.min_spacing=100.0", f"sim.duration={steps * 0.005}", "sim.dt=0.005",
+    "formation.min_spacing=400.0", f"sim.duration={steps * 0.005}", "sim.dt=0.005",
 ])
 def rss():
     with open("/proc/self/status") as status:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import safewing as sw
-from safewing.controllers import AltitudeLayers, PointController
+from safewing.controllers import AltitudeLayers, CruiseSpeeds, HeadingController, PointController
 from safewing.errors import ParameterError
 from safewing.scenarios import load_scenario
 from safewing.sim import simulate
@@ -86,3 +86,34 @@ def test_circling_pair_locks_in_level_flight_and_arrives_on_layers():
     summary = sw.summarize(layered)
     assert summary["arrivals"] == 2 and summary["stuck_aircraft"] == 0
     assert layered.stats["pairs_below_d_safe"] == 0 and summary["min_separation_m"] >= 5.0
+
+
+def test_cruise_speeds_cap_the_point_controller_and_set_the_heading_controllers():
+    states = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 100.0, 0.0, 0.0], [0.0, 200.0, 0.0, 0.0]])
+    goals = np.array([[5000.0, 0.0, 0.0], [5000.0, 100.0, 0.0], [10.0, 200.0, 0.0]])
+    speeds = np.array([18.0, 22.0, 19.0])
+    point = PointController()
+    capped = CruiseSpeeds(point, speeds)(0.0, states, goals)
+    bare = point(0.0, states, goals)
+    # Far goals: capped at the aircraft's speed; the near goal's smaller command is kept.
+    np.testing.assert_array_equal(capped[:, 0], [18.0, 22.0, bare[2, 0]])
+    np.testing.assert_array_equal(capped[:, 1:], bare[:, 1:])
+    heading = CruiseSpeeds(HeadingController(speed=20.0), speeds, cap=False)(0.0, states, goals)
+    np.testing.assert_array_equal(heading[:, 0], speeds)
+    with pytest.raises(ParameterError, match="states: expected 3 aircraft"):
+        CruiseSpeeds(point, speeds)(0.0, states[:2], goals[:2])
+    with pytest.raises(ParameterError, match="speeds: expected a 1-D array of finite speeds > 0"):
+        CruiseSpeeds(point, [20.0, -1.0])
+
+
+def test_an_aircraft_speed_key_is_flown_checked_and_written_back(tmp_path):
+    scenario = load_scenario("head-on", ["aircraft[0].speed=16.0"])
+    assert [craft.speed for craft in scenario.aircraft] == [16.0, None]
+    result = simulate(scenario, record_every=100)
+    # The point controller far from its goal: aircraft 0 at its own 16 m/s, aircraft 1 at v_max.
+    assert result.u_nominal[0, 0, 0] == 16.0 and result.u_nominal[0, 1, 0] > 16.0
+    path = tmp_path / "s.toml"
+    path.write_text(sw.scenarios.to_toml(scenario), encoding="utf-8")
+    assert "speed = 16.0" in path.read_text() and load_scenario(str(path)) == scenario
+    with pytest.raises(sw.ScenarioError, match=r"aircraft\[1\].speed: expected a speed in \[vehicle.v_min"):
+        load_scenario("head-on", ["aircraft[1].speed=30.0"])

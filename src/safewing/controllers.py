@@ -14,6 +14,8 @@ filter's QP clips it (as in the authors' code).
   Aircraft bound in different sectors fly ``spacing`` apart vertically, so the shared turning
   manoeuvre no longer locks crossing pairs into mutual circling (issue 18). Only the nominal
   changes: every barrier row of the safety filter, hence the guarantee, is untouched.
+* :class:`CruiseSpeeds` — wraps any controller: each aircraft's own cruise speed (a faster
+  aircraft overtaking a slower one), set or used as a cap on the speed command.
 """
 
 from __future__ import annotations
@@ -141,3 +143,40 @@ class AltitudeLayers:
 
     def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         return self.inner(t, states, self.layer_goals(states, goals))
+
+
+@dataclass(frozen=True, eq=False)
+class CruiseSpeeds:
+    """Each aircraft at its own cruise speed: the speed command set to it, or capped at it.
+
+    Parameters
+    ----------
+    inner : callable (t, states, goals) -> u_hat
+        The nominal controller to wrap.
+    speeds : array_like (N,)
+        Cruise speed of each aircraft, m/s (> 0).
+    cap : bool
+        True: ``v = min(v_inner, speed)`` (for :class:`PointController`, whose speed command
+        grows with the distance to the goal); False: ``v = speed`` (for
+        :class:`HeadingController`, which cruises at one speed).
+    """
+
+    inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    speeds: np.ndarray
+    cap: bool = True
+
+    def __post_init__(self) -> None:
+        if not callable(self.inner):
+            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        speeds = np.asarray(self.speeds, dtype=float)
+        if speeds.ndim != 1 or not np.all(np.isfinite(speeds)) or not np.all(speeds > 0.0):
+            raise ParameterError(f"speeds: expected a 1-D array of finite speeds > 0 m/s, got {self.speeds!r}")
+        object.__setattr__(self, "speeds", speeds)
+        object.__setattr__(self, "cap", bool(self.cap))
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        if len(states) != len(self.speeds):
+            raise ParameterError(f"states: expected {len(self.speeds)} aircraft (one per speed), got {len(states)}")
+        u_hat = np.array(self.inner(t, states, goals), dtype=float, copy=True)
+        u_hat[:, 0] = np.minimum(u_hat[:, 0], self.speeds) if self.cap else self.speeds
+        return u_hat

@@ -41,7 +41,7 @@ from .filters.safety_filter import _fleet_gamma
 from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario
-from .scenarios.build import build_controller, build_filter, cruise_speed, reseed, resolve
+from .scenarios.build import aircraft_speeds, build_controller, build_filter, reseed, resolve
 from .sensing import nearest_distance
 from .sensors import Observations, Sensor, Worlds
 from .sim import advance, simulate
@@ -135,10 +135,21 @@ def _group_key(scenario: Scenario, filtered: bool) -> tuple | None:
     ):
         return None
     dt = scenario.sim.dt
+    # Aircraft with their own cruise speed get a speed wrapper on the nominal controller (which
+    # caps every aircraft of the scenario); a world without one must not be packed under it.
+    own_speeds = any(craft.speed is not None for craft in scenario.aircraft)
     if not filtered:  # the nominal clipped: no barrier, sensor or cooperation is involved
         if scenario.sim.engine == "compiled":
             return None  # alone, this is refused
-        return ("unfiltered", scenario.vehicle, scenario.barrier.d_safe, scenario.nominal, dt, scenario.mission)
+        return (
+            "unfiltered",
+            scenario.vehicle,
+            scenario.barrier.d_safe,
+            scenario.nominal,
+            dt,
+            scenario.mission,
+            own_speeds,
+        )
     if scenario.filter.mode != "decentralized":
         return None
     sensing = scenario.sensing
@@ -154,6 +165,7 @@ def _group_key(scenario: Scenario, filtered: bool) -> tuple | None:
         dt,
         scenario.mission,
         scenario.robustness,
+        own_speeds,
     )
     compiled = (
         scenario.sim.engine != "reference"
@@ -296,7 +308,8 @@ class _Segments:
 def _run_packed(scenarios: list[Scenario], record_every: int, stepper) -> list[SimResult]:
     """Run scenarios that share every setting but their aircraft, seed and duration."""
     first = scenarios[0]
-    control = build_controller(first)
+    own_speeds = any(craft.speed is not None for s in scenarios for craft in s.aircraft)
+    control = build_controller(first, np.concatenate([aircraft_speeds(s) for s in scenarios]) if own_speeds else None)
     limits = first.vehicle
     dt = first.sim.dt
     segments = _Segments([s.count for s in scenarios])
@@ -457,7 +470,7 @@ class _PackedLiveness:
     def __init__(self, first: Scenario, scenarios: list[Scenario], missions: Missions, segments, dt: float):
         self.missions, self.segments, self.dt = missions, segments, dt
         count = int(segments.counts.sum())
-        self.cruise = cruise_speed(first)
+        self.cruise = np.concatenate([aircraft_speeds(s) for s in scenarios])
         self.path = np.zeros(count)
         self.constrained = np.zeros(count)
         self.stuck = np.zeros(count)
@@ -502,7 +515,7 @@ class _PackedLiveness:
             "requested_spawn_s": np.zeros(block.stop - block.start),
             "arrived_at_s": self.arrived_at[block].copy(),
             "route_length_m": routes,
-            "direct_time_s": routes / self.cruise,
+            "direct_time_s": routes / self.cruise[block],
             "path_length_m": self.path_at_arrival[block].copy(),
             "constrained_s": self.constrained[block].copy(),
             "stuck_s": self.stuck[block].copy(),

@@ -67,8 +67,8 @@ class RunInfo:
         The actuator box.
     missions : Missions or None
         The fleet's missions (goals, who is in the airspace, arrivals), updated every step.
-    cruise_speed : float
-        The speed direct flight is timed at, m/s.
+    cruise_speed : float or ndarray (N,)
+        The speed direct flight is timed at, m/s (one per aircraft when they differ).
     """
 
     scenario: Scenario
@@ -78,7 +78,7 @@ class RunInfo:
     record_every: int
     limits: FixedWingLimits
     missions: Missions | None = None
-    cruise_speed: float = 20.0
+    cruise_speed: float | np.ndarray = 20.0
 
     @property
     def d_safe(self) -> float:

@@ -20,8 +20,19 @@ __all__ = ["SimResult", "neighbour_dtype"]
 
 
 def neighbour_dtype(count: int) -> type[np.integer]:
-    """The integer type of ``SimResult.neighbours`` for ``count`` aircraft (int16 up to 32768,
-    where no aircraft can sense more than 32767 others; int32 above)."""
+    """The integer type of ``SimResult.neighbours`` for a fleet.
+
+    Parameters
+    ----------
+    count : int
+        Number of aircraft N.
+
+    Returns
+    -------
+    type
+        ``numpy.int16`` up to 32768 aircraft (no aircraft can sense more than 32767 others),
+        ``numpy.int32`` above.
+    """
     return np.int16 if count <= 2**15 else np.int32
 
 

@@ -30,7 +30,7 @@ from .metrics import Recorder, RecorderOutput, RunInfo, SeparationRecorder, Step
 from .missions import Missions
 from .results import SimResult
 from .scenarios import Scenario
-from .scenarios.build import build_controller, build_filter, cruise_speed, reseed, resolve
+from .scenarios.build import aircraft_speeds, build_controller, build_filter, reseed, resolve
 from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
@@ -177,7 +177,7 @@ def simulate(
     core = default_recorders()
     separation_recorder = next(r for r in core if isinstance(r, SeparationRecorder))
     everyone = [*core, *recorders]
-    info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle, missions, cruise_speed(scenario))
+    info = RunInfo(scenario, count, steps, dt, record_every, scenario.vehicle, missions, aircraft_speeds(scenario))
     for recorder in everyone:
         recorder.start(info)
     report_every = max(1, steps // 100)

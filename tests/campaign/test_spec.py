@@ -16,7 +16,7 @@ from safewing.campaign.driver import expand, spec_to_toml
 from safewing.campaign.generators import draw_rng, encounter
 from safewing.campaign.spec import load_spec, spec_from_dict
 from safewing.errors import ScenarioError
-from safewing.scenarios.build import build_barrier, resolve
+from safewing.scenarios.build import aircraft_speeds, build_barrier, resolve
 
 from .campaign_helpers import SMALL_SPEC, cli, main_in_process
 
@@ -130,11 +130,11 @@ def _pair_spec(**parameters) -> str:
     )
 
 
-def _straight_cpa(scenario, speed: float, horizon: float):
+def _straight_cpa(scenario, horizon: float):
     """Closest approach of the straight constant-speed nominal paths, sampled every 1 ms."""
     t = np.arange(0.0, horizon, 1e-3)
     paths = []
-    for craft in scenario.aircraft:
+    for craft, speed in zip(scenario.aircraft, aircraft_speeds(scenario)):
         direction = np.array([math.cos(craft.heading), math.sin(craft.heading), 0.0])
         paths.append(np.asarray(craft.position) + speed * t[:, None] * direction)
     gap = np.linalg.norm(paths[1] - paths[0], axis=1)
@@ -145,17 +145,21 @@ def _straight_cpa(scenario, speed: float, horizon: float):
 @settings(max_examples=25, deadline=None)
 @given(
     st.floats(5.0, 180.0), st.floats(-40.0, 40.0), st.floats(-5.0, 5.0), st.floats(20.0, 40.0),
-    st.floats(-180.0, 180.0), st.booleans(),
+    st.floats(-180.0, 180.0), st.booleans(), st.sampled_from([1.0, 0.62, 0.8, 1.25, 1.6]),
 )  # fmt: skip
-def test_pair_nominal_paths_meet_as_drawn(angle, miss, dz, tcpa, heading, out_of_range):
+def test_pair_nominal_paths_meet_as_drawn(angle, miss, dz, tcpa, heading, out_of_range, ratio):
     text = _pair_spec(
         crossing_angle_deg=angle, miss_distance=miss, vertical_offset=dz, time_to_cpa=tcpa, heading_deg=heading,
-        out_of_range=str(out_of_range).lower(),
+        out_of_range=str(out_of_range).lower(), speed_ratio=ratio,
     )  # fmt: skip
     spec = spec_from_dict(tomllib.loads(text))
     scenario, parameters = encounter(spec, spec.classes[0], (), 0)
     speed = parameters["speed"]
     assert speed == scenario.vehicle.v_max  # point controller with far goals
+    # The faster aircraft flies the cruise speed, the slower one its own speed key.
+    speeds = aircraft_speeds(scenario)
+    assert speeds[1] / speeds[0] == pytest.approx(ratio, rel=1e-12) and speeds.max() == speed
+    assert [craft.speed is None for craft in scenario.aircraft] == [s == speed for s in speeds]
     flown = parameters["time_to_cpa_flown"]
     assert flown >= tcpa
     start = np.linalg.norm(np.subtract(scenario.aircraft[1].position, scenario.aircraft[0].position))
@@ -166,7 +170,7 @@ def test_pair_nominal_paths_meet_as_drawn(angle, miss, dz, tcpa, heading, out_of
         assert h >= 0.0
     else:
         assert flown == tcpa
-    t, gap = _straight_cpa(scenario, speed, flown + 5.0)
+    t, gap = _straight_cpa(scenario, flown + 5.0)
     assert t == pytest.approx(flown, abs=2e-3)
     assert gap == pytest.approx(math.hypot(miss, dz), abs=1e-3 + 1e-3 * speed * 2)
     # Goals lie ahead on each path, far enough for the point controller to stay at v_max.
@@ -228,3 +232,27 @@ def test_the_robustness_campaign_pairs_each_departure_with_its_margin():
     assert "ideal" in labels and "noise 1 m, margin" in labels
     margined = spec.frame(spec.points()[labels.index("noise 1 m, margin")])
     assert resolve(margined).robustness.margin > 0
+
+
+def test_overtaking_pairs_keep_separation_and_their_unfiltered_twins_do_not():
+    # A faster aircraft catching a slower one on (nearly) the same track: the closing speed is
+    # the speed difference, the geometry the equal-speed pair generator could not make.
+    from safewing.campaign.jobs import run_job_batch
+
+    text = _pair_spec(
+        crossing_angle_deg="{ uniform = [0.0, 8.0] }", miss_distance="{ uniform = [-3.0, 3.0] }", time_to_cpa=30.0,
+        speed_ratio="{ uniform = [1.3, 1.6] }",
+    ).replace("draws = 1", "draws = 6").replace("[base]", "baseline = true\n[base]")  # fmt: skip
+    jobs = [item.job for item in expand(spec_from_dict(tomllib.loads(text)))]
+    summaries = run_job_batch(jobs)
+    filtered = [s["min_separation_m"] for job, s in zip(jobs, summaries) if job.filtered]
+    twins = [s["min_separation_m"] for job, s in zip(jobs, summaries) if not job.filtered]
+    assert len(filtered) == len(twins) == 6
+    assert min(filtered) >= 5.0
+    assert sum(d < 5.0 for d in twins) >= 4  # without the filter the overtaker runs into the slower one
+
+
+def test_a_speed_ratio_that_needs_a_speed_below_v_min_is_refused():
+    text = _pair_spec(speed_ratio=2.0)
+    with pytest.raises(ScenarioError, match=r"classes.p draw 0: aircraft\[0\].speed: expected a speed in"):
+        expand(spec_from_dict(tomllib.loads(text)))

@@ -11,10 +11,13 @@ compared on the same encounters).
 ``pair``
     Two aircraft whose nominal paths meet. Aircraft 0 flies heading ``heading_deg`` through the
     origin; aircraft 1 flies heading ``heading_deg + crossing_angle_deg`` (180: head-on, 90:
-    crossing, small angles: converging from behind). Both fly the frame's cruise speed ``v``
-    (the point controller with a far goal saturates at ``v_max``; the heading controller flies
-    ``nominal.speed``). With ``u_i`` the unit velocities, the relative velocity is
-    ``v_r = v (u_1 - u_0)``; at the closest point of approach, ``time_to_cpa`` seconds after
+    crossing, small angles: converging from behind, or overtaking with ``speed_ratio != 1``).
+    ``speed_ratio`` is aircraft 1's speed over aircraft 0's; the faster one flies the frame's
+    cruise speed ``v`` (the point controller with a far goal saturates at ``v_max``; the heading
+    controller flies ``nominal.speed``) and the slower one ``v / ratio`` (its ``speed`` key;
+    a speed below ``v_min`` is refused). With ``u_i`` the unit velocities and ``v_i`` the
+    speeds, the relative velocity is
+    ``v_r = v_1 u_1 - v_0 u_0``; at the closest point of approach, ``time_to_cpa`` seconds after
     the start, aircraft 1 is at ``miss_distance`` (signed, m) along the left normal of
     ``v_r`` and ``vertical_offset`` m above. Straight-line nominal paths then have the relative
     position ``r(tau)`` with ``|r|^2 = miss^2 + dz^2 + |v_r|^2 tau^2`` at ``tau`` seconds before
@@ -24,8 +27,6 @@ compared on the same encounters).
     sensing is unlimited, beyond which ``h >= 0``); impossible when ``v_r = 0`` (same heading),
     where the start stays as drawn. The time flown is recorded as ``time_to_cpa_flown``.
     Goals lie far beyond the CPA on each path (the controller keeps its cruise speed).
-    One cruise speed for both aircraft is a limitation of the scenario schema (one
-    ``nominal.speed``): a faster overtaking aircraft needs per-aircraft speeds.
 ``circle``
     ``count`` aircraft equally spaced on a circle of ``radius`` about the origin, each heading
     for the centre and bound for the antipode of its (jittered) start; jitter uniform in
@@ -158,6 +159,7 @@ class PairGenerator:
         "vertical_offset": Parameter(0.0, _real, "altitude of aircraft 1 above aircraft 0, m"),
         "time_to_cpa": Parameter(30.0, _positive, "time from the start to the closest point, s"),
         "heading_deg": Parameter(0.0, _angle, "heading of aircraft 0, deg"),
+        "speed_ratio": Parameter(1.0, _positive, "speed of aircraft 1 over aircraft 0 (the faster flies the cruise)"),
         "altitude": Parameter(0.0, _real, "altitude of aircraft 0, m"),
         "out_of_range": Parameter(True, _flag, "start out of sensing range (move the start back)"),
     }
@@ -167,10 +169,12 @@ class PairGenerator:
 
     def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
         speed = _cruise_speed(frame)
+        ratio = p["speed_ratio"]
+        v0, v1 = (speed / ratio, speed) if ratio > 1.0 else (speed, speed * ratio)
         psi, chi = math.radians(p["heading_deg"]), math.radians(p["crossing_angle_deg"])
         u0 = np.array([math.cos(psi), math.sin(psi)])
         u1 = np.array([math.cos(psi + chi), math.sin(psi + chi)])
-        relative = speed * (u1 - u0)
+        relative = v1 * u1 - v0 * u0
         closing = float(np.hypot(*relative))
         normal = (
             np.array([-relative[1], relative[0]]) / closing if closing > 1e-9 * speed else np.array([-u0[1], u0[0]])
@@ -182,16 +186,24 @@ class PairGenerator:
             tau = max(tau, math.sqrt(max(0.0, need**2 - miss**2 - dz**2)) / closing)
         cpa0 = np.zeros(2)
         cpa1 = miss * normal
-        start0, start1 = cpa0 - speed * tau * u0, cpa1 - speed * tau * u1
+        start0, start1 = cpa0 - v0 * tau * u0, cpa1 - v1 * tau * u1
         reach = speed * (tau + frame.sim.duration) + frame.vehicle.v_max / frame.nominal.gain + 100.0
         goal0, goal1 = start0 + reach * u0, start1 + reach * u1
         z0, z1 = p["altitude"], p["altitude"] + dz
+        # Only the slower aircraft gets its own speed key (ratio 1: none, the scenario as before).
+        own0 = v0 if v0 < speed else None
+        own1 = v1 if v1 < speed else None
         aircraft = (
-            AircraftConfig((float(start0[0]), float(start0[1]), z0), psi, (float(goal0[0]), float(goal0[1]), z0)),
-            AircraftConfig((float(start1[0]), float(start1[1]), z1), psi + chi, (float(goal1[0]), float(goal1[1]), z1)),
+            AircraftConfig(
+                (float(start0[0]), float(start0[1]), z0), psi, (float(goal0[0]), float(goal0[1]), z0), speed=own0
+            ),
+            AircraftConfig(
+                (float(start1[0]), float(start1[1]), z1), psi + chi, (float(goal1[0]), float(goal1[1]), z1), speed=own1
+            ),
         )
         separation = math.sqrt(float(np.sum((start1 - start0) ** 2)) + dz**2)
-        return aircraft, {"speed": speed, "time_to_cpa_flown": tau, "start_separation": separation}
+        derived = {"speed": speed, "speed_0": v0, "speed_1": v1, "time_to_cpa_flown": tau}
+        return aircraft, {**derived, "start_separation": separation}
 
 
 class CircleGenerator:

@@ -36,7 +36,7 @@ from ..filters.rows import PairTerms
 from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, default_recorders, summarize
 from ..results import SimResult
 from ..scenarios import Scenario
-from ..scenarios.build import build_controller, cruise_speed, resolve
+from ..scenarios.build import aircraft_speeds, build_controller, cruise_speed, resolve
 from ..sim import collect_result, missions_of
 
 __all__ = [
@@ -134,7 +134,7 @@ class ArrivalRecorder:
         self.goals = scenario.goals()
         start = scenario.initial_states()
         distance = np.linalg.norm(self.goals - start[:, [0, 1, 3]], axis=1)
-        self.direct = np.maximum(distance - self.radius, 0.0) / cruise_speed(scenario)
+        self.direct = np.maximum(distance - self.radius, 0.0) / aircraft_speeds(scenario)
         self.arrival = np.full(info.count, np.nan)
         self.dt = info.dt
         self.steps = info.steps
@@ -268,7 +268,7 @@ def fly(
     missions = missions_of(scenario)
     core = default_recorders()
     everyone = [*core, *recorders]
-    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle, missions, cruise_speed(scenario))
+    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle, missions, aircraft_speeds(scenario))
     for recorder in everyone:
         recorder.start(info)
     clock = _Clock()

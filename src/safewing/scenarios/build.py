@@ -13,9 +13,11 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+import numpy as np
+
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
-from ..controllers import AltitudeLayers
+from ..controllers import AltitudeLayers, CruiseSpeeds
 from ..filters import SafetyFilter
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -24,6 +26,7 @@ from .schema import cruise_speed as schema_cruise_speed
 
 __all__ = [
     "PAPER_SETTINGS",
+    "aircraft_speeds",
     "build_alpha",
     "build_barrier",
     "build_controller",
@@ -161,10 +164,32 @@ def cruise_speed(scenario: Scenario) -> float:
     return schema_cruise_speed(scenario.nominal, scenario.vehicle)
 
 
-def build_controller(scenario: Scenario):
-    """The nominal controller of a scenario (``[nominal] kind``), on altitude layers when
-    ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`)."""
+def aircraft_speeds(scenario: Scenario) -> np.ndarray:
+    """Each aircraft's cruise speed, (N,) m/s: its ``speed``, else :func:`cruise_speed`."""
+    default = cruise_speed(scenario)
+    return np.array([default if craft.speed is None else craft.speed for craft in scenario.aircraft])
+
+
+def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
+    """The nominal controller of a scenario (``[nominal] kind``).
+
+    Aircraft with their own ``speed`` fly it (:class:`safewing.controllers.CruiseSpeeds`: the
+    heading controller's speed set to it, other kinds' speed command capped at it), on altitude
+    layers when ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    speeds : ndarray (M,), optional
+        The cruise speeds to use instead of the scenario's (:func:`aircraft_speeds` of several
+        packed scenarios, :func:`safewing.simulate_many`); None: the scenario's, and no speed
+        wrapper when no aircraft has its own.
+    """
     controller = CONTROLLERS.build(scenario.nominal.kind, scenario)
+    if speeds is None and any(craft.speed is not None for craft in scenario.aircraft):
+        speeds = aircraft_speeds(scenario)
+    if speeds is not None:
+        controller = CruiseSpeeds(controller, speeds, cap=scenario.nominal.kind != "heading")
     nominal = scenario.nominal
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)

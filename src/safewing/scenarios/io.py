@@ -472,7 +472,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data: dict[str, Any] = {"name": scenario.name}
     for section in SECTION_CLASSES:
         data[section] = _write(getattr(scenario, section), section)
-    data["aircraft"] = [_write(craft, "aircraft") for craft in scenario.aircraft]
+    # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
+    # scenario without per-aircraft speeds reads as before.
+    data["aircraft"] = [
+        {key: value for key, value in _write(craft, "aircraft").items() if not (key == "speed" and value is None)}
+        for craft in scenario.aircraft
+    ]
     return data
 
 

@@ -519,7 +519,9 @@ class AircraftConfig:
     give ``goal`` as a list of points: the last is the goal); ``spawn_time`` (s) is when the
     aircraft wants to enter the airspace (it enters only where that is safe, see
     :mod:`safewing.missions`); ``cooperative = false`` makes it fly its nominal command and
-    ignore the others (docs/robustness.md).
+    ignore the others (docs/robustness.md); ``speed`` (m/s, within the vehicle's limits) is this
+    aircraft's own cruise speed (the heading controller flies it, the point controller's speed
+    command is capped at it; None: the nominal's, :func:`cruise_speed`).
 
     Attributes
     ----------
@@ -537,6 +539,7 @@ class AircraftConfig:
     waypoints: tuple[tuple[float, float, float], ...] = ()
     spawn_time: float = 0.0
     cooperative: bool = True
+    speed: float | None = None
 
     def __post_init__(self) -> None:
         _set(self, "position", point("aircraft.position", self.position, 3))
@@ -551,6 +554,8 @@ class AircraftConfig:
             at_most("aircraft.spawn_time", nonnegative("aircraft.spawn_time", self.spawn_time), DURATION_MAX, "s"),
         )
         _set(self, "cooperative", flag("aircraft.cooperative", self.cooperative))
+        if self.speed is not None:
+            _set(self, "speed", at_most("aircraft.speed", positive("aircraft.speed", self.speed), SPEED_MAX, "m/s"))
 
     @property
     def route(self) -> tuple[tuple[float, float, float], ...]:
@@ -871,6 +876,12 @@ class Scenario:
                 f"nominal.speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
                 f"[{limits.v_min!r}, {limits.v_max!r}], got {self.nominal.speed!r}"
             )
+        for index, craft in enumerate(aircraft):
+            if craft.speed is not None and not limits.v_min <= craft.speed <= limits.v_max:
+                raise ScenarioError(
+                    f"aircraft[{index}].speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
+                    f"[{limits.v_min!r}, {limits.v_max!r}], got {craft.speed!r}"
+                )
         if self.barrier.kind == "turn" and limits.v_min <= 0.0:
             raise ScenarioError(
                 "vehicle.v_min: expected a number > 0 with barrier.kind = 'turn' (its evading circle "
@@ -1113,6 +1124,17 @@ def auto_record_every(scenario: Scenario, max_bytes: float = AUTO_RECORD_BYTES) 
     about every 400th. The every-step series (minimum separation and barrier, 16 B a step) are kept
     whatever it is, so a run longer than ``max_bytes / 16`` steps gets the one that records the
     fewest states (the whole run once).
+
+    Parameters
+    ----------
+    scenario : Scenario
+    max_bytes : float
+        Ceiling of the recorded arrays, bytes (default :data:`AUTO_RECORD_BYTES`).
+
+    Returns
+    -------
+    int
+        ``record_every`` >= 1.
 
     Examples
     --------
