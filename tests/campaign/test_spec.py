@@ -210,11 +210,12 @@ def test_shipped_example_spec_is_valid():
 
     path = Path(__file__).resolve().parents[2] / "campaigns" / "pairs.toml"
     spec = load_spec(path)
-    assert [c.generator for c in spec.classes] == ["pair"] and spec.baseline
+    assert [(c.name, c.generator) for c in spec.classes] == [("pairs", "pair"), ("overtaking", "pair")]
+    assert spec.baseline
     assert spec.labels() == ["product", "paper"]
     paper = spec.frame(spec.points()[1])
     assert (paper.filter.weights, paper.filter.clip_nominal, paper.barrier.eps) == ("identity", False, 0.0)
-    assert spec.job_count == 2 * spec.draws * 2
+    assert spec.job_count == 2 * 2 * spec.draws * 2 == 20000  # classes x variants x draws x twins
 
 
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.toml"))
