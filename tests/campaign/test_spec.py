@@ -30,7 +30,7 @@ BAD_SPECS = [
     ("sensing.range = 350.0", "sensing.range = 300.0", "base.sensing.range: expected a range above"),
     ("sensing.range = 350.0", "sensing.rnage = 350.0", "base.sensing.rnage: unknown key"),
     ("sensing.range = 350.0", "aircraft = 3", "base.aircraft: unknown key"),
-    ('generator = "pair"', 'generator = "flows"', "classes.pairs.generator: generator 'flows'"),
+    ('generator = "pair"', 'generator = "flows"', "classes.pairs.miss_distance: unknown key for generator 'flows'"),
     ('generator = "pair"', 'generator = "pear"', "classes.pairs.generator: expected one of 'pair'"),
     ("time_to_cpa = 0.3", "time_to_cpa = -1.0", "classes.pairs.time_to_cpa: expected a number > 0, got -1.0"),
     (

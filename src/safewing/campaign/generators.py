@@ -1,4 +1,4 @@
-r"""Encounter generators of campaigns: ``pair``, ``circle`` and ``box``.
+r"""Encounter generators of campaigns: ``pair``, ``circle``, ``box`` and ``flows``.
 
 A generator turns one draw of its parameters (and, for its own jitter, the same random
 generator) into the aircraft of a scenario whose other sections come from the campaign's base
@@ -36,7 +36,25 @@ compared on the same encounters).
     aircraft per km^2), starts at least ``min_spacing`` apart, random headings and goals
     (:func:`safewing.scenarios.generators.random_traffic` seeded from the draw).
 ``flows``
-    The traffic flows of the liveness issue: not available yet (a spec naming it is refused).
+    Streams of aircraft entering over time (the scenario's ``[[flow]]`` tables, built as
+    :class:`~safewing.scenarios.schema.FlowConfig` and expanded by
+    :func:`safewing.scenarios.generators.expand_flows`, like the built-ins
+    ``crossing-streams`` and ``opposing-streams``). ``layout = "crossing"``: four streams of
+    ``length`` m through the origin, in the directions ``psi``, ``psi + pi``, ``psi + chi``,
+    ``psi + chi + pi`` (``psi = heading_deg``, ``chi = crossing_angle_deg``); ``"opposing"``:
+    the first two only (head-on on one line). Each stream ``k`` is turned about the origin by
+    its own uniform ``+-angle_jitter_deg``; the reverse stream of each line (odd ``k``) is moved
+    ``lateral_offset`` m to the left of its partner's line (seen along the partner's direction:
+    each aircraft meets the reverse stream on its left). A stream enters at ``-length/2`` along
+    its direction and flies to ``+length/2`` (or uniform points of segments ``width`` m wide
+    across it). Entries every ``3600 / rate_per_hour`` s or ``spacing_m / v`` s (``v`` the
+    cruise speed that direct flight is timed at), exponential gaps with that mean when
+    ``poisson``; exactly one of ``rate_per_hour`` and ``spacing_m`` is above 0. No aircraft
+    enters after ``stop_s``; ``"due"`` (default) is the latest entry whose on-time deadline
+    (1.5 x direct flight time + 60 s, the longest route) falls within the run, so that every
+    aircraft of the draw counts in ``on_time_fraction``. Draws: the jitter, then the seed of
+    :func:`~safewing.scenarios.generators.expand_flows`, from the draw's generator. The
+    expanded aircraft (with their spawn times) are the scenario, as for the other generators.
 """
 
 from __future__ import annotations
@@ -51,12 +69,14 @@ import numpy as np
 
 from ..barriers import TurnBarrier
 from ..errors import ParameterError, ScenarioError
+from ..metrics import ON_TIME_FACTOR, ON_TIME_SLACK_S
 from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic
 from ..scenarios import schema as checks
+from ..scenarios.build import cruise_speed
+from ..scenarios.generators import expand_flows
+from ..scenarios.schema import FlowConfig
 
 __all__ = ["GENERATORS", "Parameter", "draw_rng", "draw_seed", "encounter", "parameter_table"]
-
-NOT_YET = {"flows": "the traffic flows of the liveness issue"}
 
 
 @dataclass(frozen=True)
@@ -267,12 +287,134 @@ class BoxGenerator:
         return aircraft, {"size": size}
 
 
+LAYOUTS = ("crossing", "opposing")
+STOP_DUE = "due"
+
+
+def _layout(key, value):
+    if value not in LAYOUTS:
+        raise ScenarioError(f"{key}: expected one of {', '.join(map(repr, LAYOUTS))}, got {value!r}")
+    return value
+
+
+def _stop(key, value):
+    if value == STOP_DUE:
+        return value
+    if isinstance(value, str):
+        raise ScenarioError(f'{key}: expected a time > 0 (s) or "{STOP_DUE}", got {value!r}')
+    return checks.positive(key, value)
+
+
+class FlowsGenerator:
+    """Streams of aircraft entering over time: four crossing or two opposing (module docstring)."""
+
+    parameters: ClassVar[dict[str, Parameter]] = {
+        "layout": Parameter("crossing", _layout, "'crossing' (four streams) or 'opposing' (two on one line)"),
+        "length": Parameter(4000.0, _positive, "length of every stream, origin to destination, m"),
+        "rate_per_hour": Parameter(0.0, _nonnegative, "entries per hour and stream (0: use spacing_m)"),
+        "spacing_m": Parameter(
+            600.0, _nonnegative, "mean distance between entries at cruise speed, m (0: use the rate)"
+        ),
+        "poisson": Parameter(False, _flag, "exponential gaps (a Poisson stream) instead of regular ones"),
+        "stop_s": Parameter(STOP_DUE, _stop, "time after which no aircraft enters, s, or 'due'"),
+        "heading_deg": Parameter(0.0, _angle, "direction of stream 0, deg"),
+        "crossing_angle_deg": Parameter(90.0, _angle, "angle between the two lines of 'crossing', deg"),
+        "angle_jitter_deg": Parameter(0.0, _nonnegative, "each stream turned about the centre by uniform +- deg"),
+        "lateral_offset": Parameter(0.0, _real, "reverse stream's line moved to the left of its partner's, m"),
+        "width": Parameter(0.0, _nonnegative, "origins and destinations uniform on segments this wide, m"),
+        "altitude": Parameter(0.0, _real, "altitude of every stream, m"),
+    }
+
+    def check_class(self, encounter) -> None:
+        rate, spacing = encounter.law("rate_per_hour"), encounter.law("spacing_m")
+        rate_on = [value > 0.0 for value in rate.support()]
+        spacing_on = [value > 0.0 for value in spacing.support()]
+        if not ((all(rate_on) and not any(spacing_on)) or (all(spacing_on) and not any(rate_on))):
+            raise ScenarioError(
+                f"classes.{encounter.name}.rate_per_hour: expected exactly one of rate_per_hour and spacing_m "
+                f"above 0 (the other 0, over their whole ranges), got {_law_text(rate)} and {_law_text(spacing)}"
+            )
+
+    def flows(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator) -> tuple[FlowConfig, ...]:
+        """The streams of one draw (draws the angle jitter from ``rng``, one value per stream)."""
+        psi = math.radians(p["heading_deg"])
+        if p["layout"] == "crossing":
+            chi = math.radians(p["crossing_angle_deg"])
+            directions = [psi, psi + math.pi, psi + chi, psi + chi + math.pi]
+        else:
+            directions = [psi, psi + math.pi]
+        jitter = rng.uniform(-1.0, 1.0, len(directions)) * math.radians(p["angle_jitter_deg"])
+        half, z = 0.5 * p["length"], p["altitude"]
+        stop = self.stop_time(p, frame)
+        rate = {"rate_per_hour": p["rate_per_hour"]} if p["rate_per_hour"] > 0.0 else {"spacing_m": p["spacing_m"]}
+        streams = []
+        for k, nominal in enumerate(directions):
+            angle = nominal + float(jitter[k])
+            along = np.array([math.cos(angle), math.sin(angle)])
+            left = np.array([-along[1], along[0]])
+            # the reverse stream (odd k) sits to the left of its partner (even k), whose left is its right
+            partner = nominal - math.pi if k % 2 else nominal
+            shift = p["lateral_offset"] * np.array([-math.sin(partner), math.cos(partner)]) if k % 2 else np.zeros(2)
+            # FlowConfig takes one point [x, y, z] or a segment of two (its stored form, a tuple of one
+            # point, is not accepted back), so the list holds either spelling.
+            ends: list[Any] = []
+            for centre in (shift - half * along, shift + half * along):
+                if p["width"] > 0.0:
+                    ends.append(tuple(_point3(centre + sign * 0.5 * p["width"] * left, z) for sign in (-1.0, 1.0)))
+                else:
+                    ends.append(_point3(centre, z))
+            streams.append(FlowConfig(origin=ends[0], destination=ends[1], poisson=p["poisson"], stop_s=stop, **rate))
+        return tuple(streams)
+
+    @staticmethod
+    def stop_time(p: dict[str, Any], frame: Scenario) -> float:
+        """``stop_s``, or for ``"due"`` the last entry whose deadline falls within the run."""
+        duration = frame.sim.duration
+        if p["stop_s"] != STOP_DUE:
+            return min(float(p["stop_s"]), duration)
+        longest = math.hypot(p["length"], p["width"])  # origin and destination at opposite ends of their segments
+        direct = max(0.0, longest - frame.mission.arrival_radius) / cruise_speed(frame)
+        stop = duration - (ON_TIME_FACTOR * direct + ON_TIME_SLACK_S)
+        if stop <= 0.0:
+            raise ScenarioError(
+                f'stop_s: expected a run long enough for an entry to be due with stop_s = "{STOP_DUE}" '
+                f"(sim.duration > {ON_TIME_FACTOR} x {direct:.4g} s direct flight + {ON_TIME_SLACK_S:g} s), "
+                f"got sim.duration = {duration!r}"
+            )
+        return stop
+
+    def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
+        streams = self.flows(p, frame, rng)
+        speed = cruise_speed(frame)
+        aircraft = expand_flows(streams, frame.sim.duration, speed, int(rng.integers(2**31)))
+        if not aircraft:
+            raise ScenarioError(f"stop_s: expected a time after which aircraft still enter, got {p['stop_s']!r}")
+        gap = 3600.0 / p["rate_per_hour"] if p["rate_per_hour"] > 0.0 else p["spacing_m"] / speed
+        derived = {
+            "streams": len(streams),
+            "entries": len(aircraft),
+            "mean_gap_s": gap,
+            "rate_per_hour_per_stream": 3600.0 / gap,
+            "stop_time_s": streams[0].stop_s,
+        }
+        return aircraft, derived
+
+
+def _point3(xy: np.ndarray, z: float) -> tuple[float, float, float]:
+    return (float(xy[0]), float(xy[1]), float(z))
+
+
+def _law_text(law) -> str:
+    return repr(law.to_data())
+
+
 #: The campaign generators by name (a new one is a class with ``parameters``, ``check_class``,
 #: ``generate`` and an entry here).
-GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator] = {
+GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator | FlowsGenerator] = {
     "pair": PairGenerator(),
     "circle": CircleGenerator(),
     "box": BoxGenerator(),
+    "flows": FlowsGenerator(),
 }
 
 
@@ -282,13 +424,8 @@ def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
     Raises
     ------
     ScenarioError
-        Unknown generator, or one not available yet (``flows``).
+        Unknown generator.
     """
-    if isinstance(name, str) and name in NOT_YET:
-        raise ScenarioError(
-            f"{key}: generator {name!r} ({NOT_YET[name]}) is not available yet; expected one of "
-            f"{', '.join(map(repr, GENERATORS))}"
-        )
     if not isinstance(name, str) or name not in GENERATORS:
         raise ScenarioError(f"{key}: expected one of {', '.join(map(repr, GENERATORS))}, got {name!r}")
     return GENERATORS[name].parameters
