@@ -204,7 +204,7 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             for label, values in extras.items():
                 lines.append(f"- {label}: " + ", ".join(f"mean {k} = {v:.4g}" for k, v in values.items()))
         else:
-            lines.append("- arrival / delay: not recorded (the summaries of this engine have no arrival metric)")
+            lines.append("- arrival / delay: none in these summaries")
         d_safe = next((r["d_safe_m"] for r in rows if r["class"] == name and r["d_safe_m"]), 5.0)
         figure = directory / f"cdf_{name}.png"
         _cdf_figure(figure, name, cells, d_safe)
