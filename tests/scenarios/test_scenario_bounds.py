@@ -270,14 +270,21 @@ def test_file_keys_are_the_fields_plus_the_declared_spellings():
 
 @pytest.mark.parametrize("name", ["head-on", "circle-20", "random-100"])
 def test_to_dict_writes_exactly_the_file_keys(name):
-    data = scenario_to_dict(load_scenario(name))
+    scenario = load_scenario(name)
+    if scenario.formation is None:
+        scenario = load_scenario(name, ["aircraft[1].speed=16.5"])
+    data = scenario_to_dict(scenario)
     for section, keys in io.SECTION_KEYS.items():
         assert set(data[section]) <= set(keys)
         # one key per field: the twin of a degrees key is written only in its place
         assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])), section
-    for craft in data["aircraft"]:
-        # one key per field here too (heading_deg or heading, never both)
-        assert set(craft) <= set(io.AIRCRAFT_KEYS) and len(craft) == len(dataclasses.fields(AircraftConfig))
+    for craft, config in zip(data["aircraft"], scenario.aircraft):
+        # one key per field here too (heading_deg or heading, never both); an aircraft without
+        # its own speed has no speed key
+        assert set(craft) <= set(io.AIRCRAFT_KEYS)
+        assert len(craft) == len(dataclasses.fields(AircraftConfig)) - (config.speed is None)
+    if scenario.formation is None:
+        assert data["aircraft"][1]["speed"] == 16.5 and "speed" not in data["aircraft"][0]
 
 
 @pytest.mark.parametrize("name", ["head-on", "circle-20", "random-100"])

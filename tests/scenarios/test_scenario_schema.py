@@ -165,7 +165,9 @@ BAD_INPUTS = [
     ("heading-word", aircraft_setter(1, "heading_deg", "north"), "aircraft[1].heading_deg", "'north'"),
     ("heading-missing", changed(lambda d: d["aircraft"][1].pop("heading_deg")), "aircraft[1].heading_deg", "missing"),
     ("heading-twins", aircraft_setter(0, "heading", 0.0), "aircraft[0].heading", "0.0"),
-    ("aircraft-unknown-key", aircraft_setter(0, "speed", 20.0), "aircraft[0].speed", "speed"),
+    ("aircraft-unknown-key", aircraft_setter(0, "velocity", 20.0), "aircraft[0].velocity", "velocity"),
+    ("aircraft-speed-above-v_max", aircraft_setter(0, "speed", 40.0), "aircraft[0].speed", "40.0"),
+    ("aircraft-speed-word", aircraft_setter(1, "speed", "fast"), "aircraft[1].speed", "'fast'"),
     ("aircraft-none", changed(lambda d: d.update(aircraft=[])), "aircraft", "[]"),
     (
         "aircraft-same-position",
