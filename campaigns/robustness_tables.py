@@ -1,0 +1,65 @@
+"""The tables of docs/robustness.md from a campaign folder's ``results.csv``.
+
+Per grid point (variant): runs, losses of separation with the 95% Wilson interval, min-separation
+quantiles, runs with an infeasible step, the margin flown, the mean time an aircraft spent
+constrained, arrivals and delay (where the class has goals within reach).
+
+    safewing campaign run campaigns/robustness.toml --out runs/robustness
+    safewing campaign report runs/robustness
+    PYTHONPATH=src python campaigns/robustness_tables.py runs/robustness
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+
+import numpy as np
+
+from safewing.campaign.stats import wilson_interval
+
+
+def number(text: str) -> float:
+    return float(text) if text not in ("", "None") else float("nan")
+
+
+def table(folder: Path) -> str:
+    with open(folder / "results.csv", newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r["status"] == "done" and r["filtered"] == "True"]
+    points: dict[str, list[dict]] = {}
+    for row in sorted(rows, key=lambda r: int(r["point"])):
+        points.setdefault(f"{row['class']}: {row['point_label']}", []).append(row)
+    lines = [
+        "| grid point | runs | LoS (95% interval) | min sep. q0 / q01 / q05 / q50 (m) | runs infeasible | margin (m)"
+        " | constrained (s per aircraft) | arrived | delay mean (s) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for label, group in points.items():
+        separation = np.array([number(r["min_separation_m"]) for r in group])
+        d_safe = np.array([number(r["d_safe_m"]) for r in group])
+        los = int(np.sum(separation < d_safe))
+        low, high = wilson_interval(los, len(group))
+        q = np.quantile(separation, [0.0, 0.01, 0.05, 0.5])
+        infeasible = sum(number(r["infeasible_steps"]) > 0 for r in group)
+        margin = np.nanmean([number(r["margin_m"]) for r in group])
+        constrained = np.nanmean([number(r["constrained_time_mean_s"]) for r in group])
+        arrived = np.nanmean([number(r["arrived_fraction"]) for r in group])
+        delays = [number(r["delay_mean_s"]) for r in group]
+        delay = f"{np.nanmean(delays):.2f}" if np.any(np.isfinite(delays)) else "n/a"
+        lines.append(
+            f"| {label} | {len(group)} | {los} = {los / len(group):.4f} [{low:.4f}, {high:.4f}] "
+            f"| {q[0]:.2f} / {q[1]:.2f} / {q[2]:.2f} / {q[3]:.1f} | {infeasible} | {margin:.1f} | {constrained:.2f} "
+            f"| {arrived:.3f} | {delay} |"
+        )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("folder", type=Path)
+    print(table(parser.parse_args().folder))
+
+
+if __name__ == "__main__":
+    main()
