@@ -29,6 +29,7 @@ import time
 from collections import defaultdict
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import cast
 
 import numpy as np
 
@@ -250,7 +251,7 @@ class _ReferenceStepper:
                 x, u_hat, filt, dt, observations=observed, cooperative=self.cooperative, autopilot=self.lag
             )
         else:  # SafetyFilter.__call__'s own path, with each world's pairs
-            assert isinstance(filt, SafetyFilter)
+            filt = cast(SafetyFilter, filt)  # the paper path is only chosen for a SafetyFilter
             nominal = np.clip(u_hat, filt.limits.lower, filt.limits.upper) if filt.clip_nominal else u_hat
             terms = pair_terms(filt.barrier, filt.alpha, x, worlds.pairs(x, filt.sensing_range))
             out = filt._decentralized(nominal, terms, _fleet_gamma(terms, len(x)))
