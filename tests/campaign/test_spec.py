@@ -257,3 +257,27 @@ def test_a_speed_ratio_that_needs_a_speed_below_v_min_is_refused():
     text = _pair_spec(speed_ratio=2.0)
     with pytest.raises(ScenarioError, match=r"classes.p draw 0: aircraft\[0\].speed: expected a speed in"):
         expand(spec_from_dict(tomllib.loads(text)))
+
+
+def test_box_starts_are_safe_for_the_barrier_flown_margin_included():
+    # A margin inflates D_s: starts safe at the paper's D_s can be unsafe for the run's barrier;
+    # the box generator draws again (and records how often), so no box starts unsafe.
+    from safewing.scenarios import unsafe_start_pairs
+
+    text = (
+        'name = "boxes"\ndraws = 12\n[base]\nsim = { duration = 1.0 }\nsensing.range = 450.0\n'
+        '[[variants]]\nname = "plain"\n[[variants]]\nname = "margin"\nrobustness = { margin = 40.0 }\n'
+        '[[classes]]\nname = "b"\ngenerator = "box"\ncount = 20\ndensity = 5.0\nmin_spacing = 200.0\n'
+    )
+    jobs = expand(spec_from_dict(tomllib.loads(text)))
+    attempts = {}
+    for item in jobs:
+        scenario = item.job.scenario
+        assert not unsafe_start_pairs(scenario, build_barrier(scenario))
+        attempts.setdefault(item.point_label, []).append(item.parameters["start_attempts"])
+    assert max(attempts["margin"]) > 1  # the inflated D_s refused some first draws ...
+    too_tight = text.replace("min_spacing = 200.0", "min_spacing = 6.0").replace("density = 5.0", "density = 500.0")
+    with pytest.raises(
+        ScenarioError, match=r"classes.b draw 0: min_spacing: expected a spacing at which random starts"
+    ):
+        expand(spec_from_dict(tomllib.loads(too_tight)))

@@ -6,7 +6,8 @@ keys and grid point (the *frame*). Every draw is a deterministic function of the
 the class name and the draw index (:func:`draw_rng`, a :class:`numpy.random.SeedSequence` with
 spawn key ``(crc32(class name), draw)``), so any draw can be re-created alone, and the same
 draw index gives the same encounter at every grid point (common random numbers: grid points are
-compared on the same encounters).
+compared on the same encounters; a box draw redrawn because its starts are unsafe for one grid
+point's barrier, e.g. with a larger margin, is the exception).
 
 ``pair``
     Two aircraft whose nominal paths meet. Aircraft 0 flies heading ``heading_deg`` through the
@@ -35,7 +36,10 @@ compared on the same encounters).
 ``box``
     ``count`` aircraft in a square of side ``1000 sqrt(count / density)`` m (``density`` in
     aircraft per km^2), starts at least ``min_spacing`` apart, random headings and goals
-    (:func:`safewing.scenarios.generators.random_traffic` seeded from the draw).
+    (:func:`safewing.scenarios.generators.random_traffic` seeded from the draw). The starts are
+    safe for the barrier the run flies (no pair with ``h < 0`` or closer than D_s, D_s inflated
+    by a robustness margin included): an unsafe draw is drawn again, up to 20 times
+    (``start_attempts`` records how many), then the class is refused naming ``min_spacing``.
 ``flows``
     Streams of aircraft entering over time (the scenario's ``[[flow]]`` tables, built as
     :class:`~safewing.scenarios.schema.FlowConfig` and expanded by
@@ -73,9 +77,9 @@ from ..errors import ParameterError, ScenarioError
 from ..metrics import ON_TIME_FACTOR, ON_TIME_SLACK_S
 from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic
 from ..scenarios import schema as checks
-from ..scenarios.build import cruise_speed
+from ..scenarios.build import build_barrier, cruise_speed, resolve
 from ..scenarios.generators import expand_flows
-from ..scenarios.schema import FlowConfig
+from ..scenarios.schema import FlowConfig, unsafe_start_pairs
 
 __all__ = ["GENERATORS", "Parameter", "draw_rng", "draw_seed", "encounter", "parameter_table"]
 
@@ -268,8 +272,12 @@ class CircleGenerator:
         return aircraft, {"closest_start": closest}
 
 
+#: Draws of a box's starts before a class is refused for unsafe starts.
+BOX_ATTEMPTS = 20
+
+
 class BoxGenerator:
-    """``count`` aircraft at a given density, starts a spacing apart, random goals."""
+    """``count`` aircraft at a given density, starts a spacing apart and safe, random goals."""
 
     parameters: ClassVar[dict[str, Parameter]] = {
         "count": Parameter(20, _count(1), "aircraft"),
@@ -295,8 +303,18 @@ class BoxGenerator:
             altitude_span=p["altitude_span"],
             min_spacing=p["min_spacing"],
         )
-        aircraft = random_traffic(formation, int(rng.integers(2**31)))
-        return aircraft, {"size": size}
+        # The starts must be safe for the barrier the run flies (D_s inflated by a robustness
+        # margin raises the spacing that is safe): a draw with an unsafe pair is drawn again.
+        barrier = build_barrier(resolve(frame))
+        for attempt in range(1, BOX_ATTEMPTS + 1):
+            aircraft = random_traffic(formation, int(rng.integers(2**31)))
+            if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
+                return aircraft, {"size": size, "start_attempts": attempt}
+        raise ScenarioError(
+            f"min_spacing: expected a spacing at which random starts are safe for the barrier flown (h >= 0 "
+            f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
+            f"{BOX_ATTEMPTS} draws had an unsafe pair)"
+        )
 
 
 LAYOUTS = ("crossing", "opposing")
