@@ -9,23 +9,6 @@ import pytest
 
 import safewing as sw
 
-
-@pytest.fixture(autouse=True)
-def _serial_engine():
-    """Tests run the compiled engine's serial build unless they ask for threads.
-
-    With ``threads = "auto"`` a fleet of 1000+ aircraft would compile the parallel build
-    (15-40 s on first use); ``tests/engine/test_engine.py::test_parallel_build_gives_the_same_bits``
-    (slow) checks that build against the serial one.
-    """
-    import numba
-
-    previous = numba.get_num_threads()
-    numba.set_num_threads(1)
-    yield
-    numba.set_num_threads(previous)
-
-
 #: The scenario file of the simulator issue, verbatim (it must load and run).
 ISSUE_TOML = """\
 [vehicle]

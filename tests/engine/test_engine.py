@@ -389,9 +389,8 @@ def test_parallel_build_gives_the_same_bits():
     u_hat = random_commands(rng, count)
     serial = CompiledEngine.from_filter(filt, threads=1).step(states, u_hat, 0.005)
     threads = numba.config.NUMBA_NUM_THREADS
-    numba.set_num_threads(threads)  # conftest's fixture made it 1 (and restores it)
     auto = CompiledEngine.from_filter(filt)
-    assert auto.threads_for(count) == threads
+    assert auto.threads_for(PARALLEL_MIN) == threads
     assert auto.threads_for(PARALLEL_MIN - 1) == 1
     for n in sorted({1, 2, threads} & set(range(1, threads + 1))):
         out = CompiledEngine.from_filter(filt, threads=n).step(states, u_hat, 0.005)

@@ -29,16 +29,18 @@ from . import kernel
 # The parallel build runs on numba's OpenMP layer when there is one. OpenMP's default lets idle
 # threads spin; on a machine whose cores are busy with other work a spinning thread takes the core
 # that the thread a parallel region waits for needs, and a step got 5-15x slower than the
-# serial build (measured on this project's 2-core machine under load 5; passive waiting kept
-# two threads at 0.9-1.3x serial there). A user's own OMP_WAIT_POLICY is kept; it must be set
-# before the first parallel step (OpenMP reads it once).
+# serial build (measured on this project's 2-core machine under load; a short spin,
+# GOMP_SPINCOUNT=20000, still collapsed to 0.08x at N = 1000). Passive waiting is robust but
+# costs a wake-up per parallel region, so the parallel build pays only for large fleets. A
+# user's own OMP_WAIT_POLICY is kept; it must be set before the first parallel step (OpenMP
+# reads it once).
 os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 
 #: Fleets from this size up use the parallel build when ``threads = "auto"``. Measured on this
-#: project's 2-core machine, idle (benchmarks/bench_engine.py): two threads gave 1.4-1.6x at
-#: N = 1000, 1.7x at 1e4 and 2x at 1e5; below a few hundred aircraft starting the threads costs
-#: more than it saves.
-PARALLEL_MIN = 1000
+#: project's 2-core machine with passive waiting, two threads against one (the engine alone on
+#: fixed commands, and benchmarks/bench_engine.py's "auto" column): idle, 0.3-0.4x at N = 1000,
+#: 0.9-1.5x at 1e4, 1.6-1.9x at 1e5; with both cores busy with other work, 0.75x, 0.8x, 1.66x.
+PARALLEL_MIN = 50_000
 
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
