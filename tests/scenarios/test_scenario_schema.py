@@ -380,3 +380,19 @@ def test_bad_input_leaves_the_data_untouched():
     original = copy.deepcopy(data)
     scenario_from_dict(data)
     assert data == original
+
+
+def test_a_flow_with_a_point_origin_survives_dataclasses_replace():
+    # The stored form of one point, ((x, y, z),), is accepted again (it used to be refused as
+    # "a segment of 2 points", so replace() of any single-point flow failed).
+    import dataclasses
+
+    from safewing.scenarios.schema import FlowConfig
+
+    flow = FlowConfig(
+        origin=[0.0, 0.0, 0.0], destination=[[4000.0, -100.0, 0.0], [4000.0, 100.0, 0.0]], spacing_m=600.0
+    )
+    moved = dataclasses.replace(flow, spacing_m=800.0)
+    assert moved.origin == ((0.0, 0.0, 0.0),) and len(moved.destination) == 2 and moved.spacing_m == 800.0
+    with pytest.raises(ScenarioError, match="flow.origin: expected a point"):
+        FlowConfig(origin=[[0.0, 0.0, 0.0]] * 3, destination=[1.0, 0.0, 0.0], spacing_m=600.0)

@@ -572,9 +572,13 @@ def cruise_speed(nominal: NominalConfig, vehicle: FixedWingLimits) -> float:
 
 
 def _points(key: str, value: Any) -> tuple[tuple[float, float, float], ...]:
-    """One point ``[x, y, z]`` or a segment ``[[x, y, z], [x, y, z]]`` as a tuple of 1 or 2 points."""
+    """One point ``[x, y, z]`` or a segment ``[[x, y, z], [x, y, z]]`` as a tuple of 1 or 2 points.
+
+    The stored form of one point, ``((x, y, z),)``, is taken too (so ``dataclasses.replace`` of
+    a flow with a point origin works).
+    """
     if isinstance(value, (list, tuple)) and value and all(isinstance(item, (list, tuple)) for item in value):
-        if len(value) != 2:
+        if len(value) not in (1, 2):
             raise ScenarioError(f"{key}: expected a point [x, y, z] or a segment of 2 points, got {_show(value)}")
         # point(..., 3) returns exactly 3 floats (it raises otherwise)
         return tuple(cast(tuple[float, float, float], point(f"{key}[{k}]", item, 3)) for k, item in enumerate(value))
