@@ -69,7 +69,7 @@ def test_sigint_while_writing_leaves_the_previous_folder_byte_identical(tmp_path
     base = ["run", "circle-20", "--out", str(out), "--quiet", "--set", "sim.duration=30"]
     assert main([*base, "--no-plots"]) == 0
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
-    for _ in range(5):  # the write lasts about a second; retry if one attempt missed it
+    for _ in range(8):  # the write lasts about a second; retry if one attempt missed it
         before = digest(out)
         process = subprocess.Popen(
             [sys.executable, "-m", "safewing", *base, "--force"], env=env, stderr=subprocess.PIPE, text=True
@@ -83,10 +83,15 @@ def test_sigint_while_writing_leaves_the_previous_folder_byte_identical(tmp_path
                 break
             time.sleep(0.001)
         _, stderr = process.communicate(timeout=120)
-        if sent:
+        if sent and process.returncode == 130:
             break
+        # Missed the write, or the signal landed after the atomic rename (a loaded machine can
+        # deliver it late): the run then completed, and the folder is a whole new run.
         assert process.returncode == 0, stderr
-    assert sent, "the run folder was never seen being written"
+        assert [p.name for p in tmp_path.iterdir()] == ["run"]
+        load_run(out)
+        sent = False
+    assert sent, "the run folder was never interrupted while being written"
     assert process.returncode == 130, stderr
     assert "interrupted" in stderr and "Traceback" not in stderr
     assert digest(out) == before

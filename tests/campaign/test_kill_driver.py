@@ -10,7 +10,7 @@ import time
 
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
 
-from .campaign_helpers import cli, comparable_rows, subprocess_env
+from .campaign_helpers import SMALL_SPEC, cli, comparable_rows, subprocess_env
 
 
 def _count(directory):
@@ -22,9 +22,14 @@ def _count(directory):
     return len(rows)
 
 
-def test_kill_9_then_resume(tmp_path, small_spec_file, serial_rows):
+def test_kill_9_then_resume(tmp_path, serial_rows):
+    # One job to a task (the small campaign's results do not depend on its batch: packed runs
+    # equal runs alone), so that commits come one job at a time: packed four to a task, the
+    # whole rest of the campaign could finish inside the random delay before a kill.
+    spec_file = tmp_path / "one-per-task.toml"
+    spec_file.write_text(SMALL_SPEC.replace("batch = 4", "batch = 1"), encoding="utf-8")
     out = tmp_path / "c"
-    command = [sys.executable, "-m", "safewing", "campaign", "run", str(small_spec_file), "--out", str(out),
+    command = [sys.executable, "-m", "safewing", "campaign", "run", str(spec_file), "--out", str(out),
                "--executor", "serial", "--quiet"]  # fmt: skip
     rng = random.Random(20261215)
     counts = []
@@ -42,13 +47,13 @@ def test_kill_9_then_resume(tmp_path, small_spec_file, serial_rows):
         while _count(out) == start and process.poll() is None and time.monotonic() < deadline:
             time.sleep(0.005)
         # (short: with the compiled engine a job of this campaign takes a few milliseconds)
-        time.sleep(rng.uniform(0.0, 0.1))
+        time.sleep(rng.uniform(0.0, 0.02))
         process.send_signal(signal.SIGKILL)
         process.wait(timeout=30)
         counts.append(_count(out))
     assert all(0 < count < 200 for count in counts), counts
     assert counts == sorted(counts)
-    finished = cli("campaign", "run", str(small_spec_file), "--out", str(out), "--executor", "serial", "--quiet")
+    finished = cli("campaign", "run", str(spec_file), "--out", str(out), "--executor", "serial", "--quiet")
     assert finished.returncode in (0, 1), finished.stderr
     assert f"{counts[-1]} already done, {200 - counts[-1]} run" in finished.stdout
     assert _count(out) == 200
