@@ -71,8 +71,15 @@ def test_sigint_while_writing_leaves_the_previous_folder_byte_identical(tmp_path
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
     for _ in range(8):  # the write lasts about a second; retry if one attempt missed it
         before = digest(out)
+        # A Ctrl-C at a terminal: SIGINT at its default disposition in the child (a test run
+        # started in the background of a non-interactive shell inherits SIGINT ignored, and the
+        # child would then never see the signal).
         process = subprocess.Popen(
-            [sys.executable, "-m", "safewing", *base, "--force"], env=env, stderr=subprocess.PIPE, text=True
+            [sys.executable, "-m", "safewing", *base, "--force"],
+            env=env,
+            stderr=subprocess.PIPE,
+            text=True,
+            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
         )
         sent = False
         deadline = time.monotonic() + 300
