@@ -63,8 +63,9 @@ class SimResult:
         Smallest 3-D distance between any two aircraft at every state, m.
     min_barrier : ndarray (T,)
         Smallest barrier value over the sensed pairs at every step (inf when none), m.
-    neighbours : ndarray (K - 1, N) int16 (int32 above 32768 aircraft, :func:`neighbour_dtype`)
-        How many aircraft each one senses at the recorded steps.
+    neighbours : ndarray (K - 1, N) int16
+        How many aircraft each one senses at the recorded steps (int32 above 32768 aircraft,
+        :func:`neighbour_dtype`).
     sensed_pairs : ndarray (M, 3) int32
         ``(step, i, j)`` of every sensed pair at the recorded steps.
     stats : dict

@@ -245,8 +245,8 @@ def counter_uniforms(seed, *counters) -> np.ndarray:
 
     Parameters
     ----------
-    seed : int or ndarray of uint64
-        One seed, or one per draw.
+    seed : int or ndarray
+        One seed, or one per draw (taken as uint64).
     *counters : int or ndarray of int
         E.g. step, observer, target, draw index; broadcast together.
 

@@ -1133,7 +1133,7 @@ def auto_record_every(scenario: Scenario, max_bytes: float = AUTO_RECORD_BYTES) 
     ----------
     scenario : Scenario
     max_bytes : float
-        Ceiling of the recorded arrays, bytes (default :data:`AUTO_RECORD_BYTES`).
+        Ceiling of the recorded arrays, bytes (default ``AUTO_RECORD_BYTES``, 256 MiB).
 
     Returns
     -------
