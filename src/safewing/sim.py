@@ -16,6 +16,7 @@ trajectory itself is only recorded every ``record_every`` steps.
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Callable, Sequence
 
@@ -34,7 +35,7 @@ from .scenarios.build import aircraft_speeds, build_controller, build_filter, re
 from .sensing import positions
 from .sensors import Observations, Sensor, SensorModel
 
-__all__ = ["advance", "collect_result", "missions_of", "simulate"]
+__all__ = ["advance", "collect_result", "missions_of", "safe_spawn_check", "simulate"]
 
 
 def advance(
@@ -169,7 +170,7 @@ def simulate(
         autopilot_lag_s = scenario.vehicle.autopilot_lag_s or None
     lag = None
     missions = missions_of(scenario)
-    spawn_check = _spawn_check(filt, scenario.barrier.d_safe)
+    spawn_check = safe_spawn_check(scenario.barrier.d_safe, getattr(filt, "barrier", None), filt.sensing_range)
     wants_internals = any(getattr(r, "needs_filter_result", False) for r in recorders)
     engine = _choose_engine(
         scenario.sim.engine, filt, reasons=_reference_only(sensing, flags, autopilot_lag_s, wants_internals)
@@ -344,10 +345,23 @@ def _compiled_step(engine, k, t, x, u_hat, dt, active):
     return x_next, out, data
 
 
-def _spawn_check(filt: SafetyFilterLike, d_safe: float):
-    """``check(i, states, active)``: may aircraft ``i`` enter now? Distance >= D_s to everyone and,
-    for a filter with a barrier, ``h >= 0`` in every pair it would form within sensing range."""
-    barrier = getattr(filt, "barrier", None)
+def safe_spawn_check(d_safe: float, barrier=None, sensing_range: float = math.inf):
+    """``check(i, active, states)``: may aircraft ``i`` enter now? Distance >= D_s to everyone and,
+    with a barrier, ``h >= 0`` in every pair it would form within sensing range.
+
+    :func:`simulate` holds a spawn with the barrier of the filter it flies (none for a filter
+    without one: the distance alone); the comparison harness holds the spawns of methods with
+    their own dynamics (MVP, native ORCA) by the distance alone.
+
+    Parameters
+    ----------
+    d_safe : float
+        m.
+    barrier : Barrier, optional
+        Checked on the pairs the new aircraft would form within ``sensing_range``.
+    sensing_range : float
+        m.
+    """
 
     def check(i: int, active: np.ndarray, states: np.ndarray) -> bool:
         others = np.flatnonzero(active)
@@ -356,7 +370,7 @@ def _spawn_check(filt: SafetyFilterLike, d_safe: float):
         distance = np.linalg.norm(positions(states)[others] - positions(states)[i], axis=1)
         if np.any(distance < d_safe):
             return False
-        near = others[distance <= filt.sensing_range]
+        near = others[distance <= sensing_range]
         if barrier is None or not near.size:
             return True
         first, second = np.minimum(near, i), np.maximum(near, i)

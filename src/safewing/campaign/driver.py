@@ -118,11 +118,13 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
     for encounter_class in spec.classes:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
             frame = spec.frame(point)
+            method = dict(point).get("method", "safewing")
             for draw in range(spec.draws):
                 scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
                 flights = (True, False) if spec.baseline else (True,)
                 for filtered in flights:
-                    job = Job(scenario, filtered=filtered, label=f"{encounter_class.name} {label} draw {draw}")
+                    text = f"{encounter_class.name} {label} draw {draw}"
+                    job = Job(scenario, filtered=filtered, label=text, method=method)
                     scenario = job.scenario  # resolved once for both flights
                     jobs.append(CampaignJob(job, encounter_class.name, index, label, draw, parameters))
     seen: dict[str, CampaignJob] = {}
@@ -429,6 +431,7 @@ def run_campaign(
     start = time.perf_counter()
     check_executor_options(executor, workers, scheduler)
     jobs = list(expand(spec) if jobs is None else jobs)
+    check_methods(spec)
     ledger_path = prepare_folder(directory, spec, len(jobs))
     with _exclusive(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
         finished = ledger.done_keys()
@@ -463,6 +466,25 @@ def run_campaign(
         batch=size,
         files=files,
     )
+
+
+def check_methods(spec: CampaignSpec) -> None:
+    """Refuse a campaign whose variants name a peer method whose package is not installed.
+
+    Raises
+    ------
+    ScenarioError
+        ``variants.NAME.method: ...`` with the reason (the package to install).
+    """
+    from ..compare.methods import get_method
+
+    for name, pairs in spec.variants:
+        method = dict(pairs).get("method", "safewing")
+        if method == "safewing":
+            continue
+        reason = get_method(method).available()
+        if reason is not None:
+            raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly here: {reason}")
 
 
 # --------------------------------------------------------------------------- re-runs and estimates
@@ -512,9 +534,16 @@ def rerun(
     item = find_job(directory, prefix)
     check_writable(Path(out), force)
     job = item.job
-    result = simulate(
-        job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle), recorders=recorders
-    )
+    if job.filtered and job.method != "safewing":
+        from ..compare.methods import get_method
+
+        if recorders:
+            raise ParameterError(f"recorders: a {job.method!r} job is flown by its method, without extra recorders")
+        result = get_method(job.method).run(job.scenario).result
+    else:
+        result = simulate(
+            job.scenario, safety_filter=None if job.filtered else Unfiltered(job.scenario.vehicle), recorders=recorders
+        )
     # a Summary is a TypedDict, i.e. a plain dict at run time
     return cast(dict[str, Any], write_run(result, out, figures=figures, force=force, replay=replay)), item
 

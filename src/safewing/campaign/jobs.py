@@ -28,7 +28,11 @@ from ..scenarios import Scenario, to_toml
 from ..scenarios.build import reseed, resolve
 from ..sim import simulate
 
-__all__ = ["ENGINE_VERSION", "Job", "grid", "local_executor", "run_job", "run_job_batch", "run_jobs"]
+__all__ = ["ENGINE_VERSION", "METHODS", "Job", "grid", "local_executor", "run_job", "run_job_batch", "run_jobs"]
+
+#: What may fly a job: safewing's filter of the scenario (the default), or a peer of the
+#: comparison harness (:mod:`safewing.compare`) with its own avoidance on the same scenario.
+METHODS = ("safewing", "mvp", "orca", "orca-native")
 
 #: Part of every job key: results of another safewing version are other results.
 ENGINE_VERSION = f"safewing {__version__}"
@@ -51,6 +55,11 @@ class Job:
         Passed to :func:`safewing.sim.simulate` (metrics see every step regardless).
     label : str
         Free text carried along (a grid point, a case name).
+    method : str
+        Who avoids (:data:`METHODS`): ``"safewing"``, the scenario's own filter, or a peer of
+        :mod:`safewing.compare` (``"mvp"``: BlueSky's MVP; ``"orca"``, ``"orca-native"``: RVO2)
+        flying the same aircraft, nominal guidance, missions and flows. The unfiltered twin
+        (``filtered=False``) flies the clipped nominal whatever the method.
     """
 
     scenario: Scenario
@@ -58,10 +67,13 @@ class Job:
     filtered: bool = True
     record_every: int = 1000
     label: str = ""
+    method: str = "safewing"
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, Scenario):
             raise ParameterError(f"scenario: expected a Scenario, got {type(self.scenario).__name__}")
+        if self.method not in METHODS:
+            raise ParameterError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {self.method!r}")
         scenario = self.scenario
         if self.seed is not None and self.seed != scenario.sim.seed:
             scenario = reseed(scenario, self.seed)
@@ -70,16 +82,22 @@ class Job:
 
     @property
     def key(self) -> str:
-        """Hex SHA-256 of the resolved scenario, seed, options and :data:`ENGINE_VERSION`."""
-        text = "\n".join(
-            [ENGINE_VERSION, to_toml(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
-             f"record_every={self.record_every}"]
-        )  # fmt: skip
+        """Hex SHA-256 of the resolved scenario, seed, options and :data:`ENGINE_VERSION` (the
+        method only when it is not safewing's, so that safewing's keys stay what they were)."""
+        lines = [ENGINE_VERSION, to_toml(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
+                 f"record_every={self.record_every}"]  # fmt: skip
+        if self.method != "safewing":
+            lines.append(f"method={self.method}")
+        text = "\n".join(lines)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def run_job(job: Job) -> Summary:
     """Fly one job; its summary (:func:`safewing.metrics.summarize`)."""
+    if job.filtered and job.method != "safewing":
+        from ..compare.methods import get_method
+
+        return get_method(job.method).run(job.scenario).summary
     limits = job.scenario.vehicle
     result = simulate(
         job.scenario, safety_filter=None if job.filtered else Unfiltered(limits), record_every=job.record_every
@@ -90,12 +108,16 @@ def run_job(job: Job) -> Summary:
 def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
     """Fly several jobs at once, packed with :func:`safewing.simulate_many` (one call per step
     for all of them: the compiled engine, or the numpy pipeline for sensor models, lag,
-    intruders and the unfiltered twins). Same summaries as :func:`run_job` of each."""
+    intruders and the unfiltered twins); a peer method's jobs fly one by one
+    (:func:`run_job`). Same summaries as :func:`run_job` of each."""
     from ..many import simulate_many
 
     summaries: list[Summary | None] = [None] * len(jobs)
     by_record: dict[int, list[int]] = {}
     for index, job in enumerate(jobs):
+        if job.filtered and job.method != "safewing":
+            summaries[index] = run_job(job)
+            continue
         by_record.setdefault(job.record_every, []).append(index)
     for every, members in by_record.items():
         results = simulate_many(

@@ -20,6 +20,9 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
     filter = { weights = "identity", clip_nominal = false }
     barrier = { eps = 0.0 }
     nominal = { layer_spacing = 0.0 }
+    [[variants]]
+    name = "mvp"
+    method = "mvp"         # who avoids: "safewing" (default), "mvp", "orca", "orca-native"
 
     [grid]                 # dotted scenario keys -> lists of values, crossed with every class
     "sensing.range" = [330.0, 350.0]
@@ -33,8 +36,12 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 
 A generator parameter is a fixed value, ``{ uniform = [low, high] }`` (floats),
 ``{ integers = [low, high] }`` (integers, both ends included) or ``{ choice = [a, b, ...] }``.
-A grid point is a variant (default: one, unnamed) crossed with one value of every grid key (in
-the order the keys are written, last key fastest). The expanded jobs are, for every class, every
+A variant's ``method`` makes its jobs fly a peer of the comparison harness
+(:mod:`safewing.compare`: BlueSky's MVP, RVO2's ORCA projected or native) instead of safewing's
+filter, on the same aircraft, guidance, missions and flows (:data:`safewing.campaign.jobs.METHODS`);
+the unfiltered twin is the same for every method. A grid point is a variant (default: one,
+unnamed) crossed with one value of every grid key (in the order the keys are written, last key
+fastest). The expanded jobs are, for every class, every
 grid point and every draw: the filtered job, then its unfiltered twin when ``baseline``.
 
 Every key is validated when the file is read (unknown keys, wrong types, values out of range,
@@ -63,6 +70,7 @@ from ..errors import ScenarioError
 from ..scenarios import Scenario, scenario_from_dict
 from ..scenarios.io import SECTION_CLASSES
 from ..scenarios.schema import is_number
+from .jobs import METHODS
 
 __all__ = [
     "BATCH_AUTO",
@@ -74,6 +82,8 @@ __all__ = [
 ]
 
 TOP_KEYS = ("name", "seed", "draws", "baseline", "batch", "base", "variants", "grid", "classes")
+#: Keys of a grid point that are not scenario keys: the variant's name and its method.
+PSEUDO_KEYS = ("variant", "method")
 CLASS_KEYS = ("name", "generator")
 #: Scenario sections a campaign may set (every section of a scenario file); the generator owns
 #: the aircraft.
@@ -244,7 +254,8 @@ class CampaignSpec:
     base : tuple of (str, value)
         Dotted scenario keys applied to every job, e.g. ``("sim.duration", 60.0)``.
     variants : tuple of (str, tuple of (str, value))
-        Named sets of dotted scenario keys; ``()`` is one unnamed variant with no keys.
+        Named sets of dotted scenario keys (and the pseudo-key ``method`` when the variant names
+        one other than safewing's); ``()`` is one unnamed variant with no keys.
     grid : tuple of (str, tuple)
         Dotted scenario keys and their values; the grid is their cross product.
     classes : tuple of EncounterClass
@@ -301,7 +312,8 @@ class CampaignSpec:
 
     def points(self) -> list[tuple[tuple[str, Any], ...]]:
         """The grid points, each a tuple of (dotted key, value) (a variant's keys first, with the
-        pseudo-key ``variant`` naming it); one empty point without variants and grid."""
+        pseudo-keys ``variant`` naming it and ``method`` when it has one); one empty point
+        without variants and grid."""
         keys = [key for key, _ in self.grid]
         variants = self.variants or (("", ()),)
         points = []
@@ -329,7 +341,7 @@ class CampaignSpec:
         """
         data: dict[str, Any] = {"name": self.name}
         for key, value in (*self.base, *point):
-            if key == "variant":
+            if key in PSEUDO_KEYS:
                 continue
             section, _, leaf = key.partition(".")
             data.setdefault(section, {})[leaf] = value
@@ -341,7 +353,13 @@ class CampaignSpec:
         single += [(f"variants.{name}", pairs) for name, pairs in self.variants]
         single += [("grid", ((key, value),)) for key, values in self.grid for value in values]
         for prefix, pairs in single:
-            for key, _ in pairs:
+            for key, value in pairs:
+                if key == "method" and prefix.startswith("variants."):
+                    if value not in METHODS or value == "safewing":
+                        raise ScenarioError(
+                            f"{prefix}.method: expected one of {', '.join(map(repr, METHODS))}, got {value!r}"
+                        )
+                    continue
                 section, dot, leaf = key.partition(".")
                 if section not in SCENARIO_SECTIONS or not dot or not leaf or "." in leaf:
                     raise ScenarioError(
@@ -442,7 +460,12 @@ def spec_from_dict(data: Mapping[str, Any]) -> CampaignSpec:
         if "name" not in entry:
             raise ScenarioError(f"variants[{index}].name: expected a name, got nothing (the key is missing)")
         name = entry.pop("name")
-        variants.append((name, tuple(_flatten(entry, "", "variants"))))
+        method = entry.pop("method", "safewing")
+        if not isinstance(method, str) or method not in METHODS:
+            expected = ", ".join(map(repr, METHODS))
+            raise ScenarioError(f"variants.{name}.method: expected one of {expected}, got {method!r}")
+        head = (("method", method),) if method != "safewing" else ()
+        variants.append((name, head + tuple(_flatten(entry, "", "variants"))))
     classes_data = data["classes"]
     if not isinstance(classes_data, list) or not all(isinstance(c, Mapping) for c in classes_data):
         raise ScenarioError(f"classes: expected a list of [[classes]] tables, got {classes_data!r}")

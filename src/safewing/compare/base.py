@@ -9,11 +9,13 @@ comparison's own numbers (:data:`EXTRA_KEYS`).
 
 Arrival
     An aircraft has *arrived* the first time its 3-D distance to its goal is at most
-    :data:`ARRIVAL_RADIUS` = 50 m. Its *delay* is its arrival time minus its direct flight time
-    ``(|goal - start| - 50 m) / v_cruise``: the straight line flown at the nominal cruise speed
-    (``nominal.speed`` of the heading controller, its default the middle of ``[v_min, v_max]``;
-    ``v_max`` for the point controller, which saturates there until about ``v_max / k`` from
-    the goal). Unfiltered flight of the heading controller on a circle has delays of about 0.
+    :data:`ARRIVAL_RADIUS` = 50 m. Its *delay* is its arrival time minus the time it asked to
+    enter (its ``spawn_time``, 0 unless it comes from a flow; a held entry counts as delay)
+    minus its direct flight time ``(|goal - start| - 50 m) / v_cruise``: the straight line flown
+    at the nominal cruise speed (``nominal.speed`` of the heading controller, its default the
+    middle of ``[v_min, v_max]``; ``v_max`` for the point controller, which saturates there
+    until about ``v_max / k`` from the goal). Unfiltered flight of the heading controller on a
+    circle has delays of about 0.
 
 Smoothness
     ``mean_turn_accel`` is the mean over aircraft and steps of ``|omega_k - omega_{k-1}| / dt``
@@ -22,6 +24,7 @@ Smoothness
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -37,7 +40,7 @@ from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, defa
 from ..results import SimResult
 from ..scenarios import Scenario
 from ..scenarios.build import aircraft_speeds, build_controller, cruise_speed, resolve
-from ..sim import collect_result, missions_of
+from ..sim import collect_result, missions_of, safe_spawn_check
 
 __all__ = [
     "ARRIVAL_RADIUS",
@@ -135,6 +138,7 @@ class ArrivalRecorder:
         start = scenario.initial_states()
         distance = np.linalg.norm(self.goals - start[:, [0, 1, 3]], axis=1)
         self.direct = np.maximum(distance - self.radius, 0.0) / aircraft_speeds(scenario)
+        self.requested = np.array([craft.spawn_time for craft in scenario.aircraft], dtype=float)
         self.arrival = np.full(info.count, np.nan)
         self.dt = info.dt
         self.steps = info.steps
@@ -152,7 +156,7 @@ class ArrivalRecorder:
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
         self._check(self.steps, final_states)
         arrived = ~np.isnan(self.arrival)
-        delay = self.arrival[arrived] - self.direct[arrived]
+        delay = self.arrival[arrived] - self.requested[arrived] - self.direct[arrived]
         stats = {
             "fraction": float(arrived.mean()) if len(arrived) else None,
             "mean_delay_s": float(delay.mean()) if delay.size else None,
@@ -223,8 +227,9 @@ def plain_result(u: np.ndarray) -> FilterResult:
     )
 
 
-#: ``stepper(t, states, u_hat) -> (next_states, applied_commands)``, shapes (N, 4), (N, 3).
-Stepper = Callable[[float, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: ``stepper(t, states, u_hat, active) -> (next_states, applied_commands)``, shapes (N, 4), (N, 3);
+#: ``active`` is None (every aircraft in the airspace) or the (N,) bool mask of those that are.
+Stepper = Callable[[float, np.ndarray, np.ndarray, "np.ndarray | None"], tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass
@@ -245,17 +250,23 @@ def fly(
 ) -> SimResult:
     """The loop of :func:`safewing.sim.simulate` for a method with its own dynamics.
 
-    Each step: ``u_hat`` from the scenario's controller at the current states, then
-    ``stepper(t, states, u_hat)`` returns the next states and the commands it applied (what the
-    command recorders see). The recorders are simulate's own plus ``recorders`` (their stats
-    land in ``stats`` as ``"name.key"``), so :func:`safewing.metrics.summarize` reads the result
-    exactly as it reads a :func:`~safewing.sim.simulate` run.
+    Each step: the missions spawn, pass waypoints and remove aircraft exactly as in
+    :func:`~safewing.sim.simulate` (a later spawn is held while it would be closer than D_s to
+    an aircraft in the airspace: :func:`~safewing.sim.safe_spawn_check` without a barrier, the
+    rule simulate applies to a filter without one); ``u_hat`` from the scenario's controller at the current
+    states; ``stepper(t, states, u_hat, active)`` returns the next states and the commands it
+    applied (what the command recorders see). ``active`` is None while every aircraft is in the
+    airspace, else the mask of those that are: a stepper flies and senses only those, and the
+    states of the others are held here whatever it returns. The recorders are simulate's own
+    plus ``recorders`` (their stats land in ``stats`` as ``"name.key"``), so
+    :func:`safewing.metrics.summarize` reads the result exactly as it reads a
+    :func:`~safewing.sim.simulate` run.
 
     Parameters
     ----------
     scenario : Scenario
         Resolved here.
-    stepper : callable (t, states (N, 4), u_hat (N, 3)) -> (states (N, 4), u (N, 3))
+    stepper : callable (t, states (N, 4), u_hat (N, 3), active (N,) bool or None) -> (states (N, 4), u (N, 3))
     initial_states : ndarray (N, 4), optional
         Default: the scenario's.
     record_every : int
@@ -266,6 +277,7 @@ def fly(
     dt, steps = scenario.sim.dt, scenario.sim.steps
     x = scenario.initial_states() if initial_states is None else np.array(initial_states, dtype=float)
     missions = missions_of(scenario)
+    spawn_check = safe_spawn_check(scenario.barrier.d_safe)
     core = default_recorders()
     everyone = [*core, *recorders]
     info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle, missions, aircraft_speeds(scenario))
@@ -274,11 +286,15 @@ def fly(
     clock = _Clock()
     for k in range(steps):
         t = k * dt
-        missions.update(t, x[:, [0, 1, 3]])
+        missions.update(t, x[:, [0, 1, 3]], functools.partial(spawn_check, states=x))
+        active = None if missions.active.all() else missions.active.copy()
         u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
-        x_next, u = stepper(t, x, u_hat)
-        data = StepData(k, t, x, u_hat, plain_result(u))
+        x_next, u = stepper(t, x, u_hat, active)
+        x_next = np.array(x_next, dtype=float)
+        if active is not None:
+            x_next[~active] = x[~active]
+        data = StepData(k, t, x, u_hat, plain_result(u), active)
         for recorder in everyone:
             recorder.record(data)
-        x = np.asarray(x_next, dtype=float)
+        x = x_next
     return collect_result(scenario, record_every, core, recorders, x, clock.elapsed())

@@ -51,7 +51,7 @@ from .base import (
     record_every_for,
 )
 
-__all__ = ["MvpMethod", "MvpSettings", "bluesky_fleet"]
+__all__ = ["MvpMethod", "MvpSettings", "bluesky_create", "bluesky_fleet", "callsign"]
 
 
 @dataclass(frozen=True)
@@ -73,24 +73,40 @@ class MvpSettings:
         object.__setattr__(self, "lookahead", _validate.positive("lookahead", self.lookahead))
 
 
+def callsign(i: int, prefix: str = "SW") -> str:
+    """BlueSky's name of safewing's aircraft ``i``."""
+    return f"{prefix}{i:04d}"
+
+
+def bluesky_create(
+    states: np.ndarray, speeds: np.ndarray, ids, aircraft_type: str = "M600", prefix: str = "SW"
+) -> list[str]:
+    """``CRE`` commands for aircraft ``ids`` at ``states`` (N, 4) flying ``speeds`` (N,) m/s TAS.
+
+    The speed goes as CAS in knots at the aircraft's altitude; altitudes in feet.
+    """
+    from bluesky.tools.aero import vtas2cas
+
+    ids = np.asarray(ids, dtype=np.int64)
+    lat, lon = bridge.xy_to_latlon(states[ids, 0], states[ids, 1])
+    heading = bridge.theta_to_heading(states[ids, 2])
+    altitude = states[ids, 3] + bridge.ALTITUDE_OFFSET
+    cas = vtas2cas(np.asarray(speeds, dtype=float)[ids], altitude)
+    return [
+        f"CRE {callsign(int(i), prefix)} {aircraft_type} {lat[n]:.10f} {lon[n]:.10f} {heading[n]:.8f} "
+        f"{altitude[n] / bridge.FOOT:.6f} {cas[n] / bridge.KNOT:.8f}"
+        for n, i in enumerate(ids)
+    ]
+
+
 def bluesky_fleet(scenario: Scenario, aircraft_type: str = "M600", prefix: str = "SW") -> list[str]:
     """``CRE`` commands for the scenario's aircraft at their initial states (one per aircraft).
 
     The speed is the clipped nominal speed at t = 0, as CAS in knots; altitudes in feet.
     """
-    from bluesky.tools.aero import vtas2cas
-
     states, goals = scenario.initial_states(), scenario.goals()
     u_hat = scenario.vehicle.clip(np.asarray(build_controller(scenario)(0.0, states, goals), dtype=float))
-    lat, lon = bridge.xy_to_latlon(states[:, 0], states[:, 1])
-    heading = bridge.theta_to_heading(states[:, 2])
-    altitude = states[:, 3] + bridge.ALTITUDE_OFFSET
-    cas = vtas2cas(u_hat[:, 0], altitude)
-    return [
-        f"CRE {prefix}{i:04d} {aircraft_type} {lat[i]:.10f} {lon[i]:.10f} {heading[i]:.8f} "
-        f"{altitude[i] / bridge.FOOT:.6f} {cas[i] / bridge.KNOT:.8f}"
-        for i in range(len(states))
-    ]
+    return bluesky_create(states, u_hat[:, 0], range(len(states)), aircraft_type, prefix)
 
 
 def set_envelope(scenario: Scenario, speed: float) -> None:
@@ -138,32 +154,57 @@ class MvpMethod:
             f"DTLOOK {self.settings.lookahead!r}",
         ):
             bridge.command(line)
-        for line in bluesky_fleet(scenario, self.settings.aircraft_type):
+        states = scenario.initial_states()
+        count = len(states)
+        names = [callsign(i) for i in range(count)]
+        initial = np.array([craft.spawn_time <= 0.0 for craft in scenario.aircraft])
+        u_start = limits.clip(np.asarray(build_controller(scenario)(0.0, states, scenario.goals()), dtype=float))
+        kind = self.settings.aircraft_type
+        for line in bluesky_create(states, u_start[:, 0], np.flatnonzero(initial), kind):
             bridge.command(line)
         speed = cruise_speed(scenario)
         set_envelope(scenario, speed)
         goals_altitude = scenario.goals()[:, 2] + bridge.ALTITUDE_OFFSET
-        start = bridge.traffic_states()
-        start[:, 2] = scenario.initial_states()[:, 2] + np.angle(
-            np.exp(1j * (start[:, 2] - scenario.initial_states()[:, 2]))
-        )
+        start = states.copy()
+        if initial.any():
+            start[initial] = bridge.traffic_states()
+            start[:, 2] = states[:, 2] + np.angle(np.exp(1j * (start[:, 2] - states[:, 2])))
         traffic = bs.traf
+        created = initial.copy()  # aircraft that are in BlueSky now
+        rows = np.arange(int(initial.sum()))  # BlueSky's row of each of them, in id order
 
-        def stepper(t: float, states: np.ndarray, u_hat: np.ndarray):
-            nominal = limits.clip(u_hat)
-            traffic.ap.trk[:] = bridge.theta_to_heading(states[:, 2] + nominal[:, 1] * dt)
-            traffic.selspd[:] = vtas2cas(nominal[:, 0], traffic.alt)
-            traffic.selalt[:] = goals_altitude
-            traffic.selvs[:] = np.maximum(np.abs(nominal[:, 2]), 0.11)
+        def stepper(t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None):
+            nonlocal rows
+            inside = np.ones(count, dtype=bool) if active is None else active
+            if np.any(inside != created):  # spawns and removals: CRE and DEL in BlueSky
+                for i in np.flatnonzero(created & ~inside):
+                    bridge.command(f"DEL {names[i]}")
+                new = np.flatnonzero(inside & ~created)
+                for line in bluesky_create(states, limits.clip(u_hat)[:, 0], new, kind):
+                    bridge.command(line)
+                if new.size:
+                    set_envelope(scenario, speed)
+                created[:] = inside
+                row_of = {name: row for row, name in enumerate(traffic.id)}
+                rows = np.array([row_of[names[i]] for i in np.flatnonzero(inside)], dtype=np.int64)
+            ids = np.flatnonzero(inside)
+            nominal = limits.clip(u_hat[ids])
+            traffic.ap.trk[rows] = bridge.theta_to_heading(states[ids, 2] + nominal[:, 1] * dt)
+            traffic.selspd[rows] = vtas2cas(nominal[:, 0], np.asarray(traffic.alt)[rows])
+            traffic.selalt[rows] = goals_altitude[ids]
+            traffic.selvs[rows] = np.maximum(np.abs(nominal[:, 2]), 0.11)
             traffic.swlnav[:] = False
             # MVP's vertical rule evaluates both branches of an np.where, dividing by a zero
             # vertical speed in the branch it then discards: silence that numpy warning only.
             with np.errstate(divide="ignore", invalid="ignore"):
                 bs.sim.step()
-            following = bridge.traffic_states(traffic)
-            turn = np.angle(np.exp(1j * (following[:, 2] - states[:, 2])))
-            following[:, 2] = states[:, 2] + turn
-            applied = np.column_stack([np.asarray(traffic.tas), turn / dt, np.asarray(traffic.vs)])
+            now = bridge.traffic_states(traffic)[rows]
+            turn = np.angle(np.exp(1j * (now[:, 2] - states[ids, 2])))
+            now[:, 2] = states[ids, 2] + turn
+            following = states.copy()
+            following[ids] = now
+            applied = limits.clip(u_hat)  # outside the airspace: the clipped nominal (as simulate's)
+            applied[ids] = np.column_stack([np.asarray(traffic.tas)[rows], turn / dt, np.asarray(traffic.vs)[rows]])
             return following, applied
 
         result = fly(

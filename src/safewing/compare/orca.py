@@ -27,6 +27,12 @@ time horizon 10 s (at the head-on closing speed of 40 m/s ORCA reacts 400 m out,
 sensing range), neighbour distance = the sensing range (350 m when unlimited), at most 16
 neighbours. RVO2 computes in 32-bit floats: at 10 km from the origin positions are good to
 about 1 mm.
+
+Spawns and removals (traffic flows, ``on_arrival = "remove"``): RVO2 cannot add an agent to a
+running simulation's neighbour structure cheaply nor remove one, so every aircraft is an agent
+from the start and an aircraft outside the airspace is *parked*: placed at rest far from the
+airspace and from every other parked agent (:func:`park_position`, beyond any neighbour
+distance), with a zero preferred velocity. An aircraft that spawns is moved to its entry state.
 """
 
 from __future__ import annotations
@@ -45,7 +51,10 @@ from ..scenarios import Scenario
 from ..scenarios.build import build_controller
 from .base import MethodUnavailable, plain_result
 
-__all__ = ["OrcaFilter", "OrcaSettings", "native_stepper", "orca_available", "project"]
+__all__ = ["OrcaFilter", "OrcaSettings", "native_stepper", "orca_available", "park_position", "project"]
+
+#: Where parked agents sit: this far out along +x, m (float32 keeps about 1 m there).
+PARK_DISTANCE = 1.0e7
 
 
 def orca_available() -> str | None:
@@ -107,6 +116,25 @@ class OrcaSettings:
         return 350.0 if math.isinf(scenario.sensing.range) else scenario.sensing.range
 
 
+def park_position(i: int, neighbour_distance: float) -> tuple[float, float]:
+    """Where agent ``i`` waits while its aircraft is outside the airspace, m.
+
+    :data:`PARK_DISTANCE` out along +x, the agents ``10 x neighbour_distance`` apart, so that no
+    parked agent is anyone's neighbour.
+    """
+    return PARK_DISTANCE + 10.0 * float(neighbour_distance) * i, 0.0
+
+
+def _park(simulator, active: np.ndarray | None, neighbour_distance: float) -> None:
+    """Park the agents of the aircraft outside the airspace (at rest, nowhere near anyone)."""
+    if active is None:
+        return
+    for i in np.flatnonzero(~active):
+        simulator.set_agent_position(int(i), park_position(int(i), neighbour_distance))
+        simulator.set_agent_velocity(int(i), (0.0, 0.0))
+        simulator.set_agent_pref_velocity(int(i), (0.0, 0.0))
+
+
 def _new_simulator(pyrvo, dt: float, positions: np.ndarray, velocities: np.ndarray, settings: OrcaSettings,
                    scenario: Scenario, max_speed: float):  # fmt: skip
     simulator = pyrvo.RVOSimulator()
@@ -152,10 +180,8 @@ class OrcaFilter:
         self.speed: np.ndarray | None = None
 
     def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
-        if observations is not None or cooperative is not None or active is not None:
-            raise ParameterError(
-                "orca: expected the exact sensor, a cooperative fleet all in the airspace (ORCA has no such model)"
-            )
+        if observations is not None or cooperative is not None:
+            raise ParameterError("orca: expected the exact sensor and a cooperative fleet (ORCA has no such model)")
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
         limits, dt = self.limits, self.dt
@@ -175,6 +201,7 @@ class OrcaFilter:
             simulator.set_agent_position(i, (float(states[i, 0]), float(states[i, 1])))
             simulator.set_agent_velocity(i, (float(velocity[i, 0]), float(velocity[i, 1])))
             simulator.set_agent_pref_velocity(i, (float(preferred[i, 0]), float(preferred[i, 1])))
+        _park(simulator, active, self.sensing_range)
         simulator.do_step()
         wanted = np.array([simulator.get_agent_velocity(i).to_tuple() for i in range(len(states))])
         u = project(states, wanted, nominal[:, 2], limits, dt)
@@ -223,8 +250,10 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
     start = scenario.initial_states()
     simulator = _new_simulator(pyrvo, dt, start[:, :2], np.zeros((len(start), 2)), settings, scenario, limits.v_max)
     count = len(start)
+    reach = settings.neighbours_within(scenario)
+    parked = np.zeros(count, dtype=bool)
 
-    def stepper(t: float, states: np.ndarray, u_hat: np.ndarray):
+    def stepper(t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None):
         offset = goals[:, :2] - states[:, :2]
         distance = np.hypot(offset[:, 0], offset[:, 1])
         bearing = np.arctan2(offset[:, 1], offset[:, 0])
@@ -235,6 +264,11 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
         for i in range(count):
             simulator.set_agent_pref_velocity(i, (float(speed[i] * math.cos(bearing[i])),
                                                   float(speed[i] * math.sin(bearing[i]))))  # fmt: skip
+        inside = np.ones(count, dtype=bool) if active is None else active
+        for j in np.flatnonzero(parked & inside):  # spawned: from its entry state
+            simulator.set_agent_position(int(j), (float(states[j, 0]), float(states[j, 1])))
+        _park(simulator, active, reach)
+        parked[:] = ~inside
         simulator.do_step()
         position = np.array([simulator.get_agent_position(i).to_tuple() for i in range(count)])
         velocity = np.array([simulator.get_agent_velocity(i).to_tuple() for i in range(count)])
@@ -243,6 +277,8 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
         change = np.arctan2(np.sin(heading - states[:, 2]), np.cos(heading - states[:, 2]))
         zeta = np.clip(u_hat[:, 2], -limits.zeta_max, limits.zeta_max)
         following = np.column_stack([position, states[:, 2] + change, states[:, 3] + zeta * dt])
-        return following, np.column_stack([moving, change / dt, zeta])
+        applied = np.column_stack([moving, change / dt, zeta])
+        applied[~inside] = limits.clip(u_hat[~inside])  # parked: the clipped nominal (as simulate's)
+        return following, applied
 
     return stepper
