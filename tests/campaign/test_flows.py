@@ -12,6 +12,7 @@ from safewing.campaign import Job
 from safewing.campaign.driver import expand, run_campaign
 from safewing.campaign.generators import GENERATORS, draw_rng, encounter
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
+from safewing.campaign.report import write_report
 from safewing.campaign.spec import spec_from_dict
 from safewing.errors import ScenarioError
 
@@ -101,6 +102,11 @@ def test_every_entry_is_due_and_arrivals_are_reported(tmp_path):
         assert metrics["pairs_below_d_safe"] == 0
         assert metrics["delay_max_s"] is not None and metrics["delay_max_s"] >= 0.0
         assert metrics["throughput_per_hour"] == pytest.approx(entries / 120.0 * 3600.0)
+    # The report's liveness table sums the two draws of each grid point.
+    text = write_report(tmp_path / "c").read_text()
+    for label in ("nominal.layer_spacing=0.0", "nominal.layer_spacing=15.0"):
+        line = next(line for line in text.splitlines() if line.startswith(f"| {label} | 2 |"))
+        assert "| 16/16 (100.0 %) | 2/2 = 1.0000 [" in line and "| 16/16 | 0/2 |" in line
 
 
 def test_draws_are_deterministic_and_recreated_alone():

@@ -5,7 +5,7 @@ from __future__ import annotations
 import json
 
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
-from safewing.campaign.report import cell_statistics
+from safewing.campaign.report import cell_statistics, liveness_statistics
 from safewing.campaign.stats import risk_ratio, wilson_interval
 
 from .campaign_helpers import main_in_process
@@ -102,3 +102,31 @@ def test_run_prints_plain_progress_and_refuses_bad_executor_options(tmp_path, ca
     ):
         code, _, err = main_in_process(capsys, "campaign", "run", str(spec), "--out", out, *argv)
         assert code == 2 and err.count("\n") == 1 and message in err, err
+
+
+def _live_row(filtered=True, status="done", **metrics):
+    base = {"due_aircraft": 0, "arrivals": 0, "on_time_fraction": None, "delay_mean_s": None, "delay_p95_s": None,
+            "delay_max_s": None, "departure_delay_max_s": None, "stuck_aircraft": 0}  # fmt: skip
+    separation = metrics.pop("separation", 9.0)
+    return {"status": status, "filtered": filtered, "aircraft": 10, "min_separation_m": separation, "d_safe_m": 5.0,
+            "metrics": {**base, **metrics}}  # fmt: skip
+
+
+def test_liveness_statistics_sum_the_runs():
+    rows = [
+        _live_row(due_aircraft=10, arrivals=10, on_time_fraction=1.0, delay_mean_s=2.0, delay_p95_s=4.0,
+                  delay_max_s=5.0, departure_delay_max_s=0.5),
+        _live_row(due_aircraft=8, arrivals=9, on_time_fraction=0.75, delay_mean_s=12.0, delay_p95_s=30.0,
+                  delay_max_s=80.0, stuck_aircraft=2, separation=4.5),
+        _live_row(filtered=False, due_aircraft=10, arrivals=1, on_time_fraction=0.1),  # a twin: not counted
+        _live_row(status="failed"),
+    ]  # fmt: skip
+    live = liveness_statistics(rows)
+    assert live is not None
+    assert (live["runs"], live["aircraft"], live["due"], live["on_time"], live["arrivals"]) == (2, 20, 18, 16, 19)
+    assert live["runs_all_on_time"] == 1 and live["wilson"] == wilson_interval(1, 2)
+    assert live["runs_with_los"] == 1 and live["min_separation"] == 4.5
+    assert live["delay_mean"] == (2.0 * 10 + 12.0 * 9) / 19
+    assert (live["delay_p95"], live["delay_max"], live["held_entry_max"], live["stuck"]) == (30.0, 80.0, 0.5, 2)
+    # Goals beyond the run (pair encounters): no liveness table.
+    assert liveness_statistics([_live_row(), _live_row()]) is None

@@ -13,7 +13,11 @@ Per encounter class and grid point (:func:`cell_statistics`):
 - command smoothness: the median and largest per-step turn-rate change
   (``max_command_step_omega``, rad/s), and the runs with bound-to-bound turn flips made by the
   filter (``filter_bound_flips_omega > 0``);
-- arrival and delay when the summaries hold them (keys with ``arrival`` or ``delay``);
+- arrival and delay when the summaries hold them (keys with ``arrival`` or ``delay``), and a
+  liveness table (:func:`liveness_statistics`) for classes whose aircraft have goals within
+  the run: aircraft on time, runs with every aircraft on time (95% Wilson interval: the runs
+  are independent, the aircraft of one run are not), arrivals, delays, held entries, stuck
+  aircraft, beside the runs with a loss of separation;
 - failed jobs.
 
 The worst filtered draws (smallest minimum separation) are listed with the command that re-runs
@@ -38,7 +42,7 @@ from ..tables import markdown_table
 from .ledger import LEDGER_NAME, export, read_rows
 from .stats import risk_ratio, wilson_interval
 
-__all__ = ["cell_statistics", "write_report"]
+__all__ = ["cell_statistics", "liveness_statistics", "write_report"]
 
 WORST = 10
 
@@ -99,6 +103,85 @@ def cell_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
         r["min_separation_m"] for r in unfiltered if r["min_separation_m"] is not None
     )
     return out
+
+
+def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None:
+    """Liveness of one class at one grid point, summed over its filtered runs.
+
+    On time: arrived within 1.5 x the direct flight time + 60 s of the requested entry (the
+    summary's ``on_time_fraction`` of its ``due_aircraft``, the aircraft whose deadline falls
+    within the run).
+
+    Returns
+    -------
+    dict or None
+        None when no run has an aircraft due or arrived (goals beyond the run). Else:
+        ``runs``; ``aircraft``, ``due``, ``on_time``, ``arrivals`` (sums); ``runs_all_on_time``
+        and its ``wilson`` interval; ``runs_with_los`` (runs with a pair below D_s);
+        ``min_separation`` (smallest, m); ``delay_mean`` (mean over the arrived aircraft, s);
+        ``delay_p95`` (the largest per-run 95th percentile: the ledger keeps each run's, not
+        every aircraft's), ``delay_max``, ``held_entry_max`` (longest departure delay), s;
+        ``stuck`` (aircraft ever counted stuck).
+    """
+    filtered = [r for r in rows if r["status"] == "done" and r["filtered"]]
+    metrics = [r["metrics"] for r in filtered]
+    due = [int(m.get("due_aircraft") or 0) for m in metrics]
+    arrivals = [int(m.get("arrivals") or 0) for m in metrics]
+    if not filtered or (sum(due) == 0 and sum(arrivals) == 0):
+        return None
+    on_time = [round(float(m.get("on_time_fraction") or 0.0) * d) for m, d in zip(metrics, due)]
+    all_on_time = sum(o == d for o, d in zip(on_time, due))
+
+    def largest(key: str) -> float | None:
+        values = [float(m[key]) for m in metrics if isinstance(m.get(key), (int, float))]
+        return max(values) if values else None
+
+    weighted = sum(float(m.get("delay_mean_s") or 0.0) * a for m, a in zip(metrics, arrivals))
+    separations = [r["min_separation_m"] for r in filtered if r["min_separation_m"] is not None]
+    return {
+        "runs": len(filtered),
+        "aircraft": sum(int(r["aircraft"] or 0) for r in filtered),
+        "due": sum(due),
+        "on_time": sum(on_time),
+        "arrivals": sum(arrivals),
+        "runs_all_on_time": all_on_time,
+        "wilson": wilson_interval(all_on_time, len(filtered)),
+        "runs_with_los": sum(_is_los(r) for r in filtered),
+        "min_separation": min(separations) if separations else None,
+        "delay_mean": weighted / sum(arrivals) if sum(arrivals) else None,
+        "delay_p95": largest("delay_p95_s"),
+        "delay_max": largest("delay_max_s"),
+        "held_entry_max": largest("departure_delay_max_s"),
+        "stuck": sum(int(m.get("stuck_aircraft") or 0) for m in metrics),
+    }
+
+
+def _liveness_table(cells: list[tuple[str, dict[str, Any] | None]]) -> list[str]:
+    table = []
+    for label, live in cells:
+        if live is None:
+            continue
+        due = live["due"]
+        table.append(
+            {
+                "grid point": label,
+                "runs": live["runs"],
+                "on time": f"{live['on_time']}/{due} ({100 * live['on_time'] / due:.1f} %)" if due else "n/a",
+                "runs all on time": _rate(live["runs_all_on_time"], live["runs"]),
+                "arrived": f"{live['arrivals']}/{live['aircraft']}",
+                "runs with LoS": f"{live['runs_with_los']}/{live['runs']}",
+                "min sep [m]": _fmt(live["min_separation"], 4),
+                "delay mean / p95 / max [s]": (
+                    f"{_fmt(live['delay_mean'], 3)} / {_fmt(live['delay_p95'], 3)} / {_fmt(live['delay_max'], 4)}"
+                ),
+                "longest held entry [s]": _fmt(live["held_entry_max"], 3),
+                "stuck aircraft": live["stuck"],
+            }
+        )
+    if not table:
+        return []
+    return ["", "Liveness (filtered runs; on time: within 1.5 x direct flight + 60 s of the requested entry):", "",
+            *markdown_table(table, list(table[0]))]  # fmt: skip
 
 
 def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[str, Any]]], d_safe: float) -> None:
@@ -188,6 +271,9 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             )
         lines += [f"## Class {name} (generator {encounter_class.generator})", ""]
         lines += markdown_table(table, list(table[0])) if table else []
+        lines += _liveness_table(
+            [(label, liveness_statistics(groups.get((name, index), []))) for index, label in enumerate(labels)]
+        )
         extras = {label: stats["extras"] for label, stats in cells if stats["extras"]}
         lines.append("")
         late = [
