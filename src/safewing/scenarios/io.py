@@ -347,16 +347,25 @@ def _formation(data: Mapping) -> FormationConfig:
     return _build(FormationConfig, table, "formation", "formation")
 
 
+def _tables(data: Mapping, section: str, keys: Sequence[str]) -> list[tuple[str, Mapping]]:
+    """The ``[[section]]`` tables of a file, each checked to be a table of known keys, with its
+    dotted prefix (``aircraft[3]``)."""
+    tables = data[section]
+    if not isinstance(tables, list) or not tables:
+        raise ScenarioError(f"{section}: expected at least 1 [[{section}]] table, got {tables!r}")
+    checked = []
+    for index, table in enumerate(tables):
+        prefix = f"{section}[{index}]"
+        if not isinstance(table, Mapping):
+            raise ScenarioError(f"{prefix}: expected a table with {', '.join(keys)}, got {table!r}")
+        _known(table, prefix, keys)
+        checked.append((prefix, table))
+    return checked
+
+
 def _aircraft(data: Mapping) -> tuple[AircraftConfig, ...]:
-    crafts = data["aircraft"]
-    if not isinstance(crafts, list) or not crafts:
-        raise ScenarioError(f"aircraft: expected at least 1 [[aircraft]] table, got {crafts!r}")
     result = []
-    for index, craft in enumerate(crafts):
-        prefix = f"aircraft[{index}]"
-        if not isinstance(craft, Mapping):
-            raise ScenarioError(f"{prefix}: expected a table with {', '.join(AIRCRAFT_KEYS)}, got {craft!r}")
-        _known(craft, prefix, AIRCRAFT_KEYS)
+    for prefix, craft in _tables(data, "aircraft", AIRCRAFT_KEYS):
         goal = craft.get("goal")
         if isinstance(goal, list) and goal and all(isinstance(item, list) for item in goal):
             # goal = [[x, y, z], ...]: a route; its last point is the goal, the others waypoints.
@@ -413,17 +422,7 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
 
 
 def _flows(data: Mapping) -> tuple[FlowConfig, ...]:
-    tables = data["flow"]
-    if not isinstance(tables, list) or not tables:
-        raise ScenarioError(f"flow: expected at least 1 [[flow]] table, got {tables!r}")
-    result = []
-    for index, table in enumerate(tables):
-        prefix = f"flow[{index}]"
-        if not isinstance(table, Mapping):
-            raise ScenarioError(f"{prefix}: expected a table with {', '.join(FLOW_KEYS)}, got {table!r}")
-        _known(table, prefix, FLOW_KEYS)
-        result.append(_build(FlowConfig, table, "flow", prefix))
-    return tuple(result)
+    return tuple(_build(FlowConfig, table, "flow", prefix) for prefix, table in _tables(data, "flow", FLOW_KEYS))
 
 
 # --------------------------------------------------------------------------- Scenario -> dict / TOML
