@@ -64,6 +64,7 @@ point's barrier, e.g. with a larger margin, is the exception).
 
 from __future__ import annotations
 
+import functools
 import math
 import zlib
 from collections.abc import Callable
@@ -305,7 +306,7 @@ class BoxGenerator:
         )
         # The starts must be safe for the barrier the run flies (D_s inflated by a robustness
         # margin raises the spacing that is safe): a draw with an unsafe pair is drawn again.
-        barrier = build_barrier(resolve(frame))
+        barrier = flown_barrier(frame)
         for attempt in range(1, BOX_ATTEMPTS + 1):
             aircraft = random_traffic(formation, int(rng.integers(2**31)))
             if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
@@ -315,6 +316,14 @@ class BoxGenerator:
             f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
             f"{BOX_ATTEMPTS} draws had an unsafe pair)"
         )
+
+
+@functools.lru_cache(maxsize=32)
+def flown_barrier(frame: Scenario):
+    """The barrier a grid point's runs fly (its frame resolved), built once per frame: every
+    draw of a grid point shares the frame's sections, and the box generator checks each draw's
+    starts against it."""
+    return build_barrier(resolve(frame))
 
 
 LAYOUTS = ("crossing", "opposing")
