@@ -21,6 +21,7 @@ from typing import Any, Protocol, TypedDict, runtime_checkable
 import numpy as np
 
 from .dynamics import FixedWingLimits
+from .errors import ParameterError
 from .filters import FALLBACK, INFEASIBLE, OPTIMAL
 from .missions import Missions
 from .results import SimResult, neighbour_dtype
@@ -31,6 +32,7 @@ __all__ = [
     "COMPONENTS",
     "CommandRecorder",
     "FilterRecorder",
+    "LivenessRecorder",
     "Recorder",
     "RecorderOutput",
     "RunInfo",
@@ -398,9 +400,45 @@ class LivenessRecorder:
     ``constrained_s`` (time with an active barrier row), ``stuck_s`` (time counted stuck: not
     arrived and less than ``mission.stuck_progress_m`` closer to its waypoint over
     ``mission.stuck_window_s``).
+
+    The test runs once a second (every ``round(1 / dt)`` steps): at each such sample an aircraft
+    in the airspace for a whole window, not arrived, that came less than ``stuck_progress_m``
+    closer to its waypoint than it was one window earlier is counted stuck for the sample's
+    period. With ``trace=True`` (off in :func:`default_recorders`, whose outputs it leaves
+    unchanged) the recorder also hands over the samples themselves, as arrays
+    (``SimResult.extras["liveness.key"]`` when passed in ``simulate(..., recorders=[...])``), S
+    being the number of samples:
+
+    ``sample_steps`` (S,) int64
+        Step of each sample.
+    ``goal_distance_m`` (S, N)
+        Distance of each aircraft to its current waypoint at the sample, m (the distance the
+        test compares).
+    ``stuck`` (S, N) bool
+        Counted stuck at the sample: ``stuck.sum(axis=0) * sample_period_s`` is ``stuck_s``.
+
+    and the statistic ``sample_period_s``.
+
+    Parameters
+    ----------
+    trace : bool
+        Also hand over the per-sample distances and stuck flags.
+
+    Examples
+    --------
+    >>> import safewing as sw
+    >>> scenario = sw.load_scenario("head-on", ["sim.duration=3.0"])
+    >>> result = sw.simulate(scenario, record_every=100, recorders=[LivenessRecorder(trace=True)])
+    >>> result.extras["liveness.stuck"].shape, result.stats["liveness.sample_period_s"]
+    ((3, 2), 1.0)
     """
 
     name = "liveness"
+
+    def __init__(self, trace: bool = False):
+        if not isinstance(trace, bool):
+            raise ParameterError(f"trace: expected True or False, got {trace!r}")
+        self.trace = trace
 
     def start(self, info: RunInfo) -> None:
         self.missions = info.missions
@@ -420,6 +458,9 @@ class LivenessRecorder:
         self.start_positions = info.scenario.initial_states()[:, [0, 1, 3]]
         self.arrival_radius = mission.arrival_radius
         self.path_at_arrival = np.full(count, np.nan)
+        self.trace_steps: list[int] = []
+        self.trace_distance: list[np.ndarray] = []
+        self.trace_stuck: list[np.ndarray] = []
 
     def record(self, step: StepData) -> None:
         p = step.states[:, [0, 1, 3]]
@@ -435,6 +476,7 @@ class LivenessRecorder:
             return
         distance = np.linalg.norm(p - self.missions.goals, axis=1)
         self.history.append(distance)
+        stuck = np.zeros(self.count, dtype=bool)
         if len(self.history) > self.window:
             old = self.history.pop(0)
             # Stuck: in the airspace for the whole window, not arrived, too little progress.
@@ -442,6 +484,10 @@ class LivenessRecorder:
             waiting = active & np.isnan(self.missions.arrived_at) & flying
             stuck = waiting & (old - distance < self.progress)
             self.stuck += np.where(stuck, self.sample_every * self.dt, 0.0)
+        if self.trace:
+            self.trace_steps.append(step.k)
+            self.trace_distance.append(distance)
+            self.trace_stuck.append(stuck)
 
     def finish(self, final_states: np.ndarray) -> RecorderOutput:
         missions = self.missions
@@ -449,7 +495,17 @@ class LivenessRecorder:
             return RecorderOutput()
         # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
         route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
+        arrays: dict[str, np.ndarray] = {}
+        extra: dict[str, Any] = {}
+        if self.trace:
+            arrays = {
+                "sample_steps": np.asarray(self.trace_steps, dtype=np.int64),
+                "goal_distance_m": np.asarray(self.trace_distance, dtype=float).reshape(-1, self.count),
+                "stuck": np.asarray(self.trace_stuck, dtype=bool).reshape(-1, self.count),
+            }
+            extra = {"sample_period_s": self.sample_every * self.dt}
         return RecorderOutput(
+            arrays=arrays,
             stats={
                 "spawned_at_s": missions.spawned_at.copy(),
                 "requested_spawn_s": missions.spawn_times.copy(),
@@ -459,7 +515,8 @@ class LivenessRecorder:
                 "path_length_m": self.path_at_arrival.copy(),
                 "constrained_s": self.constrained.copy(),
                 "stuck_s": self.stuck.copy(),
-            }
+                **extra,
+            },
         )
 
 
