@@ -114,6 +114,9 @@ CLI_CASES = [
     (["convert", "{tmp}/tiny.xml", "--out", "{tmp}/syntax.toml"], "exists"),
     (["convert", "{tmp}/broken.xml", "--out", "{tmp}/new.toml"], "broken.xml"),
     (["diagnose", "head-on", "--out", "{tmp}/fresh", "--window", "-1"], "--window"),
+    (["diagnose", "head-on", "--out", "{tmp}/fresh", "--coupling-distance", "-5"], "--coupling-distance: expected"),
+    (["diagnose", "head-on", "--out", "{tmp}/fresh", "--coupling-distance", "nan"], "got nan"),
+    (["diagnose", "head-on", "--out", "{tmp}/fresh", "--coupling-time", "-1"], "--coupling-time: expected"),
     # runs the guarantee does not cover, or that would not fit
     (["run", "{tmp}/too-close.toml"], "--allow-unsafe-start"),
     (["run", "circle-200", "--set", "sim.duration=1e6"], "sim.duration"),

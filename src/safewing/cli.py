@@ -321,10 +321,37 @@ def cmd_stress(args) -> int:
 def cmd_diagnose(args) -> int:
     if not (math.isfinite(args.window) and args.window > 0):
         raise ScenarioError(f"--window: expected a number of seconds > 0, got {args.window!r}")
+    if args.coupling_distance is not None and not (
+        math.isfinite(args.coupling_distance) and args.coupling_distance > 0
+    ):
+        raise ScenarioError(f"--coupling-distance: expected a distance in m > 0, got {args.coupling_distance!r}")
+    if not (math.isfinite(args.coupling_time) and args.coupling_time >= 0):
+        raise ScenarioError(f"--coupling-time: expected a number of seconds >= 0, got {args.coupling_time!r}")
     out = Path(args.out)
     check_writable(out, args.force)
-    summary = experiments.diagnose(args.scenario, args.set, out, args.window)
+    found = experiments.diagnose_run(
+        args.scenario, args.set, out, args.window, args.coupling_distance, args.coupling_time
+    )
+    summary = found.summary
     print(json.dumps(summary, indent=2))
+    stuck = found.stuck
+    if not stuck["groups"]:
+        print(
+            f"no stuck aircraft (mission.stuck_window_s = {stuck['stuck_window_s']:g} s, "
+            f"mission.stuck_progress_m = {stuck['stuck_progress_m']:g} m): no stuck files written"
+        )
+    for group in stuck["groups"]:
+        members = group["aircraft"]
+        ids = ", ".join(str(row["aircraft"]) for row in members)
+        times = ", ".join(f"{row['stuck_s']:.0f} s" for row in members)
+        goals = ", ".join(
+            f"{row['goal_distance_start_m']:.0f} -> {row['goal_distance_end_m']:.0f} m" for row in members
+        )
+        turn = "shared turn" if group["shared_turn"] else "no shared turn"
+        print(
+            f"stuck group {group['group']}: aircraft {ids}; stuck {times}; distance to goal {goals}; "
+            f"{group['stuck_from_s']:.0f}-{group['stuck_until_s']:.0f} s; {turn}"
+        )
     return EXIT_UNSAFE if summary["violated"] else EXIT_OK
 
 
@@ -649,11 +676,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=None)
     p.set_defaults(func=cmd_stress)
 
-    p = sub.add_parser("diagnose", help="trace the closest pair before a run's first separation violation")
+    p = sub.add_parser(
+        "diagnose",
+        help="trace the closest pair before a run's first separation violation (diagnosis.*) and, when aircraft "
+        "were counted stuck, the groups stuck together (stuck.json, stuck.csv, stuck.png; one line per group)",
+        description="Fly the scenario recording every step. Writes diagnosis.csv/.json/.png (the closest pair "
+        "before the first separation violation, or at the closest approach) and prints diagnosis.json. When the "
+        "liveness recorder counted aircraft stuck (mission.stuck_window_s, mission.stuck_progress_m), also writes "
+        "stuck.json, stuck.csv and stuck.png: the groups of aircraft coupled while stuck (constrained together or "
+        "closer than --coupling-distance for --coupling-time), with stuck times, intervals, distances to goal, "
+        "constrained time, mean turn rate and closest approach; prints one line per group.",
+    )
     p.add_argument("scenario")
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
     output_args(p)
     p.add_argument("--window", type=float, default=3.0, help="seconds traced before the violation")
+    p.add_argument("--coupling-distance", type=float, default=None, metavar="M",
+                   help="stuck groups: a sensed pair closer than M is coupled (default 2 v_max/omega_max)")  # fmt: skip
+    p.add_argument("--coupling-time", type=float, default=10.0, metavar="S",
+                   help="stuck groups: coupled time in a stuck time that joins two aircraft (default 10)")  # fmt: skip
     p.set_defaults(func=cmd_diagnose)
 
     # --- campaign parsers (issue #13) ---
