@@ -125,7 +125,7 @@ def diagnose(
     heading difference, each aircraft's ``L_g h`` turn component and the commands
     (``diagnosis.csv``, ``diagnosis.png``, ``diagnosis.json``). When some aircraft was counted
     stuck it also writes the stuck groups (``stuck.json``, ``stuck.csv``, ``stuck.png``, see
-    :func:`diagnose_run`).
+    ``safewing.experiments.diagnose_run``).
 
     Parameters
     ----------
@@ -138,7 +138,7 @@ def diagnose(
     window_s : float
         Seconds traced before the violation, > 0.
     coupling_distance_m, coupling_min_s : float, optional
-        The stuck groups' coupling, see :func:`stuck_groups`.
+        The stuck groups' coupling, see ``safewing.experiments.stuck_groups``.
 
     Returns
     -------
