@@ -1,6 +1,6 @@
 """Experiments: the paper's (:mod:`.paper`, :mod:`.report`), the stress suite and the diagnosis."""
 
-from .diagnose import (
+from .diagnosis import (
     DIAGNOSIS_COLUMNS,
     SHARED_TURN_FRACTION,
     STUCK_COLUMNS,
