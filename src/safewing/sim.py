@@ -357,7 +357,7 @@ def safe_spawn_check(d_safe: float, barrier=None, sensing_range: float = math.in
     ----------
     d_safe : float
         m.
-    barrier : Barrier, optional
+    barrier : safewing.PairBarrier, optional
         Checked on the pairs the new aircraft would form within ``sensing_range``.
     sensing_range : float
         m.

@@ -31,7 +31,7 @@ from ..sim import simulate
 __all__ = ["ENGINE_VERSION", "METHODS", "Job", "grid", "local_executor", "run_job", "run_job_batch", "run_jobs"]
 
 #: What may fly a job: safewing's filter of the scenario (the default), or a peer of the
-#: comparison harness (:mod:`safewing.compare`) with its own avoidance on the same scenario.
+#: comparison harness (``safewing.compare``) with its own avoidance on the same scenario.
 METHODS = ("safewing", "mvp", "orca", "orca-native")
 
 #: Part of every job key: results of another safewing version are other results.
@@ -57,7 +57,7 @@ class Job:
         Free text carried along (a grid point, a case name).
     method : str
         Who avoids (:data:`METHODS`): ``"safewing"``, the scenario's own filter, or a peer of
-        :mod:`safewing.compare` (``"mvp"``: BlueSky's MVP; ``"orca"``, ``"orca-native"``: RVO2)
+        ``safewing.compare`` (``"mvp"``: BlueSky's MVP; ``"orca"``, ``"orca-native"``: RVO2)
         flying the same aircraft, nominal guidance, missions and flows. The unfiltered twin
         (``filtered=False``) flies the clipped nominal whatever the method.
     """

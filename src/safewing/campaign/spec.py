@@ -37,7 +37,7 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 A generator parameter is a fixed value, ``{ uniform = [low, high] }`` (floats),
 ``{ integers = [low, high] }`` (integers, both ends included) or ``{ choice = [a, b, ...] }``.
 A variant's ``method`` makes its jobs fly a peer of the comparison harness
-(:mod:`safewing.compare`: BlueSky's MVP, RVO2's ORCA projected or native) instead of safewing's
+(``safewing.compare``: BlueSky's MVP, RVO2's ORCA projected or native) instead of safewing's
 filter, on the same aircraft, guidance, missions and flows (:data:`safewing.campaign.jobs.METHODS`);
 the unfiltered twin is the same for every method. A grid point is a variant (default: one,
 unnamed) crossed with one value of every grid key (in the order the keys are written, last key

@@ -604,7 +604,7 @@ def plot_stuck_group(ax, result: SimResult, group: dict) -> None:
 
     Parameters
     ----------
-    ax : matplotlib Axes
+    ax : matplotlib.axes.Axes
     result : SimResult
         The run (its recorded states).
     group : dict
