@@ -130,3 +130,29 @@ def test_liveness_statistics_sum_the_runs():
     assert (live["delay_p95"], live["delay_max"], live["held_entry_max"], live["stuck"]) == (30.0, 80.0, 0.5, 2)
     # Goals beyond the run (pair encounters): no liveness table.
     assert liveness_statistics([_live_row(), _live_row()]) is None
+
+
+def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp_path):
+    from safewing.campaign.driver import expand
+    from safewing.campaign.report import _late_draws
+    from safewing.scenarios import load_scenario, to_toml
+
+    items = [item for item in expand(small_spec) if item.job.filtered][:4]
+
+    def row(item, due, on_time, stuck):
+        metrics = {"due_aircraft": due, "on_time_fraction": on_time, "stuck_aircraft": stuck, "arrivals": due}
+        return {**item.row(), "status": "done", "aircraft": 2, "metrics": metrics}
+
+    rows = [row(items[0], 2, 1.0, 0), row(items[1], 2, 0.5, 0), row(items[2], 2, 1.0, 1), row(items[3], 0, None, 0)]
+    lines = _late_draws(tmp_path, small_spec, rows, small_spec.labels(), worst=10)
+    table = [
+        line for line in lines if line.startswith(f"| {items[1].key[:12]}") or line.startswith(f"| {items[2].key[:12]}")
+    ]
+    # Late first (1 of 2 on time), then stuck; on time and unstuck runs are not listed.
+    assert [line[2:14] for line in table] == [items[1].key[:12], items[2].key[:12]]
+    assert "| 1/2 | 0 |" in table[0] and "| 2/2 | 1 |" in table[1]
+    assert not any(items[0].key[:12] in line or items[3].key[:12] in line for line in lines)
+    path = tmp_path / "late" / f"{items[1].key[:12]}.toml"
+    assert f"`safewing diagnose {path} --out runs/{items[1].key[:12]}`" in table[0]
+    assert to_toml(load_scenario(str(path))) == to_toml(items[1].job.scenario)
+    assert _late_draws(tmp_path, small_spec, [rows[0], rows[3]], small_spec.labels(), worst=10) == []

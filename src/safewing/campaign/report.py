@@ -22,7 +22,11 @@ Per encounter class and grid point (:func:`cell_statistics`):
 
 The worst filtered draws (smallest minimum separation) are listed with the command that re-runs
 each one as an ordinary run folder (``safewing campaign rerun DIR KEY --out RUN``); their
-resolved scenarios are written to ``DIR/worst/KEY.toml`` (``safewing run`` flies those).
+resolved scenarios are written to ``DIR/worst/KEY.toml`` (``safewing run`` flies those). The
+latest filtered draws (the smallest on-time fraction, then the most stuck aircraft; runs with
+every due aircraft on time and none stuck are not listed) are listed the same way, their
+scenarios in ``DIR/late/KEY.toml``, with the ``safewing diagnose`` command that shows their stuck
+groups (for safewing's jobs; a peer method's job is re-run with ``campaign rerun``).
 """
 
 from __future__ import annotations
@@ -204,6 +208,62 @@ def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[st
     fig.savefig(path, dpi=110)
 
 
+def _late_draws(directory: Path, spec, rows, labels, worst: int) -> list[str]:
+    """The table of the latest filtered draws (see the module docstring); writes ``late/KEY.toml``."""
+    from .driver import expand
+
+    def lateness(row):
+        m = row["metrics"] or {}
+        due = int(m.get("due_aircraft") or 0)
+        on_time = float(m.get("on_time_fraction") or 0.0) if due else 1.0
+        return on_time, -int(m.get("stuck_aircraft") or 0)
+
+    late = [
+        r for r in rows if r["status"] == "done" and r["filtered"] and r["metrics"]
+        and lateness(r) < (1.0, 0)
+    ]  # fmt: skip
+    if not late:
+        return []
+    late.sort(key=lambda r: (*lateness(r), r["key"]))
+    chosen = late[:worst]
+    by_key = {item.key: item for item in expand(spec)}
+    (directory / "late").mkdir(exist_ok=True)
+    table = []
+    for row in chosen:
+        short = row["key"][:12]
+        item = by_key.get(row["key"])
+        m = row["metrics"]
+        if item is not None:
+            (directory / "late" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
+        peer = item is not None and item.job.method != "safewing"
+        command = (
+            f"`safewing campaign rerun {directory} {short} --out runs/{short}`"
+            if peer
+            else f"`safewing diagnose {directory / 'late' / short}.toml --out runs/{short}`"
+        )
+        table.append(
+            {
+                "key": short,
+                "class": row["class"],
+                "grid point": labels[row["point"]] if row["point"] < len(labels) else row["point"],
+                "draw": row["draw"],
+                "on time": f"{round(float(m.get('on_time_fraction') or 0.0) * int(m.get('due_aircraft') or 0))}"
+                f"/{int(m.get('due_aircraft') or 0)}",
+                "stuck": int(m.get("stuck_aircraft") or 0),
+                "arrived": f"{int(m.get('arrivals') or 0)}/{row['aircraft']}",
+                "stuck groups": command,
+            }
+        )
+    return [
+        "",
+        f"## The {len(chosen)} latest filtered draws (of {len(late)} with an aircraft late or stuck)",
+        "",
+        *markdown_table(table, list(table[0])),
+        "",
+        f"Their resolved scenarios are in `{directory / 'late'}/KEY.toml`.",
+    ]
+
+
 def _fmt(value: Any, digits: int = 4) -> str:
     if value is None:
         return "n/a"
@@ -325,6 +385,7 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             "",
             f"Each draw's resolved scenario is also in `{directory / 'worst'}/KEY.toml` (`safewing run` flies it).",
         ]
+    lines += _late_draws(directory, spec, rows, labels, worst)
     failures = [r for r in rows if r["status"] == "failed"]
     if failures:
         lines += ["", "## Failed jobs", ""]
