@@ -7,9 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import safewing as sw
-from safewing.controllers import AltitudeLayers, CruiseSpeeds, HeadingController, PointController
+from safewing.controllers import AltitudeLayers, CruiseSpeeds, GoAround, HeadingController, PointController
 from safewing.errors import ParameterError
 from safewing.scenarios import load_scenario
 from safewing.sim import simulate
@@ -117,3 +119,52 @@ def test_an_aircraft_speed_key_is_flown_checked_and_written_back(tmp_path):
     assert "speed = 16.0" in path.read_text() and load_scenario(str(path)) == scenario
     with pytest.raises(sw.ScenarioError, match=r"aircraft\[1\].speed: expected a speed in \[vehicle.v_min"):
         load_scenario("head-on", ["aircraft[1].speed=30.0"])
+
+
+# --------------------------------------------------------------------------- go-around
+
+
+LIMITS = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
+
+
+@given(
+    st.floats(-200.0, 200.0), st.floats(-200.0, 200.0), st.floats(-math.pi, math.pi),
+    st.floats(0.0, 40.0), st.floats(-1.0, 1.0),
+)  # fmt: skip
+def test_go_around_zeroes_the_turn_exactly_when_the_goal_is_inside_the_turning_circle(gx, gy, theta, speed, omega):
+    states = np.array([[0.0, 0.0, theta, 0.0]])
+    goals = np.array([[gx, gy, 5.0]])
+    nominal = np.array([[speed, omega, 0.7]])
+    wrapped = GoAround(lambda t, x, g: nominal.copy(), LIMITS)
+    u = wrapped(0.0, states, goals)
+    # The circle of the tightest turn toward the goal's side, built in the world frame.
+    radius = min(max(speed, LIMITS.v_min), LIMITS.v_max) / LIMITS.omega_max
+    left_normal = np.array([-math.sin(theta), math.cos(theta)])
+    side = 1.0 if left_normal @ np.array([gx, gy]) >= 0.0 else -1.0
+    centre = side * radius * left_normal
+    distance = math.hypot(gx - centre[0], gy - centre[1])
+    if abs(distance - radius) > 1e-6 * radius:  # away from the circle itself (rounding decides there)
+        assert u[0, 1] == (0.0 if distance < radius else omega)
+    assert u[0, 0] == speed and u[0, 2] == 0.7
+
+
+def test_go_around_ends_the_goal_orbit_and_leaves_reachable_goals_alone():
+    orbit = load_scenario("tests/data/goal-orbit.toml")
+    before = simulate(orbit)
+    after = simulate(load_scenario("tests/data/goal-orbit.toml", ["nominal.go_around=true"]))
+    # Aircraft 0's goal is 60 m to its left, inside its 66 m turning circle: it orbits for ever...
+    assert np.isnan(before.stats["arrived_at_s"][0]) and before.stats["stuck_s"][0] > 0
+    # ... flies straight out of the circle, turns in and arrives with the go-around.
+    assert after.stats["arrived_at_s"][0] < 40.0 and after.stats["stuck_s"][0] == 0.0
+    # Aircraft 1's goal is never inside its circle: its flight is the same bits.
+    np.testing.assert_array_equal(after.states[:, 1], before.states[:, 1])
+    assert after.stats["arrived_at_s"][1] == before.stats["arrived_at_s"][1]
+
+
+def test_go_around_is_validated():
+    with pytest.raises(sw.ScenarioError, match=r"^nominal.go_around: expected true or false, got 'yes'$"):
+        load_scenario("tests/data/goal-orbit.toml", ["nominal.go_around='yes'"])
+    with pytest.raises(ParameterError, match="^inner: expected a controller"):
+        GoAround(3, LIMITS)
+    with pytest.raises(ParameterError, match="^limits: expected FixedWingLimits"):
+        GoAround(PointController(), None)

@@ -16,6 +16,9 @@ filter's QP clips it (as in the authors' code).
   changes: every barrier row of the safety filter, hence the guarantee, is untouched.
 * :class:`CruiseSpeeds` — wraps any controller: each aircraft's own cruise speed (a faster
   aircraft overtaking a slower one), set or used as a cap on the speed command.
+* :class:`GoAround` — wraps any controller: fly straight while the goal lies inside the turning
+  circle on its side, which a turn toward it can never reach (the aircraft would orbit it at the
+  circle's radius); once the goal is outside, the wrapped controller turns in and reaches it.
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from . import _validate
+from .dynamics import FixedWingLimits
 from .errors import ParameterError
 
 
@@ -179,4 +183,52 @@ class CruiseSpeeds:
             raise ParameterError(f"states: expected {len(self.speeds)} aircraft (one per speed), got {len(states)}")
         u_hat = np.array(self.inner(t, states, goals), dtype=float, copy=True)
         u_hat[:, 0] = np.minimum(u_hat[:, 0], self.speeds) if self.cap else self.speeds
+        return u_hat
+
+
+@dataclass(frozen=True)
+class GoAround:
+    r"""Fly straight while the goal is inside the turning circle, instead of orbiting it.
+
+    With the goal at ``(a, l)`` in the aircraft's frame (``a`` ahead, ``l`` to the left) and the
+    commanded speed ``v = clip(v_hat, v_min, v_max)``, the tightest turn toward the goal's side
+    is the circle of radius ``r = v / omega_max`` centred at ``(0, sign(l) r)``. A goal strictly
+    inside it (``a^2 + (|l| - r)^2 < r^2``) cannot be reached by turning toward it: a controller
+    that turns toward the goal at full rate circles it for ever at about ``r`` (the point
+    controller near its goal flies ``v_min``: ``r = 66 m`` with the default limits, more than
+    the 50 m arrival sphere). There the turn command is 0: the aircraft flies straight until the
+    goal is outside the circle, then the wrapped controller's full-rate turn passes within
+    ``|goal - centre| - r`` of it. The speed and climb commands are the wrapped controller's.
+    Only the nominal changes: every barrier row of the safety filter, hence the guarantee, is
+    untouched.
+
+    Parameters
+    ----------
+    inner : callable (t, states, goals) -> u_hat
+        The nominal controller to wrap.
+    limits : FixedWingLimits
+        For ``v_min``, ``v_max`` and ``omega_max``.
+    """
+
+    inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    limits: FixedWingLimits
+
+    def __post_init__(self) -> None:
+        if not callable(self.inner):
+            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        if not isinstance(self.limits, FixedWingLimits):
+            raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+
+    def inside(self, states: np.ndarray, goals: np.ndarray, speed: np.ndarray) -> np.ndarray:
+        """Whether each goal lies strictly inside the turning circle on its side, (N,) bool."""
+        dx = goals[:, 0] - states[:, 0]
+        dy = goals[:, 1] - states[:, 1]
+        c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        radius = np.clip(speed, self.limits.v_min, self.limits.v_max) / self.limits.omega_max
+        return ahead * ahead + (np.abs(left) - radius) ** 2 < radius * radius
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        u_hat = np.array(self.inner(t, states, goals), dtype=float)
+        u_hat[self.inside(states, goals, u_hat[:, 0]), 1] = 0.0
         return u_hat

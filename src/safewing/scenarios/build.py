@@ -17,7 +17,7 @@ import numpy as np
 
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
-from ..controllers import AltitudeLayers, CruiseSpeeds
+from ..controllers import AltitudeLayers, CruiseSpeeds, GoAround
 from ..filters import SafetyFilter
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -174,8 +174,10 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     """The nominal controller of a scenario (``[nominal] kind``).
 
     Aircraft with their own ``speed`` fly it (:class:`safewing.controllers.CruiseSpeeds`: the
-    heading controller's speed set to it, other kinds' speed command capped at it), on altitude
-    layers when ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`).
+    heading controller's speed set to it, other kinds' speed command capped at it), flying
+    straight while the goal is inside the turning circle when ``nominal.go_around``
+    (:class:`safewing.controllers.GoAround`), on altitude layers when ``nominal.layer_spacing > 0``
+    (:class:`safewing.controllers.AltitudeLayers`).
 
     Parameters
     ----------
@@ -191,6 +193,8 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     if speeds is not None:
         controller = CruiseSpeeds(controller, speeds, cap=scenario.nominal.kind != "heading")
     nominal = scenario.nominal
+    if nominal.go_around:
+        controller = GoAround(controller, scenario.vehicle)
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
     return controller

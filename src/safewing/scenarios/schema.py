@@ -435,6 +435,10 @@ class NominalConfig:
         Number of bearing sectors (>= 1, default 4).
     layer_handover : float
         m (default 400).
+    go_around : bool
+        :class:`safewing.controllers.GoAround`: fly straight while the goal lies inside the
+        turning circle instead of orbiting it (default false: the measured campaigns and the
+        paper's nominal fly without it; docs/liveness.md has what it changes).
     """
 
     kind: str = "point"
@@ -444,6 +448,7 @@ class NominalConfig:
     layer_spacing: float = 15.0
     layer_sectors: int = 4
     layer_handover: float = 400.0
+    go_around: bool = False
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("nominal.kind", self.kind, registry.CONTROLLERS.names()))
@@ -459,6 +464,8 @@ class NominalConfig:
         _set(self, "layer_spacing", length("nominal.layer_spacing", self.layer_spacing, allow_zero=True))
         _set(self, "layer_sectors", integer("nominal.layer_sectors", self.layer_sectors, 1, 360))
         _set(self, "layer_handover", length("nominal.layer_handover", self.layer_handover, allow_zero=True))
+        if not isinstance(self.go_around, bool):
+            raise ScenarioError(f"nominal.go_around: expected true or false, got {self.go_around!r}")
 
 
 @dataclass(frozen=True)
