@@ -221,7 +221,8 @@ def check_kkt(u_hat, lo, hi, A, b, row_start, sol: QPBatchSolution, tol=1e-9) ->
     residual = np.max(np.maximum(stationarity, outside_box), axis=1)
     if n_rows:
         per_aircraft = np.zeros(n_aircraft)
-        np.maximum.at(per_aircraft, owner, row_residual)
+        with np.errstate(invalid="ignore"):  # the rows of a NaN iterate are NaN: its residual is NaN below
+            np.maximum.at(per_aircraft, owner, row_residual)
         residual = np.maximum(residual, per_aircraft)
     residual = np.where(np.any(np.isnan(u), axis=1), np.nan, residual)
     return residual
