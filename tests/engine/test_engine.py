@@ -195,66 +195,6 @@ def test_chunked_kernel_gives_the_same_bits():
             np.testing.assert_array_equal(getattr(chunked, name), getattr(out, name))
 
 
-@pytest.mark.parametrize("kind", ["compatible", "finite", "unlimited"])
-def test_the_layout_hint_changes_no_bit(kind, monkeypatch):
-    # Fleets from LAYOUT_MIN up are read in the previous step's cell order; any permutation must
-    # give the same bits as the id order (the ids decide every order-dependent choice).
-    from safewing.engine import compiled
-
-    rng = np.random.default_rng(31 + len(kind))
-    filt = random_filter(rng, kind)
-    count = 150 if kind == "unlimited" else 900
-    states = random_fleet(rng, count, spacing_for(filt, rng))
-    u_hat = random_commands(rng, count)
-    world = rng.integers(0, 3, count)
-    plain = CompiledEngine.from_filter(filt)
-    hinted = CompiledEngine.from_filter(filt)
-    monkeypatch.setattr(compiled, "LAYOUT_MIN", count + 1)
-    expected = [plain.step(states, u_hat, 0.01), plain.step(states, u_hat, 0.01, world=world, n_worlds=3)]
-    monkeypatch.setattr(compiled, "LAYOUT_MIN", 0)
-    fields = ("next_states", "u", "status", "neighbours", "pairs", "h", "min_barrier", "min_separation", "close_pairs")
-    for hint in (np.arange(count), rng.permutation(count), np.arange(count)[::-1].copy(), None):
-        if hint is not None:
-            hinted._layout = hint
-        got = [hinted.step(states, u_hat, 0.01)]
-        if hint is not None:
-            hinted._layout = hint
-        got.append(hinted.step(states, u_hat, 0.01, world=world, n_worlds=3))
-        for out, want in zip(got, expected):
-            for name in fields:
-                np.testing.assert_array_equal(getattr(out, name), getattr(want, name), err_msg=name)
-    # The layout kept for the next step is a permutation of the ids, in cell order.
-    assert np.array_equal(np.sort(hinted._layout), np.arange(count))
-    # A fleet of another size starts from the id order (a hint is only ever a permutation).
-    smaller = hinted.step(states[:-1], u_hat[:-1], 0.01)
-    np.testing.assert_array_equal(smaller.u, plain.step(states[:-1], u_hat[:-1], 0.01).u)
-
-
-def test_a_closed_loop_with_the_hint_carried_is_the_same_run(monkeypatch):
-    from safewing.engine import compiled
-
-    rng = np.random.default_rng(5)
-    filt = random_filter(rng, "compatible")
-    count = 400
-    start = random_fleet(rng, count, spacing_for(filt, rng))
-    goals = np.column_stack([-start[:, :2], start[:, 3]])
-    control = PointController(gain=0.1, offset=1.0)
-    runs = []
-    for minimum in (count + 1, 0):
-        monkeypatch.setattr(compiled, "LAYOUT_MIN", minimum)
-        engine = CompiledEngine.from_filter(filt)
-        x, trace = start.copy(), []
-        for _ in range(200):
-            out = engine.step(x, control(0.0, x, goals), 0.01)
-            trace.append((out.u, out.status))
-            x = out.next_states
-        runs.append((x, trace))
-    np.testing.assert_array_equal(runs[0][0], runs[1][0])
-    for (u0, s0), (u1, s1) in zip(runs[0][1], runs[1][1]):
-        np.testing.assert_array_equal(u0, u1)
-        np.testing.assert_array_equal(s0, s1)
-
-
 # --------------------------------------------------------------------------------------------
 # 500-step closed loops
 # --------------------------------------------------------------------------------------------
@@ -444,7 +384,7 @@ def test_parallel_build_gives_the_same_bits():
 
     rng = np.random.default_rng(33)
     filt = random_filter(rng, "compatible")
-    count = 5000
+    count = 3000
     states = random_fleet(rng, count, spacing_for(filt, rng))
     u_hat = random_commands(rng, count)
     serial = CompiledEngine.from_filter(filt, threads=1).step(states, u_hat, 0.005)
@@ -453,11 +393,9 @@ def test_parallel_build_gives_the_same_bits():
     assert auto.threads_for(PARALLEL_MIN) == threads
     assert auto.threads_for(PARALLEL_MIN - 1) == 1
     for n in sorted({1, 2, threads} & set(range(1, threads + 1))):
-        engine = CompiledEngine.from_filter(filt, threads=n)
-        engine._layout = rng.permutation(count)  # read in a hinted order (count >= LAYOUT_MIN)
-        for out in (engine.step(states, u_hat, 0.005), engine.step(states, u_hat, 0.005)):
-            for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
-                np.testing.assert_array_equal(getattr(out, name), getattr(serial, name))
+        out = CompiledEngine.from_filter(filt, threads=n).step(states, u_hat, 0.005)
+        for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
+            np.testing.assert_array_equal(getattr(out, name), getattr(serial, name))
     # A forced parallel step with more chunks than aircraft per thread still agrees.
     tiny = random_fleet(rng, 5, spacing_for(filt, rng))
     np.testing.assert_array_equal(

@@ -42,12 +42,6 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 #: 0.9-1.5x at 1e4, 1.6-1.9x at 1e5; with both cores busy with other work, 0.75x, 0.8x, 1.66x.
 PARALLEL_MIN = 50_000
 
-#: Fleets from this size up are read in the cell order of the engine's previous step (the
-#: kernel's ``hint``; the same bits in any order). Measured with benchmarks/bench_layout.py on
-#: this project's 2-core machine: ids spread at random over the airspace cost 1.4x at N = 1e5
-#: against ids in cell order, nothing measurable at 1e3 (the fleet's arrays fit in the L2 cache).
-LAYOUT_MIN = 4096
-
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
     "alpha sw.Linear or sw.Cubic, any weights and clip_nominal"
@@ -171,9 +165,6 @@ class CompiledEngine:
         self._rows_b = np.empty(0)
         self._qp_a = np.empty((0, 3))
         self._close = np.empty((16, 2), dtype=np.int64)
-        # The aircraft ids in the last step's cell order (a hint: any permutation gives the same
-        # results; a fleet of another size starts from the id order).
-        self._layout = np.empty(0, dtype=np.int64)
         # Chunks of the serial kernel (the parallel build cuts 2 per thread; the results do
         # not depend on it).
         self._chunks = 1
@@ -252,8 +243,7 @@ class CompiledEngine:
         finally:
             if threads != 1 and threads != previous:
                 numba.set_num_threads(previous)
-        next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close, layout = rest
-        self._layout = layout if count >= LAYOUT_MIN else self._layout[:0]
+        next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close = rest
         if code == kernel.GAMMA_MISMATCH:
             raise ParameterError(
                 f"barrier: the evading manoeuvre of aircraft {needed} differs between its pairs; the "
@@ -267,12 +257,10 @@ class CompiledEngine:
 
     def _run(self, run, states, u_hat, dt, world, n_worlds, chunks):
         """Call the kernel, growing the scratch buffers until they are large enough."""
-        count = states.shape[0]
-        hint = self._layout if count >= LAYOUT_MIN and self._layout.shape[0] == count else self._layout[:0]
         while True:
             code, needed, *rest = run(
                 states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
-                chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close, hint,
+                chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
             )  # fmt: skip
             if code == kernel.NEIGHBOUR_OVERFLOW:
                 self._grow(int(needed * 1.5) * chunks)

@@ -140,7 +140,7 @@ def _cell_index(w, cx, cy, cz, dims, cell_offset):
 def _nearest_ring(pos, perm, w, world_first, cell_size, dims, cell_offset, cell_of, cell_start):
     """Smallest squared distance of world ``w`` by a ring search of its grid (exact).
 
-    ``pos`` holds the positions in the layout order (``perm[k]`` is the row of internal index ``k``).
+    ``pos`` holds the positions in the layout order (``perm[k]`` is the aircraft id).
     """
     best = np.inf
     size = cell_size[w]
@@ -282,7 +282,7 @@ def advance(
     sensing_range, close_distance,
     r, sigma, delta, eps, d_safe, compatible, xi, beta,
     cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal,
-    chunks, neighbours, rows_a, rows_b, qp_a, close_buffer, hint,
+    chunks, neighbours, rows_a, rows_b, qp_a, close_buffer,
 ):  # fmt: skip
     """Advance every aircraft one step (see the module docstring).
 
@@ -317,13 +317,6 @@ def advance(
         Scratch for the neighbour lists and the rows.
     close_buffer : ndarray (C, 2) int64
         Scratch for the close pairs.
-    hint : ndarray (N,) or (0,) int64
-        A permutation of the aircraft ids to read the inputs in (the ``layout`` of a previous
-        step: aircraft near each other in the airspace near each other in memory), or empty for
-        the id order. Every result is the same bits with any permutation: the ids, not the
-        order of the rows, decide everything that depends on an order. With the aircraft ids
-        spread at random over the airspace, reading them in the last layout makes the step's
-        memory accesses near-sequential (benchmarks/bench_layout.py).
 
     Returns
     -------
@@ -337,29 +330,8 @@ def advance(
     pairs : (P, 2) int64; h : (P,)
     min_barrier, min_separation : (n_worlds,)
     n_close : int (the first ``n_close`` rows of ``close_buffer``, unordered)
-    layout : (N,) int64
-        The aircraft ids in the step's cell order (the ``hint`` that suits the next step).
     """
     count = states.shape[0]
-    # ---- the rows read: the ids in the hint's order (ids[r] is row r's aircraft) -----------------
-    hinted = hint.shape[0] == count and count > 0
-    if hinted:
-        ids = hint
-        gathered = np.empty((count, 4))
-        gathered_u = np.empty((count, 3))
-        gathered_world = np.empty(count, dtype=np.int64)
-        for q in numba.prange(count):  # (not r: r is the turn radius)
-            a = ids[q]
-            for d in range(4):
-                gathered[q, d] = states[a, d]
-            for d in range(3):
-                gathered_u[q, d] = u_hat[a, d]
-            gathered_world[q] = world[a]
-        states = gathered
-        u_hat = gathered_u
-        world = gathered_world
-    else:
-        ids = np.arange(count)
     next_states = np.empty((count, 4))
     u = np.empty((count, 3))
     status = np.zeros(count, dtype=np.int8)
@@ -371,10 +343,9 @@ def advance(
 
     # ---- layout: the aircraft in cell order ---------------------------------------------------
     # All the work below runs on "internal" indices k, the aircraft sorted by world and cell
-    # (perm[k] is the row, id_of[k] the aircraft id), so that neighbours sit close in memory.
-    # Every result that depends on ids (the order of an owner's rows, which vehicle is first in
-    # a pair, the pair list) is taken from the ids, so neither the layout nor the hint's row
-    # order changes a bit of the results.
+    # (perm[k] is the aircraft id), so that neighbours sit close in memory. Every result that
+    # depends on ids (the order of an owner's rows, which vehicle is first in a pair, the pair
+    # list) is taken from the ids, so the layout changes no bit of the results.
     world_start = np.empty(n_worlds + 1, dtype=np.int64)
     world_members = np.empty(count, dtype=np.int64)
     _world_members(world, n_worlds, world_start, world_members)
@@ -406,9 +377,6 @@ def advance(
             c = cell_id[i]
             perm[fill[c]] = i
             fill[c] += 1
-    id_of = np.empty(count, dtype=np.int64)  # the aircraft id at each internal index
-    for k in range(count):
-        id_of[k] = ids[perm[k]]
     pos = np.empty((count, 3))  # [px, py, pz] in the layout
     xs = np.empty((count, 4))  # the states in the layout
     sines = np.empty(count)
@@ -446,7 +414,6 @@ def advance(
         for k in range(chunk * count // chunks, (chunk + 1) * count // chunks):
             row_begin[k] = base + cursor
             i = perm[k]
-            me = id_of[k]
             w = world[i]
             px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
             x_lo = x_hi = y_lo = y_hi = z_lo = z_hi = 0
@@ -483,36 +450,36 @@ def advance(
                     dy = py - pos[l, 1]
                     dz = pz - pos[l, 2]
                     d2 = dx * dx + dy * dy + dz * dz
-                    other = id_of[l]
+                    other = perm[l]
                     if d2 <= range2:
                         if cursor < chunk_rows:
                             neighbours[base + cursor] = l
                         cursor += 1
-                        if other < me:
+                        if other < i:
                             lower += 1
-                    if other > me:
+                    if other > i:
                         if d2 < nearest:
                             nearest = d2
                         if d2 <= close2:
                             if n_close < chunk_close:
-                                close_buffer[close_base + n_close, 0] = me
+                                close_buffer[close_base + n_close, 0] = i
                                 close_buffer[close_base + n_close, 1] = other
                             n_close += 1
             n_lower[k] = lower
             nearest2[k] = nearest
             row_end[k] = base + cursor
             if cursor <= chunk_rows:
-                _sort_by_id(neighbours, row_begin[k], base + cursor, id_of)
+                _sort_by_id(neighbours, row_begin[k], base + cursor, perm)
         chunk_used[chunk] = cursor
         chunk_closes[chunk] = n_close
     needed_rows = chunk_used.max()
     needed_close = chunk_closes.max()
     if needed_rows > chunk_rows:
         return (NEIGHBOUR_OVERFLOW, needed_rows, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, 0, id_of)  # fmt: skip
+                min_barrier, best, 0)  # fmt: skip
     if needed_close > chunk_close:
         return (CLOSE_OVERFLOW, needed_close, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, 0, id_of)  # fmt: skip
+                min_barrier, best, 0)  # fmt: skip
     # Close pairs packed at the front of the buffer.
     n_close = 0
     for chunk in range(chunks):
@@ -553,7 +520,7 @@ def advance(
     for k in range(count):
         higher = row_end[k] - row_begin[k] - n_lower[k]
         degree[perm[k]] = row_end[k] - row_begin[k]
-        pair_start[id_of[k] + 1] = higher
+        pair_start[perm[k] + 1] = higher
     for i in range(count):
         pair_start[i + 1] += pair_start[i]
     n_pairs = pair_start[count]
@@ -562,7 +529,8 @@ def advance(
     h_out = np.empty(n_pairs)
     gamma1_v = sigma * speed
     for k in numba.prange(count):
-        out = pair_start[id_of[k]]
+        i = perm[k]
+        out = pair_start[i]
         for row in range(row_begin[k] + n_lower[k], row_end[k]):
             l = neighbours[row]
             is_first[k] = True
@@ -579,8 +547,8 @@ def advance(
             half_slack = 0.5 * (own_first + own_second + alpha)
             rows_b[row] = own_first - half_slack
             rows_b[mirror] = own_second - half_slack
-            pairs[out, 0] = id_of[k]
-            pairs[out, 1] = id_of[l]
+            pairs[out, 0] = i
+            pairs[out, 1] = perm[l]
             h_out[out] = h
             if h < pair_min[k]:
                 pair_min[k] = h
@@ -594,11 +562,11 @@ def advance(
     if abs(gamma1_v - speed) > 1e-12:
         first_of_id = np.zeros(count, dtype=np.bool_)
         for k in range(count):
-            first_of_id[id_of[k]] = is_first[k]
+            first_of_id[perm[k]] = is_first[k]
         for p in range(n_pairs):
             if first_of_id[pairs[p, 1]]:
                 return (GAMMA_MISMATCH, pairs[p, 1], next_states, u, status, degree, pairs, h_out,
-                        min_barrier, min_separation, n_close, id_of)  # fmt: skip
+                        min_barrier, min_separation, n_close)  # fmt: skip
 
     # ---- the batched QP, chunk by chunk (every aircraft's QP is independent of the others) ---
     scale = np.ones(3)
@@ -686,24 +654,7 @@ def advance(
         next_states[i, 1] = xs[k, 1] + chord * math.sin(mid)
         next_states[i, 2] = theta + turn
         next_states[i, 3] = xs[k, 3] + command[2] * dt
-    if hinted:  # back to the id order
-        by_id_states = np.empty((count, 4))
-        by_id_u = np.empty((count, 3))
-        by_id_status = np.empty(count, dtype=np.int8)
-        by_id_degree = np.empty(count, dtype=np.int64)
-        for q in numba.prange(count):
-            a = ids[q]
-            for d in range(4):
-                by_id_states[a, d] = next_states[q, d]
-            for d in range(3):
-                by_id_u[a, d] = u[q, d]
-            by_id_status[a] = status[q]
-            by_id_degree[a] = degree[q]
-        next_states = by_id_states
-        u = by_id_u
-        status = by_id_status
-        degree = by_id_degree
-    return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close, id_of)
+    return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
 
 
 def _parallel_build(function):
