@@ -1,12 +1,18 @@
 """What the aircraft's id order costs the compiled engine: ids in random order against ids in cell order.
 
 The engine's API is in id order: the kernel sorts the aircraft by cell inside every step (its
-layout), reads the inputs by id and writes the outputs by id. When the ids are spread at random
-over the airspace (as in ``bench_engine.py``'s fleets and in most scenarios), each of those
-reads and writes is a cache miss once the fleet's arrays leave the L2 cache; when the ids
-already follow the cells, they are sequential. The same fleet is stepped both ways (the same
-states, the rows permuted), engine only, fixed commands, one thread, in one process; the
-results are the same physics (the pair orientation follows the ids, so the bits differ).
+layout), reads the inputs by id and writes the outputs by id. The same fleet is stepped with
+its ids spread at random over the airspace (as in ``bench_engine.py``'s fleets and in most
+scenarios) and with the ids in cell order (the same states, the rows permuted), engine only,
+fixed commands, one thread, in one process; the physics is the same (the pair orientation
+follows the ids, so the bits differ).
+
+Measured (docs in the engine issue's note): ids in cell order are 1.3-1.45x faster at 1e5 and
+about 1.1x at 1e3. Reading the inputs in the previous step's cell order inside the kernel (the
+reads and writes by id made sequential, the ids kept for every order-dependent choice: same
+bits) recovered only 4-6% at 1e5 and lost 7% at 1e4, so it is not in the engine: what random
+ids cost is elsewhere (the cache behaviour of the whole step), and a simulation that keeps its
+own arrays in cell order would be the next thing to measure.
 
     python benchmarks/bench_layout.py
     python benchmarks/bench_layout.py --sizes 1000 100000 --seconds 2
