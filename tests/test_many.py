@@ -60,9 +60,33 @@ def test_scenarios_that_cannot_be_packed_run_alone_with_the_same_result():
     noisy = load_scenario("head-on", ["sim.duration=2", "sensing.position_noise_m=0.5"])
     plain = load_scenario("head-on", ["sim.duration=2"])
     results = simulate_many([lagged, noisy, plain, plain])
-    assert [r.stats["engine"] for r in results] == ["reference", "reference", "compiled", "compiled"]
+    # Autopilot lag flies on the compiled engine (alone here: its vehicle is its own group).
+    assert [r.stats["engine"] for r in results] == ["compiled", "reference", "compiled", "compiled"]
     for scenario, result in zip([lagged, noisy, plain], results):
         assert_same(result, sw.simulate(scenario))
+
+
+def test_lagged_and_instant_scenarios_packed_equal_each_alone():
+    # Three lag time constants (three groups of several worlds each, packed on the compiled
+    # engine with one lag state for all their aircraft) mixed with the same draws without lag.
+    base = scenarios(15)
+    batch = []
+    for n, scenario in enumerate(base):
+        tau = (0.0, 0.05, 0.2, 0.6)[n % 4]
+        vehicle = dataclasses.replace(scenario.vehicle, autopilot_lag_s=tau)
+        batch.append(dataclasses.replace(scenario, vehicle=vehicle, name=f"{scenario.name} lag {tau}"))
+    taus = [s.vehicle.autopilot_lag_s for s in batch]
+    assert all(taus.count(tau) >= 3 for tau in taus)
+    packed = simulate_many(batch, record_every=3)
+    assert all(r.stats["engine"] == "compiled" for r in packed)
+    for scenario, result in zip(batch, packed):
+        assert_same(result, sw.simulate(scenario, record_every=3))
+    # The lag is flown: where the commands change, the same draw with and without it differ.
+    plain = simulate_many(base, record_every=3)
+    lagged = [n for n in range(len(base)) if taus[n] > 0]
+    moved = [float(np.max(np.abs(packed[n].states - plain[n].states))) for n in lagged]
+    assert sum(m > 0.1 for m in moved) >= 4  # those whose commands changed (the others fly straight)
+    assert all(np.array_equal(packed[n].states, plain[n].states) for n in range(len(base)) if taus[n] == 0)
 
 
 def test_bad_arguments_are_refused():

@@ -28,7 +28,7 @@ SETTINGS = [
     ["sensing.dropout=0.2"],
     ["sensing.latency_s=0.05", "sensing.update_rate_hz=20"],
     ["sensing.falloff_m=60", "sensing.edge_probability=0.3", "sensing.position_noise_m=0.5"],
-    ["vehicle.autopilot_lag_s=0.3"],
+    ["vehicle.autopilot_lag_s=0.3", "sim.engine=reference"],  # lag alone flies compiled by default
     ["vehicle.autopilot_lag_s=0.2", "sensing.position_noise_m=1.0", "sensing.latency_s=0.02"],
     ["intruder"],
 ]

@@ -6,12 +6,14 @@ together, every world is advanced at once and no aircraft senses another world. 
 paths exist:
 
 * the compiled engine (:mod:`safewing.engine`) for runs it supports (ideal sensor, cooperative
-  aircraft, no autopilot lag, a turn barrier);
+  aircraft, a turn barrier), with or without autopilot lag (the engine's safe commands are fed
+  through :class:`safewing.dynamics.FirstOrderLag` and the response integrated exactly, as
+  :func:`safewing.sim.simulate` does);
 * the vectorised numpy pipeline (:func:`safewing.sim.advance`) for the rest: a sensor model
   (:class:`safewing.sensors.Sensor` over :class:`~safewing.sensors.Worlds`, whose random draws
-  are hashes of each world's own seed), non-cooperative aircraft, autopilot lag, other
-  barriers, ``sim.engine = "reference"``, and unfiltered runs (``filtered=False``, the nominal
-  clipped to the box).
+  are hashes of each world's own seed), non-cooperative aircraft, other barriers,
+  ``sim.engine = "reference"``, and unfiltered runs (``filtered=False``, the nominal clipped to
+  the box).
 
 The per-step measurements are vectorised over the worlds (segment reductions over each world's
 block of aircraft), so the cost per step stays that of one large fleet.
@@ -25,6 +27,7 @@ alone with :func:`safewing.sim.simulate`; :attr:`SimResult.stats` says ``"engine
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections import defaultdict
 from collections.abc import Sequence
@@ -168,13 +171,7 @@ def _group_key(scenario: Scenario, filtered: bool) -> tuple | None:
         scenario.robustness,
         own_speeds,
     )
-    compiled = (
-        scenario.sim.engine != "reference"
-        and ideal
-        and cooperative
-        and scenario.vehicle.autopilot_lag_s <= 0
-        and scenario.barrier.kind == "turn"
-    )
+    compiled = scenario.sim.engine != "reference" and ideal and cooperative and scenario.barrier.kind == "turn"
     if compiled:
         return ("compiled", scenario.sim.engine, *shared)
     if scenario.sim.engine == "compiled":
@@ -207,17 +204,25 @@ class _Step:
 
 
 class _CompiledStepper:
-    """Every world in one call of the compiled engine."""
+    """Every world in one call of the compiled engine (and, with autopilot lag, the lag's
+    response to its safe commands integrated for every aircraft at once)."""
 
     name = "compiled"
 
     def __init__(self, engine: CompiledEngine, scenarios: list[Scenario]):
         self.engine = engine
         self.segments = _Segments([s.count for s in scenarios])
+        self.vehicle = scenarios[0].vehicle  # shared by the group (its key holds it)
+        self.lag: FirstOrderLag | None = None
 
     def step(self, k: int, x: np.ndarray, u_hat: np.ndarray, dt: float):
-        segments = self.segments
-        return self.engine.step(x, u_hat, dt, world=segments.world, n_worlds=len(segments.counts))
+        segments, vehicle = self.segments, self.vehicle
+        if vehicle.autopilot_lag_s > 0 and self.lag is None:  # as simulate: the clipped nominal at the first step
+            self.lag = FirstOrderLag(vehicle.autopilot_lag_s, np.clip(u_hat, vehicle.lower, vehicle.upper))
+        out = self.engine.step(x, u_hat, dt, world=segments.world, n_worlds=len(segments.counts))
+        if self.lag is None:
+            return out
+        return dataclasses.replace(out, next_states=step_unchecked(x, self.lag(out.u, dt), dt))
 
     def final(self, states: np.ndarray) -> tuple[float, np.ndarray]:
         last, pairs = self.engine.separation(states)

@@ -172,9 +172,7 @@ def simulate(
     missions = missions_of(scenario)
     spawn_check = safe_spawn_check(scenario.barrier.d_safe, getattr(filt, "barrier", None), filt.sensing_range)
     wants_internals = any(getattr(r, "needs_filter_result", False) for r in recorders)
-    engine = _choose_engine(
-        scenario.sim.engine, filt, reasons=_reference_only(sensing, flags, autopilot_lag_s, wants_internals)
-    )
+    engine = _choose_engine(scenario.sim.engine, filt, reasons=_reference_only(sensing, flags, wants_internals))
     core = default_recorders()
     separation_recorder = next(r for r in core if isinstance(r, SeparationRecorder))
     everyone = [*core, *recorders]
@@ -193,7 +191,7 @@ def simulate(
         if autopilot_lag_s is not None and lag is None:
             lag = FirstOrderLag(autopilot_lag_s, np.clip(u_hat, scenario.vehicle.lower, scenario.vehicle.upper))
         if engine is not None:
-            x_next, out, data = _compiled_step(engine, k, t, x, u_hat, dt, active)
+            x_next, out, data = _compiled_step(engine, k, t, x, u_hat, dt, active, lag)
         else:
             observed = sensing.observe(k, x) if sensing is not None else None
             x_next, out = advance(
@@ -271,15 +269,18 @@ def missions_of(scenario: Scenario) -> Missions:
     )
 
 
-def _reference_only(sensing, flags, autopilot_lag_s, wants_internals) -> list[str]:
-    """What in a run only the reference pipeline does (empty: the compiled engine can run it)."""
+def _reference_only(sensing, flags, wants_internals) -> list[str]:
+    """What in a run only the reference pipeline does (empty: the compiled engine can run it).
+
+    Autopilot lag is not among them: the engine computes the safe commands from the true states
+    as the reference filter does, and the loop integrates the lag's response to them with
+    :func:`safewing.dynamics.step_unchecked` (:func:`_compiled_step`).
+    """
     reasons = []
     if sensing is not None:
         reasons.append("a sensor model")
     if flags is not None:
         reasons.append("non-cooperative aircraft")
-    if autopilot_lag_s is not None:
-        reasons.append("autopilot lag")
     if wants_internals:
         reasons.append("a recorder that reads the filter's rows")
     return reasons
@@ -333,10 +334,12 @@ class _CompiledResult:
         return self._neighbours
 
 
-def _compiled_step(engine, k, t, x, u_hat, dt, active):
+def _compiled_step(engine, k, t, x, u_hat, dt, active, autopilot=None):
+    """One step on the compiled engine; with ``autopilot``, the aircraft fly its response to the
+    engine's safe commands (integrated as :func:`advance` does) instead of the commands."""
     world, worlds = _worlds(active, len(x))
     step = engine.step(x, u_hat, dt, world=world, n_worlds=worlds)
-    x_next = step.next_states
+    x_next = step.next_states if autopilot is None else step_unchecked(x, autopilot(step.u, dt), dt)
     if active is not None:
         x_next = x_next.copy()
         x_next[~active] = x[~active]

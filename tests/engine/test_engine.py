@@ -10,6 +10,7 @@ Every random input comes from a fixed numpy seed.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -21,6 +22,7 @@ from safewing.dynamics import step
 from safewing.engine import PARALLEL_MIN, CompiledEngine
 from safewing.errors import ParameterError
 from safewing.filters import FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED, Unfiltered
+from safewing.scenarios.build import resolve
 from safewing.sensing import nearest_distance
 
 TOL_U = 1e-10
@@ -409,3 +411,62 @@ def test_threads_is_validated():
     for bad in (0, -1, 1.5, True, "all", 10_000):
         with pytest.raises(ParameterError, match="threads: expected 'auto' or an integer"):
             CompiledEngine.from_filter(filt, threads=bad)
+
+
+# --------------------------------------------------------------------------------------------
+# Autopilot lag on the compiled engine
+# --------------------------------------------------------------------------------------------
+
+
+def lagged_scenario(rng: np.random.Generator, remove: bool = False, margin: bool = False) -> sw.Scenario:
+    """A converging circle with random limits, barrier, range, alpha, filter settings and lag
+    (``margin``: with ``robustness.margin = "auto"``, which inflates D_s by tens of metres)."""
+    v_min = rng.uniform(10.0, 18.0)
+    turn_rate = rng.uniform(8.0, 25.0)
+    radius = v_min / math.radians(turn_rate)  # the evading circle's radius, about the turn radius
+    count = int(rng.integers(6, 16))
+    tau = rng.choice([0.02, 0.1, 0.3, 1.0]) * rng.uniform(0.8, 1.25) / (5.0 if margin else 1.0)
+    overrides = [
+        f"formation.count={count}",
+        f"formation.radius={rng.uniform(120.0, 260.0):.3f}",
+        f"vehicle.v_min={v_min:.4f}",
+        f"vehicle.v_max={v_min + rng.uniform(4.0, 12.0):.4f}",
+        f"vehicle.turn_rate_max_deg={turn_rate:.4f}",
+        f"vehicle.climb_rate_max={rng.uniform(1.0, 6.0):.4f}",
+        f"vehicle.autopilot_lag_s={tau:.4f}",
+        f"barrier.d_safe={rng.uniform(3.0, 10.0):.4f}",
+        f"sensing.range={4 * radius + rng.uniform(40.0, 250.0) + (150.0 if margin else 0.0):.3f}",
+        f"alpha.gain={rng.uniform(0.05, 0.4):.4f}",
+        f"filter.weights={rng.choice(['identity', 'range'])}",
+        f"filter.clip_nominal={str(rng.random() < 0.5).lower()}",
+        "robustness.margin=" + ('"auto"' if margin else "0.0"),
+        "sim.dt=0.05",
+        "sim.duration=25.0",
+        f"sim.seed={int(rng.integers(0, 2**31))}",
+    ]
+    if remove:
+        overrides += ["mission.on_arrival=remove", "mission.arrival_radius=60"]
+    return sw.load_scenario("circle-20", overrides)
+
+
+@pytest.mark.parametrize(
+    ("seed", "remove", "margin"), [(0, False, False), (1, False, False), (2, False, False), (3, True, False),
+                                   (4, False, True)],
+)  # fmt: skip
+def test_autopilot_lag_on_the_compiled_engine_matches_the_reference_at_every_step(seed, remove, margin):
+    scenario = lagged_scenario(np.random.default_rng(500 + seed), remove, margin)
+    assert scenario.vehicle.autopilot_lag_s > 0 and scenario.steps == 500
+    assert (resolve(scenario).robustness.margin > 0) == margin
+    compiled = sw.simulate(dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, engine="compiled")))
+    reference = sw.simulate(dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, engine="reference")))
+    assert (compiled.stats["engine"], reference.stats["engine"]) == ("compiled", "reference")
+    np.testing.assert_array_equal(compiled.status, reference.status)
+    np.testing.assert_allclose(compiled.u_safe, reference.u_safe, rtol=0.0, atol=TOL_U)
+    np.testing.assert_allclose(compiled.states, reference.states, rtol=0.0, atol=1e-8)
+    np.testing.assert_allclose(compiled.min_separation, reference.min_separation, rtol=0.0, atol=1e-8)
+    assert OPTIMAL in set(compiled.status.ravel().tolist())  # the aircraft met: the filter acted
+    # The lag is flown: without it the same aircraft go elsewhere.
+    instant = sw.simulate(
+        dataclasses.replace(scenario, vehicle=dataclasses.replace(scenario.vehicle, autopilot_lag_s=0.0))
+    )
+    assert np.max(np.abs(instant.states - compiled.states)) > 1e-3

@@ -107,8 +107,8 @@ def run_job(job: Job) -> Summary:
 
 def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
     """Fly several jobs at once, packed with :func:`safewing.simulate_many` (one call per step
-    for all of them: the compiled engine, or the numpy pipeline for sensor models, lag,
-    intruders and the unfiltered twins); a peer method's jobs fly one by one
+    for all of them: the compiled engine, with or without autopilot lag, or the numpy pipeline
+    for sensor models, intruders and the unfiltered twins); a peer method's jobs fly one by one
     (:func:`run_job`). Same summaries as :func:`run_job` of each."""
     from ..many import simulate_many
 

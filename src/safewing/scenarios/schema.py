@@ -470,8 +470,8 @@ class SimConfig:
     ``seed`` an integer in ``[0, 2^63 - 1]`` (generators and any randomness of a run draw from
     ``numpy.random.default_rng(seed)``). ``engine``: ``"auto"`` (default) steps with the compiled
     engine (``safewing.engine``) whenever the run allows it (decentralised filter, turn
-    barrier, ideal sensor, cooperative aircraft without autopilot lag) and with the readable
-    reference pipeline otherwise; ``"compiled"`` insists (refusing what it cannot do);
+    barrier, ideal sensor, cooperative aircraft; with or without autopilot lag) and with the
+    readable reference pipeline otherwise; ``"compiled"`` insists (refusing what it cannot do);
     ``"reference"`` always takes the reference. Both give the same numbers; the summary says
     which ran.
 
