@@ -125,8 +125,11 @@ def random_worlds(rng, counts, spread=400.0):
     return states
 
 
+@pytest.mark.parametrize("search", ["every pair", "kd-tree"])
 @pytest.mark.parametrize("sensing_range", [150.0, 350.0, math.inf])
-def test_world_pairs_and_distances_are_those_of_each_world_alone(sensing_range):
+def test_world_pairs_and_distances_are_those_of_each_world_alone(sensing_range, search, monkeypatch):
+    if search == "kd-tree":  # small worlds test every pair; force the KD-tree search of large ones
+        monkeypatch.setattr(sw.sensors, "BRUTE_FORCE_PAIRS_PER_AIRCRAFT", 0)
     rng = np.random.default_rng(3)
     counts = [int(c) for c in rng.integers(1, 25, 40)] + [2, 2, 3]
     worlds = Worlds(counts)

@@ -250,6 +250,8 @@ class _ReferenceStepper:
         senses = path == "observed" and self.filt.sensing_range > 0.0 and not model.ideal
         seeds = [s.sim.seed for s in scenarios]
         self.sensor = Sensor(model, self.filt.sensing_range, self.worlds.counts.tolist(), seeds) if senses else None
+        if self.sensor is not None:  # one Worlds: the sensor's search and the metrics share a step's distances
+            self.worlds = self.sensor.worlds
         cooperative = np.array([craft.cooperative for s in scenarios for craft in s.aircraft], dtype=bool)
         self.cooperative = None if cooperative.all() else cooperative
         self.lag_s = first.vehicle.autopilot_lag_s if first.vehicle.autopilot_lag_s > 0 else None
@@ -487,6 +489,7 @@ class _PackedLiveness:
         self.history: list[np.ndarray] = []
         self.start = np.concatenate([s.initial_states()[:, [0, 1, 3]] for s in scenarios])
         self.arrival_radius = first.mission.arrival_radius
+        self.routes: np.ndarray | None = None  # every aircraft's route length, once at the end
         self.path_at_arrival = np.full(count, np.nan)
         self.arrived_at = np.full(count, np.nan)
 
@@ -515,7 +518,9 @@ class _PackedLiveness:
 
     def stats(self, w: int) -> dict:
         block = self.segments.block(w)
-        routes = np.maximum(self.missions.path_length(self.start)[block] - self.arrival_radius, 0.0)
+        if self.routes is None:  # one pass over the packed fleet (not one per world)
+            self.routes = np.maximum(self.missions.path_length(self.start) - self.arrival_radius, 0.0)
+        routes = self.routes[block]
         return {
             "spawned_at_s": np.zeros(block.stop - block.start),
             "requested_spawn_s": np.zeros(block.stop - block.start),

@@ -121,6 +121,11 @@ class Observations:
     states: np.ndarray
 
 
+#: :meth:`Worlds.pairs` tests every pair of each world (instead of a KD-tree search) when the
+#: worlds have at most this many pairs per aircraft (worlds of up to about 60 aircraft).
+BRUTE_FORCE_PAIRS_PER_AIRCRAFT = 30
+
+
 class Worlds:
     """Independent worlds packed as contiguous blocks of one fleet: who may sense whom.
 
@@ -146,7 +151,11 @@ class Worlds:
         self.total = int(self.counts.sum())
         self.world = np.repeat(np.arange(len(self.counts)), self.counts)
         self.local = np.arange(self.total) - self.offsets[self.world]
+        self._pair_count = int(np.sum(self.counts * (self.counts - 1) // 2))
         self._all_pairs: np.ndarray | None = None
+        self._squared: tuple[np.ndarray, np.ndarray] | None = None
+        self._blocks: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._any_two = False
 
     def __len__(self) -> int:
         return len(self.counts)
@@ -161,6 +170,15 @@ class Worlds:
                 blocks.append(np.column_stack([first, second]).astype(np.int64) + offset)
             self._all_pairs = np.concatenate(blocks) if blocks else np.empty((0, 2), dtype=np.int64)
         return self._all_pairs
+
+    def _all_squared(self, p: np.ndarray) -> np.ndarray:
+        """Squared distance of every pair of :attr:`all_pairs` at positions ``p`` (N, 3); the
+        last result is kept, so the sensor's search and the separation metric of one step share it."""
+        if self._squared is not None and self._squared[0].shape == p.shape and np.array_equal(self._squared[0], p):
+            return self._squared[1]
+        squared = _squared_distance(p, self.all_pairs)
+        self._squared = (p.copy(), squared)
+        return squared
 
     def pairs(self, states: np.ndarray, sensing_range: float) -> np.ndarray:
         """Pairs of one world within ``sensing_range`` (3-D), as :func:`~safewing.sensing.sensed_pairs`.
@@ -179,6 +197,10 @@ class Worlds:
         if math.isinf(sensing_range):
             return self.all_pairs
         p = positions(states)
+        if self._pair_count <= BRUTE_FORCE_PAIRS_PER_AIRCRAFT * self.total:
+            # Small worlds: every pair of each world, kept by the same squared-distance test as
+            # below (the KD-tree only proposes candidates), already in lexicographic order.
+            return self.all_pairs[self._all_squared(p) <= sensing_range * sensing_range]
         if len(self) == 1:
             search = p
         else:  # worlds side by side along x, further apart than R: the search alone is offset
@@ -206,23 +228,40 @@ class Worlds:
             ``inf`` for a world of one aircraft; pairs in fleet indices, ``i < j``.
         """
         pairs = self.all_pairs
-        squared = _squared_distance(positions(states), pairs)
-        owner = self.world[pairs[:, 0]]
+        squared = self._all_squared(positions(states))
+        owner, two, paired, starts = self._pair_blocks()
         least = np.full(len(self), np.inf)
-        np.minimum.at(least, owner, squared)
+        if len(squared):  # each world's pairs are one block of all_pairs: a segment minimum
+            least[paired] = np.minimum.reduceat(squared, starts)
         distance = np.sqrt(least)
         # Alone, two aircraft are close when closer than closer_than; more, when the smallest
         # distance is and then by cKDTree.query_pairs(closer_than * (1 - 1e-12)).
-        two = self.counts[owner] == 2
         limit = closer_than * (1.0 - 1e-12)
-        close = np.where(
-            two, np.sqrt(squared) < closer_than, (squared <= limit * limit) & (distance[owner] < closer_than)
-        )
-        return distance, pairs[close]
+        if not self._any_two:
+            close = (squared <= limit * limit) & (distance[owner] < closer_than)
+        else:
+            close = np.where(
+                two, np.sqrt(squared) < closer_than, (squared <= limit * limit) & (distance[owner] < closer_than)
+            )
+        return distance, np.compress(close, pairs, axis=0)
+
+    def _pair_blocks(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per pair of :attr:`all_pairs`: its world and whether that world has two aircraft; the
+        worlds with pairs and where their blocks start (computed once)."""
+        if self._blocks is None:
+            owner = self.world[self.all_pairs[:, 0]]
+            two = self.counts[owner] == 2
+            paired = np.flatnonzero(self.counts >= 2)
+            sizes = self.counts[paired] * (self.counts[paired] - 1) // 2
+            starts = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64)
+            self._blocks = (owner, two, paired, starts)
+            self._any_two = bool(two.any())
+        return self._blocks
 
 
 def _squared_distance(p: np.ndarray, pairs: np.ndarray) -> np.ndarray:
-    d = p[pairs[:, 0]] - p[pairs[:, 1]]
+    # np.take with contiguous indices: the same rows as p[pairs[:, 0]], several times faster.
+    d = np.take(p, np.ascontiguousarray(pairs[:, 0]), axis=0) - np.take(p, np.ascontiguousarray(pairs[:, 1]), axis=0)
     return d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2]
 
 
@@ -322,10 +361,11 @@ class Sensor:
         observer, target = observer[order], target[order]
         keep = self._detected(k, observer, target, past)
         observer, target = observer[keep], target[keep]
-        reported = past[target].copy()
+        reported = np.take(past, target, axis=0)  # a copy, as past[target] (faster)
         if model.position_noise_m > 0.0:
-            noise = self._normals(k, observer, target, [2, 4, 6])
-            reported[:, [0, 1, 3]] += model.position_noise_m * noise
+            noise = model.position_noise_m * self._normals(k, observer, target, [2, 4, 6])
+            for column, axis in enumerate((0, 1, 3)):  # reported[:, [0, 1, 3]] += noise, column by column
+                reported[:, axis] += noise[:, column]
         if model.heading_noise > 0.0:
             reported[:, 2] += model.heading_noise * self._normals(k, observer, target, [8])[:, 0]
         self.held = Observations(observer, target, reported)
@@ -340,8 +380,10 @@ class Sensor:
 
     def _normals(self, k: int, observer: np.ndarray, target: np.ndarray, draws: list[int]) -> np.ndarray:
         """Standard normals (P, D) by Box-Muller from the uniform draws ``d`` and ``d + 1``."""
-        first = self._uniforms(k, observer, target, draws)
-        second = self._uniforms(k, observer, target, [d + 1 for d in draws])
+        # One hash pass for both columns of each draw (each column is a function of its own
+        # counters only, so this is what two calls give).
+        both = self._uniforms(k, observer, target, [*draws, *(d + 1 for d in draws)])
+        first, second = both[:, : len(draws)], both[:, len(draws) :]
         return np.sqrt(-2.0 * np.log1p(-first)) * np.cos(2.0 * np.pi * second)
 
     def _detected(self, k: int, observer: np.ndarray, target: np.ndarray, states: np.ndarray) -> np.ndarray:

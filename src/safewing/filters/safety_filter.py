@@ -326,18 +326,23 @@ class SafetyFilter:
             target = np.concatenate([pairs[:, 1], pairs[:, 0]])
             order = np.lexsort((target, observer))
             observer, target = observer[order], target[order]
-            reported = states[target]
+            reported = np.take(states, target, axis=0)
         else:
             observer, target, reported = observations.observer, observations.target, observations.states
         keep = coop[observer]  # an aircraft that ignores the others builds no rows
         if active is not None:
             keep &= active[observer] & active[target]
-        observer, target, reported = observer[keep], target[keep], reported[keep]
+        observer, target, reported = observer[keep], target[keep], np.compress(keep, reported, axis=0)
         first_is_observer = observer < target
         pairs = np.column_stack([np.minimum(observer, target), np.maximum(observer, target)]).astype(np.int64)
-        own = states[observer]
-        x1 = np.where(first_is_observer[:, None], own, reported)
-        x2 = np.where(first_is_observer[:, None], reported, own)
+        # Each side of a row is the observer's own state or the report, whichever has the lower
+        # id, taken by index from the states and the reports stacked (np.take copies the rows
+        # np.where would select, several times faster).
+        rows_index = count + np.arange(len(observer))
+        own_side = np.where(first_is_observer, observer, rows_index)
+        report_side = np.where(first_is_observer, rows_index, observer)
+        both = np.concatenate([states, reported])
+        x1, x2 = np.take(both, own_side, axis=0), np.take(both, report_side, axis=0)
         pair_barrier = self.barrier.for_pairs(pairs[:, 0], pairs[:, 1])
         h, grad = pair_barrier.value_and_grad_unchecked(x1, x2)
         a1, a2 = lie_derivative(grad, x1, x2)
@@ -345,9 +350,8 @@ class SafetyFilter:
         g1, g2 = np.broadcast_to(g1, a1.shape), np.broadcast_to(g2, a2.shape)
         alpha = self.alpha(h)
         terms = PairTerms(pairs, h, a1, a2, np.asarray(g1), np.asarray(g2), alpha)
-        mine = first_is_observer[:, None]
-        own_a, other_a = np.where(mine, a1, a2), np.where(mine, a2, a1)
-        own_g, other_g = np.where(mine, g1, g2), np.where(mine, g2, g1)
+        own_a, other_a = _pick(first_is_observer, a1, a2)
+        own_g, other_g = _pick(first_is_observer, np.asarray(g1), np.asarray(g2))
         own_term = np.einsum("pk,pk->p", own_a, own_g)
         other_term = np.einsum("pk,pk->p", other_a, other_g)
         intruder = ~coop[target]
@@ -414,6 +418,17 @@ class SafetyFilter:
         row_active = multipliers[: len(pairs)] > 0.0
         status[np.unique(pairs[row_active])] = OPTIMAL
         return FilterResult(u, status, gamma, terms, None, row_active)
+
+
+def _pick(first: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(np.where(first, a, b), np.where(first, b, a))`` row by row for (P, 3) arrays and a (P,)
+    mask, by index into the two stacked (the same rows, copied)."""
+    rows = np.arange(len(first))
+    both = np.concatenate([a, b])
+    return (
+        np.take(both, np.where(first, rows, rows + len(first)), axis=0),
+        np.take(both, np.where(first, rows + len(first), rows), axis=0),
+    )
 
 
 @runtime_checkable
