@@ -7,6 +7,11 @@ constrained, arrivals and delay (where the class has goals within reach).
     safewing campaign run campaigns/robustness.toml --out runs/robustness
     safewing campaign report runs/robustness
     PYTHONPATH=src python campaigns/robustness_tables.py runs/robustness
+
+Several folders (parts of one campaign flown as separate specs with the same seed, classes and
+variant names) make one table, in the order of ``--spec``'s grid points when given:
+
+    PYTHONPATH=src python campaigns/robustness_tables.py runs/part-1 runs/part-2 --spec campaigns/robustness-dense.toml
 """
 
 from __future__ import annotations
@@ -24,12 +29,16 @@ def number(text: str) -> float:
     return float(text) if text not in ("", "None") else float("nan")
 
 
-def table(folder: Path) -> str:
-    with open(folder / "results.csv", newline="") as handle:
-        rows = [r for r in csv.DictReader(handle) if r["status"] == "done" and r["filtered"] == "True"]
+def table(*folders: Path, order: list[str] | None = None) -> str:
     points: dict[str, list[dict]] = {}
-    for row in sorted(rows, key=lambda r: int(r["point"])):
-        points.setdefault(f"{row['class']}: {row['point_label']}", []).append(row)
+    for folder in folders:
+        with open(folder / "results.csv", newline="") as handle:
+            rows = [r for r in csv.DictReader(handle) if r["status"] == "done" and r["filtered"] == "True"]
+        for row in sorted(rows, key=lambda r: int(r["point"])):
+            points.setdefault(f"{row['class']}: {row['point_label']}", []).append(row)
+    if order is not None:
+        rank = {label: n for n, label in enumerate(order)}
+        points = dict(sorted(points.items(), key=lambda item: rank.get(item[0].split(": ", 1)[1], len(rank))))
     lines = [
         "| grid point | runs | LoS (95% interval) | min sep. q0 / q01 / q05 / q50 (m) | runs infeasible | margin (m)"
         " | constrained (s per aircraft) | arrived | delay mean (s) |",
@@ -57,8 +66,15 @@ def table(folder: Path) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("folder", type=Path)
-    print(table(parser.parse_args().folder))
+    parser.add_argument("folders", type=Path, nargs="+", metavar="folder")
+    parser.add_argument("--spec", type=Path, help="order the grid points as this campaign spec does")
+    args = parser.parse_args()
+    order = None
+    if args.spec is not None:
+        from safewing.campaign.spec import load_spec
+
+        order = list(load_spec(args.spec).labels())
+    print(table(*args.folders, order=order))
 
 
 if __name__ == "__main__":

@@ -183,7 +183,9 @@ def _stepper(key: tuple, scenarios: list[Scenario]):
     """The packed path for a group (None: the compiled engine refuses its filter, run alone)."""
     if key[0] == "compiled":
         try:
-            return _CompiledStepper(CompiledEngine.from_filter(build_filter(scenarios[0])), scenarios)
+            # Close pairs below the scenario's D_s (the metrics'), not the margin-inflated barrier's.
+            engine = CompiledEngine.from_filter(build_filter(scenarios[0]), close_distance=scenarios[0].barrier.d_safe)
+            return _CompiledStepper(engine, scenarios)
         except ParameterError:
             return None if key[1] == "compiled" else _ReferenceStepper(scenarios, "paper")
     return _ReferenceStepper(scenarios, key[0])

@@ -172,7 +172,9 @@ def simulate(
     missions = missions_of(scenario)
     spawn_check = safe_spawn_check(scenario.barrier.d_safe, getattr(filt, "barrier", None), filt.sensing_range)
     wants_internals = any(getattr(r, "needs_filter_result", False) for r in recorders)
-    engine = _choose_engine(scenario.sim.engine, filt, reasons=_reference_only(sensing, flags, wants_internals))
+    engine = _choose_engine(
+        scenario.sim.engine, filt, _reference_only(sensing, flags, wants_internals), scenario.barrier.d_safe
+    )
     core = default_recorders()
     separation_recorder = next(r for r in core if isinstance(r, SeparationRecorder))
     everyone = [*core, *recorders]
@@ -286,8 +288,12 @@ def _reference_only(sensing, flags, wants_internals) -> list[str]:
     return reasons
 
 
-def _choose_engine(choice: str, filt: SafetyFilterLike, reasons: list[str]):
-    """The compiled engine for ``sim.engine = "auto" | "compiled"`` when it can run, else None."""
+def _choose_engine(choice: str, filt: SafetyFilterLike, reasons: list[str], d_safe: float):
+    """The compiled engine for ``sim.engine = "auto" | "compiled"`` when it can run, else None.
+
+    Its close pairs are those closer than the scenario's ``d_safe`` (what the metrics measure),
+    not the filter's barrier's, which a robustness margin inflates.
+    """
     if choice == "reference":
         return None
     problem = "; ".join(reasons) if reasons else None
@@ -296,7 +302,7 @@ def _choose_engine(choice: str, filt: SafetyFilterLike, reasons: list[str]):
         from .engine import CompiledEngine
 
         try:
-            engine = CompiledEngine.from_filter(filt)  # type: ignore[arg-type]
+            engine = CompiledEngine.from_filter(filt, close_distance=d_safe)  # type: ignore[arg-type]
         except ParameterError as exc:
             problem = str(exc)
     if engine is None and choice == "compiled":

@@ -464,9 +464,32 @@ def test_autopilot_lag_on_the_compiled_engine_matches_the_reference_at_every_ste
     np.testing.assert_allclose(compiled.u_safe, reference.u_safe, rtol=0.0, atol=TOL_U)
     np.testing.assert_allclose(compiled.states, reference.states, rtol=0.0, atol=1e-8)
     np.testing.assert_allclose(compiled.min_separation, reference.min_separation, rtol=0.0, atol=1e-8)
+    # The counts of the summary too; the close pairs are those below the scenario's D_s (the
+    # metrics'), not below the margin-inflated D_s of the barrier the filter flies.
+    for key in ("pairs_below_d_safe", "constrained_steps", "fallback_steps", "infeasible_steps"):
+        assert compiled.stats[key] == reference.stats[key], key
     assert OPTIMAL in set(compiled.status.ravel().tolist())  # the aircraft met: the filter acted
     # The lag is flown: without it the same aircraft go elsewhere.
     instant = sw.simulate(
         dataclasses.replace(scenario, vehicle=dataclasses.replace(scenario.vehicle, autopilot_lag_s=0.0))
     )
     assert np.max(np.abs(instant.states - compiled.states)) > 1e-3
+
+
+def test_close_pairs_are_counted_below_the_scenarios_d_safe_not_the_margin_inflated_one():
+    # Two aircraft flying side by side 20 m apart with a 30 m margin: inside the barrier's
+    # D_s + margin = 35 m, never below the scenario's D_s = 5 m (what the metrics measure).
+    scenario = sw.load_scenario("head-on", ["sim.duration=2", "robustness.margin=30", "sensing.range=450"])
+    aircraft = [
+        dataclasses.replace(scenario.aircraft[0], position=(0.0, 0.0, 0.0), heading=0.0, goal=(3000.0, 0.0, 0.0)),
+        dataclasses.replace(scenario.aircraft[1], position=(0.0, 20.0, 0.0), heading=0.0, goal=(3000.0, 20.0, 0.0)),
+    ]
+    scenario = dataclasses.replace(scenario, aircraft=tuple(aircraft))
+    runs = {
+        engine: sw.simulate(dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, engine=engine)))
+        for engine in ("compiled", "reference")
+    }
+    packed = sw.simulate_many([scenario, scenario])
+    assert [r.stats["engine"] for r in (*runs.values(), *packed)] == ["compiled", "reference", "compiled", "compiled"]
+    assert 19.0 < runs["reference"].min_separation.min() < 35.0
+    assert [r.stats["pairs_below_d_safe"] for r in (*runs.values(), *packed)] == [0, 0, 0, 0]
