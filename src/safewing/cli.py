@@ -2,7 +2,7 @@
 
 Exit codes: 0 ok; 1 a run ended with a separation below d_safe; 2 bad input (one line on
 stderr, never a traceback); 3 an internal error (one line, and where the traceback was written;
-``--debug`` prints it); 130 interrupted.
+``--debug`` prints it); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM, stopped as cleanly).
 """
 
 from __future__ import annotations
@@ -39,6 +39,17 @@ from .sim import simulate
 from .tables import write_csv
 
 EXIT_OK, EXIT_UNSAFE, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
+#: Exit code after SIGTERM (128 + 15, the shell's convention).
+EXIT_TERMINATED = 143
+
+
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, turned into the interruption that Ctrl-C raises, so that it stops as cleanly."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise _Terminated
+
 
 #: Columns of ``sweep.csv`` after the grid keys (keys of :func:`safewing.metrics.flat_summary`).
 SWEEP_COLUMNS = (
@@ -780,7 +791,26 @@ def _first_line(exc: BaseException) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """Entry point; returns the exit code."""
+    """Entry point; returns the exit code.
+
+    SIGTERM (a job scheduler's stop, ``kill``) stops the command as Ctrl-C does: whatever was
+    complete stays (a campaign's ledger keeps its finished tasks, a run folder is replaced only
+    when complete), the workers of a process pool are stopped, exit code 143.
+    """
+    import signal
+    import threading
+
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    try:
+        return _main(argv)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
@@ -794,10 +824,11 @@ def main(argv: list[str] | None = None) -> int:
     except (SafewingError, OSError) as exc:
         print(f"safewing: error: {_first_line(exc)}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("safewing: interrupted; nothing was written over (run folders are replaced only when complete)",
+    except KeyboardInterrupt as exc:
+        how = "terminated" if isinstance(exc, _Terminated) else "interrupted"
+        print(f"safewing: {how}; nothing was written over (run folders are replaced only when complete)",
               file=sys.stderr)  # fmt: skip
-        return EXIT_INTERRUPTED
+        return EXIT_TERMINATED if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
     except Exception as exc:
         if debug:
             traceback.print_exc()

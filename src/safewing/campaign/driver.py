@@ -243,13 +243,23 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
         yield None
         return
     if kind == "process":
+        import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
 
+        before = set(multiprocessing.active_children())
         pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
         try:
             yield pool
-        finally:
-            pool.shutdown(wait=True, cancel_futures=True)
+        except BaseException:
+            # Interrupted (Ctrl-C, SIGTERM) or failed: the tasks in flight are lost either way (the
+            # ledger holds the finished ones), so the workers are stopped now rather than awaited,
+            # and none is left behind.
+            pool.shutdown(wait=False, cancel_futures=True)
+            for child in set(multiprocessing.active_children()) - before:
+                child.terminate()
+                child.join(timeout=10)
+            raise
+        pool.shutdown(wait=True)
         return
     from distributed import Client, LocalCluster
 
