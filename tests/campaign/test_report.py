@@ -144,7 +144,8 @@ def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp
         return {**item.row(), "status": "done", "aircraft": 2, "metrics": metrics}
 
     rows = [row(items[0], 2, 1.0, 0), row(items[1], 2, 0.5, 0), row(items[2], 2, 1.0, 1), row(items[3], 0, None, 0)]
-    lines = _late_draws(tmp_path, small_spec, rows, small_spec.labels(), worst=10)
+    jobs = {item.key: item for item in expand(small_spec)}
+    lines = _late_draws(tmp_path, rows, small_spec.labels(), 10, lambda: jobs)
     table = [
         line for line in lines if line.startswith(f"| {items[1].key[:12]}") or line.startswith(f"| {items[2].key[:12]}")
     ]
@@ -155,4 +156,4 @@ def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp
     path = tmp_path / "late" / f"{items[1].key[:12]}.toml"
     assert f"`safewing diagnose {path} --out runs/{items[1].key[:12]}`" in table[0]
     assert to_toml(load_scenario(str(path))) == to_toml(items[1].job.scenario)
-    assert _late_draws(tmp_path, small_spec, [rows[0], rows[3]], small_spec.labels(), worst=10) == []
+    assert _late_draws(tmp_path, [rows[0], rows[3]], small_spec.labels(), 10, lambda: jobs) == []

@@ -208,9 +208,11 @@ def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[st
     fig.savefig(path, dpi=110)
 
 
-def _late_draws(directory: Path, spec, rows, labels, worst: int) -> list[str]:
-    """The table of the latest filtered draws (see the module docstring); writes ``late/KEY.toml``."""
-    from .driver import expand
+def _late_draws(directory: Path, rows, labels, worst: int, by_key) -> list[str]:
+    """The table of the latest filtered draws (see the module docstring); writes ``late/KEY.toml``.
+
+    ``by_key()`` returns the campaign's jobs by key (expanded once for the whole report).
+    """
 
     def lateness(row):
         m = row["metrics"] or {}
@@ -226,21 +228,21 @@ def _late_draws(directory: Path, spec, rows, labels, worst: int) -> list[str]:
         return []
     late.sort(key=lambda r: (*lateness(r), r["key"]))
     chosen = late[:worst]
-    by_key = {item.key: item for item in expand(spec)}
+    jobs = by_key()
     (directory / "late").mkdir(exist_ok=True)
     table = []
     for row in chosen:
         short = row["key"][:12]
-        item = by_key.get(row["key"])
+        item = jobs.get(row["key"])
         m = row["metrics"]
         if item is not None:
             (directory / "late" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
-        peer = item is not None and item.job.method != "safewing"
-        command = (
-            f"`safewing campaign rerun {directory} {short} --out runs/{short}`"
-            if peer
-            else f"`safewing diagnose {directory / 'late' / short}.toml --out runs/{short}`"
-        )
+        if item is None:  # a ledger row this version's expansion of the spec does not make
+            command = "n/a (not a job of this spec with this safewing version)"
+        elif item.job.method != "safewing":
+            command = f"`safewing campaign rerun {directory} {short} --out runs/{short}`"
+        else:
+            command = f"`safewing diagnose {directory / 'late' / short}.toml --out runs/{short}`"
         table.append(
             {
                 "key": short,
@@ -360,14 +362,20 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
     filtered = [r for r in rows if r["status"] == "done" and r["filtered"] and r["min_separation_m"] is not None]
     filtered.sort(key=lambda r: (r["min_separation_m"], r["key"]))
     chosen = filtered[:worst]
+    jobs: dict[str, Any] = {}  # the spec's jobs by key, expanded once when a table needs them
+
+    def by_key() -> dict[str, Any]:
+        if not jobs:
+            jobs.update((item.key, item) for item in expand(spec))
+        return jobs
+
     if chosen:
-        by_key = {item.key: item for item in expand(spec)} if chosen else {}
         (directory / "worst").mkdir(exist_ok=True)
         lines += [f"## The {len(chosen)} worst filtered draws", ""]
         table = []
         for row in chosen:
             short = row["key"][:12]
-            item = by_key.get(row["key"])
+            item = by_key().get(row["key"])
             if item is not None:
                 (directory / "worst" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
             table.append(
@@ -385,7 +393,7 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             "",
             f"Each draw's resolved scenario is also in `{directory / 'worst'}/KEY.toml` (`safewing run` flies it).",
         ]
-    lines += _late_draws(directory, spec, rows, labels, worst)
+    lines += _late_draws(directory, rows, labels, worst, by_key)
     failures = [r for r in rows if r["status"] == "failed"]
     if failures:
         lines += ["", "## Failed jobs", ""]

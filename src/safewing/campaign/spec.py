@@ -460,10 +460,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> CampaignSpec:
         if "name" not in entry:
             raise ScenarioError(f"variants[{index}].name: expected a name, got nothing (the key is missing)")
         name = entry.pop("name")
-        method = entry.pop("method", "safewing")
-        if not isinstance(method, str) or method not in METHODS:
-            expected = ", ".join(map(repr, METHODS))
-            raise ScenarioError(f"variants.{name}.method: expected one of {expected}, got {method!r}")
+        method = entry.pop("method", "safewing")  # checked with the variant's keys (_check_scenario_keys)
         head = (("method", method),) if method != "safewing" else ()
         variants.append((name, head + tuple(_flatten(entry, "", "variants"))))
     classes_data = data["classes"]

@@ -125,11 +125,10 @@ def park_position(i: int, neighbour_distance: float) -> tuple[float, float]:
     return PARK_DISTANCE + 10.0 * float(neighbour_distance) * i, 0.0
 
 
-def _park(simulator, active: np.ndarray | None, neighbour_distance: float) -> None:
-    """Park the agents of the aircraft outside the airspace (at rest, nowhere near anyone)."""
-    if active is None:
-        return
-    for i in np.flatnonzero(~active):
+def _park(simulator, ids: np.ndarray, neighbour_distance: float) -> None:
+    """Park the agents ``ids`` (aircraft that left the airspace or are not in it yet): at rest,
+    nowhere near anyone. Once parked they stay there (no velocity, no neighbour) until moved."""
+    for i in ids:
         simulator.set_agent_position(int(i), park_position(int(i), neighbour_distance))
         simulator.set_agent_velocity(int(i), (0.0, 0.0))
         simulator.set_agent_pref_velocity(int(i), (0.0, 0.0))
@@ -178,6 +177,7 @@ class OrcaFilter:
         self.sensing_range = self.settings.neighbours_within(scenario)
         self.simulator: Any = None  # pyrvo's simulator, made at the first call
         self.speed: np.ndarray | None = None
+        self.parked: np.ndarray | None = None  # agents parked outside the airspace
 
     def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
         if observations is not None or cooperative is not None:
@@ -197,11 +197,15 @@ class OrcaFilter:
                 self.pyrvo, dt, states[:, :2], velocity, self.settings, self.scenario, limits.v_max
             )
         simulator = self.simulator
-        for i in range(len(states)):
-            simulator.set_agent_position(i, (float(states[i, 0]), float(states[i, 1])))
-            simulator.set_agent_velocity(i, (float(velocity[i, 0]), float(velocity[i, 1])))
-            simulator.set_agent_pref_velocity(i, (float(preferred[i, 0]), float(preferred[i, 1])))
-        _park(simulator, active, self.sensing_range)
+        inside = np.ones(len(states), dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        if self.parked is None:
+            self.parked = np.zeros(len(states), dtype=bool)
+        for i in np.flatnonzero(inside):  # the aircraft in the airspace; the parked agents stay put
+            simulator.set_agent_position(int(i), (float(states[i, 0]), float(states[i, 1])))
+            simulator.set_agent_velocity(int(i), (float(velocity[i, 0]), float(velocity[i, 1])))
+            simulator.set_agent_pref_velocity(int(i), (float(preferred[i, 0]), float(preferred[i, 1])))
+        _park(simulator, np.flatnonzero(~inside & ~self.parked), self.sensing_range)
+        self.parked = ~inside
         simulator.do_step()
         wanted = np.array([simulator.get_agent_velocity(i).to_tuple() for i in range(len(states))])
         u = project(states, wanted, nominal[:, 2], limits, dt)
@@ -261,13 +265,13 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
         facing[:, 2] = bearing
         speed = np.clip(np.asarray(control(t, facing, goals), dtype=float)[:, 0], 0.0, limits.v_max)
         speed = np.where(distance > 1e-9, speed, 0.0)
-        for i in range(count):
-            simulator.set_agent_pref_velocity(i, (float(speed[i] * math.cos(bearing[i])),
-                                                  float(speed[i] * math.sin(bearing[i]))))  # fmt: skip
         inside = np.ones(count, dtype=bool) if active is None else active
+        for i in np.flatnonzero(inside):  # the parked agents keep a zero preferred velocity
+            simulator.set_agent_pref_velocity(int(i), (float(speed[i] * math.cos(bearing[i])),
+                                                       float(speed[i] * math.sin(bearing[i]))))  # fmt: skip
         for j in np.flatnonzero(parked & inside):  # spawned: from its entry state
             simulator.set_agent_position(int(j), (float(states[j, 0]), float(states[j, 1])))
-        _park(simulator, active, reach)
+        _park(simulator, np.flatnonzero(~inside & ~parked), reach)
         parked[:] = ~inside
         simulator.do_step()
         position = np.array([simulator.get_agent_position(i).to_tuple() for i in range(count)])
