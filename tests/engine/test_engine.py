@@ -191,7 +191,7 @@ def test_chunked_kernel_gives_the_same_bits():
         u_hat = random_commands(rng, count)
         engine = CompiledEngine.from_filter(filt)
         out, _ = assert_step_matches(filt, engine, states, u_hat, 0.01)
-        engine._chunks = 7
+        engine._chunk_size = count // 7  # 7 chunks (the default cuts 1 or 4)
         chunked = engine.step(states, u_hat, 0.01)
         for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs"):
             np.testing.assert_array_equal(getattr(chunked, name), getattr(out, name))

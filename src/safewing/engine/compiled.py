@@ -42,6 +42,11 @@ os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
 #: 0.9-1.5x at 1e4, 1.6-1.9x at 1e5; with both cores busy with other work, 0.75x, 0.8x, 1.66x.
 PARALLEL_MIN = 50_000
 
+#: Aircraft per chunk of a step: each chunk's lists, rows and QP scratch stay in the core's cache
+#: (results do not depend on it). benchmarks/bench_engine.py's fleet, one thread, against one
+#: chunk: 0.52 -> 0.47 us per aircraft-step at N = 1e4, 0.77 -> 0.69 at 1e5 (256-2048 within 3%).
+CHUNK_SIZE = 512
+
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
     "alpha sw.Linear or sw.Cubic, any weights and clip_nominal"
@@ -165,9 +170,9 @@ class CompiledEngine:
         self._rows_b = np.empty(0)
         self._qp_a = np.empty((0, 3))
         self._close = np.empty((16, 2), dtype=np.int64)
-        # Chunks of the serial kernel (the parallel build cuts 2 per thread; the results do
-        # not depend on it).
-        self._chunks = 1
+        # Aircraft per chunk (the parallel build cuts at least 2 chunks per thread; the results
+        # do not depend on it).
+        self._chunk_size = CHUNK_SIZE
 
     @classmethod
     def from_filter(
@@ -231,7 +236,7 @@ class CompiledEngine:
         world, n_worlds = _worlds(world, n_worlds, states.shape[0])
         count = states.shape[0]
         threads = self.threads_for(count)
-        chunks = self._chunks if threads == 1 else 2 * threads
+        chunks = max(1 if threads == 1 else 2 * threads, count // self._chunk_size)
         if self._neighbours.shape[0] < 8 * count:
             self._grow(8 * count)
         run = kernel.advance if threads == 1 else kernel.advance_parallel

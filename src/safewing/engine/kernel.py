@@ -190,6 +190,13 @@ def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible,
     amplitude = math.sqrt(big_x * big_x + big_y * big_y + eps**2)
     gap = big_a - amplitude
     h = math.sqrt(max(gap, 0.0)) - d_safe
+    if compatible and h >= xi:
+        # The band's constant (most pairs in range): h~ = (1 + beta) xi / 2 and a zero gradient
+        # (the slope-0 products below, up to the sign of a zero).
+        for c in range(3):
+            out[first, c] = 0.0
+            out[second, c] = 0.0
+        return 0.5 * (1.0 + beta) * xi
 
     db_t1 = -sigma * r * c1
     db_t2 = r * c2
@@ -240,10 +247,7 @@ def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible,
     if compatible:
         if h <= beta * xi:
             slope = 1.0
-        elif h >= xi:
-            slope = 0.0
-            h = 0.5 * (1.0 + beta) * xi
-        else:
+        else:  # beta xi < h < xi (h >= xi returned above)
             slope = (xi - h) / ((1.0 - beta) * xi)
             h = 0.5 * (1.0 + beta) * xi - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)
         g0 *= slope
@@ -377,12 +381,23 @@ def advance(
             c = cell_id[i]
             perm[fill[c]] = i
             fill[c] += 1
+    # Everything an aircraft's work reads is gathered into the layout once, and its outputs are
+    # written in the layout and scattered to the ids at the end: reads and writes by id, spread
+    # over the arrays at random in most fleets, cost 15-20% of a step at N = 1e5 when
+    # interleaved with the work.
     pos = np.empty((count, 3))  # [px, py, pz] in the layout
     xs = np.empty((count, 4))  # the states in the layout
     sines = np.empty(count)
     cosines = np.empty(count)
+    world_l = np.empty(count, dtype=np.int64)
+    cell_l = np.empty((count, 3), dtype=np.int64)
+    u_hat_l = np.empty((count, 3))
     for k in numba.prange(count):
         i = perm[k]
+        world_l[k] = world[i]
+        for d in range(3):
+            cell_l[k, d] = cell_of[i, d]
+            u_hat_l[k, d] = u_hat[i, d]
         for d in range(4):
             xs[k, d] = states[i, d]
         pos[k, 0] = xs[k, 0]
@@ -414,14 +429,14 @@ def advance(
         for k in range(chunk * count // chunks, (chunk + 1) * count // chunks):
             row_begin[k] = base + cursor
             i = perm[k]
-            w = world[i]
+            w = world_l[k]
             px, py, pz = pos[k, 0], pos[k, 1], pos[k, 2]
             x_lo = x_hi = y_lo = y_hi = z_lo = z_hi = 0
             columns = False
             if unlimited:
                 n_blocks = 1
             else:
-                cx, cy, cz = cell_of[i, 0], cell_of[i, 1], cell_of[i, 2]
+                cx, cy, cz = cell_l[k, 0], cell_l[k, 1], cell_l[k, 2]
                 x_lo, x_hi = max(cx - 1, 0), min(cx + 1, dims[w, 0] - 1)
                 y_lo, y_hi = max(cy - 1, 0), min(cy + 1, dims[w, 1] - 1)
                 z_lo, z_hi = max(cz - 1, 0), min(cz + 1, dims[w, 2] - 1)
@@ -451,20 +466,20 @@ def advance(
                     dz = pz - pos[l, 2]
                     d2 = dx * dx + dy * dy + dz * dz
                     other = perm[l]
-                    if d2 <= range2:
-                        if cursor < chunk_rows:
-                            neighbours[base + cursor] = l
-                        cursor += 1
-                        if other < i:
-                            lower += 1
-                    if other > i:
-                        if d2 < nearest:
-                            nearest = d2
-                        if d2 <= close2:
-                            if n_close < chunk_close:
-                                close_buffer[close_base + n_close, 0] = i
-                                close_buffer[close_base + n_close, 1] = other
-                            n_close += 1
+                    # Branch-free where the outcome is a coin toss (a candidate in range, a
+                    # higher id): the slot after the list is written and kept only when in range.
+                    inside = d2 <= range2
+                    higher = other > i
+                    if cursor < chunk_rows:
+                        neighbours[base + cursor] = l
+                    cursor += 1 if inside else 0
+                    lower += 1 if (inside and not higher) else 0
+                    nearest = min(nearest, d2 if higher else np.inf)
+                    if d2 <= close2 and higher:
+                        if n_close < chunk_close:
+                            close_buffer[close_base + n_close, 0] = i
+                            close_buffer[close_base + n_close, 1] = other
+                        n_close += 1
             n_lower[k] = lower
             nearest2[k] = nearest
             row_end[k] = base + cursor
@@ -491,7 +506,7 @@ def advance(
     # Exact nearest distance of every world; worlds where no pair lies within reach get a
     # brute-force or ring search.
     for k in range(count):
-        w = world[perm[k]]
+        w = world_l[k]
         if nearest2[k] < best[w]:
             best[w] = nearest2[k]
     min_separation = np.full(n_worlds, np.inf)
@@ -512,15 +527,18 @@ def advance(
         min_separation[w] = math.sqrt(best[w])
 
     # ---- pairs, barrier, rows ---------------------------------------------------------------
-    # Pairs are computed in the layout order (aircraft k's higher-id neighbours, in id order):
-    # every read and write but the outputs ``pairs`` and ``h`` (lexicographic in the ids, from
-    # slot pair_start[i]) touches memory that neighbours share.
+    # Pairs are computed in the layout order (aircraft k's higher-id neighbours, in id order,
+    # from slot layout_start[k]), then copied to the outputs ``pairs`` and ``h``, lexicographic
+    # in the ids (aircraft i's pairs from slot pair_start[i]).
     pair_start = np.empty(count + 1, dtype=np.int64)
     pair_start[0] = 0
+    layout_start = np.empty(count + 1, dtype=np.int64)
+    layout_start[0] = 0
     for k in range(count):
         higher = row_end[k] - row_begin[k] - n_lower[k]
         degree[perm[k]] = row_end[k] - row_begin[k]
         pair_start[perm[k] + 1] = higher
+        layout_start[k + 1] = layout_start[k] + higher
     for i in range(count):
         pair_start[i + 1] += pair_start[i]
     n_pairs = pair_start[count]
@@ -528,9 +546,11 @@ def advance(
     pairs = np.empty((n_pairs, 2), dtype=np.int64)
     h_out = np.empty(n_pairs)
     gamma1_v = sigma * speed
+    pairs_l = np.empty((n_pairs, 2), dtype=np.int64)
+    h_l = np.empty(n_pairs)
     for k in numba.prange(count):
         i = perm[k]
-        out = pair_start[i]
+        out = layout_start[k]
         for row in range(row_begin[k] + n_lower[k], row_end[k]):
             l = neighbours[row]
             is_first[k] = True
@@ -547,14 +567,21 @@ def advance(
             half_slack = 0.5 * (own_first + own_second + alpha)
             rows_b[row] = own_first - half_slack
             rows_b[mirror] = own_second - half_slack
-            pairs[out, 0] = i
-            pairs[out, 1] = perm[l]
-            h_out[out] = h
+            pairs_l[out, 0] = i
+            pairs_l[out, 1] = perm[l]
+            h_l[out] = h
             if h < pair_min[k]:
                 pair_min[k] = h
             out += 1
+    for k in numba.prange(count):
+        out = pair_start[perm[k]]
+        for p in range(layout_start[k], layout_start[k + 1]):
+            pairs[out, 0] = pairs_l[p, 0]
+            pairs[out, 1] = pairs_l[p, 1]
+            h_out[out] = h_l[p]
+            out += 1
     for k in range(count):
-        w = world[perm[k]]
+        w = world_l[k]
         if pair_min[k] < min_barrier[w]:
             min_barrier[w] = pair_min[k]
 
@@ -589,9 +616,8 @@ def advance(
         base = chunk * chunk_rows
         used = chunk_used[chunk]
         for k in range(k_begin, k_end):
-            i = perm[k]
             for c in range(3):
-                value = u_hat[i, c]
+                value = u_hat_l[k, c]
                 if clip_nominal:  # the reference clips before anything else
                     value = min(max(value, lo[c]), hi[c])
                 nominal[k, c] = value
@@ -612,9 +638,11 @@ def advance(
 
     # ---- statuses, fallback, integration ------------------------------------------------------
     pi2 = 2.0 * np.pi
+    u_l = np.empty((count, 3))
+    status_l = np.empty(count, dtype=np.int8)
+    next_l = np.empty((count, 4))
     for k in numba.prange(count):
-        i = perm[k]
-        command = u[i]  # this aircraft's row of the output
+        command = u_l[k]  # this aircraft's row of the output (layout)
         has_active = False
         for row in range(row_begin[k], row_end[k]):
             if active[row]:
@@ -641,7 +669,7 @@ def advance(
         else:
             for c in range(3):
                 command[c] = qp_u[k, c]
-        status[i] = code
+        status_l[k] = code
         # dynamics.step: the exact arc under a zero-order hold.
         theta = xs[k, 2]
         turn = command[1] * dt
@@ -650,10 +678,17 @@ def advance(
             y = _SINC_EPS
         chord = command[0] * dt * (math.sin(y) / y)
         mid = theta + 0.5 * turn
-        next_states[i, 0] = xs[k, 0] + chord * math.cos(mid)
-        next_states[i, 1] = xs[k, 1] + chord * math.sin(mid)
-        next_states[i, 2] = theta + turn
-        next_states[i, 3] = xs[k, 3] + command[2] * dt
+        next_l[k, 0] = xs[k, 0] + chord * math.cos(mid)
+        next_l[k, 1] = xs[k, 1] + chord * math.sin(mid)
+        next_l[k, 2] = theta + turn
+        next_l[k, 3] = xs[k, 3] + command[2] * dt
+    for k in numba.prange(count):
+        i = perm[k]
+        status[i] = status_l[k]
+        for c in range(3):
+            u[i, c] = u_l[k, c]
+        for d in range(4):
+            next_states[i, d] = next_l[k, d]
     return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
 
 
