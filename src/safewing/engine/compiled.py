@@ -9,6 +9,7 @@ of its arguments.
 
 from __future__ import annotations
 
+import functools
 import multiprocessing
 import os
 import threading
@@ -240,7 +241,7 @@ class CompiledEngine:
         if self._neighbours.shape[0] < 8 * count:
             self._grow(8 * count)
         run = kernel.advance if threads == 1 else kernel.advance_parallel
-        previous = numba.get_num_threads()
+        previous = numba.get_num_threads() if threads != 1 else 1
         if threads != 1 and threads != previous:
             numba.set_num_threads(threads)  # for this thread's parallel regions
         try:
@@ -312,9 +313,9 @@ def _check_supported(filt) -> None:
 
 def _worlds(world, n_worlds, count: int) -> tuple[np.ndarray, int]:
     if world is None:
-        world = np.zeros(count, dtype=np.int64)
-        if n_worlds is None:
-            n_worlds = 1
+        if n_worlds is None or (type(n_worlds) is int and n_worlds >= 1):  # the common case, checked
+            return _one_world(count), 1 if n_worlds is None else n_worlds
+        world = _one_world(count)
     else:
         world = np.asarray(world)
         if world.shape != (count,) or not (np.issubdtype(world.dtype, np.integer) or world.size == 0):
@@ -330,3 +331,10 @@ def _worlds(world, n_worlds, count: int) -> tuple[np.ndarray, int]:
     if count and (world.min() < 0 or world.max() >= n_worlds):
         raise ParameterError(f"world: expected values in [0, {n_worlds}), got {int(world.min())}..{int(world.max())}")
     return world, n_worlds
+
+
+@functools.lru_cache(maxsize=8)
+def _one_world(count: int) -> np.ndarray:
+    """World ids of ``count`` aircraft in one world, shared between calls (the kernel only reads
+    it; not flagged read-only, which numba would compile as another type)."""
+    return np.zeros(count, dtype=np.int64)

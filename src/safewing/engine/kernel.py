@@ -168,18 +168,20 @@ def _nearest_ring(pos, perm, w, world_first, cell_size, dims, cell_offset, cell_
     return best
 
 
-@numba.njit(cache=True)
-def _turn_pair(x1, x2, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out, first, second):
-    """h~ (or h_turn) of one pair and its Lie derivatives; the operations of barriers/turn.py.
+@numba.njit(cache=True, inline="always")  # inlined in numba's IR: 12% of the pair loop
+def _turn_pair(xs, one, other, s1, c1, s2, c2, r, sigma, delta, eps, d_safe, compatible, xi, beta, out, first, second):
+    """h~ (or h_turn) of the pair of states ``xs[one]``, ``xs[other]`` and its Lie derivatives; the
+    operations of barriers/turn.py.
 
     ``s1, c1, s2, c2`` are the sines and cosines of the two headings. Writes
-    ``out[first] = a_ij``, ``out[second] = a_ji`` and returns ``h``.
+    ``out[first] = a_ij``, ``out[second] = a_ji`` and returns ``h``. (Rows are passed by index,
+    not as views: a view per pair costs its reference counting, 15% of the pair loop.)
     """
     sr = sigma * r
-    db = (x1[0] - sr * s1) - (x2[0] - r * s2)
-    dc = (x1[1] + sr * c1) - (x2[1] + r * c2)
-    dz = x1[3] - x2[3]
-    dtheta = x1[2] - x2[2]
+    db = (xs[one, 0] - sr * s1) - (xs[other, 0] - r * s2)
+    dc = (xs[one, 1] + sr * c1) - (xs[other, 1] + r * c2)
+    dz = xs[one, 3] - xs[other, 3]
+    dtheta = xs[one, 2] - xs[other, 2]
     p = sigma * s1 - s2
     q = c2 - sigma * c1
     r2 = r**2
@@ -557,7 +559,7 @@ def advance(
             mirror = row_begin[l]
             while neighbours[mirror] != k:
                 mirror += 1
-            h = _turn_pair(xs[k], xs[l], sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
+            h = _turn_pair(xs, k, l, sines[k], cosines[k], sines[l], cosines[l], r, sigma, delta, eps, d_safe,
                            compatible, xi, beta, rows_a, row, mirror)  # fmt: skip
             own_first = rows_a[row, 0] * gamma1_v + rows_a[row, 1] * turn_rate + rows_a[row, 2] * 0.0
             own_second = rows_a[mirror, 0] * speed + rows_a[mirror, 1] * turn_rate + rows_a[mirror, 2] * 0.0
@@ -642,7 +644,6 @@ def advance(
     status_l = np.empty(count, dtype=np.int8)
     next_l = np.empty((count, 4))
     for k in numba.prange(count):
-        command = u_l[k]  # this aircraft's row of the output (layout)
         has_active = False
         for row in range(row_begin[k], row_end[k]):
             if active[row]:
@@ -650,38 +651,38 @@ def advance(
         code = OPTIMAL if has_active else UNCONSTRAINED
         qs = qp_status[k]
         if qs == QP_INFEASIBLE or qs == QP_MAXITER:
-            command[0] = gamma1_v if is_first[k] else speed
-            command[1] = turn_rate
-            command[2] = 0.0
+            u_l[k, 0] = gamma1_v if is_first[k] else speed
+            u_l[k, 1] = turn_rate
+            u_l[k, 2] = 0.0
             violated = False
             for row in range(row_begin[k], row_end[k]):
-                margin = (rows_a[row, 0] * command[0] + rows_a[row, 1] * command[1] + rows_a[row, 2] * command[2]
+                margin = (rows_a[row, 0] * u_l[k, 0] + rows_a[row, 1] * u_l[k, 1] + rows_a[row, 2] * u_l[k, 2]
                           - rows_b[row])  # fmt: skip
                 if margin < -_ROW_TOL:
                     violated = True
             code = INFEASIBLE if violated else FALLBACK
         elif scaled and qs == QP_UNCONSTRAINED:
             for c in range(3):
-                command[c] = nominal[k, c]
+                u_l[k, c] = nominal[k, c]
         elif scaled:
             for c in range(3):
-                command[c] = min(max(qp_u[k, c] * scale[c], lo[c]), hi[c])
+                u_l[k, c] = min(max(qp_u[k, c] * scale[c], lo[c]), hi[c])
         else:
             for c in range(3):
-                command[c] = qp_u[k, c]
+                u_l[k, c] = qp_u[k, c]
         status_l[k] = code
         # dynamics.step: the exact arc under a zero-order hold.
         theta = xs[k, 2]
-        turn = command[1] * dt
+        turn = u_l[k, 1] * dt
         y = np.pi * (turn / pi2)
         if y == 0.0:
             y = _SINC_EPS
-        chord = command[0] * dt * (math.sin(y) / y)
+        chord = u_l[k, 0] * dt * (math.sin(y) / y)
         mid = theta + 0.5 * turn
         next_l[k, 0] = xs[k, 0] + chord * math.cos(mid)
         next_l[k, 1] = xs[k, 1] + chord * math.sin(mid)
         next_l[k, 2] = theta + turn
-        next_l[k, 3] = xs[k, 3] + command[2] * dt
+        next_l[k, 3] = xs[k, 3] + u_l[k, 2] * dt
     for k in numba.prange(count):
         i = perm[k]
         status[i] = status_l[k]
