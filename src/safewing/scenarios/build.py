@@ -18,6 +18,7 @@ import numpy as np
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, CruiseSpeeds, GoAround
+from ..errors import ScenarioError
 from ..filters import SafetyFilter
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -31,6 +32,7 @@ __all__ = [
     "build_barrier",
     "build_controller",
     "build_filter",
+    "certain_range",
     "cruise_speed",
     "reseed",
     "resolve",
@@ -125,8 +127,31 @@ def build_barrier(scenario: Scenario) -> PairBarrier:
         scenario = replace(scenario, barrier=replace(scenario.barrier, d_safe=scenario.barrier.d_safe + margin))
     barrier = BARRIERS.build(scenario.barrier.kind, scenario)
     if scenario.barrier.sensor_compatible and scenario.barrier.kind == "turn" and not scenario.sensing.unlimited:
-        return SensorCompatible(barrier, sensing_range=scenario.sensing.range, beta=scenario.barrier.beta)
+        band = certain_range(scenario)
+        if band < scenario.sensing.range and not band > barrier.min_sensing_range():
+            sensing = scenario.sensing
+            raise ScenarioError(
+                f"sensing.falloff_m: expected sensing.range - sensing.falloff_m (the range within which "
+                f"every neighbour is reported, which h~ is built for when robustness.margin > 0) above "
+                f"R_min = {barrier.min_sensing_range():.4f} m, got {sensing.range!r} - {sensing.falloff_m!r}"
+            )
+        return SensorCompatible(barrier, sensing_range=band, beta=scenario.barrier.beta)
     return barrier
+
+
+def certain_range(scenario: Scenario) -> float:
+    """The range ``h~`` is built for, m: ``sensing.range``, or ``sensing.range - sensing.falloff_m``
+    when ``robustness.margin > 0`` and detection falls off near the range limit
+    (``falloff_m > 0``, ``edge_probability < 1``).
+
+    Every neighbour within ``range - falloff_m`` is reported, so ``h~`` built for that range is
+    constant wherever a report may be missed, and the guarantee holds as for an ideal sensor of
+    that range (docs/robustness.md); reports beyond it add constant rows (zero gradient).
+    """
+    sensing = scenario.sensing
+    if resolve(scenario).robustness.margin == 0.0 or sensing.falloff_m == 0.0 or sensing.edge_probability == 1.0:
+        return sensing.range
+    return sensing.range - sensing.falloff_m
 
 
 def build_alpha(scenario: Scenario):

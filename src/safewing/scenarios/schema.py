@@ -696,7 +696,10 @@ class RobustnessConfig:
     declared bounds' effects derived in docs/robustness.md (position and heading noise at
     ``noise_sigmas`` standard deviations, report age ``latency_s + 1 / update_rate_hz``, the
     held step ``dt`` and the autopilot lag), resolved into a number by
-    :func:`safewing.scenarios.build.resolve`.
+    :func:`safewing.scenarios.build.resolve`. With a margin > 0 and a detection that falls off
+    near the range limit (``sensing.falloff_m > 0``, ``sensing.edge_probability < 1``), ``h~``
+    is built for ``sensing.range - sensing.falloff_m``, the range within which every neighbour
+    is reported (:func:`safewing.scenarios.build.certain_range`).
 
     Attributes
     ----------
