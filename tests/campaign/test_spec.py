@@ -235,6 +235,23 @@ def test_the_robustness_campaign_pairs_each_departure_with_its_margin():
     assert resolve(margined).robustness.margin > 0
 
 
+def test_the_dense_robustness_campaign_flies_the_pair_campaigns_smaller_magnitudes():
+    # docs/robustness.md compares the dense rows with the pair rows of the same name: each dense
+    # variant must be the pair variant of that name, override for override; every departure with
+    # a declared bound has its margin twin, and dropouts (no bound) have none, as for pairs.
+    campaigns = Path(__file__).resolve().parents[2] / "campaigns"
+    pairs, dense = load_spec(campaigns / "robustness.toml"), load_spec(campaigns / "robustness-dense.toml")
+    pair_points = dict(zip(pairs.labels(), pairs.points()))
+    labels = dense.labels()
+    for label, point in zip(labels, dense.points()):
+        assert pair_points[label] == point
+    departures = [label for label in labels if label != "ideal" and not label.endswith(", margin")]
+    assert len(departures) == 5 and len({label.split()[0] for label in departures}) == 5
+    for label in departures:
+        assert (f"{label}, margin" in labels) == (not label.startswith("dropout"))
+    assert (dense.seed, dense.draws, [c.name for c in dense.classes]) == (14, 1000, ["boxes"])
+
+
 def test_overtaking_pairs_keep_separation_and_their_unfiltered_twins_do_not():
     # A faster aircraft catching a slower one on (nearly) the same track: the closing speed is
     # the speed difference, the geometry the equal-speed pair generator could not make.
