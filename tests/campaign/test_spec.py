@@ -235,10 +235,11 @@ def test_the_robustness_campaign_pairs_each_departure_with_its_margin():
     assert resolve(margined).robustness.margin > 0
 
 
-def test_the_dense_robustness_campaign_flies_the_pair_campaigns_smaller_magnitudes():
+def test_the_dense_robustness_campaign_flies_the_pair_campaigns_departures():
     # docs/robustness.md compares the dense rows with the pair rows of the same name: each dense
     # variant must be the pair variant of that name, override for override; every departure with
-    # a declared bound has its margin twin, and dropouts (no bound) have none, as for pairs.
+    # a declared bound has its margin twin but for the two that cannot have one in dense boxes,
+    # and dropouts (no bound) have none, as for pairs.
     campaigns = Path(__file__).resolve().parents[2] / "campaigns"
     pairs, dense = load_spec(campaigns / "robustness.toml"), load_spec(campaigns / "robustness-dense.toml")
     pair_points = dict(zip(pairs.labels(), pairs.points()))
@@ -246,10 +247,20 @@ def test_the_dense_robustness_campaign_flies_the_pair_campaigns_smaller_magnitud
     for label, point in zip(labels, dense.points()):
         assert pair_points[label] == point
     departures = [label for label in labels if label != "ideal" and not label.endswith(", margin")]
-    assert len(departures) == 5 and len({label.split()[0] for label in departures}) == 5
+    kinds = {" ".join(label.split()[:2]) if label.startswith("heading") else label.split()[0] for label in departures}
+    assert kinds == {"noise", "heading noise", "latency", "autopilot", "dropout", "falloff"}
+    without = {"autopilot lag 0.5 s", "falloff 150 m to 0"}
     for label in departures:
-        assert (f"{label}, margin" in labels) == (not label.startswith("dropout"))
+        assert (f"{label}, margin" in labels) == (not label.startswith("dropout") and label not in without)
     assert (dense.seed, dense.draws, [c.name for c in dense.classes]) == (14, 1000, ["boxes"])
+    # Why those two have no margin twin: the certain range of falloff 150 m (300 m) is below
+    # R_min, and lag 0.5 s's margin (81 m) leaves no safe start in a box of this density.
+    falloff = (*pair_points["falloff 150 m to 0"], ("robustness.margin", "auto"))
+    with pytest.raises(ScenarioError, match=r"^sensing\.falloff_m: expected"):
+        build_barrier(resolve(dense.frame(falloff)))
+    lag = pair_points["autopilot lag 0.5 s, margin"]
+    with pytest.raises(ScenarioError, match=r"classes\.boxes draw 4: min_spacing: expected a spacing"):
+        encounter(dense, dense.classes[0], lag, 4, dense.frame(lag))
 
 
 def test_overtaking_pairs_keep_separation_and_their_unfiltered_twins_do_not():
