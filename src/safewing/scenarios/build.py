@@ -149,7 +149,9 @@ def certain_range(scenario: Scenario) -> float:
     that range (docs/robustness.md); reports beyond it add constant rows (zero gradient).
     """
     sensing = scenario.sensing
-    if resolve(scenario).robustness.margin == 0.0 or sensing.falloff_m == 0.0 or sensing.edge_probability == 1.0:
+    # "auto" is a margin > 0 whatever the bounds (the held step alone gives v_max dt): no need
+    # to resolve the scenario to know.
+    if scenario.robustness.margin == 0.0 or sensing.falloff_m == 0.0 or sensing.edge_probability == 1.0:
         return sensing.range
     return sensing.range - sensing.falloff_m
 
