@@ -20,7 +20,7 @@ import numpy as np
 import safewing as sw
 from safewing.campaign.generators import encounter
 from safewing.campaign.spec import load_spec
-from safewing.many import simulate_many
+from safewing.sim import simulate_many
 
 
 def encounters(count: int, duration: float, noise: float, boxes: bool = False) -> list[sw.Scenario]:

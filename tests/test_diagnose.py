@@ -14,8 +14,8 @@ from safewing import experiments
 from safewing.cli import main
 from safewing.errors import ParameterError
 from safewing.filters import OPTIMAL
-from safewing.metrics import LivenessRecorder, default_recorders
 from safewing.results import SimResult
+from safewing.sim import LivenessRecorder, default_recorders
 
 CIRCLING_PAIR = Path(__file__).parent / "data" / "circling-pair.toml"
 STUCK_FILES = {"stuck.json", "stuck.csv", "stuck.png"}

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 import safewing as sw
-from safewing.many import simulate_many
 from safewing.results import SimResult
 from safewing.scenarios import load_scenario
+from safewing.sim import simulate_many
 
 
 def scenarios(count=50):

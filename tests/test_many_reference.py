@@ -15,10 +15,10 @@ import pytest
 
 import safewing as sw
 from safewing.filters import Unfiltered
-from safewing.many import simulate_many
 from safewing.scenarios import load_scenario
 from safewing.sensing import nearest_distance, sensed_pairs
 from safewing.sensors import Sensor, SensorModel, Worlds, counter_uniforms
+from safewing.sim import simulate_many
 from test_many import assert_same
 
 # Settings of the sensor, vehicle and aircraft; each is flown by several encounters (a group).

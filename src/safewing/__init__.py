@@ -31,12 +31,11 @@ from .errors import (
     SolverError,
 )
 from .filters import FilterResult, FilterStatus, SafetyFilter, SafetyFilterLike, Unfiltered
-from .many import simulate_many
-from .metrics import Recorder, summarize
+from .metrics import summarize
 from .results import SimResult
 from .scenarios import Scenario, load_scenario
 from .scenarios.build import build_filter, resolve
-from .sim import advance, simulate
+from .sim import Recorder, advance, simulate, simulate_many
 
 __all__ = [
     "Controller",

@@ -160,6 +160,19 @@ class Worlds:
     def __len__(self) -> int:
         return len(self.counts)
 
+    def block(self, w: int) -> slice:
+        """The fleet indices of world ``w``."""
+        start = int(self.offsets[w])
+        return slice(start, start + int(self.counts[w]))
+
+    def segment_max(self, values: np.ndarray) -> np.ndarray:
+        """Per-world maximum of per-aircraft ``values`` (N, ...) -> (W, ...)."""
+        return np.maximum.reduceat(values, self.offsets, axis=0)
+
+    def segment_sum(self, values: np.ndarray) -> np.ndarray:
+        """Per-world sum of per-aircraft ``values`` (N, ...) -> (W, ...)."""
+        return np.add.reduceat(values, self.offsets, axis=0)
+
     @property
     def all_pairs(self) -> np.ndarray:
         """Every pair ``(i, j)``, ``i < j``, of one world, (P, 2) int64, sorted lexicographically."""

@@ -17,7 +17,7 @@ from safewing.compare import COLUMNS, GROUPS, compare, load_specs
 from safewing.compare.base import ARRIVAL_RADIUS, ArrivalRecorder, cruise_speed, plain_result
 from safewing.compare.methods import METHODS, OrcaMethod, with_settings
 from safewing.compare.orca import orca_available, project
-from safewing.metrics import RunInfo, StepData
+from safewing.sim import RunInfo, StepData
 
 # BlueSky's state-based conflict detection builds numpy matrices (its code, not safewing's).
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")

@@ -165,7 +165,7 @@ def test_run_with_replay_writes_the_page_into_the_run_folder(tmp_path):
 def test_aircraft_out_of_the_airspace_are_recorded_when_the_simulator_says_so():
     from types import SimpleNamespace
 
-    from safewing.metrics import RunInfo
+    from safewing.sim import RunInfo
 
     scenario = sw.resolve(sw.load_scenario("circle-20", ["formation.radius=120"]))
     filt = sw.build_filter(scenario)

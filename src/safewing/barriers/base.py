@@ -15,6 +15,7 @@ the part of the gradient that belongs to vehicle ``i`` (see :func:`lie_derivativ
 from __future__ import annotations
 
 import abc
+import dataclasses
 
 import numpy as np
 
@@ -26,12 +27,25 @@ from ..errors import ParameterError
 class PairBarrier(abc.ABC):
     """A control barrier function of a pair of aircraft built from an evading manoeuvre.
 
-    Subclasses implement :meth:`value_and_grad` and :meth:`evading_inputs`; the base class
-    validates inputs and derives the rest.
+    Subclasses implement :meth:`_value_and_grad` (the kernel behind :meth:`value_and_grad` and
+    :meth:`value_and_grad_unchecked`) and :meth:`evading_inputs`; the base class validates inputs
+    and derives the rest.
+
+    Two distances: ``d_safe`` is D_s, the separation the run must keep and every metric measures;
+    ``buffer_m`` (default 0) is a robustness buffer the barrier adds to it, so the barrier
+    certifies :attr:`certified_distance` ``= d_safe + buffer_m`` (the closed forms use that
+    sum wherever the paper writes D_s).
     """
 
-    #: Safe distance D_s, metres.
+    #: Safe distance D_s, metres: what a run must keep and what its metrics measure.
     d_safe: float
+    #: Robustness buffer added to D_s inside the barrier, metres (>= 0).
+    buffer_m: float = 0.0
+
+    @property
+    def certified_distance(self) -> float:
+        """``d_safe + buffer_m``: the separation the barrier's safe set guarantees, m."""
+        return self.d_safe + self.buffer_m
 
     @abc.abstractmethod
     def _value_and_grad(self, x1: np.ndarray, x2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -59,6 +73,17 @@ class PairBarrier(abc.ABC):
         """
         return self._value_and_grad(x1, x2)
 
+    def with_buffer(self, buffer_m: float) -> PairBarrier:
+        """The same barrier certifying ``d_safe + buffer_m`` (D_s itself unchanged).
+
+        Barriers that are frozen dataclasses with a ``buffer_m`` field get it replaced; others
+        raise :class:`ParameterError`.
+        """
+        fields = getattr(self, "__dataclass_fields__", {})
+        if "buffer_m" not in fields or not fields["buffer_m"].init:
+            raise ParameterError(f"buffer_m: {type(self).__name__} takes no robustness buffer")
+        return dataclasses.replace(self, buffer_m=buffer_m)  # type: ignore[type-var]
+
     @property
     def unwrapped(self) -> PairBarrier:
         """The innermost barrier under any stack of wrappers (``self`` for a plain barrier)."""
@@ -67,10 +92,10 @@ class PairBarrier(abc.ABC):
     def derived(self) -> dict[str, float]:
         """Numbers this barrier derives from its parameters, keyed with their units (JSON-ready).
 
-        The base gives ``d_safe_m``; barriers add theirs (the turn barrier: ``eps_m2``,
+        The base gives ``d_safe_m`` and ``buffer_m``; barriers add theirs (the turn barrier: ``eps_m2``,
         ``turn_radius_m``, ``min_sensing_range_m``; the sensor-compatible wrapper: ``xi_m``).
         """
-        return {"d_safe_m": float(self.d_safe)}
+        return {"d_safe_m": float(self.d_safe), "buffer_m": float(self.buffer_m)}
 
     def value_and_grad(self, x1, x2) -> tuple[np.ndarray, np.ndarray]:
         """Barrier value and gradient with respect to the pair state.

@@ -52,6 +52,7 @@ class SensorCompatible(PairBarrier):
     beta: float = 0.5
     xi: float | None = None
     d_safe: float = field(init=False)
+    buffer_m: float = field(init=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.barrier, PairBarrier):
@@ -63,6 +64,7 @@ class SensorCompatible(PairBarrier):
         xi = self.barrier.xi_for_range(self.sensing_range) if self.xi is None else self.xi
         object.__setattr__(self, "xi", _validate.positive("xi", xi))
         object.__setattr__(self, "d_safe", self.barrier.d_safe)
+        object.__setattr__(self, "buffer_m", self.barrier.buffer_m)
 
     @property
     def plateau(self) -> float:
@@ -107,11 +109,15 @@ class SensorCompatible(PairBarrier):
     def evading_inputs(self, x1, x2):
         return self.barrier.evading_inputs(x1, x2)
 
+    def with_buffer(self, buffer_m: float) -> PairBarrier:
+        """h~ of the wrapped barrier with that buffer (its xi derived again for the range)."""
+        return SensorCompatible(self.barrier.with_buffer(buffer_m), self.sensing_range, self.beta)
+
     def for_pairs(self, first, second):
         inner = self.barrier.for_pairs(first, second)
         return self if inner is self.barrier else replace(self, barrier=inner, xi=self.xi)
 
     def _value_and_grad(self, x1, x2):
-        h, grad = self.barrier._value_and_grad(x1, x2)
+        h, grad = self.barrier.value_and_grad_unchecked(x1, x2)
         value, slope = self.psi(h)
         return value, slope[..., None] * grad

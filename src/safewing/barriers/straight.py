@@ -43,6 +43,8 @@ class StraightBarrier(PairBarrier):
         :meth:`speed_schedule`). Set it to use the barrier in a fleet filter: aircraft ``i``
         then flies ``fleet_speeds[i]`` in every one of its pairs (the shared evading manoeuvre);
         ``v1`` and ``v2`` are not used.
+    buffer_m : float
+        Robustness buffer, m (>= 0): the barrier certifies ``d_safe + buffer_m``.
     """
 
     d_safe: float = 5.0
@@ -51,9 +53,11 @@ class StraightBarrier(PairBarrier):
     zeta1: float = 0.0
     zeta2: float = 0.0
     fleet_speeds: np.ndarray | None = None
+    buffer_m: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "d_safe", _validate.positive("d_safe", self.d_safe))
+        object.__setattr__(self, "buffer_m", _validate.nonnegative("buffer_m", self.buffer_m))
         if self.fleet_speeds is not None:
             speeds = np.asarray(self.fleet_speeds, dtype=float)
             if speeds.ndim != 1 or not np.all(np.isfinite(speeds)) or np.any(speeds <= 0.0):
@@ -91,7 +95,12 @@ class StraightBarrier(PairBarrier):
                     f"for aircraft id {max(first.max(), second.max())}"
                 )
             return StraightBarrier(
-                self.d_safe, self.fleet_speeds[first], self.fleet_speeds[second], self.zeta1, self.zeta2
+                self.d_safe,
+                self.fleet_speeds[first],
+                self.fleet_speeds[second],
+                self.zeta1,
+                self.zeta2,
+                buffer_m=self.buffer_m,
             )
         if np.any(first != 0) or np.any(second != 1):
             raise ParameterError(
@@ -127,7 +136,7 @@ class StraightBarrier(PairBarrier):
         tau = np.maximum(0.0, -np.sum(dp * dv, axis=-1) / np.maximum(dv2, _TINY))
         w = dp + tau[..., None] * dv
         dist = np.sqrt(np.sum(w * w, axis=-1))
-        h = dist - self.d_safe
+        h = dist - self.certified_distance
         unit = w / np.maximum(dist, _TINY)[..., None]
         grad = np.zeros(h.shape + (8,))
         grad[..., 0], grad[..., 1], grad[..., 3] = unit[..., 0], unit[..., 1], unit[..., 2]

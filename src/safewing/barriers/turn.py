@@ -66,6 +66,10 @@ class TurnBarrier(PairBarrier):
         Amplitude smoothing, m^2 (>= 0); 0 is the paper's barrier.
     direction : int
         +1: the evading turn is to the left (omega > 0, the paper's); -1: to the right.
+    buffer_m : float
+        Robustness buffer, m (>= 0): the barrier certifies ``d_safe + buffer_m``
+        (:attr:`~safewing.barriers.base.PairBarrier.certified_distance`), D_s stays what the
+        metrics measure.
     """
 
     limits: FixedWingLimits
@@ -75,6 +79,7 @@ class TurnBarrier(PairBarrier):
     sigma: float = 1.0
     eps: float = 0.0
     direction: int = 1
+    buffer_m: float = 0.0
     speed: float = field(init=False)
     turn_rate: float = field(init=False)
 
@@ -92,6 +97,7 @@ class TurnBarrier(PairBarrier):
             raise ParameterError(f"sigma: expected a number in (0, 1], got {sigma!r}")
         object.__setattr__(self, "sigma", sigma)
         object.__setattr__(self, "eps", _validate.nonnegative("eps", self.eps))
+        object.__setattr__(self, "buffer_m", _validate.nonnegative("buffer_m", self.buffer_m))
         if self.direction not in (1, -1) or isinstance(self.direction, bool):
             raise ParameterError(f"direction: expected +1 (left turn) or -1 (right turn), got {self.direction!r}")
         lim = self.limits
@@ -127,9 +133,10 @@ class TurnBarrier(PairBarrier):
 
         ``R_min = 2 r_1 + 2 r_2 + sqrt(D_s^2 + 4 delta + eps)``; 318.4168 m for the paper's
         aircraft (the authors' scripts print 318.4088 from a sign slip, ``D_s^2 - 4 delta``).
+        D_s is the certified distance ``d_safe + buffer_m``.
         """
         r = abs(self.radius)
-        return 2.0 * (self.sigma * r + r) + math.sqrt(self.d_safe**2 + 4.0 * self.delta + self.eps)
+        return 2.0 * (self.sigma * r + r) + math.sqrt(self.certified_distance**2 + 4.0 * self.delta + self.eps)
 
     def xi_for_range(self, sensing_range: float) -> float:
         """xi of paper eq. xi_min_sensing, ``sqrt((R - 2r_1 - 2r_2)^2 - 4 delta - eps) - D_s``.
@@ -150,7 +157,7 @@ class TurnBarrier(PairBarrier):
             )
         r = abs(self.radius)
         reach = sensing_range - 2.0 * (self.sigma * r + r)
-        return math.sqrt(reach**2 - 4.0 * self.delta - self.eps) - self.d_safe
+        return math.sqrt(reach**2 - 4.0 * self.delta - self.eps) - self.certified_distance
 
     def sinusoid(self, x1, x2) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(A, X, Y)``: along gamma_turn the squared separation term is ``A`` plus a sinusoid of
@@ -183,7 +190,7 @@ class TurnBarrier(PairBarrier):
         big_a, big_x, big_y = g["A"], g["X"], g["Y"]
         amplitude = np.sqrt(big_x**2 + big_y**2 + self.eps**2)
         gap = big_a - amplitude
-        h = np.sqrt(np.maximum(gap, 0.0)) - self.d_safe
+        h = np.sqrt(np.maximum(gap, 0.0)) - self.certified_distance
 
         # Partial derivatives of db, dc with respect to theta_1 and theta_2 (positions: +-1).
         db_t1, db_t2 = -sigma * r * c1, r * c2

@@ -110,7 +110,7 @@ def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
     for all of them: the compiled engine, with or without autopilot lag, or the numpy pipeline
     for sensor models, intruders and the unfiltered twins); a peer method's jobs fly one by one
     (:func:`run_job`). Same summaries as :func:`run_job` of each."""
-    from ..many import simulate_many
+    from ..sim import simulate_many
 
     summaries: list[Summary | None] = [None] * len(jobs)
     by_record: dict[int, list[int]] = {}

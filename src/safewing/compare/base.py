@@ -24,23 +24,21 @@ Smoothness
 
 from __future__ import annotations
 
-import functools
 import math
-import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
 from ..errors import ParameterError
-from ..filters import FilterResult
-from ..filters.rows import PairTerms
-from ..metrics import Recorder, RecorderOutput, RunInfo, StepData, Summary, default_recorders, summarize
+from ..filters import FilterResult, Unfiltered
+from ..metrics import Summary, summarize
 from ..results import SimResult
 from ..scenarios import Scenario
-from ..scenarios.build import aircraft_speeds, build_controller, cruise_speed, resolve
-from ..sim import collect_result, missions_of, safe_spawn_check
+from ..scenarios.build import aircraft_speeds, cruise_speed, plan
+from ..sim import ExternalStepper, Recorder, RecorderOutput, RunInfo, StepData
+from ..sim import fly as fly_plans
 
 __all__ = [
     "ARRIVAL_RADIUS",
@@ -214,30 +212,12 @@ def method_run(name: str, result: SimResult, notes: str = "") -> MethodRun:
 
 def plain_result(u: np.ndarray) -> FilterResult:
     """A :class:`FilterResult` for methods that evaluate no barrier: commands ``u``, no pairs."""
-    count = len(u)
-    empty = np.empty((0, 3))
-    terms = PairTerms(np.empty((0, 2), dtype=np.int64), np.empty(0), empty, empty, empty, empty, np.empty(0))
-    return FilterResult(
-        np.asarray(u, dtype=float),
-        np.zeros(count, dtype=np.int8),
-        np.full((count, 3), np.nan),
-        terms,
-        None,
-        np.zeros(0, dtype=bool),
-    )
+    return FilterResult.unconstrained(u)
 
 
 #: ``stepper(t, states, u_hat, active) -> (next_states, applied_commands)``, shapes (N, 4), (N, 3);
 #: ``active`` is None (every aircraft in the airspace) or the (N,) bool mask of those that are.
 Stepper = Callable[[float, np.ndarray, np.ndarray, "np.ndarray | None"], tuple[np.ndarray, np.ndarray]]
-
-
-@dataclass
-class _Clock:
-    start: float = field(default_factory=time.perf_counter)
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.start
 
 
 def fly(
@@ -248,17 +228,17 @@ def fly(
     record_every: int = 1,
     recorders: Sequence[Recorder] = (),
 ) -> SimResult:
-    """The loop of :func:`safewing.sim.simulate` for a method with its own dynamics.
+    """Fly a scenario with a method's own dynamics: :func:`safewing.sim.fly` with an
+    :class:`~safewing.sim.ExternalStepper`.
 
     Each step: the missions spawn, pass waypoints and remove aircraft exactly as in
     :func:`~safewing.sim.simulate` (a later spawn is held while it would be closer than D_s to
-    an aircraft in the airspace: :func:`~safewing.sim.safe_spawn_check` without a barrier, the
-    rule simulate applies to a filter without one); ``u_hat`` from the scenario's controller at the current
-    states; ``stepper(t, states, u_hat, active)`` returns the next states and the commands it
-    applied (what the command recorders see). ``active`` is None while every aircraft is in the
-    airspace, else the mask of those that are: a stepper flies and senses only those, and the
-    states of the others are held here whatever it returns. The recorders are simulate's own
-    plus ``recorders`` (their stats land in ``stats`` as ``"name.key"``), so
+    an aircraft in the airspace: the distance alone, the rule for a filter without a barrier);
+    ``u_hat`` from the scenario's controller at the current states; ``stepper(t, states, u_hat,
+    active)`` returns the next states and the commands it applied (what the command recorders
+    see). ``active`` is None while every aircraft is in the airspace, else the mask of those that
+    are: a stepper flies and senses only those, and the states of the others are held whatever
+    it returns. The recorders are simulate's own plus ``recorders``, so
     :func:`safewing.metrics.summarize` reads the result exactly as it reads a
     :func:`~safewing.sim.simulate` run.
 
@@ -272,29 +252,8 @@ def fly(
     record_every : int
     recorders : sequence of Recorder
     """
-    scenario = resolve(scenario)
-    control = build_controller(scenario)
-    dt, steps = scenario.sim.dt, scenario.sim.steps
-    x = scenario.initial_states() if initial_states is None else np.array(initial_states, dtype=float)
-    missions = missions_of(scenario)
-    spawn_check = safe_spawn_check(scenario.barrier.d_safe)
-    core = default_recorders()
-    everyone = [*core, *recorders]
-    info = RunInfo(scenario, len(x), steps, dt, record_every, scenario.vehicle, missions, aircraft_speeds(scenario))
-    for recorder in everyone:
-        recorder.start(info)
-    clock = _Clock()
-    for k in range(steps):
-        t = k * dt
-        missions.update(t, x[:, [0, 1, 3]], functools.partial(spawn_check, states=x))
-        active = None if missions.active.all() else missions.active.copy()
-        u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
-        x_next, u = stepper(t, x, u_hat, active)
-        x_next = np.array(x_next, dtype=float)
-        if active is not None:
-            x_next[~active] = x[~active]
-        data = StepData(k, t, x, u_hat, plain_result(u), active)
-        for recorder in everyone:
-            recorder.record(data)
-        x = x_next
-    return collect_result(scenario, record_every, core, recorders, x, clock.elapsed())
+    run = plan(scenario, safety_filter=Unfiltered(scenario.vehicle))  # its own dynamics: no barrier of ours
+    if initial_states is not None:
+        run = replace(run, initial_states=np.array(initial_states, dtype=float))
+    external = ExternalStepper(stepper, run.d_safe)
+    return fly_plans([run], external, record_every=record_every, recorders=recorders)[0]

@@ -105,7 +105,8 @@ class CompiledEngine:
     filt : SafetyFilter
     close_distance : float, optional
         Pairs strictly closer than this are listed in :attr:`EngineStep.close_pairs`, m.
-        Default: the barrier's ``d_safe`` (the pairs ``sensing.nearest_distance`` reports).
+        Default: the barrier's ``d_safe``, D_s without its robustness buffer (the pairs
+        ``sensing.nearest_distance`` reports and the metrics count).
     threads : int or "auto"
         Threads for one step (the results are the same bits with any number). ``"auto"``:
         ``numba.get_num_threads()`` (all cores, or ``NUMBA_NUM_THREADS``) for fleets of at least
@@ -156,7 +157,7 @@ class CompiledEngine:
             float(turn.sigma),
             float(turn.delta),
             float(turn.eps),
-            float(turn.d_safe),
+            float(turn.certified_distance),
             compatible,
             wrapper.level if compatible else 0.0,
             float(wrapper.beta) if compatible else 0.0,

@@ -8,7 +8,7 @@ Stuck groups (``stuck.json``, ``stuck.csv``, ``stuck.png``, written only when so
 counted stuck), see :func:`stuck_groups`. The definitions:
 
 Stuck time
-    The liveness recorder's own (:class:`safewing.metrics.LivenessRecorder`, run with
+    The liveness recorder's own (:class:`safewing.sim.LivenessRecorder`, run with
     ``trace=True`` beside the core one, which leaves the run and its arrays unchanged): once a
     second it counts an aircraft stuck when it has been in the airspace a whole
     ``mission.stuck_window_s``, has not arrived, and came less than ``mission.stuck_progress_m``
@@ -70,13 +70,12 @@ from scipy.spatial import cKDTree
 from ..barriers import SensorCompatible, TurnBarrier, lie_derivative
 from ..errors import ParameterError
 from ..filters import OPTIMAL
-from ..metrics import LivenessRecorder
 from ..plots import new_figure
 from ..results import SimResult
 from ..runs import load_any
 from ..scenarios.build import build_barrier
 from ..sensing import positions
-from ..sim import simulate
+from ..sim import LivenessRecorder, simulate
 
 __all__ = [
     "DIAGNOSIS_COLUMNS",
@@ -412,7 +411,7 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
     Examples
     --------
     >>> import safewing as sw
-    >>> from safewing.metrics import LivenessRecorder
+    >>> from safewing.sim import LivenessRecorder
     >>> scenario = sw.load_scenario("head-on", ["sim.duration=2.0"])
     >>> result = sw.simulate(scenario, recorders=[LivenessRecorder(trace=True)])
     >>> stuck_groups(result)["groups"]

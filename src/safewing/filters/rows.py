@@ -58,6 +58,12 @@ class PairTerms:
     gamma_second: np.ndarray
     alpha: np.ndarray
 
+    @classmethod
+    def empty(cls) -> PairTerms:
+        """No sensed pair (P = 0)."""
+        none = np.empty((0, 3))
+        return cls(np.empty((0, 2), dtype=np.int64), np.empty(0), none, none, none, none, np.empty(0))
+
     @property
     def slack(self) -> np.ndarray:
         """Pair slack at the evading manoeuvre, ``a_ij.gamma_i + a_ji.gamma_j + alpha(h)``, (P,)."""
@@ -73,7 +79,7 @@ def pair_terms(barrier: PairBarrier, alpha, states: np.ndarray, pairs: np.ndarra
     pair_barrier = barrier.for_pairs(pairs[:, 0], pairs[:, 1])
     x1 = states[pairs[:, 0]]
     x2 = states[pairs[:, 1]]
-    h, grad = pair_barrier._value_and_grad(x1, x2)
+    h, grad = pair_barrier.value_and_grad_unchecked(x1, x2)
     a_first, a_second = lie_derivative(grad, x1, x2)
     gamma_first, gamma_second = pair_barrier.evading_inputs(x1, x2)
     return PairTerms(pairs, h, a_first, a_second, gamma_first, gamma_second, alpha(h))

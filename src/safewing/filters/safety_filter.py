@@ -115,6 +115,22 @@ class FilterResult:
         """Number of aircraft per status."""
         return {name: int(np.count_nonzero(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
 
+    @classmethod
+    def unconstrained(cls, u: np.ndarray) -> FilterResult:
+        """The result of a step that evaluated no barrier: commands ``u`` (N, 3), every status
+        unconstrained, no sensed pair, no row (what :class:`Unfiltered` and methods with their own
+        avoidance report)."""
+        u = np.asarray(u, dtype=float)
+        count = len(u)
+        return cls(
+            u,
+            np.zeros(count, dtype=np.int8),
+            np.full((count, 3), np.nan),
+            PairTerms.empty(),
+            None,
+            np.zeros(0, dtype=bool),
+        )
+
 
 class SafetyFilter:
     """Minimally invasive safety filter for a fleet.
@@ -228,7 +244,7 @@ class SafetyFilter:
             f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r})"
         )
 
-    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None) -> FilterResult:
         """Filter the nominal commands of a fleet.
 
         Parameters
@@ -248,6 +264,14 @@ class SafetyFilter:
         active : array_like (N,) bool, optional
             Aircraft that are in the airspace (spawned, not yet removed); the others are not
             sensed and build no rows (their command is ``u_hat`` clipped). Default: all.
+        pairs : array_like (P, 2) int, optional
+            The sensing seam: the pairs ``(i, j)``, ``i < j``, sorted lexicographically, that can
+            see each other (e.g. those of one world among packed worlds,
+            :meth:`safewing.sensing.Worlds.pairs`, or a user's own sensor). Default: every pair
+            within :attr:`sensing_range` (:func:`safewing.sensing.sensed_pairs`). Pairs beyond
+            the range are the caller's choice (a sensor-compatible barrier makes them constant
+            rows). With ``cooperative`` and no ``observations``, each aircraft observes the true
+            state of its partners in these pairs.
 
         Notes
         -----
@@ -267,11 +291,16 @@ class SafetyFilter:
             active = np.asarray(active)
             if active.shape != (states.shape[0],) or active.dtype != bool:
                 raise ParameterError(f"active: expected a bool array of shape ({states.shape[0]},), got {active!r}")
+        if pairs is not None:
+            pairs = _check_pairs(pairs, states.shape[0])
+            if observations is not None:
+                raise ParameterError("pairs, observations: expected one of them (observations name their pairs)")
         if observations is not None or cooperative is not None:
             if self.mode != "decentralized":
                 raise ParameterError("observations, cooperative: expected mode 'decentralized' (each aircraft alone)")
-            return self._observed(states, u_hat, observations, cooperative, active)
-        pairs = sensed_pairs(states, self.sensing_range)
+            return self._observed(states, u_hat, observations, cooperative, active, pairs)
+        if pairs is None:
+            pairs = sensed_pairs(states, self.sensing_range)
         if active is not None:
             pairs = pairs[active[pairs[:, 0]] & active[pairs[:, 1]]]
         terms = pair_terms(self.barrier, self.alpha, states, pairs)
@@ -311,7 +340,7 @@ class SafetyFilter:
             row_active[np.isin(rows.owner, failed)] = False
         return FilterResult(u, status, gamma, terms, rows, row_active, observer)
 
-    def _observed(self, states, u_hat, observations, cooperative, active=None) -> FilterResult:
+    def _observed(self, states, u_hat, observations, cooperative, active=None, pairs=None) -> FilterResult:
         """Rows built by each aircraft from what it observes (one row per observation)."""
         count = len(states)
         if cooperative is None:
@@ -321,7 +350,8 @@ class SafetyFilter:
             if coop.shape != (count,) or coop.dtype != bool:
                 raise ParameterError(f"cooperative: expected a bool array of shape ({count},), got {coop!r}")
         if observations is None:
-            pairs = sensed_pairs(states, self.sensing_range)
+            if pairs is None:
+                pairs = sensed_pairs(states, self.sensing_range)
             observer = np.concatenate([pairs[:, 0], pairs[:, 1]])
             target = np.concatenate([pairs[:, 1], pairs[:, 0]])
             order = np.lexsort((target, observer))
@@ -471,20 +501,10 @@ class Unfiltered:
         self.limits = limits
         self.sensing_range = 0.0
 
-    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None) -> FilterResult:
+    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None) -> FilterResult:
         states = _validate.state_array("states", states, 4)
         u_hat = _validate.state_array("u_hat", u_hat, 3)
-        count = len(u_hat)
-        empty = np.empty((0, 3))
-        terms = PairTerms(np.empty((0, 2), dtype=np.int64), np.empty(0), empty, empty, empty, empty, np.empty(0))
-        return FilterResult(
-            self.limits.clip(u_hat),
-            np.zeros(count, dtype=np.int8),
-            np.full((count, 3), np.nan),
-            terms,
-            None,
-            np.zeros(0, dtype=bool),
-        )
+        return FilterResult.unconstrained(self.limits.clip(u_hat))
 
 
 def _check_limits(barrier: PairBarrier, limits: FixedWingLimits | None) -> FixedWingLimits:
@@ -519,6 +539,19 @@ def _check_limits(barrier: PairBarrier, limits: FixedWingLimits | None) -> Fixed
                     f"{limits.zeta_max!r} m/s, got {climb!r}"
                 )
     return limits
+
+
+def _check_pairs(pairs, count: int) -> np.ndarray:
+    """``pairs`` as a (P, 2) int64 array of ids ``0 <= i < j < count``."""
+    array = np.asarray(pairs)
+    if array.size == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    if array.ndim != 2 or array.shape[1] != 2 or array.dtype.kind not in "iu":
+        raise ParameterError(f"pairs: expected an integer array of shape (P, 2), got {array.dtype} {array.shape}")
+    array = array.astype(np.int64, copy=False)
+    if np.any(array[:, 0] < 0) or np.any(array[:, 1] >= count) or np.any(array[:, 0] >= array[:, 1]):
+        raise ParameterError(f"pairs: expected ids 0 <= i < j < {count} in every pair, got {array[:3].tolist()}...")
+    return array
 
 
 def _fleet_gamma(terms: PairTerms, count: int) -> np.ndarray:

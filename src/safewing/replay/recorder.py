@@ -38,7 +38,7 @@ import math
 
 import numpy as np
 
-from ..metrics import RecorderOutput, RunInfo, StepData
+from ..sim import RecorderOutput, RunInfo, StepData
 
 __all__ = ["ROW_OF_FIRST", "ROW_OF_SECOND", "ReplayRecorder"]
 

@@ -1,5 +1,10 @@
 """Scenario -> objects: the one place a :class:`Scenario` becomes barriers, filters and controllers.
 
+:func:`plan` turns a scenario into a :class:`Plan`, everything a run needs (filter, controller,
+sensor model, cooperative mask, autopilot lag, routes, spawn times, arrival rule, initial
+states, steps, dt, D_s and the key that says which runs may be packed together): the simulator
+(:mod:`safewing.sim`) reads the plan and never a scenario section.
+
 :func:`resolve` turns every derived setting into numbers once (``barrier.eps = "auto"`` becomes
 the m^2 value of :func:`safewing.barriers.turn.recommended_eps` for the scenario's dt and range),
 so the scenario a run records is the scenario it flew: re-running a run folder's
@@ -11,22 +16,26 @@ registries of :mod:`safewing.scenarios.registry`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
-from ..controllers import AltitudeLayers, CruiseSpeeds, GoAround
-from ..errors import ScenarioError
-from ..filters import SafetyFilter
+from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
+from ..errors import ParameterError, ScenarioError
+from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
+from ..sensors import SensorModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario
 from .schema import cruise_speed as schema_cruise_speed
 
 __all__ = [
+    "MAX_PACKED_AIRCRAFT",
     "PAPER_SETTINGS",
+    "Plan",
     "aircraft_speeds",
     "build_alpha",
     "build_barrier",
@@ -34,6 +43,8 @@ __all__ = [
     "build_filter",
     "certain_range",
     "cruise_speed",
+    "packed_controller",
+    "plan",
     "reseed",
     "resolve",
     "robust_margin",
@@ -123,9 +134,9 @@ def build_barrier(scenario: Scenario) -> PairBarrier:
     """
     scenario = resolve(scenario)
     margin = float(scenario.robustness.margin)
-    if margin > 0.0:  # the barrier certifies D_s + margin; metrics keep measuring D_s
-        scenario = replace(scenario, barrier=replace(scenario.barrier, d_safe=scenario.barrier.d_safe + margin))
     barrier = BARRIERS.build(scenario.barrier.kind, scenario)
+    if margin > 0.0:  # the barrier certifies D_s + margin; D_s stays what the metrics measure
+        barrier = barrier.with_buffer(margin)
     if scenario.barrier.sensor_compatible and scenario.barrier.kind == "turn" and not scenario.sensing.unlimited:
         band = certain_range(scenario)
         if band < scenario.sensing.range and not band > barrier.min_sensing_range():
@@ -225,3 +236,223 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
     return controller
+
+
+#: Runs larger than this fly alone (the packed metrics look at every pair of a world).
+MAX_PACKED_AIRCRAFT = 200
+
+
+@dataclass(frozen=True, eq=False)
+class Plan:
+    """Everything a run needs, built once from a scenario by :func:`plan`.
+
+    The simulator (:func:`safewing.sim.fly`, its steppers and recorders) reads a plan and never
+    a scenario section; ``scenario`` is kept for the result (what was flown) and for user
+    recorders.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario (numbers only).
+    safety_filter : SafetyFilterLike
+        The filter flown (:func:`build_filter`, or the caller's).
+    controller : Controller
+        The nominal controller (:func:`build_controller`, or the caller's).
+    sensor_model : SensorModel
+        What each aircraft is told of the others (``[sensing]`` at ``dt``, or the caller's).
+    cooperative : ndarray (N,) bool
+        False for aircraft that ignore the others.
+    autopilot_lag_s : float or None
+        First-order autopilot time constant, s (None: the command acts at once).
+    routes : tuple of ndarray (K_i, 3)
+        Each aircraft's waypoints, m (the last is its goal).
+    spawn_times : ndarray (N,)
+        Requested entry times, s.
+    arrival_radius, stuck_window_s, stuck_progress_m : float
+        The ``[mission]`` numbers (m, s, m).
+    on_arrival : str
+        ``"loiter"``, ``"remove"`` or ``"next"``.
+    initial_states : ndarray (N, 4)
+    cruise_speeds : ndarray (N,)
+        The speed each aircraft's direct flight is timed at, m/s.
+    steps : int
+    dt : float
+        s.
+    d_safe : float
+        D_s, m: what the metrics measure (the filter's barrier may add a robustness buffer).
+    seed : int
+    engine : str
+        ``sim.engine``: ``"auto"``, ``"compiled"`` or ``"reference"``.
+    spawn_barrier : PairBarrier or None
+        A later spawn is held until every pair it would form within ``sensing_range`` has
+        ``h >= 0`` for this barrier (None: the distance to D_s alone).
+    packing_key : tuple or None
+        Plans with equal keys may fly packed as worlds of one fleet
+        (:func:`safewing.sim.simulate_many`); None: this run flies alone.
+    """
+
+    scenario: Scenario
+    safety_filter: SafetyFilterLike
+    controller: Controller
+    sensor_model: SensorModel
+    cooperative: np.ndarray
+    autopilot_lag_s: float | None
+    routes: tuple[np.ndarray, ...]
+    spawn_times: np.ndarray
+    arrival_radius: float
+    on_arrival: str
+    stuck_window_s: float
+    stuck_progress_m: float
+    initial_states: np.ndarray
+    cruise_speeds: np.ndarray
+    steps: int
+    dt: float
+    d_safe: float
+    seed: int
+    engine: str
+    spawn_barrier: PairBarrier | None
+    packing_key: tuple | None
+
+    @property
+    def count(self) -> int:
+        """Number of aircraft N."""
+        return len(self.initial_states)
+
+    @property
+    def limits(self):
+        """The actuator box (:class:`~safewing.dynamics.FixedWingLimits`)."""
+        return self.scenario.vehicle
+
+    @property
+    def sensing_range(self) -> float:
+        """The filter's sensing range, m (0 for a filter that senses nobody)."""
+        return float(self.safety_filter.sensing_range)
+
+
+def plan(
+    scenario: Scenario,
+    seed: int | None = None,
+    *,
+    controller: Controller | None = None,
+    safety_filter: SafetyFilterLike | None = None,
+    sensor: SensorModel | None = None,
+    cooperative=None,
+    autopilot_lag_s: float | None = None,
+) -> Plan:
+    """The :class:`Plan` of a run: the scenario resolved once and every object built from it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    seed : int, optional
+        Overrides ``sim.seed`` (a formation and flows are expanded again with it, :func:`reseed`).
+    controller, safety_filter, sensor, cooperative, autopilot_lag_s : optional
+        The caller's replacements for the scenario's nominal controller, filter, sensor model,
+        cooperative flags ((N,) bool) and autopilot lag (s; 0 or None: the scenario's), as
+        :func:`safewing.sim.simulate` documents them. A run with a caller's controller, sensor,
+        flags or lag, or a filter other than ``Unfiltered`` of the scenario's limits, flies alone.
+    """
+    if not isinstance(scenario, Scenario):
+        raise ParameterError(f"scenario: expected a Scenario (safewing.load_scenario), got {type(scenario).__name__}")
+    if seed is not None and seed != scenario.sim.seed:
+        scenario = reseed(scenario, seed)
+    scenario = resolve(scenario)
+    filt = safety_filter if safety_filter is not None else build_filter(scenario)
+    control = controller if controller is not None else build_controller(scenario)
+    dt = scenario.sim.dt
+    x = scenario.initial_states()
+    count = len(x)
+    model = sensor if sensor is not None else scenario.sensing.model(dt)
+    flags = np.array([craft.cooperative for craft in scenario.aircraft]) if cooperative is None else cooperative
+    mask = np.asarray(flags, dtype=bool)
+    if mask.shape != (count,):
+        raise ParameterError(f"cooperative: expected {count} flags (one per aircraft), got shape {mask.shape}")
+    lag = scenario.vehicle.autopilot_lag_s if autopilot_lag_s is None else autopilot_lag_s
+    mission = scenario.mission
+    own = controller is None and sensor is None and cooperative is None and autopilot_lag_s is None
+    if safety_filter is None:
+        key = _packing_key(scenario, True) if own else None
+    else:
+        plain = isinstance(safety_filter, Unfiltered) and safety_filter.limits == scenario.vehicle
+        key = _packing_key(scenario, False) if own and plain else None
+    return Plan(
+        scenario=scenario,
+        safety_filter=filt,
+        controller=control,
+        sensor_model=model,
+        cooperative=mask,
+        autopilot_lag_s=lag or None,
+        routes=tuple(np.array(craft.route) for craft in scenario.aircraft),
+        spawn_times=np.array([craft.spawn_time for craft in scenario.aircraft]),
+        arrival_radius=mission.arrival_radius,
+        on_arrival=mission.on_arrival,
+        stuck_window_s=mission.stuck_window_s,
+        stuck_progress_m=mission.stuck_progress_m,
+        initial_states=x,
+        cruise_speeds=aircraft_speeds(scenario),
+        steps=scenario.sim.steps,
+        dt=dt,
+        d_safe=scenario.barrier.d_safe,
+        seed=scenario.sim.seed,
+        engine=scenario.sim.engine,
+        spawn_barrier=getattr(filt, "barrier", None) if isinstance(filt, SafetyFilter) else None,
+        packing_key=key,
+    )
+
+
+def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
+    """What runs packed together must share; None: the run flies alone.
+
+    Packed worlds share one controller, filter, sensor model and mission rule, so every
+    setting but the aircraft, the seed and the duration is part of the key.
+    """
+    if (
+        scenario.mission.on_arrival != "loiter"
+        or any(craft.spawn_time > 0 for craft in scenario.aircraft)
+        or scenario.count > MAX_PACKED_AIRCRAFT
+    ):
+        return None
+    dt = scenario.sim.dt
+    # Aircraft with their own cruise speed get a speed wrapper on the nominal controller (which
+    # caps every aircraft of the scenario); a world without one must not be packed under it.
+    own_speeds = any(craft.speed is not None for craft in scenario.aircraft)
+    if not filtered:  # the nominal clipped: no barrier, sensor or cooperation is involved
+        if scenario.sim.engine == "compiled":
+            return None  # alone, this is refused
+        return (
+            "unfiltered",
+            scenario.vehicle,
+            scenario.barrier.d_safe,
+            scenario.nominal,
+            dt,
+            scenario.mission,
+            own_speeds,
+        )
+    if scenario.filter.mode != "decentralized":
+        return None
+    return (
+        "filtered",
+        scenario.sim.engine,
+        scenario.vehicle,
+        scenario.barrier,
+        scenario.alpha,
+        scenario.sensing,
+        scenario.filter,
+        scenario.nominal,
+        dt,
+        scenario.mission,
+        scenario.robustness,
+        own_speeds,
+        all(craft.cooperative for craft in scenario.aircraft),
+    )
+
+
+def packed_controller(plans: Sequence[Plan]) -> Controller:
+    """The nominal controller of plans packed together (equal packing keys): the first plan's,
+    with every aircraft's own cruise speed when any aircraft has one."""
+    first = plans[0]
+    if len(plans) == 1:
+        return first.controller
+    own_speeds = any(craft.speed is not None for p in plans for craft in p.scenario.aircraft)
+    speeds = np.concatenate([p.cruise_speeds for p in plans]) if own_speeds else None
+    return build_controller(first.scenario, speeds)

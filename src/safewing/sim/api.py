@@ -1,0 +1,166 @@
+"""The user entry points: :func:`simulate` (one run) and :func:`simulate_many` (many, packed).
+
+Both build each run's :class:`~safewing.scenarios.build.Plan` once (:func:`safewing.scenarios.build.plan`,
+the only reader of a scenario for a run) and fly it with :func:`safewing.sim.fly`. ``simulate``
+is one world; ``simulate_many`` groups the plans by their packing key and flies each group as
+the worlds of one fleet (no aircraft senses another world), so its results are exactly those of
+``simulate`` of each scenario alone (``wall_time_s`` aside).
+"""
+
+from __future__ import annotations
+
+from collections import defaultdict
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from ..controllers import Controller
+from ..errors import ParameterError
+from ..filters import SafetyFilterLike, Unfiltered
+from ..results import SimResult
+from ..scenarios import Scenario
+from ..scenarios.build import MAX_PACKED_AIRCRAFT, packed_controller, plan
+from ..sensors import SensorModel
+from .loop import fly
+from .recorders import Recorder
+
+__all__ = ["MAX_PACKED_AIRCRAFT", "simulate", "simulate_many"]
+
+
+def simulate(
+    scenario: Scenario,
+    seed: int | None = None,
+    *,
+    controller: Controller | None = None,
+    safety_filter: SafetyFilterLike | None = None,
+    record_every: int = 1,
+    recorders: Sequence[Recorder] = (),
+    progress: Callable[[int, int], None] | None = None,
+    sensor: SensorModel | None = None,
+    cooperative: np.ndarray | None = None,
+    autopilot_lag_s: float | None = None,
+) -> SimResult:
+    """Run a scenario in closed loop.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        Resolved here (:func:`safewing.scenarios.build.resolve`): the result records the
+        numbers flown.
+    seed : int, optional
+        Overrides ``scenario.sim.seed``. It seeds the scenario's random generators (formation
+        noise, random traffic): a scenario with a formation is re-expanded with it.
+    controller : callable (t, states, goals) -> u_hat, optional
+        A user's nominal controller; default: the scenario's.
+    safety_filter : SafetyFilter or Unfiltered, optional
+        Default: the scenario's (:func:`~safewing.scenarios.build.build_filter`).
+        ``Unfiltered(limits)`` flies the nominal commands clipped to the box.
+    record_every : int
+        Record states and commands every this many steps (metrics still see every step).
+    recorders : sequence of Recorder
+        Extra per-step measurements; their arrays land in ``SimResult.extras`` as
+        ``"name.key"`` and their statistics in ``SimResult.stats`` as ``"name.key"``.
+    progress : callable (step, steps), optional
+        Called about a hundred times during the run.
+    sensor : SensorModel, optional
+        Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default: the
+        scenario's ``[sensing]`` keys. Its random draws are hashes of the run's seed, the step,
+        the observer and the target (:class:`safewing.sensors.Sensor`). Metrics measure the truth.
+    cooperative : array_like (N,) bool, optional
+        False for aircraft that fly their nominal and ignore the others; default: the
+        aircraft's ``cooperative`` keys.
+    autopilot_lag_s : float, optional
+        Time constant of a first-order autopilot between the safe command and the aircraft;
+        default ``vehicle.autopilot_lag_s`` (0: none).
+
+    Notes
+    -----
+    Missions (``[mission]``, the aircraft's ``waypoints`` and ``spawn_time``) decide the goal
+    the controller is given at every step and which aircraft are in the airspace
+    (:class:`safewing.missions.Missions`); an aircraft enters only where every pair it would
+    form with the aircraft in range has ``h >= 0`` (and distance >= D_s).
+    """
+    if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
+        raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    for extra in recorders:
+        if not isinstance(extra, Recorder):
+            raise ParameterError(f"recorders: expected objects with name, start, record and finish, got {extra!r}")
+    run = plan(
+        scenario,
+        seed,
+        controller=controller,
+        safety_filter=safety_filter,
+        sensor=sensor,
+        cooperative=cooperative,
+        autopilot_lag_s=autopilot_lag_s,
+    )
+    return fly([run], record_every=record_every, recorders=recorders, progress=progress)[0]
+
+
+def simulate_many(
+    scenarios: Sequence[Scenario],
+    seeds: Sequence[int | None] | None = None,
+    *,
+    record_every: int = 1,
+    filtered: bool | Sequence[bool] = True,
+) -> list[SimResult]:
+    """Run independent scenarios together; the results are those of running each alone.
+
+    Scenarios whose plans share a packing key (every setting but their aircraft, seed and
+    duration; loitering missions without spawns; at most :data:`MAX_PACKED_AIRCRAFT` aircraft)
+    fly packed as the worlds of one fleet, with one stepper call per step; the others fly alone.
+    ``SimResult.stats["engine"]`` says which stepper flew each.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+    seeds : sequence of int or None, optional
+        One per scenario (overrides its ``sim.seed``, as :func:`simulate` does).
+    record_every : int
+        As for :func:`simulate`.
+    filtered : bool or sequence of bool
+        One for all or one per scenario. False flies the nominal commands clipped to the box
+        (``simulate(scenario, safety_filter=Unfiltered(scenario.vehicle))``).
+
+    Returns
+    -------
+    list of SimResult
+        In the order of ``scenarios``, one for each.
+    """
+    scenarios = list(scenarios)
+    if seeds is None:
+        seeds = [None] * len(scenarios)
+    seeds = list(seeds)
+    if len(seeds) != len(scenarios):
+        raise ParameterError(f"seeds: expected one per scenario ({len(scenarios)}), got {len(seeds)}")
+    if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
+        raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    flags = [filtered] * len(scenarios) if isinstance(filtered, bool) else list(filtered)
+    if len(flags) != len(scenarios) or not all(isinstance(flag, (bool, np.bool_)) for flag in flags):
+        raise ParameterError(
+            f"filtered: expected True, False or one bool per scenario ({len(scenarios)}), got {filtered!r}"
+        )
+    plans = []
+    for index, (scenario, seed, flag) in enumerate(zip(scenarios, seeds, flags, strict=True)):
+        if not isinstance(scenario, Scenario):
+            raise ParameterError(f"scenarios[{index}]: expected a Scenario, got {type(scenario).__name__}")
+        plans.append(plan(scenario, seed, safety_filter=None if flag else Unfiltered(scenario.vehicle)))
+    results: list[SimResult | None] = [None] * len(plans)
+    groups: dict[tuple, list[int]] = defaultdict(list)
+    for index, run in enumerate(plans):
+        if run.packing_key is None:
+            results[index] = fly([run], record_every=record_every)[0]
+        else:
+            groups[run.packing_key].append(index)
+    for members in groups.values():
+        batch = [plans[i] for i in members]
+        if len(batch) == 1:
+            flown = fly(batch, record_every=record_every)
+        else:
+            flown = fly(batch, record_every=record_every, controller=packed_controller(batch))
+        for index, result in zip(members, flown, strict=True):
+            results[index] = result
+    missing = [index for index, result in enumerate(results) if result is None]
+    if missing:  # every plan is flown above; a gap would misattribute results
+        raise RuntimeError(f"simulate_many: no result for scenarios {missing}")
+    return [result for result in results if result is not None]

@@ -1,0 +1,662 @@
+"""What a run measures, step by step: the recorder protocol and the built-in recorders.
+
+A recorder sees every step of :func:`safewing.sim.fly`: :meth:`Recorder.start` once with the
+run's :class:`RunInfo`, :meth:`Recorder.record` with each :class:`StepData` (the state before
+the step, the nominal command and what the stepper decided), and :meth:`Recorder.finish` with
+the final state; it returns a :class:`RecorderOutput` (arrays and scalar statistics). The
+simulator's own arrays come from the built-in recorders below; a new per-step quantity (active
+rows for a replay, arrivals, sensor errors) is a new recorder passed to
+``simulate(..., recorders=[...])``, not an edit of the loop. Its arrays land in
+``SimResult.extras`` as ``"name.key"``.
+
+**Worlds.** One loop flies one run or many independent runs packed as the worlds of one fleet
+(:func:`safewing.sim.simulate_many`). A recorder that can measure packed worlds says so with
+``worlds_aware = True`` and implements :meth:`WorldsRecorder.finish_worlds`, which hands over one
+:class:`RecorderOutput` per world; it reads ``info.worlds`` (who belongs to which world) and
+``step.running`` (which worlds are still within their run at this step: worlds of different
+durations fly together until the longest ends) and reduces per world with segment reductions,
+so the cost per step stays that of one fleet. The built-in recorders are written this way, once:
+a single run is the case of one world. A recorder without ``worlds_aware`` flies single runs only.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from ..dynamics import FixedWingLimits
+from ..errors import ParameterError
+from ..filters import FilterStatus
+from ..missions import Missions
+from ..results import neighbour_dtype
+from ..sensors import Worlds
+
+__all__ = [
+    "COMPONENTS",
+    "CommandRecorder",
+    "FilterRecorder",
+    "LivenessRecorder",
+    "Recorder",
+    "RecorderOutput",
+    "RunInfo",
+    "SeparationRecorder",
+    "StepData",
+    "StepResult",
+    "TrajectoryRecorder",
+    "WorldsRecorder",
+    "default_recorders",
+]
+
+COMPONENTS = ("v", "omega", "zeta")
+
+#: A change of a command by at least this fraction of its actuator range in one step counts as a
+#: bound-to-bound flip (from within 1% of one bound to within 1% of the other).
+FLIP_FRACTION = 0.98
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a recorder knows of a run before it starts (``missions`` is updated as it runs).
+
+    Attributes
+    ----------
+    scenario : Scenario
+        The resolved scenario being flown (of packed worlds: the first world's; they share every
+        setting but their aircraft, seed and duration).
+    count : int
+        Number of aircraft ``N`` (of every world).
+    steps : int
+        Number of steps ``T`` (of packed worlds: the longest run's).
+    dt : float
+        Step, s.
+    record_every : int
+        States and commands are recorded every this many steps.
+    limits : FixedWingLimits
+        The actuator box.
+    missions : Missions or None
+        The fleet's missions (goals, who is in the airspace, arrivals), updated every step.
+    cruise_speed : float or ndarray (N,)
+        The speed direct flight is timed at, m/s (one per aircraft when they differ).
+    d_safe : float, optional
+        D_s, m, the separation the metrics measure (default: the scenario's ``barrier.d_safe``).
+    worlds : Worlds, optional
+        Which aircraft form which world (default: one world of ``count`` aircraft).
+    world_steps : ndarray (W,) int, optional
+        Steps of each world's run (default: ``steps``).
+    start_states : ndarray (N, 4), optional
+        The states at step 0 (default: the scenario's initial states).
+    scenarios : tuple of Scenario, optional
+        Each world's scenario (default: ``(scenario,)``).
+    """
+
+    scenario: Any
+    count: int
+    steps: int
+    dt: float
+    record_every: int
+    limits: FixedWingLimits
+    missions: Missions | None = None
+    cruise_speed: float | np.ndarray = 20.0
+    # Filled in __post_init__ when not given (a hand-made RunInfo of one world).
+    d_safe: float = None  # type: ignore[assignment]
+    worlds: Worlds = None  # type: ignore[assignment]
+    world_steps: Any = None
+    start_states: Any = None
+    scenarios: tuple = ()
+
+    def __post_init__(self) -> None:
+        if self.d_safe is None:
+            object.__setattr__(self, "d_safe", float(self.scenario.barrier.d_safe))
+        if self.worlds is None:
+            object.__setattr__(self, "worlds", Worlds([self.count]))
+        if self.world_steps is None:
+            object.__setattr__(self, "world_steps", np.full(len(self.worlds), self.steps, dtype=np.int64))
+        if self.start_states is None:
+            object.__setattr__(self, "start_states", self.scenario.initial_states())
+        if not self.scenarios:
+            object.__setattr__(self, "scenarios", (self.scenario,))
+
+    @property
+    def recorded_steps(self) -> range:
+        """The steps whose state and commands are recorded (every ``record_every``)."""
+        return range(0, self.steps, self.record_every)
+
+
+@runtime_checkable
+class StepResult(Protocol):
+    """What every stepper reports of a step: :class:`~safewing.filters.FilterResult` (the
+    reference pipeline) and :class:`safewing.sim.StepOutcome` (every stepper) both meet it."""
+
+    @property
+    def u(self) -> np.ndarray: ...
+
+    @property
+    def status(self) -> np.ndarray: ...
+
+    @property
+    def pairs(self) -> np.ndarray: ...
+
+    @property
+    def h(self) -> np.ndarray: ...
+
+    @property
+    def min_barrier(self) -> float: ...
+
+    def neighbour_counts(self, count: int) -> np.ndarray: ...
+
+
+@dataclass(frozen=True)
+class StepData:
+    """One step as the recorders see it: the state before the step and what was decided.
+
+    Attributes
+    ----------
+    k : int
+        Step index, from 0.
+    t : float
+        Time at the start of the step, s.
+    states : ndarray (N, 4)
+        States before the step.
+    u_hat : ndarray (N, 3)
+        Nominal commands.
+    result : StepResult
+        The safety filter's answer (commands, statuses, sensed pairs): the reference pipeline's
+        :class:`~safewing.filters.FilterResult` (with its rows), else the stepper's outcome.
+    active : ndarray (N,) bool or None
+        Aircraft in the airspace (None: all).
+    min_separation : float or None
+        Smallest distance in the airspace (of the first world) at ``states``, m.
+    close_pairs : ndarray (C, 2) int or None
+        Pairs closer than D_s at ``states`` (fleet indices).
+    outcome : StepOutcome or None
+        What the stepper reported, per world (:class:`safewing.sim.StepOutcome`); None in a
+        hand-made step.
+    running : ndarray (W,) bool or None
+        Worlds still within their run at this step (None: all).
+    """
+
+    k: int
+    t: float
+    states: np.ndarray
+    u_hat: np.ndarray
+    result: StepResult
+    active: np.ndarray | None = None
+    min_separation: float | None = None
+    close_pairs: np.ndarray | None = None
+    outcome: Any = None
+    running: np.ndarray | None = None
+
+
+@dataclass
+class RecorderOutput:
+    """Arrays (saved in ``trajectory.npz``) and scalar statistics (JSON-ready) of a recorder.
+
+    Attributes
+    ----------
+    arrays : dict of str to ndarray
+        Keyed by name; the simulator stores them as ``"recorder.key"``.
+    stats : dict of str to object
+        JSON-ready numbers.
+    """
+
+    arrays: dict[str, np.ndarray] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+
+
+@runtime_checkable
+class Recorder(Protocol):
+    """A per-step measurement of a run (see the module docstring)."""
+
+    name: str
+
+    def start(self, info: RunInfo) -> None:
+        """Prepare for a run (allocate arrays for ``info.steps`` steps).
+
+        Parameters
+        ----------
+        info : RunInfo
+            The run's scenario, size and recording stride.
+        """
+        ...
+
+    def record(self, step: StepData) -> None:
+        """Measure one step (called once per step, before the state is advanced).
+
+        Parameters
+        ----------
+        step : StepData
+            The state before the step, the nominal command and the filter's result.
+        """
+        ...
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        """End the run and hand over what was measured.
+
+        Parameters
+        ----------
+        final_states : ndarray (N, 4)
+            The state after the last step.
+
+        Returns
+        -------
+        RecorderOutput
+            Arrays (into ``SimResult`` or its ``extras``) and scalar statistics.
+        """
+        ...
+
+
+@runtime_checkable
+class WorldsRecorder(Recorder, Protocol):
+    """A recorder that measures packed worlds (``worlds_aware = True``)."""
+
+    worlds_aware: bool
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        """End the run of every world: ``final_states[w]`` is world ``w``'s state after its last
+        step (its aircraft only); one output per world."""
+        ...
+
+
+class _WorldsBase:
+    """``finish`` of a single run as the one-world case of ``finish_worlds``."""
+
+    worlds_aware = True
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        raise NotImplementedError
+
+    def finish(self, final_states: np.ndarray) -> RecorderOutput:
+        return self.finish_worlds([final_states])[0]
+
+
+def _running(step: StepData, worlds: int) -> np.ndarray:
+    return np.ones(worlds, dtype=bool) if step.running is None else step.running
+
+
+class TrajectoryRecorder(_WorldsBase):
+    """States, commands and sensed pairs at the recorded steps (and the final state)."""
+
+    name = "trajectory"
+
+    def start(self, info: RunInfo) -> None:
+        recorded = info.recorded_steps
+        self.every = info.record_every
+        self.dt = info.dt
+        self.worlds = info.worlds
+        self.world_steps = info.world_steps
+        self.states = np.empty((len(recorded), info.count, 4))
+        self.u_nominal = np.empty((len(recorded), info.count, 3))
+        self.u_safe = np.empty((len(recorded), info.count, 3))
+        self.pair_log: list[np.ndarray] = []
+
+    def record(self, step: StepData) -> None:
+        if step.k % self.every:
+            return
+        n = step.k // self.every
+        self.states[n], self.u_nominal[n], self.u_safe[n] = step.states, step.u_hat, step.result.u
+        pairs = step.result.pairs
+        if len(pairs):
+            self.pair_log.append(np.column_stack([np.full(len(pairs), step.k), pairs]).astype(np.int64))
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        worlds = self.worlds
+        pairs = np.concatenate(self.pair_log) if self.pair_log else np.empty((0, 3), dtype=np.int64)
+        outputs = []
+        for w, final in enumerate(final_states):
+            block = worlds.block(w)
+            steps = int(self.world_steps[w])
+            own = range(0, steps, self.every)
+            rows = len(own)
+            if len(worlds) == 1:
+                mine = pairs
+            else:
+                base = int(worlds.offsets[w])
+                keep = (worlds.world[pairs[:, 1]] == w) & (pairs[:, 0] < steps)
+                mine = pairs[keep] - np.array([0, base, base])
+            outputs.append(
+                RecorderOutput(
+                    {
+                        "times": np.append(np.array(own, dtype=float) * self.dt, steps * self.dt),
+                        "states": np.concatenate([self.states[:rows, block], final[None]]),
+                        "u_nominal": self.u_nominal[:rows, block].copy(),
+                        "u_safe": self.u_safe[:rows, block].copy(),
+                        "sensed_pairs": np.asarray(mine, dtype=np.int32).reshape(-1, 3),
+                    }
+                )
+            )
+        return outputs
+
+
+class SeparationRecorder(_WorldsBase):
+    """Smallest 3-D distance in each world at every state, and the distinct pairs below D_s.
+
+    The stepper measures them on the way (:class:`safewing.sim.StepOutcome`); the loop hands
+    over the final state's separation with :meth:`measured_final`.
+    """
+
+    name = "separation"
+
+    def start(self, info: RunInfo) -> None:
+        self.worlds = info.worlds
+        self.world_steps = info.world_steps
+        self.values = np.full((info.steps + 1, len(info.worlds)), np.inf)
+        self.close: list[set[tuple[int, int]]] = [set() for _ in range(len(info.worlds))]
+
+    def _add(self, close: np.ndarray, running: np.ndarray) -> None:
+        if not len(close):
+            return
+        worlds = self.worlds
+        if len(worlds) == 1:
+            self.close[0].update(map(tuple, close.tolist()))
+            return
+        for i, j in close.tolist():
+            w = int(worlds.world[i])
+            if running[w]:
+                base = int(worlds.offsets[w])
+                self.close[w].add((i - base, j - base))
+
+    def record(self, step: StepData) -> None:
+        outcome = step.outcome
+        if outcome is None:
+            raise ParameterError("step: expected the stepper's outcome (a step of safewing.sim.fly)")
+        running = _running(step, len(self.worlds))
+        self.values[step.k, running] = outcome.world_min_separation[running]
+        self._add(outcome.close_pairs, running)
+
+    def measured_final(self, w: int, step: int, distance: float, close: np.ndarray) -> None:
+        """World ``w``'s separation after its last step (``close`` in its own indices)."""
+        self.values[step, w] = distance
+        self.close[w].update(map(tuple, close.tolist()))
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        return [
+            RecorderOutput(
+                {"min_separation": self.values[: int(self.world_steps[w]) + 1, w].copy()},
+                {"pairs_below_d_safe": len(self.close[w])},
+            )
+            for w in range(len(final_states))
+        ]
+
+
+class FilterRecorder(_WorldsBase):
+    """The smallest barrier at every step; statuses and neighbour counts at the recorded steps.
+
+    The status counts of the summary (fallback, infeasible, constrained aircraft-steps) are
+    summed over every step as the run goes, so memory does not grow with ``N x T`` unless
+    ``record_every = 1``.
+    """
+
+    name = "filter"
+
+    def start(self, info: RunInfo) -> None:
+        self.count = info.count
+        self.every = info.record_every
+        self.worlds = info.worlds
+        self.world_steps = info.world_steps
+        recorded = len(info.recorded_steps)
+        self.status = np.empty((recorded, info.count), dtype=np.int8)
+        self.neighbours = np.empty((recorded, info.count), dtype=neighbour_dtype(int(self.worlds.counts.max())))
+        self.min_barrier = np.full((info.steps, len(info.worlds)), np.inf)
+        self.counts = np.zeros((len(info.worlds), len(FilterStatus)), dtype=np.int64)
+
+    def record(self, step: StepData) -> None:
+        out = step.result
+        worlds = self.worlds
+        running = _running(step, len(worlds))
+        statuses = len(FilterStatus)
+        if len(worlds) == 1:
+            self.min_barrier[step.k, 0] = out.min_barrier
+            self.counts[0] += np.bincount(out.status, minlength=statuses)[:statuses]
+        else:
+            self.min_barrier[step.k, running] = step.outcome.world_min_barrier[running]
+            live = running[worlds.world]
+            counted = np.bincount(worlds.world[live] * statuses + out.status[live], minlength=statuses * len(worlds))
+            self.counts += counted.reshape(len(worlds), statuses)
+        if step.k % self.every == 0:
+            n = step.k // self.every
+            self.status[n] = out.status
+            self.neighbours[n] = out.neighbour_counts(self.count)
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        outputs = []
+        for w in range(len(final_states)):
+            block = self.worlds.block(w)
+            steps = int(self.world_steps[w])
+            rows = len(range(0, steps, self.every))
+            counts = self.counts[w]
+            stats = {
+                "fallback_steps": int(counts[FilterStatus.FALLBACK]),
+                "infeasible_steps": int(counts[FilterStatus.INFEASIBLE]),
+                "constrained_steps": int(counts[FilterStatus.OPTIMAL]),
+            }
+            arrays: dict[str, np.ndarray] = {
+                "status": self.status[:rows, block].copy(),
+                "neighbours": self.neighbours[:rows, block].astype(neighbour_dtype(block.stop - block.start)),
+                "min_barrier": self.min_barrier[:steps, w].copy(),
+            }
+            outputs.append(RecorderOutput(arrays, stats))
+        return outputs
+
+
+class CommandRecorder(_WorldsBase):
+    """Every-step command statistics: largest per-step change and bound-to-bound flips.
+
+    A flip is a change from (within 1% of the range of) one bound to the other in one step
+    (:data:`FLIP_FRACTION`); the filter's own flips are those at steps where the clipped nominal
+    command did not flip.
+    """
+
+    name = "commands"
+
+    def start(self, info: RunInfo) -> None:
+        count, worlds = info.count, len(info.worlds)
+        self.worlds = info.worlds
+        self.lower, self.upper = info.limits.lower, info.limits.upper
+        self.span = self.upper - self.lower
+        self.previous: np.ndarray | None = None
+        self.previous_nominal: np.ndarray | None = None
+        self.max_step = np.zeros((worlds, 3))
+        self.flips = np.zeros((worlds, 3), dtype=np.int64)
+        self.filter_flips = np.zeros((worlds, 3), dtype=np.int64)
+        self.streak = np.zeros((count, 3), dtype=np.int64)
+        self.longest = np.zeros((worlds, 3), dtype=np.int64)
+        self.filter_streak = np.zeros((count, 3), dtype=np.int64)
+        self.filter_longest = np.zeros((worlds, 3), dtype=np.int64)
+        self.violations = np.zeros(worlds, dtype=np.int64)
+
+    def record(self, step: StepData) -> None:
+        u, u_hat = step.result.u, step.u_hat
+        worlds = self.worlds
+        running = _running(step, len(worlds))
+        ongoing = running[:, None]
+        outside = ((u < self.lower - 1e-9) | (u > self.upper + 1e-9)).sum(axis=1)
+        self.violations += np.where(running, worlds.segment_sum(outside), 0)
+        nominal = np.clip(u_hat, self.lower, self.upper)
+        if self.previous is not None:
+            change = np.abs(u - self.previous)
+            self.max_step = np.where(ongoing, np.maximum(self.max_step, worlds.segment_max(change)), self.max_step)
+            flip = change >= FLIP_FRACTION * self.span
+            nominal_flip = np.abs(nominal - self.previous_nominal) >= FLIP_FRACTION * self.span
+            own = flip & ~nominal_flip
+            self.flips += np.where(ongoing, worlds.segment_sum(flip.astype(np.int64)), 0)
+            self.filter_flips += np.where(ongoing, worlds.segment_sum(own.astype(np.int64)), 0)
+            self.filter_streak = np.where(own, self.filter_streak + 1, 0)
+            self.streak = np.where(flip, self.streak + 1, 0)
+            self.filter_longest = np.where(
+                ongoing, np.maximum(self.filter_longest, worlds.segment_max(self.filter_streak)), self.filter_longest
+            )
+            self.longest = np.where(ongoing, np.maximum(self.longest, worlds.segment_max(self.streak)), self.longest)
+        self.previous = u
+        self.previous_nominal = nominal
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        return [
+            RecorderOutput(
+                stats={
+                    "max_command_step": self.max_step[w].copy(),
+                    "bound_flips": self.flips[w].copy(),
+                    "filter_bound_flips": self.filter_flips[w].copy(),
+                    "longest_filter_flip_streak": self.filter_longest[w].copy(),
+                    "longest_flip_streak": self.longest[w].copy(),
+                    "actuator_violations": int(self.violations[w]),
+                }
+            )
+            for w in range(len(final_states))
+        ]
+
+
+class LivenessRecorder(_WorldsBase):
+    """Whether aircraft get where they are going: arrivals, delays, path stretch, stuck aircraft.
+
+    Per aircraft (saved as statistics, arrays of N): ``spawned_at_s``, ``arrived_at_s`` (first
+    arrival at the final waypoint; NaN if never), ``route_length_m`` (from the start through the
+    waypoints to the goal's arrival sphere), ``direct_time_s`` (that over the cruise speed),
+    ``path_length_m`` (flown until the arrival; NaN if never),
+    ``constrained_s`` (time with an active barrier row), ``stuck_s`` (time counted stuck: not
+    arrived and less than ``mission.stuck_progress_m`` closer to its waypoint over
+    ``mission.stuck_window_s``).
+
+    The test runs once a second (every ``round(1 / dt)`` steps): at each such sample an aircraft
+    in the airspace for a whole window, not arrived, that came less than ``stuck_progress_m``
+    closer to its waypoint than it was one window earlier is counted stuck for the sample's
+    period. With ``trace=True`` (off in :func:`default_recorders`, whose outputs it leaves
+    unchanged) the recorder also hands over the samples themselves, as arrays
+    (``SimResult.extras["liveness.key"]`` when passed in ``simulate(..., recorders=[...])``), S
+    being the number of samples:
+
+    ``sample_steps`` (S,) int64
+        Step of each sample.
+    ``goal_distance_m`` (S, N)
+        Distance of each aircraft to its current waypoint at the sample, m (the distance the
+        test compares).
+    ``stuck`` (S, N) bool
+        Counted stuck at the sample: ``stuck.sum(axis=0) * sample_period_s`` is ``stuck_s``.
+
+    and the statistic ``sample_period_s``.
+
+    Parameters
+    ----------
+    trace : bool
+        Also hand over the per-sample distances and stuck flags.
+
+    Examples
+    --------
+    >>> import safewing as sw
+    >>> scenario = sw.load_scenario("head-on", ["sim.duration=3.0"])
+    >>> result = sw.simulate(scenario, record_every=100, recorders=[LivenessRecorder(trace=True)])
+    >>> result.extras["liveness.stuck"].shape, result.stats["liveness.sample_period_s"]
+    ((3, 2), 1.0)
+    """
+
+    name = "liveness"
+
+    def __init__(self, trace: bool = False):
+        if not isinstance(trace, bool):
+            raise ParameterError(f"trace: expected True or False, got {trace!r}")
+        self.trace = trace
+
+    def start(self, info: RunInfo) -> None:
+        self.missions = info.missions
+        self.worlds = info.worlds
+        count = info.count
+        self.dt = info.dt
+        self.count = count
+        self.cruise = info.cruise_speed
+        self.path = np.zeros(count)
+        self.constrained = np.zeros(count)
+        self.stuck = np.zeros(count)
+        self.previous: np.ndarray | None = None
+        mission = info.scenario.mission
+        self.sample_every = max(1, int(round(1.0 / info.dt)))  # distance to goal once a second
+        self.window = max(1, int(round(mission.stuck_window_s)))
+        self.progress = mission.stuck_progress_m
+        self.history: list[np.ndarray] = []
+        self.start_positions = info.start_states[:, [0, 1, 3]]
+        self.arrival_radius = mission.arrival_radius
+        self.arrived_at = np.full(count, np.nan)  # arrivals while the aircraft's world runs
+        self.path_at_arrival = np.full(count, np.nan)
+        self.trace_steps: list[int] = []
+        self.trace_distance: list[np.ndarray] = []
+        self.trace_stuck: list[np.ndarray] = []
+
+    def record(self, step: StepData) -> None:
+        p = step.states[:, [0, 1, 3]]
+        running = _running(step, len(self.worlds))
+        live = running[self.worlds.world] if len(self.worlds) > 1 else np.full(self.count, bool(running[0]))
+        active = live if step.active is None else live & step.active
+        missions = self.missions
+        if missions is not None:  # arrivals after a world's end are not its arrivals
+            fresh = np.isnan(self.arrived_at) & ~np.isnan(missions.arrived_at) & live
+            self.arrived_at[fresh] = missions.arrived_at[fresh]
+        if self.previous is not None:
+            self.path += np.where(active, np.linalg.norm(p - self.previous, axis=1), 0.0)
+        self.previous = p
+        if missions is not None:
+            new = ~np.isnan(self.arrived_at) & np.isnan(self.path_at_arrival)
+            self.path_at_arrival[new] = self.path[new]
+        self.constrained += np.where(active & (step.result.status == FilterStatus.OPTIMAL), self.dt, 0.0)
+        if step.k % self.sample_every or missions is None:
+            return
+        distance = np.linalg.norm(p - missions.goals, axis=1)
+        self.history.append(distance)
+        stuck = np.zeros(self.count, dtype=bool)
+        if len(self.history) > self.window:
+            old = self.history.pop(0)
+            # Stuck: in the airspace for the whole window, not arrived, too little progress.
+            flying = step.t - missions.spawned_at >= self.window * self.sample_every * self.dt
+            waiting = active & np.isnan(self.arrived_at) & flying
+            stuck = waiting & (old - distance < self.progress)
+            self.stuck += np.where(stuck, self.sample_every * self.dt, 0.0)
+        if self.trace:
+            self.trace_steps.append(step.k)
+            self.trace_distance.append(distance)
+            self.trace_stuck.append(stuck)
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        missions = self.missions
+        if missions is None:
+            return [RecorderOutput() for _ in final_states]
+        # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
+        route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
+        direct = route / self.cruise
+        outputs = []
+        for w in range(len(final_states)):
+            block = self.worlds.block(w)
+            arrays: dict[str, np.ndarray] = {}
+            extra: dict[str, Any] = {}
+            if self.trace:
+                size = block.stop - block.start
+                arrays = {
+                    "sample_steps": np.asarray(self.trace_steps, dtype=np.int64),
+                    "goal_distance_m": np.asarray(self.trace_distance, dtype=float).reshape(-1, self.count)[:, block],
+                    "stuck": np.asarray(self.trace_stuck, dtype=bool).reshape(-1, self.count)[:, block],
+                }
+                if len(self.worlds) > 1:
+                    arrays = {
+                        key: value.reshape(-1, size) if value.ndim > 1 else value for key, value in arrays.items()
+                    }
+                extra = {"sample_period_s": self.sample_every * self.dt}
+            outputs.append(
+                RecorderOutput(
+                    arrays=arrays,
+                    stats={
+                        "spawned_at_s": missions.spawned_at[block].copy(),
+                        "requested_spawn_s": missions.spawn_times[block].copy(),
+                        "arrived_at_s": self.arrived_at[block].copy(),
+                        "route_length_m": route[block].copy(),
+                        "direct_time_s": direct[block].copy(),
+                        "path_length_m": self.path_at_arrival[block].copy(),
+                        "constrained_s": self.constrained[block].copy(),
+                        "stuck_s": self.stuck[block].copy(),
+                        **extra,
+                    },
+                )
+            )
+        return outputs
+
+
+def default_recorders() -> list[Recorder]:
+    """The recorders behind :class:`SimResult`'s own arrays and summary, fresh for one run."""
+    return [TrajectoryRecorder(), SeparationRecorder(), FilterRecorder(), CommandRecorder(), LivenessRecorder()]
