@@ -1,10 +1,15 @@
 """The layout's rules, read from the imports of ``src/safewing`` (ast, nothing is imported).
 
-* no import cycle between modules of the package;
+* no import cycle between modules of the package (function-local imports count);
+* no two packages that import each other (function-local imports count);
 * nothing imports :mod:`safewing.cli`;
-* the core (``dynamics``, ``alpha``, ``sensing``, ``controllers``, ``errors``, ``barriers``,
-  ``filters``) imports nothing above it (``scenarios``, ``sim``, ``results``, ``metrics``,
-  ``runs``, ``campaign``, ``experiments``, ``plots``, the adapters ...).
+* the core (``dynamics``, ``alpha``, ``sensing``, ``sensors``, ``missions``, ``controllers``,
+  ``errors``, ``barriers``, ``filters``, ``engine``) imports nothing above it (``scenarios``,
+  ``sim``, ``results``, ``metrics``, ``runs``, ``campaign``, ``experiments``, ``plots``, the
+  adapters ...);
+* the simulator's loop, steppers and recorders read plans, never scenarios (they do not import
+  :mod:`safewing.scenarios`; only the entry points of ``sim/api.py`` build plans);
+* no module calls another object's private method.
 """
 
 from __future__ import annotations
@@ -15,7 +20,20 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "src" / "safewing"
-CORE = ("_validate", "_version", "errors", "dynamics", "alpha", "sensing", "controllers", "barriers", "filters")
+CORE = (
+    "_validate",
+    "_version",
+    "errors",
+    "dynamics",
+    "alpha",
+    "sensing",
+    "sensors",
+    "missions",
+    "controllers",
+    "barriers",
+    "filters",
+    "engine",
+)
 
 
 def module_name(path: Path) -> str:
@@ -34,12 +52,25 @@ def resolve(module: str, is_package: bool, node: ast.ImportFrom) -> list[str]:
     return [base, *names]
 
 
+def _type_checking_blocks(tree: ast.AST) -> set[int]:
+    """ids of the import nodes under ``if TYPE_CHECKING:`` (annotations only, never run)."""
+    hidden: set[int] = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.If) and ast.unparse(node.test) in ("TYPE_CHECKING", "typing.TYPE_CHECKING"):
+            hidden.update(id(child) for part in node.body for child in ast.walk(part))
+    return hidden
+
+
 def internal_imports() -> dict[str, set[str]]:
     modules = {module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph: dict[str, set[str]] = {}
     for name, path in modules.items():
         targets: set[str] = set()
-        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        hidden = _type_checking_blocks(tree)
+        for node in ast.walk(tree):
+            if id(node) in hidden:
+                continue
             if isinstance(node, ast.Import):
                 candidates = [alias.name for alias in node.names]
             elif isinstance(node, ast.ImportFrom):
@@ -101,3 +132,65 @@ def test_the_core_imports_nothing_above_it(layer):
             continue
         above = sorted(t for t in targets if t != "safewing" and t.split(".")[1] not in CORE)
         assert not above, f"{name} imports {above}, which sit above the core ({', '.join(sorted(allowed))})"
+
+
+def _room(module: str) -> str:
+    """The package (or top-level module) a module belongs to: ``safewing.sim.loop`` -> ``sim``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def test_no_two_packages_import_each_other():
+    edges = {(_room(a), _room(b)) for a, targets in GRAPH.items() for b in targets}
+    edges = {(a, b) for a, b in edges if a and b and a != b}
+    both = sorted({tuple(sorted(edge)) for edge in edges if edge[::-1] in edges})
+    assert not both, f"packages that import each other (function-local imports count): {both}"
+
+
+@pytest.mark.parametrize("module", ["safewing.sim.loop", "safewing.sim.step", "safewing.sim.recorders"])
+def test_the_simulator_reads_plans_not_scenarios(module):
+    scenarios = sorted(t for t in GRAPH[module] if t == "safewing.scenarios" or t.startswith("safewing.scenarios."))
+    assert not scenarios, f"{module} imports {scenarios}: it must read the Plan, never a scenario"
+
+
+def test_only_the_entry_points_build_plans():
+    builders = []
+    for path in (PACKAGE / "sim").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Call) and ast.unparse(node.func) in ("plan", "build.plan"):
+                builders.append(path.name)
+    assert set(builders) == {"api.py"}, f"plan() is called in {sorted(set(builders))}"
+
+
+def test_no_module_calls_another_objects_private_method():
+    calls = []
+    for path in PACKAGE.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute)):
+                continue
+            attr, owner = node.func.attr, node.func.value
+            if not attr.startswith("_") or attr.startswith("__"):
+                continue
+            if isinstance(owner, ast.Name) and owner.id in ("self", "cls"):
+                continue
+            if isinstance(owner, ast.Call) and ast.unparse(owner.func) == "super":
+                continue
+            calls.append(f"{path.relative_to(PACKAGE)}:{node.lineno} {ast.unparse(node.func)}")
+    assert not calls, "private methods called from outside their object: " + ", ".join(calls)
+
+
+def test_import_safewing_is_light():
+    # No compiled code and no process-wide setting at import: numba, the engine and the OpenMP
+    # wait policy come with the first compiled step.
+    import os
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys, safewing; "
+        "print(sorted(m for m in ('numba', 'safewing.engine', 'matplotlib') if m in sys.modules), "
+        "'OMP_WAIT_POLICY' in os.environ)"
+    )
+    env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
+    assert out.stdout.strip() == "[] False"

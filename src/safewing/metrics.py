@@ -45,6 +45,7 @@ class Summary(TypedDict):
     filter_bound_flips: dict[str, int]
     longest_filter_flip_streak: dict[str, int]
     longest_flip_streak: dict[str, int]
+    max_neighbours: int | None
     arrivals: int
     arrived_fraction: float
     due_aircraft: int
@@ -77,7 +78,8 @@ def summarize(result: SimResult) -> Summary:
     ``max_command_step`` (largest per-step change of each command), ``bound_flips`` and
     ``longest_flip_streak`` (bound-to-bound command flips on consecutive steps),
     ``filter_bound_flips`` and ``longest_filter_flip_streak`` (those at steps where the clipped
-    nominal command did not flip: the filter's own), ``eps_m2`` (the amplitude smoothing flown,
+    nominal command did not flip: the filter's own), ``max_neighbours`` (the most aircraft one
+    aircraft sensed at once, over every step), ``eps_m2`` (the amplitude smoothing flown,
     resolved from ``"auto"``), ``margin_m`` (the robustness margin flown), ``steps``,
     ``aircraft``, ``dt``, ``seed``, ``wall_time_s``, and liveness: ``arrivals`` and
     ``arrived_fraction`` (aircraft that reached their final waypoint), ``on_time_fraction``
@@ -130,6 +132,8 @@ def summarize(result: SimResult) -> Summary:
         filter_bound_flips=per_component(stats["filter_bound_flips"], int),
         longest_filter_flip_streak=per_component(stats["longest_filter_flip_streak"], int),
         longest_flip_streak=per_component(stats["longest_flip_streak"], int),
+        # None for a run recorded before the neighbour recorder existed.
+        max_neighbours=int(stats["max_neighbours"]) if "max_neighbours" in stats else None,
         **_liveness(stats, result.steps * scenario.sim.dt),  # type: ignore[typeddict-item]
         wall_time_s=round(float(result.wall_time_s), 3),
     )

@@ -33,9 +33,14 @@ from . import kernel
 # serial build (measured on this project's 2-core machine under load; a short spin,
 # GOMP_SPINCOUNT=20000, still collapsed to 0.08x at N = 1000). Passive waiting is robust but
 # costs a wake-up per parallel region, so the parallel build pays only for large fleets. A
-# user's own OMP_WAIT_POLICY is kept; it must be set before the first parallel step (OpenMP
-# reads it once).
-os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+# user's own OMP_WAIT_POLICY is kept. It must be set before numba's threading layer starts
+# (OpenMP reads it once): :func:`_passive_waiting` sets it then, not at import.
+
+
+def _passive_waiting() -> None:
+    """Ask OpenMP for passive waiting before the first parallel step (a user's setting is kept)."""
+    os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
+
 
 #: Fleets from this size up use the parallel build when ``threads = "auto"``. Measured on this
 #: project's 2-core machine with passive waiting, two threads against one (the engine alone on
@@ -189,6 +194,8 @@ class CompiledEngine:
     def threads_for(self, count: int) -> int:
         """Threads a step of ``count`` aircraft runs on (see ``threads``)."""
         if self.threads != "auto":
+            if self.threads != 1:
+                _passive_waiting()
             return int(self.threads)
         if (
             count < PARALLEL_MIN
@@ -196,6 +203,7 @@ class CompiledEngine:
             or threading.current_thread() is not threading.main_thread()
         ):
             return 1
+        _passive_waiting()
         return int(numba.get_num_threads())
 
     def _grow(self, rows: int) -> None:

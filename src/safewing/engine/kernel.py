@@ -14,7 +14,7 @@ The kernel reproduces, operation for operation, the reference pipeline of
    (:mod:`safewing.barriers.sensor_compatible`), the Lie derivatives ``a_ij``, ``a_ji``,
    ``alpha(h)`` and the two split rows ``a . u >= a . gamma - s / 2``
    (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order;
-4. the batched QP through :func:`safewing.filters.qp._solve_batch_kernel` (scaled inputs for
+4. the batched QP through :func:`safewing.filters.qp_kernel._solve_batch_kernel` (scaled inputs for
    ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` and the row check
    at ``gamma`` (tolerance 1e-7);
 5. exact zero-order-hold integration;
@@ -49,7 +49,7 @@ from ..barriers.turn import _GAP_FLOOR, _TINY
 from ..filters.qp import INFEASIBLE as QP_INFEASIBLE
 from ..filters.qp import MAXITER as QP_MAXITER
 from ..filters.qp import UNCONSTRAINED as QP_UNCONSTRAINED
-from ..filters.qp import _solve_batch_kernel
+from ..filters.qp_kernel import _solve_batch_kernel
 from ..filters.safety_filter import _ROW_TOL, FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED
 
 #: Kernel return codes.

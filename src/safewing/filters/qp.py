@@ -84,8 +84,8 @@ import dataclasses
 import numpy as np
 
 from ..errors import ParameterError, SolverError
-from .qp_kernel import ROW_NORM_TINY, _solve_batch_kernel
 from .status import QPStatus
+from .tolerances import ROW_NORM_TINY
 
 __all__ = [
     "INFEASIBLE",
@@ -319,6 +319,8 @@ def solve_batch(u_hat, lo, hi, A, b, row_start, *, tol=1e-9, max_iterations=None
     multipliers = np.zeros(n_rows)
     box_active = np.zeros((n_aircraft, 3), dtype=np.int8)
     iterations = np.zeros(n_aircraft, dtype=np.int32)
+    from .qp_kernel import _solve_batch_kernel  # numba: imported at the first solve, not with safewing
+
     _solve_batch_kernel(
         u_hat, lo, hi, A, b, row_start, tol, max_iterations_override,
         u, status, active, multipliers, box_active, iterations,

@@ -11,14 +11,12 @@ import numba
 import numpy as np
 
 from .status import QPStatus
+from .tolerances import ROW_NORM_TINY  # rows with |A_r| below it are constant constraints 0 >= b_r
 
 UNCONSTRAINED = int(QPStatus.UNCONSTRAINED)
 OPTIMAL = int(QPStatus.OPTIMAL)
 INFEASIBLE = int(QPStatus.INFEASIBLE)
 MAXITER = int(QPStatus.MAXITER)
-
-ROW_NORM_TINY = 1e-12
-"""Rows with ``|A_r|`` below this are constant constraints ``0 >= b_r``."""
 
 _DEPENDENCE_TOL = 1e-12  # |z| at or below this: n_p lies in the span of the active normals
 _RATIO_TOL = 1e-14  # dual-direction components at or below this do not block a step

@@ -132,7 +132,11 @@ def build_barrier(scenario: Scenario) -> PairBarrier:
     The sensor-compatible wrapper applies to barriers that have a sensing bound (the turn
     barrier's ``xi_for_range``); with an unlimited range ``h~ = h`` and the plain barrier is used.
     """
-    scenario = resolve(scenario)
+    return _barrier(resolve(scenario))
+
+
+def _barrier(scenario: Scenario) -> PairBarrier:
+    """:func:`build_barrier` of a resolved scenario."""
     margin = float(scenario.robustness.margin)
     barrier = BARRIERS.build(scenario.barrier.kind, scenario)
     if margin > 0.0:  # the barrier certifies D_s + margin; D_s stays what the metrics measure
@@ -186,8 +190,13 @@ def build_filter(scenario: Scenario) -> SafetyFilter:
         Its barrier (``h~`` around the plain barrier when ``barrier.sensor_compatible``), class-K
         function, limits, mode, sensing range, metric and nominal clipping.
     """
+    return _filter(resolve(scenario))
+
+
+def _filter(scenario: Scenario) -> SafetyFilter:
+    """:func:`build_filter` of a resolved scenario."""
     return SafetyFilter(
-        build_barrier(scenario),
+        _barrier(scenario),
         alpha=build_alpha(scenario),
         limits=scenario.vehicle,
         mode=scenario.filter.mode,
@@ -357,7 +366,7 @@ def plan(
     if seed is not None and seed != scenario.sim.seed:
         scenario = reseed(scenario, seed)
     scenario = resolve(scenario)
-    filt = safety_filter if safety_filter is not None else build_filter(scenario)
+    filt = safety_filter if safety_filter is not None else _filter(scenario)
     control = controller if controller is not None else build_controller(scenario)
     dt = scenario.sim.dt
     x = scenario.initial_states()

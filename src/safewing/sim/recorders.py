@@ -38,6 +38,7 @@ __all__ = [
     "CommandRecorder",
     "FilterRecorder",
     "LivenessRecorder",
+    "NeighbourRecorder",
     "Recorder",
     "RecorderOutput",
     "RunInfo",
@@ -657,6 +658,37 @@ class LivenessRecorder(_WorldsBase):
         return outputs
 
 
+class NeighbourRecorder(_WorldsBase):
+    """The sensing load: the most aircraft any one aircraft sensed at once, over every step.
+
+    ``max_neighbours`` (the summary's) bounds the rows of any aircraft's QP; it is measured at
+    every step, whatever ``record_every`` is (the recorded ``neighbours`` array holds only the
+    recorded steps).
+    """
+
+    name = "neighbours"
+
+    def start(self, info: RunInfo) -> None:
+        self.count = info.count
+        self.worlds = info.worlds
+        self.most = np.zeros(len(info.worlds), dtype=np.int64)
+
+    def record(self, step: StepData) -> None:
+        running = _running(step, len(self.worlds))
+        counts = np.asarray(step.result.neighbour_counts(self.count), dtype=np.int64)
+        self.most = np.where(running, np.maximum(self.most, self.worlds.segment_max(counts)), self.most)
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        return [RecorderOutput(stats={"max_neighbours": int(self.most[w])}) for w in range(len(final_states))]
+
+
 def default_recorders() -> list[Recorder]:
     """The recorders behind :class:`SimResult`'s own arrays and summary, fresh for one run."""
-    return [TrajectoryRecorder(), SeparationRecorder(), FilterRecorder(), CommandRecorder(), LivenessRecorder()]
+    return [
+        TrajectoryRecorder(),
+        SeparationRecorder(),
+        FilterRecorder(),
+        CommandRecorder(),
+        LivenessRecorder(),
+        NeighbourRecorder(),
+    ]

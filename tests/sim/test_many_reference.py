@@ -12,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from test_many import assert_same
 
 import safewing as sw
 from safewing.filters import Unfiltered
@@ -19,7 +20,6 @@ from safewing.scenarios import load_scenario
 from safewing.sensing import nearest_distance, sensed_pairs
 from safewing.sensors import Sensor, SensorModel, Worlds, counter_uniforms
 from safewing.sim import simulate_many
-from test_many import assert_same
 
 # Settings of the sensor, vehicle and aircraft; each is flown by several encounters (a group).
 SETTINGS = [
