@@ -1,4 +1,4 @@
-"""Figures of a run. Every function draws on the ``ax`` it is given and never calls ``show()``.
+"""Figures of a run and of a sweep. Every function draws on the ``ax`` it is given and never calls ``show()``.
 
 :func:`write_run_figures` renders the standard set of a run folder with matplotlib's
 object-oriented API (no pyplot state, no backend switch at import).
@@ -6,7 +6,9 @@ object-oriented API (no pyplot state, no backend switch at import).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -137,6 +139,47 @@ def plot_commands(axes, result: SimResult, aircraft: int = 0) -> None:
     axes[-1].set_xlabel("t [s]")
     axes[0].legend(loc="upper right", fontsize=7)
     axes[0].set_title(f"commands of aircraft {aircraft}")
+
+
+def plot_sweep(
+    ax,
+    keys: Sequence[str],
+    points: Sequence[Sequence[Any]],
+    min_separation: Sequence[float | None],
+    d_safe: float,
+) -> None:
+    """Minimum separation over a sweep's grid against its first key, with the safe distance D_s.
+
+    One key: one line. More keys: one line per value of the other keys (for two keys, one line
+    per value of the second), each over the values of the first in grid order.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    keys : sequence of str
+        The grid's keys (``sensing.range``, ...), the first one on the x axis.
+    points : sequence of sequences
+        The grid points, one value per key, in the order of ``min_separation``.
+    min_separation : sequence of float or None
+        The minimum separation of each point's run, m (None: a single aircraft, not drawn).
+    d_safe : float
+        D_s, m.
+    """
+    if len(keys) < 2:
+        ax.plot([point[0] for point in points], list(min_separation), "o-", ms=3, label="safewing")
+    else:
+        lines: dict[tuple[Any, ...], tuple[list[Any], list[float | None]]] = {}
+        for point, separation in zip(points, min_separation):
+            x, y = lines.setdefault(tuple(point[1:]), ([], []))
+            x.append(point[0])
+            y.append(separation)
+        for others, (x, y) in lines.items():
+            label = ", ".join(f"{key} = {value:g}" for key, value in zip(keys[1:], others))
+            ax.plot(x, y, "o-", ms=3, label=label)
+    ax.axhline(d_safe, color="red", ls="--", lw=0.8, label="D_s")
+    ax.set_xlabel(keys[0])
+    ax.set_ylabel("minimum separation [m]")
+    ax.legend()
 
 
 def write_run_figures(result: SimResult, directory: str | Path) -> list[Path]:
