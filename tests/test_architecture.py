@@ -1,7 +1,7 @@
 """The layout's rules, read from the imports of ``src/safewing`` (ast, nothing is imported).
 
 * no import cycle between modules of the package;
-* nothing imports :mod:`safewing.cli`;
+* nothing outside :mod:`safewing.cli` imports it or one of its modules;
 * the core (``dynamics``, ``alpha``, ``sensing``, ``controllers``, ``errors``, ``barriers``,
   ``filters``) imports nothing above it (``scenarios``, ``sim``, ``results``, ``metrics``,
   ``runs``, ``campaign``, ``experiments``, ``plots``, the adapters ...).
@@ -89,8 +89,12 @@ def test_no_import_cycles():
 
 
 def test_nothing_imports_the_command_line():
-    importers = sorted(name for name, targets in GRAPH.items() if "safewing.cli" in targets)
+    def in_cli(module: str) -> bool:
+        return module == "safewing.cli" or module.startswith("safewing.cli.")
+
+    importers = sorted(name for name, targets in GRAPH.items() if not in_cli(name) and any(map(in_cli, targets)))
     assert importers == ["safewing.__main__"]
+    assert "safewing.cli" in GRAPH["safewing.__main__"]
 
 
 @pytest.mark.parametrize("layer", CORE)

@@ -8,7 +8,7 @@ import pytest
 
 from safewing.cli import main
 
-MISSIONS = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "missions"
+MISSIONS = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "missions"
 pytestmark = pytest.mark.skipif(not MISSIONS.is_dir(), reason="../shared/reference/missions is not present")
 
 

@@ -1,18 +1,12 @@
+"""The commands on one scenario and its run folder (``safewing.cli.runs``)."""
+
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
 
-from safewing.cli import main, parse_grid
-
-
-def test_help_works_and_exits_zero(capsys):
-    assert main(["--help"]) == 0
-    assert "reproduce" in capsys.readouterr().out
-    completed = subprocess.run([sys.executable, "-m", "safewing", "--help"], capture_output=True, text=True)
-    assert completed.returncode == 0 and "run" in completed.stdout
+from safewing.cli import main
+from safewing.cli.runs import parse_grid
 
 
 def test_run_builtin_circle_writes_a_sane_run_folder(tmp_path, capsys):
@@ -76,42 +70,19 @@ def test_sweep_writes_csv_and_plot(tmp_path, capsys):
     assert (out / "sweep.png").exists()
 
 
+def test_a_two_key_sweep_writes_every_point_in_grid_order(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    argv = ["sweep", "head-on", "--set", "sensing.range=320:330:2", "--set", "sim.duration=2:4:2", "--out", str(out)]
+    assert main([*argv, "--quiet"]) == 0
+    rows = [row.split(",")[:2] for row in (out / "sweep.csv").read_text().strip().splitlines()]
+    assert rows == [["sensing.range", "sim.duration"], ["320", "2"], ["320", "4"], ["330", "2"], ["330", "4"]]
+    assert (out / "sweep.png").exists()
+    assert capsys.readouterr().out.startswith("4 runs, 0 below d_safe")
+
+
 def test_parse_grid():
     assert parse_grid("formation.count=10:30:3") == ("formation.count", [10, 20, 30])
     assert parse_grid("sensing.range=320:321:3")[1] == [320.0, 320.5, 321.0]
-
-
-BAD_INPUTS = [
-    (["run", "no-such-scenario"], "no-such-scenario"),
-    (["run", "head-on", "--set", "barrier.delta=-1"], "barrier.delta"),
-    (["run", "head-on", "--set", "sensing.range=300"], "318.4168"),
-    (["run", "head-on", "--set", "sim.dt=0"], "sim.dt"),
-    (["run", "head-on", "--set", "vehicle.v_min=30"], "v_min"),
-    (["run", "head-on", "--set", "barrier.colour=1"], "colour"),
-    (["run", "head-on", "--set", "filter.mode=central"], "filter.mode"),
-    (["check", "head-on", "--set", "barrier.kind=spiral"], "barrier.kind"),
-    (["sweep", "head-on", "--set", "sensing.range=1:2", "--out", "/tmp/x"], "start:stop:count"),
-    (["frobnicate"], "invalid choice"),
-    (["run"], "required"),
-]
-
-
-@pytest.mark.parametrize("argv, expected", BAD_INPUTS)
-def test_bad_input_exits_2_with_one_line(argv, expected, capsys):
-    assert main(argv) == 2
-    err = capsys.readouterr().err
-    assert expected in err
-    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
-
-
-def test_bad_scenario_file_exits_2(tmp_path, capsys):
-    bad = tmp_path / "bad.toml"
-    bad.write_text("[vehicle]\nv_min = 'fast'\n")
-    assert main(["check", str(bad)]) == 2
-    assert "vehicle.v_min" in capsys.readouterr().err
-    broken = tmp_path / "broken.toml"
-    broken.write_text("[vehicle\n")
-    assert main(["check", str(broken)]) == 2
 
 
 def test_unsafe_run_exits_1(tmp_path):

@@ -1,0 +1,134 @@
+"""Commands over :mod:`safewing.experiments`: reproduce, stress, diagnose."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+from .. import experiments
+from ..errors import ScenarioError
+from ..runs import check_writable
+from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
+
+
+def register(subparsers: Subparsers) -> None:
+    """Add reproduce, stress and diagnose."""
+    p = subparsers.add_parser("reproduce", help="reproduce the paper's experiments")
+    p.add_argument("experiment", choices=("sensing-sweep", "twenty", "examples", "all"))
+    add_output_args(p)
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(func=cmd_reproduce)
+
+    p = subparsers.add_parser(
+        "stress", help="the discrete-time stress suite: dense traffic, converging circles, loitering"
+    )
+    add_output_args(p)
+    p.add_argument("--quick", action="store_true", help="the CI subset")
+    p.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="override every case, e.g. barrier.eps=100"
+    )
+    p.add_argument("--workers", type=int, default=None)
+    p.set_defaults(func=cmd_stress)
+
+    p = subparsers.add_parser(
+        "diagnose",
+        help="trace the closest pair before a run's first separation violation (diagnosis.*) and, when aircraft "
+        "were counted stuck, the groups stuck together (stuck.json, stuck.csv, stuck.png; one line per group)",
+        description="Fly the scenario recording every step. Writes diagnosis.csv/.json/.png (the closest pair "
+        "before the first separation violation, or at the closest approach) and prints diagnosis.json. When the "
+        "liveness recorder counted aircraft stuck (mission.stuck_window_s, mission.stuck_progress_m), also writes "
+        "stuck.json, stuck.csv and stuck.png: the groups of aircraft coupled while stuck (constrained together or "
+        "closer than --coupling-distance for --coupling-time), with stuck times, intervals, distances to goal, "
+        "constrained time, mean turn rate and closest approach; prints one line per group.",
+    )
+    p.add_argument("scenario")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    add_output_args(p)
+    p.add_argument("--window", type=float, default=3.0, help="seconds traced before the violation")
+    p.add_argument("--coupling-distance", type=float, default=None, metavar="M",
+                   help="stuck groups: a sensed pair closer than M is coupled (default 2 v_max/omega_max)")  # fmt: skip
+    p.add_argument("--coupling-time", type=float, default=10.0, metavar="S",
+                   help="stuck groups: coupled time in a stuck time that joins two aircraft (default 10)")  # fmt: skip
+    p.set_defaults(func=cmd_diagnose)
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``safewing reproduce``: rerun the paper's experiments and write report.md."""
+    out = Path(args.out)
+    check_writable(out, args.force)
+    out.mkdir(parents=True, exist_ok=True)
+    compile_notice(args.quiet)
+    start = time.perf_counter()
+    which = args.experiment
+    executor = executor_for(args, 64)
+    try:
+        sweep = experiments.sensing_sweep(out, executor=executor) if which in ("sensing-sweep", "all") else None
+        twenty = experiments.twenty(out, executor=executor) if which in ("twenty", "all") else None
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    example_numbers = experiments.examples(out) if which in ("examples", "all") else None
+    path = experiments.write_report(out, sweep, twenty, example_numbers, time.perf_counter() - start)
+    print(f"wrote {path}")
+    unsafe = False
+    if sweep:
+        unsafe |= any(r["min_separation_m"] < 5.0 for r in sweep)
+    if twenty:
+        unsafe |= twenty["limited"]["min_separation_m"] < 5.0
+    return EXIT_UNSAFE if unsafe else EXIT_OK
+
+
+def cmd_stress(args: argparse.Namespace) -> int:
+    """``safewing stress``: fly the discrete-time stress suite and print its table."""
+    out = Path(args.out)
+    check_writable(out, args.force)
+    compile_notice(args.quiet)
+    executor = executor_for(args, 16)
+    try:
+        rows = experiments.stress(out, quick=args.quick, overrides=args.set, executor=executor)
+    finally:
+        if executor is not None:
+            executor.shutdown(cancel_futures=True)
+    print((out / "stress.md").read_text(), end="")
+    return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
+
+
+def cmd_diagnose(args: argparse.Namespace) -> int:
+    """``safewing diagnose``: trace a run's first violation and its stuck groups."""
+    if not (math.isfinite(args.window) and args.window > 0):
+        raise ScenarioError(f"--window: expected a number of seconds > 0, got {args.window!r}")
+    if args.coupling_distance is not None and not (
+        math.isfinite(args.coupling_distance) and args.coupling_distance > 0
+    ):
+        raise ScenarioError(f"--coupling-distance: expected a distance in m > 0, got {args.coupling_distance!r}")
+    if not (math.isfinite(args.coupling_time) and args.coupling_time >= 0):
+        raise ScenarioError(f"--coupling-time: expected a number of seconds >= 0, got {args.coupling_time!r}")
+    out = Path(args.out)
+    check_writable(out, args.force)
+    found = experiments.diagnose_run(
+        args.scenario, args.set, out, args.window, args.coupling_distance, args.coupling_time
+    )
+    summary = found.summary
+    print(json.dumps(summary, indent=2))
+    stuck = found.stuck
+    if not stuck["groups"]:
+        print(
+            f"no stuck aircraft (mission.stuck_window_s = {stuck['stuck_window_s']:g} s, "
+            f"mission.stuck_progress_m = {stuck['stuck_progress_m']:g} m): no stuck files written"
+        )
+    for group in stuck["groups"]:
+        members = group["aircraft"]
+        ids = ", ".join(str(row["aircraft"]) for row in members)
+        times = ", ".join(f"{row['stuck_s']:.0f} s" for row in members)
+        goals = ", ".join(
+            f"{row['goal_distance_start_m']:.0f} -> {row['goal_distance_end_m']:.0f} m" for row in members
+        )
+        turn = "shared turn" if group["shared_turn"] else "no shared turn"
+        print(
+            f"stuck group {group['group']}: aircraft {ids}; stuck {times}; distance to goal {goals}; "
+            f"{group['stuck_from_s']:.0f}-{group['stuck_until_s']:.0f} s; {turn}"
+        )
+    return EXIT_UNSAFE if summary["violated"] else EXIT_OK
