@@ -10,7 +10,7 @@ from pathlib import Path
 
 from .. import experiments
 from ..errors import ScenarioError
-from ..runs import check_writable
+from ..runs import check_writable, is_unsafe
 from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
 
 
@@ -75,9 +75,11 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     print(f"wrote {path}")
     unsafe = False
     if sweep:
-        unsafe |= any(r["min_separation_m"] < 5.0 for r in sweep)
+        # The sweep's rows carry no D_s: every range flies one encounter, whose unlimited run's summary has it.
+        unlimited = json.loads((out / "sensing_sweep_unlimited.json").read_text())
+        unsafe |= any(r["min_separation_m"] < unlimited["d_safe_m"] for r in sweep)
     if twenty:
-        unsafe |= twenty["limited"]["min_separation_m"] < 5.0
+        unsafe |= is_unsafe(twenty["limited"])
     return EXIT_UNSAFE if unsafe else EXIT_OK
 
 
