@@ -30,9 +30,10 @@ from pathlib import Path
 import numpy as np
 
 from safewing.campaign.driver import expand
-from safewing.campaign.jobs import Job, local_executor, run_job_batch, run_jobs
+from safewing.campaign.jobs import Job, run_job_batch
 from safewing.campaign.spec import load_spec
 from safewing.campaign.stats import wilson_interval
+from safewing.executors import local_executor, run_jobs
 from safewing.metrics import flat_summary
 
 
@@ -95,7 +96,7 @@ def main() -> None:
     executor = local_executor(args.workers, len(tasks))
     start = time.perf_counter()
     try:
-        summaries = run_jobs([[job for _, _, job in task] for task in tasks], executor, function=run_job_batch)
+        summaries = run_jobs(run_job_batch, [[job for _, _, job in task] for task in tasks], executor)
     finally:
         if executor is not None:
             executor.shutdown()

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from safewing import experiments
-from safewing.campaign import grid, run_jobs
+from safewing.campaign import grid, run_job
+from safewing.executors import run_jobs
 from safewing.scenarios.build import PAPER_SETTINGS
 
 SHARED_SWEEP = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "paper_sensing_sweep.csv"
@@ -28,7 +29,7 @@ def test_embedded_paper_curve_matches_the_reference_data():
 @pytest.mark.parametrize("index", [0, 4, 24])
 def test_sweep_points_within_a_decimetre_of_the_paper(index):
     sensing_range = experiments.PAPER_SWEEP_RANGES[index]
-    (summary,) = run_jobs(grid("head-on", [("sensing.range", [sensing_range])]))
+    (summary,) = run_jobs(run_job, grid("head-on", [("sensing.range", [sensing_range])]))
     assert summary["min_separation_m"] >= 5.0
     assert abs(summary["min_separation_m"] - experiments.PAPER_SWEEP_SEPARATION[index]) < 0.1
 
@@ -123,5 +124,5 @@ def test_the_papers_settings_lose_separation_where_the_defaults_do_not():
     # lose separation in the converging circle that the defaults keep safe.
     base = ["formation.radius=1500", "formation.heading_noise_deg=1.0", "sim.duration=90", "sim.seed=1"]
     paper = list(PAPER_SETTINGS)
-    (summary,) = run_jobs(grid("circle-50", [], base + paper))
+    (summary,) = run_jobs(run_job, grid("circle-50", [], base + paper))
     assert summary["pairs_below_d_safe"] > 0 and summary["min_separation_m"] < 5.0

@@ -20,8 +20,10 @@ from pathlib import Path
 import numpy as np
 
 from . import experiments
-from .campaign import grid, local_executor, run_jobs
+from .campaign import grid, run_job
 from .errors import RunFolderError, SafewingError, ScenarioError
+from .executors import open_local_executor, run_jobs
+from .methods import METHODS
 from .metrics import flat_summary
 from .plots import new_figure, write_run_figures
 from .runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
@@ -233,12 +235,8 @@ def cmd_sweep(args) -> int:
     check_writable(out, args.force)
     jobs = grid(args.scenario, axes, args.set, authors_delta=args.authors_delta)
     _compile_notice(args.quiet)
-    executor = local_executor(args.workers, len(jobs))
-    try:
-        summaries = run_jobs(jobs, executor)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
+    with open_local_executor(args.workers, len(jobs)) as executor:
+        summaries = run_jobs(run_job, jobs, executor)
     keys = [key for key, _ in axes]
     points = [point for point in _points(axes)]
     rows = [{**dict(zip(keys, point)), **flat_summary(s)} for point, s in zip(points, summaries)]
@@ -287,7 +285,7 @@ def cmd_convert(args) -> int:
 
 
 def _executor(args, jobs: int):
-    return local_executor(getattr(args, "workers", None), jobs)
+    return open_local_executor(getattr(args, "workers", None), jobs)
 
 
 def cmd_reproduce(args) -> int:
@@ -297,13 +295,9 @@ def cmd_reproduce(args) -> int:
     _compile_notice(args.quiet)
     start = time.perf_counter()
     which = args.experiment
-    executor = _executor(args, 64)
-    try:
+    with _executor(args, 64) as executor:
         sweep = experiments.sensing_sweep(out, executor=executor) if which in ("sensing-sweep", "all") else None
         twenty = experiments.twenty(out, executor=executor) if which in ("twenty", "all") else None
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     example_numbers = experiments.examples(out) if which in ("examples", "all") else None
     path = experiments.write_report(out, sweep, twenty, example_numbers, time.perf_counter() - start)
     print(f"wrote {path}")
@@ -319,12 +313,8 @@ def cmd_stress(args) -> int:
     out = Path(args.out)
     check_writable(out, args.force)
     _compile_notice(args.quiet)
-    executor = _executor(args, 16)
-    try:
+    with _executor(args, 16) as executor:
         rows = experiments.stress(out, quick=args.quick, overrides=args.set, executor=executor)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     print((out / "stress.md").read_text(), end="")
     return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
 
@@ -575,12 +565,8 @@ def cmd_compare(args) -> int:
                   f"mean delay {run.extra['mean_delay_s']} s, {run.extra['throughput']:.0f} aircraft-steps/s",
                   file=sys.stderr, flush=True)  # fmt: skip
 
-    executor = _executor(args, len(scenarios) * len(methods))
-    try:
+    with _executor(args, len(scenarios) * len(methods)) as executor:
         comparison = compare(scenarios, methods, executor=executor, on_result=report)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     for name, reason in comparison.skipped.items():
         print(f"safewing: skipped method {name}: {reason}", file=sys.stderr)
     overrides = [f"--set {item}" for item in args.set]
@@ -770,7 +756,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--methods",
         default="safewing,safewing-paper,orca,mvp,unfiltered",
-        help="comma separated: safewing, safewing-paper, unfiltered, orca, orca-native, mvp",
+        help=f"comma separated: {', '.join(METHODS)}",
     )
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key of every scenario")
     output_args(p)

@@ -1,23 +1,18 @@
-"""The comparison harness: `safewing compare` on a small circle, and its parts against closed forms."""
+"""The comparison harness: `safewing compare` on a small circle, its specs, skips and errors."""
 
 from __future__ import annotations
 
 import csv
-import math
 
-import numpy as np
 import pytest
-from hypothesis import given
-from hypothesis import strategies as st
 
 import safewing as sw
 from safewing.adapters.bluesky_bridge import bluesky_available
 from safewing.cli import main
 from safewing.compare import COLUMNS, GROUPS, compare, load_specs
-from safewing.compare.base import ARRIVAL_RADIUS, ArrivalRecorder, cruise_speed, plain_result
-from safewing.compare.methods import METHODS, OrcaMethod, with_settings
-from safewing.compare.orca import orca_available, project
-from safewing.metrics import RunInfo, StepData
+from safewing.methods import METHODS
+from safewing.methods.orca import OrcaMethod, orca_available
+from safewing.methods.registry import with_settings
 
 # BlueSky's state-based conflict detection builds numpy matrices (its code, not safewing's).
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
@@ -131,71 +126,12 @@ def test_cli_refuses_an_unknown_method(small_circle, tmp_path, capsys):
     assert "magic" in capsys.readouterr().err
 
 
-def test_arrival_time_of_a_straight_flight_is_the_closed_form():
-    # One aircraft 1000 m from its goal, facing it, flying the heading controller at 20 m/s:
-    # it arrives at (1000 - 50) / 20 = 47.5 s, so the delay is 0 to within a step.
-    scenario = sw.load_scenario(
-        "head-on", ["nominal.kind='heading'", "nominal.speed=20.0", "sim.duration=60.0", "sim.dt=0.01"]
-    )
-    scenario = sw.Scenario(**{**scenario.__dict__, "aircraft": scenario.aircraft[:1], "formation": None})
-    start = scenario.initial_states()[0]
-    goal = scenario.goals()[0]
-    distance = float(np.linalg.norm(goal - start[[0, 1, 3]]))
-    assert cruise_speed(scenario) == 20.0
-    recorder = ArrivalRecorder()
-    result = sw.simulate(scenario, safety_filter=sw.Unfiltered(scenario.vehicle), recorders=[recorder])
-    arrival = float(result.extras["arrival.time_s"][0])
-    assert arrival == pytest.approx((distance - ARRIVAL_RADIUS) / 20.0, abs=0.011)
-    assert abs(result.stats["arrival.mean_delay_s"]) <= 0.011
-
-
-def test_arrival_recorder_counts_only_aircraft_that_reach_the_radius():
-    scenario = sw.load_scenario("head-on")
-    recorder = ArrivalRecorder(radius=50.0)
-    info = RunInfo(scenario, 2, 1, 0.1, 1, scenario.vehicle)
-    recorder.start(info)
-    states = scenario.initial_states()
-    near = states.copy()
-    near[0, [0, 1, 3]] = scenario.goals()[0] + np.array([30.0, 40.0, 0.0])  # exactly 50 m away
-    recorder.record(StepData(0, 0.0, near, np.zeros((2, 3)), plain_result(np.zeros((2, 3)))))
-    out = recorder.finish(states)
-    assert out.stats["fraction"] == 0.5
-    assert np.isnan(out.arrays["time_s"][1]) and out.arrays["time_s"][0] == 0.0
-
-
-def test_projection_onto_fixed_wing_limits_is_the_closed_form():
-    limits = sw.FixedWingLimits()
-    dt = 0.01
-    states = np.array([[0.0, 0.0, 0.0, 0.0], [0.0, 0.0, 0.5, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 3.0, 0.0]])
-    velocity = np.array([[30.0, 0.0], [10.0 * math.cos(0.501), 10.0 * math.sin(0.501)], [0.0, 20.0], [0.0, 0.0]])
-    u = project(states, velocity, np.array([0.0, 1.0, -9.0, 0.0]), limits, dt)
-    assert u[:, 0] == pytest.approx([25.0, 15.0, 20.0, 15.0])  # clipped into [15, 25]
-    assert u[1, 1] == pytest.approx(0.001 / dt)  # a small change is flown exactly
-    assert u[2, 1] == pytest.approx(limits.omega_max)  # pi/2 - 1 rad is more than one step's turn
-    assert u[3, 1] == 0.0  # ORCA asks to stop: keep the heading
-    assert u[:, 2] == pytest.approx([0.0, 1.0, -limits.zeta_max, 0.0])
-
-
 @pytest.mark.skipif(bluesky_available() is not None, reason="bluesky-simulator not installed")
 def test_mvp_row_has_the_same_summary_keys(compared):
     _, _, header, rows = compared
     row = rows["mvp"]
     assert all(row[key] != "" for key in ("min_separation_m", "pairs_below_d_safe", "throughput"))
     assert "zone 5 m" in row["notes"]
-
-
-@given(
-    theta=st.floats(-10.0, 10.0),
-    vx=st.floats(-40.0, 40.0),
-    vy=st.floats(-40.0, 40.0),
-    zeta=st.floats(-10.0, 10.0),
-    dt=st.floats(1e-3, 0.5),
-)
-def test_projection_is_always_flyable(theta, vx, vy, zeta, dt):
-    limits = sw.FixedWingLimits()
-    states = np.array([[0.0, 0.0, theta, 0.0]])
-    u = project(states, np.array([[vx, vy]]), np.array([zeta]), limits, dt)
-    assert limits.contains(u).all()
 
 
 def test_bluesky_plugin_path_command_prints_the_plugin_file(capsys):

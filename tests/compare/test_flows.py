@@ -16,11 +16,11 @@ from safewing.campaign import driver
 from safewing.campaign.jobs import Job, run_job
 from safewing.campaign.spec import spec_from_dict
 from safewing.cli import main
-from safewing.compare.base import fly
-from safewing.compare.methods import get_method
-from safewing.compare.orca import orca_available
 from safewing.dynamics import step
 from safewing.errors import ParameterError, ScenarioError
+from safewing.methods import get_method
+from safewing.methods.base import fly
+from safewing.methods.orca import orca_available
 from safewing.scenarios import scenario_from_dict, to_toml
 
 pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")
@@ -156,29 +156,32 @@ SPEC = {
 
 
 def test_a_variant_method_is_validated_in_one_line():
-    for bad in ("bluesky", 3, "safewing-paper"):
+    for bad in ("bluesky", 3, "safewing-defaults", ["mvp"]):
         spec = {**SPEC, "variants": [{"name": "x", "method": bad}]}
-        with pytest.raises(ScenarioError, match=r"^variants\.x\.method: expected one of 'safewing', 'mvp'"):
+        with pytest.raises(ScenarioError, match=r"^variants\.x\.method: expected one of 'scenario', 'safewing', "):
             spec_from_dict(spec)
     with pytest.raises(ParameterError, match="^method: expected one of"):
         Job(encounter(), method="rvo")
 
 
-def test_safewing_job_keys_are_unchanged_and_a_method_makes_another_job():
+def test_scenario_job_keys_are_unchanged_and_a_method_makes_another_job():
     scenario = encounter()
-    assert Job(scenario).key == Job(scenario, method="safewing").key
+    assert Job(scenario).key == Job(scenario, method="scenario").key
+    assert Job(scenario, method="safewing").key != Job(scenario).key  # the product defaults forced
     assert Job(scenario, method="mvp").key != Job(scenario).key
     assert Job(scenario, method="mvp").key != Job(scenario, method="orca").key
     # A spec without methods has the digest and job keys it had (no pseudo-key added).
     plain = spec_from_dict({**SPEC, "variants": [{"name": "safewing"}]})
     assert plain.points() == [(("variant", "safewing"),)]
+    explicit = spec_from_dict({**SPEC, "variants": [{"name": "safewing", "method": "scenario"}]})
+    assert explicit.points() == plain.points() and explicit.digest == plain.digest
 
 
 @pytest.mark.skipif(orca_available() is not None, reason="pyrvo is not installed")
 def test_a_campaign_flies_the_peer_of_its_variant(tmp_path):
     spec = spec_from_dict(SPEC)
     jobs = driver.expand(spec)
-    assert [item.job.method for item in jobs] == ["safewing", "orca-native"]
+    assert [item.job.method for item in jobs] == ["scenario", "orca-native"]
     outcome = driver.run_campaign(spec, tmp_path / "run", executor="serial")
     assert outcome.failed == 0
     import sqlite3
@@ -196,9 +199,9 @@ def test_a_campaign_flies_the_peer_of_its_variant(tmp_path):
 
 
 def test_a_campaign_refuses_a_method_that_cannot_fly_here(tmp_path, monkeypatch, capsys):
-    from safewing.compare import methods
+    from safewing.methods import orca
 
-    monkeypatch.setattr(methods, "orca_available", lambda: "pyrvo is not installed (test)")
+    monkeypatch.setattr(orca, "orca_available", lambda: "pyrvo is not installed (test)")
     spec_path = tmp_path / "peers.toml"
     spec_path.write_text(
         'name = "peers"\ndraws = 1\nbaseline = false\n[base]\nsim.duration = 30.0\n'

@@ -1,12 +1,14 @@
-"""Many runs: jobs, the one place work is spread over processes (:func:`run_jobs`), and campaigns.
+"""Many runs: jobs and campaigns.
 
-A campaign (:mod:`~safewing.campaign.spec`) draws encounters from generators
-(:mod:`~safewing.campaign.generators`), runs them with their unfiltered twins on an executor
-(:mod:`~safewing.campaign.driver`: serial, process pool, Dask) into a resumable SQLite ledger
-(:mod:`~safewing.campaign.ledger`) and reports rates with confidence intervals
-(:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See docs/campaigns.md.
+A :class:`Job` is one run to do (:mod:`~safewing.campaign.jobs`); jobs are spread over processes
+by :func:`safewing.executors.run_jobs`. A campaign (:mod:`~safewing.campaign.spec`) draws
+encounters from generators (:mod:`~safewing.campaign.generators`), runs them with their
+unfiltered twins on an executor (:mod:`~safewing.campaign.driver`: serial, process pool, Dask)
+into a resumable SQLite ledger (:mod:`~safewing.campaign.ledger`) and reports rates with
+confidence intervals (:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See
+docs/campaigns.md.
 """
 
-from .jobs import Job, grid, local_executor, run_job, run_jobs
+from .jobs import Job, grid, run_job
 
-__all__ = ["Job", "grid", "local_executor", "run_job", "run_jobs"]
+__all__ = ["Job", "grid", "run_job"]

@@ -6,21 +6,17 @@ unfiltered twin). :func:`run_campaign` opens (or creates) the folder's ledger, l
 whose key is already ``done``, packs the others into tasks of :func:`batch_size` jobs (a task is
 a list of jobs, :func:`run_batch`; small encounters go many to a task so that the overhead of a
 task stays small, long ones one to a task) and hands the tasks to
-:func:`safewing.campaign.jobs.run_jobs` on the chosen executor; the ledger commits a task's rows
+:func:`safewing.executors.run_jobs` on the chosen executor; the ledger commits a task's rows
 when it finishes, in this process. A ``kill -9`` of the driver therefore loses at most the tasks
 in flight, and a resumed run never runs a finished job again. A driver holds an exclusive
 ``flock`` on ``DIR/.campaign.lock`` while it runs (the OS releases it when the process ends), so
 a second driver on the same folder is refused.
 
-Executors (:func:`open_executor`): ``serial`` (this process), ``process`` (a local process pool,
-all cores by default) and ``dask``: a :class:`distributed.LocalCluster` bound to 127.0.0.1 with
-its dashboard off, or with ``scheduler="tcp://HOST:PORT"`` a running cluster (for SLURM/PBS
-start one with ``dask-jobqueue``). A Dask scheduler runs whatever its clients send, so that
-address must be one you trust; use ``tls://`` and Dask's security settings (the
-``distributed.comm.tls`` configuration, which :class:`distributed.Client` reads) when the
-network is not. Tasks are submitted with ``pure=False`` and ``retries=2``; a worker that dies
-mid-task has its task re-run elsewhere by the scheduler, and the ledger's primary key keeps a
-job recorded once even if it ever ran twice.
+Executors (:func:`safewing.executors.open_executor`): ``serial`` (this process), ``process`` (a
+local process pool, all cores by default) and ``dask`` (a local cluster, or a running one at
+``scheduler="tcp://HOST:PORT"``, which must be trusted: see :mod:`safewing.executors`). A Dask
+worker that dies mid-task has its task re-run elsewhere by the scheduler, and the ledger's
+primary key keeps a job recorded once even if it ever ran twice.
 """
 
 from __future__ import annotations
@@ -38,26 +34,25 @@ from typing import Any, cast
 
 from .._version import __version__
 from ..errors import ParameterError, RunFolderError, ScenarioError
+from ..executors import check_executor_options, open_executor, run_jobs
+from ..methods import SCENARIO_METHOD, get_method
 from ..metrics import flat_summary
 from ..scenarios.io import toml_value
 from .generators import encounter
-from .jobs import Job, run_job, run_job_batch, run_jobs
+from .jobs import Job, run_job, run_job_batch
 from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
 from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
 
 __all__ = [
-    "EXECUTORS",
     "TARGET_TASK_AIRCRAFT",
     "TARGET_TASK_WORK",
     "CampaignJob",
     "CampaignOutcome",
     "batch_size",
-    "check_executor_options",
     "estimate",
     "expand",
     "find_job",
     "load_folder_spec",
-    "open_executor",
     "prepare_folder",
     "rerun",
     "run_batch",
@@ -65,7 +60,6 @@ __all__ = [
     "spec_to_toml",
 ]
 
-EXECUTORS = ("serial", "process", "dask")
 #: "auto" batches pack about this many aircraft into one task's fleet: the per-step cost of a
 #: step call is paid once for the whole pack (benchmarks/bench_engine.py: 1000 two-aircraft
 #: encounters packed run at 3-5 M aircraft-steps/s against 0.1-0.2 M for one pair alone) ...
@@ -118,7 +112,7 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
     for encounter_class in spec.classes:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
             frame = spec.frame(point)
-            method = dict(point).get("method", "safewing")
+            method = dict(point).get("method", SCENARIO_METHOD)
             for draw in range(spec.draws):
                 scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
                 flights = (True, False) if spec.baseline else (True,)
@@ -195,96 +189,6 @@ def run_batch(jobs: Sequence[Job]) -> list[dict[str, Any]]:
              "finished_at": utc_now(), "worker": worker}
         )  # fmt: skip
     return rows
-
-
-# --------------------------------------------------------------------------- executors
-
-
-def check_executor_options(kind: str, workers: int | None = None, scheduler: str | None = None) -> None:
-    """Refuse bad executor options before any work (see :func:`open_executor`).
-
-    Raises
-    ------
-    ParameterError
-        Unknown kind, workers not an integer >= 1, a scheduler without ``dask`` or not an
-        address, or ``dask`` without the distributed package.
-    """
-    if kind not in EXECUTORS:
-        raise ParameterError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {kind!r}")
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int) or workers < 1):
-        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
-    if scheduler is not None and kind != "dask":
-        raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
-    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
-    if kind == "dask":
-        try:
-            import distributed  # noqa: F401
-        except ImportError:
-            raise ParameterError(
-                "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
-            ) from None
-
-
-@contextlib.contextmanager
-def open_executor(kind: str, workers: int | None = None, scheduler: str | None = None) -> Iterator[Any]:
-    """The executor of ``kind`` (None for ``serial``), shut down on exit.
-
-    Parameters
-    ----------
-    kind : {"serial", "process", "dask"}
-    workers : int, optional
-        Processes of the pool or of the local Dask cluster (default: all cores).
-    scheduler : str, optional
-        With ``dask``: the address of a running scheduler (trusted; see the module docstring).
-    """
-    check_executor_options(kind, workers, scheduler)
-    if kind == "serial":
-        yield None
-        return
-    if kind == "process":
-        import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
-
-        before = set(multiprocessing.active_children())
-        pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
-        try:
-            yield pool
-        except BaseException:
-            # Interrupted (Ctrl-C, SIGTERM) or failed: the tasks in flight are lost either way (the
-            # ledger holds the finished ones), so the workers are stopped now rather than awaited,
-            # and none is left behind.
-            pool.shutdown(wait=False, cancel_futures=True)
-            for child in set(multiprocessing.active_children()) - before:
-                child.terminate()
-                child.join(timeout=10)
-            raise
-        pool.shutdown(wait=True)
-        return
-    from distributed import Client, LocalCluster
-
-    cluster = None
-    if scheduler is None:
-        cluster = LocalCluster(
-            n_workers=workers or os.cpu_count() or 1,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-            worker_dashboard_address=None,
-        )
-        client = Client(cluster)
-    else:
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            raise ParameterError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
-    try:
-        yield client.get_executor(pure=False, retries=2)
-    finally:
-        client.close()
-        if cluster is not None:
-            cluster.close()
 
 
 # --------------------------------------------------------------------------- the folder
@@ -431,7 +335,7 @@ def run_campaign(
         The campaign folder: ``spec.toml``, ``campaign.sqlite``, ``results.csv`` (and
         ``results.parquet`` with pyarrow).
     executor, workers, scheduler
-        See :func:`open_executor`.
+        See :func:`safewing.executors.open_executor`.
     progress : callable (done, total, failed), optional
         Called in this process after the start and as each task finishes (``done`` counts
         the jobs already in the ledger).
@@ -464,7 +368,7 @@ def run_campaign(
 
         if tasks:
             with open_executor(executor, workers, scheduler) as pool:
-                run_jobs([[item.job for item in task] for task in tasks], pool, function=run_batch, on_result=on_result)
+                run_jobs(run_batch, [[item.job for item in task] for task in tasks], pool, on_result=on_result)
     files = tuple(export(directory))
     return CampaignOutcome(
         total=len(jobs),
@@ -479,19 +383,19 @@ def run_campaign(
 
 
 def check_methods(spec: CampaignSpec) -> None:
-    """Refuse a campaign whose variants name a peer method whose package is not installed.
+    """Refuse a campaign whose variants name a method whose package is not installed.
+
+    Parameters
+    ----------
+    spec : CampaignSpec
 
     Raises
     ------
     ScenarioError
         ``variants.NAME.method: ...`` with the reason (the package to install).
     """
-    from ..compare.methods import get_method
-
     for name, pairs in spec.variants:
-        method = dict(pairs).get("method", "safewing")
-        if method == "safewing":
-            continue
+        method = dict(pairs).get("method", SCENARIO_METHOD)
         reason = get_method(method).available()
         if reason is not None:
             raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly here: {reason}")
@@ -544,9 +448,7 @@ def rerun(
     item = find_job(directory, prefix)
     check_writable(Path(out), force)
     job = item.job
-    if job.filtered and job.method != "safewing":
-        from ..compare.methods import get_method
-
+    if job.filtered and job.method != SCENARIO_METHOD:
         if recorders:
             raise ParameterError(f"recorders: a {job.method!r} job is flown by its method, without extra recorders")
         result = get_method(job.method).run(job.scenario).result

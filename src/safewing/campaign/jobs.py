@@ -1,11 +1,11 @@
-"""Jobs and ``run_jobs``, the one place work is spread over processes.
+"""Jobs: a resolved scenario plus how to fly it, and the functions that fly them.
 
-A :class:`Job` is a resolved scenario plus how to fly it (seed, filtered or not, how often to
-record); :func:`run_job` flies one and returns its summary. :func:`run_jobs` runs many on any
-:class:`concurrent.futures.Executor` (``None``: serially in this process; a
-``ProcessPoolExecutor``; a Dask client's ``get_executor()``): sweeps, the paper's experiments,
-the stress suite and campaigns all go through it. A job's :attr:`Job.key` is a hash of what
-determines its result (the resolved scenario's TOML, the seed, the options, the engine
+A :class:`Job` is a resolved scenario plus how to fly it (seed, filtered or not, who avoids,
+how often to record); :func:`run_job` flies one and returns its summary, :func:`run_job_batch`
+flies several packed. Many jobs are spread over processes by
+:func:`safewing.executors.run_jobs` (``run_jobs(run_job, jobs, executor)``): sweeps, the paper's
+experiments, the stress suite and campaigns all go through it. A job's :attr:`Job.key` is a hash
+of what determines its result (the resolved scenario's TOML, the seed, the options, the engine
 version), so a ledger can tell a finished job from a new one.
 """
 
@@ -13,26 +13,21 @@ from __future__ import annotations
 
 import hashlib
 import itertools
-import os
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from .._version import __version__
 from ..errors import ParameterError
 from ..filters import Unfiltered
+from ..methods import METHODS, SCENARIO_METHOD, get_method
 from ..metrics import Summary, summarize
 from ..runs import load_any
 from ..scenarios import Scenario, to_toml
 from ..scenarios.build import reseed, resolve
 from ..sim import simulate
 
-__all__ = ["ENGINE_VERSION", "METHODS", "Job", "grid", "local_executor", "run_job", "run_job_batch", "run_jobs"]
-
-#: What may fly a job: safewing's filter of the scenario (the default), or a peer of the
-#: comparison harness (``safewing.compare``) with its own avoidance on the same scenario.
-METHODS = ("safewing", "mvp", "orca", "orca-native")
+__all__ = ["ENGINE_VERSION", "Job", "grid", "run_job", "run_job_batch"]
 
 #: Part of every job key: results of another safewing version are other results.
 ENGINE_VERSION = f"safewing {__version__}"
@@ -56,10 +51,11 @@ class Job:
     label : str
         Free text carried along (a grid point, a case name).
     method : str
-        Who avoids (:data:`METHODS`): ``"safewing"``, the scenario's own filter, or a peer of
-        ``safewing.compare`` (``"mvp"``: BlueSky's MVP; ``"orca"``, ``"orca-native"``: RVO2)
-        flying the same aircraft, nominal guidance, missions and flows. The unfiltered twin
-        (``filtered=False``) flies the clipped nominal whatever the method.
+        Who avoids, a name of :data:`safewing.methods.METHODS`: ``"scenario"`` (the default),
+        the scenario's own filter, or another method of the registry (``"mvp"``: BlueSky's MVP;
+        ``"orca"``, ``"orca-native"``: RVO2; ``"safewing"``: the product defaults forced over the
+        scenario; ...) flying the same aircraft, nominal guidance, missions and flows. The
+        unfiltered twin (``filtered=False``) flies the clipped nominal whatever the method.
     """
 
     scenario: Scenario
@@ -67,12 +63,12 @@ class Job:
     filtered: bool = True
     record_every: int = 1000
     label: str = ""
-    method: str = "safewing"
+    method: str = SCENARIO_METHOD
 
     def __post_init__(self) -> None:
         if not isinstance(self.scenario, Scenario):
             raise ParameterError(f"scenario: expected a Scenario, got {type(self.scenario).__name__}")
-        if self.method not in METHODS:
+        if not isinstance(self.method, str) or self.method not in METHODS:
             raise ParameterError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {self.method!r}")
         scenario = self.scenario
         if self.seed is not None and self.seed != scenario.sim.seed:
@@ -83,20 +79,23 @@ class Job:
     @property
     def key(self) -> str:
         """Hex SHA-256 of the resolved scenario, seed, options and :data:`ENGINE_VERSION` (the
-        method only when it is not safewing's, so that safewing's keys stay what they were)."""
+        method only when it is not the scenario's own filter, so that those keys stay what they
+        were before methods existed)."""
         lines = [ENGINE_VERSION, to_toml(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
                  f"record_every={self.record_every}"]  # fmt: skip
-        if self.method != "safewing":
+        if self.method != SCENARIO_METHOD:
             lines.append(f"method={self.method}")
         text = "\n".join(lines)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
 
 
 def run_job(job: Job) -> Summary:
-    """Fly one job; its summary (:func:`safewing.metrics.summarize`)."""
-    if job.filtered and job.method != "safewing":
-        from ..compare.methods import get_method
+    """Fly one job; its summary (:func:`safewing.metrics.summarize`).
 
+    The scenario's own filter and the unfiltered twin are flown by :func:`safewing.simulate`
+    with the job's ``record_every``; another method by its :meth:`~safewing.methods.Method.run`.
+    """
+    if job.filtered and job.method != SCENARIO_METHOD:
         return get_method(job.method).run(job.scenario).summary
     limits = job.scenario.vehicle
     result = simulate(
@@ -115,7 +114,7 @@ def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
     summaries: list[Summary | None] = [None] * len(jobs)
     by_record: dict[int, list[int]] = {}
     for index, job in enumerate(jobs):
-        if job.filtered and job.method != "safewing":
+        if job.filtered and job.method != SCENARIO_METHOD:
             summaries[index] = run_job(job)
             continue
         by_record.setdefault(job.record_every, []).append(index)
@@ -126,57 +125,6 @@ def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
         for index, result in zip(members, results):
             summaries[index] = summarize(result)
     return [summary for summary in summaries if summary is not None]
-
-
-def run_jobs(
-    jobs: Sequence[Any],
-    executor: Executor | None = None,
-    *,
-    function: Callable[[Any], Any] = run_job,
-    on_result: Callable[[int, Any], None] | None = None,
-) -> list[Any]:
-    """Run ``function`` on every job; results in job order.
-
-    Parameters
-    ----------
-    jobs : sequence
-        :class:`Job` objects for :func:`run_job`, or whatever ``function`` takes (picklable when
-        the executor runs other processes).
-    executor : concurrent.futures.Executor, optional
-        None runs serially here (for debugging and for one job).
-    function : callable
-        A module-level function (it travels to other processes by name).
-    on_result : callable (index, result), optional
-        Called in this process as each job finishes (in completion order): progress, ledgers.
-    """
-    jobs = list(jobs)
-    results: list[Any] = [None] * len(jobs)
-    if executor is None:
-        for index, job in enumerate(jobs):
-            results[index] = function(job)
-            if on_result is not None:
-                on_result(index, results[index])
-        return results
-    futures = {executor.submit(function, job): index for index, job in enumerate(jobs)}
-    try:
-        for future in as_completed(futures):
-            index = futures[future]
-            results[index] = future.result()
-            if on_result is not None:
-                on_result(index, results[index])
-    except BaseException:
-        for future in futures:
-            future.cancel()
-        raise
-    return results
-
-
-def local_executor(workers: int | None, jobs: int) -> ProcessPoolExecutor | None:
-    """A process pool over ``workers`` cores (default: all), or None when one process will do."""
-    if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
-        raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
-    workers = min(workers or os.cpu_count() or 1, jobs)
-    return ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
 
 
 def grid(

@@ -26,7 +26,8 @@ resolved scenarios are written to ``DIR/worst/KEY.toml`` (``safewing run`` flies
 latest filtered draws (the smallest on-time fraction, then the most stuck aircraft; runs with
 every due aircraft on time and none stuck are not listed) are listed the same way, their
 scenarios in ``DIR/late/KEY.toml``, with the ``safewing diagnose`` command that shows their stuck
-groups (for safewing's jobs; a peer method's job is re-run with ``campaign rerun``).
+groups (for the jobs of the scenario's own filter; another method's job is re-run with
+``campaign rerun``).
 """
 
 from __future__ import annotations
@@ -40,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from ..methods import SCENARIO_METHOD
 from ..plots import new_figure
 from ..scenarios import to_toml
 from ..tables import markdown_table
@@ -239,7 +241,7 @@ def _late_draws(directory: Path, rows, labels, worst: int, by_key) -> list[str]:
             (directory / "late" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
         if item is None:  # a ledger row this version's expansion of the spec does not make
             command = "n/a (not a job of this spec with this safewing version)"
-        elif item.job.method != "safewing":
+        elif item.job.method != SCENARIO_METHOD:
             command = f"`safewing campaign rerun {directory} {short} --out runs/{short}`"
         else:
             command = f"`safewing diagnose {directory / 'late' / short}.toml --out runs/{short}`"

@@ -22,7 +22,7 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
     nominal = { layer_spacing = 0.0 }
     [[variants]]
     name = "mvp"
-    method = "mvp"         # who avoids: "safewing" (default), "mvp", "orca", "orca-native"
+    method = "mvp"         # who avoids: "scenario" (default), "mvp", "orca", "orca-native", ...
 
     [grid]                 # dotted scenario keys -> lists of values, crossed with every class
     "sensing.range" = [330.0, 350.0]
@@ -36,13 +36,14 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 
 A generator parameter is a fixed value, ``{ uniform = [low, high] }`` (floats),
 ``{ integers = [low, high] }`` (integers, both ends included) or ``{ choice = [a, b, ...] }``.
-A variant's ``method`` makes its jobs fly a peer of the comparison harness
-(``safewing.compare``: BlueSky's MVP, RVO2's ORCA projected or native) instead of safewing's
-filter, on the same aircraft, guidance, missions and flows (:data:`safewing.campaign.jobs.METHODS`);
-the unfiltered twin is the same for every method. A grid point is a variant (default: one,
-unnamed) crossed with one value of every grid key (in the order the keys are written, last key
-fastest). The expanded jobs are, for every class, every
-grid point and every draw: the filtered job, then its unfiltered twin when ``baseline``.
+A variant's ``method`` makes its jobs fly another method of the one registry
+(:data:`safewing.methods.METHODS`: BlueSky's MVP, RVO2's ORCA projected or native, safewing's
+product defaults or the paper's settings forced over the scenario, ...) instead of the
+scenario's own filter (``"scenario"``, the default, which may also be left out), on the same
+aircraft, guidance, missions and flows; the unfiltered twin is the same for every method. A
+grid point is a variant (default: one, unnamed) crossed with one value of every grid key (in
+the order the keys are written, last key fastest). The expanded jobs are, for every class,
+every grid point and every draw: the filtered job, then its unfiltered twin when ``baseline``.
 
 Every key is validated when the file is read (unknown keys, wrong types, values out of range,
 and every scenario key by building a scenario with it); an error is one
@@ -67,10 +68,10 @@ from typing import Any
 import numpy as np
 
 from ..errors import ScenarioError
+from ..methods import METHODS, SCENARIO_METHOD
 from ..scenarios import Scenario, scenario_from_dict
 from ..scenarios.io import SECTION_CLASSES
 from ..scenarios.schema import is_number
-from .jobs import METHODS
 
 __all__ = [
     "BATCH_AUTO",
@@ -355,7 +356,7 @@ class CampaignSpec:
         for prefix, pairs in single:
             for key, value in pairs:
                 if key == "method" and prefix.startswith("variants."):
-                    if value not in METHODS or value == "safewing":
+                    if not isinstance(value, str) or value not in METHODS:
                         raise ScenarioError(
                             f"{prefix}.method: expected one of {', '.join(map(repr, METHODS))}, got {value!r}"
                         )
@@ -460,8 +461,8 @@ def spec_from_dict(data: Mapping[str, Any]) -> CampaignSpec:
         if "name" not in entry:
             raise ScenarioError(f"variants[{index}].name: expected a name, got nothing (the key is missing)")
         name = entry.pop("name")
-        method = entry.pop("method", "safewing")  # checked with the variant's keys (_check_scenario_keys)
-        head = (("method", method),) if method != "safewing" else ()
+        method = entry.pop("method", SCENARIO_METHOD)  # checked with the variant's keys (_check_scenario_keys)
+        head = (("method", method),) if method != SCENARIO_METHOD else ()  # the default: digest and keys as before
         variants.append((name, head + tuple(_flatten(entry, "", "variants"))))
     classes_data = data["classes"]
     if not isinstance(classes_data, list) or not all(isinstance(c, Mapping) for c in classes_data):

@@ -1,15 +1,15 @@
 """One harness against the alternatives: safewing, ORCA (pyrvo) and BlueSky's MVP on the same encounters.
 
 ``safewing compare SPEC --methods ... --out DIR`` is :func:`load_specs` + :func:`compare` +
-:func:`write_comparison`. Each method (:class:`Method`) flies the same scenario: same aircraft,
-limits, nominal guidance (the scenario's controller), dt, duration and recorders, and returns a
-:class:`MethodRun` with the same :class:`~safewing.metrics.Summary` keys plus arrival, delay,
-smoothness and throughput (:mod:`safewing.compare.base`). Methods: :mod:`.methods`.
+:func:`write_comparison`. Each method (:class:`~safewing.methods.Method`, by name from the one
+registry :data:`safewing.methods.METHODS`) flies the same scenario: same aircraft, limits,
+nominal guidance (the scenario's controller), dt, duration and recorders, and returns a
+:class:`~safewing.methods.MethodRun` with the same :class:`~safewing.metrics.Summary` keys plus
+arrival, delay, smoothness and throughput (:mod:`safewing.methods.base`).
 """
 
-from .base import ARRIVAL_RADIUS, EXTRA_KEYS, Method, MethodRun, MethodUnavailable, fly
+from ..methods import ARRIVAL_RADIUS, EXTRA_KEYS, METHODS, Method, MethodRun, MethodUnavailable, fly, get_method
 from .harness import COLUMNS, GROUPS, Comparison, compare, load_specs, shipped_specs, write_comparison
-from .methods import METHODS, get_method
 
 __all__ = [
     "ARRIVAL_RADIUS",

@@ -2,7 +2,7 @@
 
 :func:`load_specs` turns a SPEC (a scenario file, a built-in, a shipped comparison scenario or
 group, several comma separated) into scenarios; :func:`compare` flies every available method on
-every scenario through :func:`safewing.campaign.run_jobs` (serially, or on any executor) and
+every scenario through :func:`safewing.executors.run_jobs` (serially, or on any executor) and
 returns one row per method x scenario; :func:`write_comparison` writes the table and figures.
 """
 
@@ -14,14 +14,13 @@ from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
-from ..campaign import run_jobs
 from ..errors import ParameterError, ScenarioError
+from ..executors import run_jobs
+from ..methods import ARRIVAL_RADIUS, METHODS, MethodRun, get_method
 from ..metrics import flat_summary
 from ..runs import load_any
 from ..scenarios import Scenario
 from ..tables import markdown_table, write_csv
-from .base import ARRIVAL_RADIUS, MethodRun
-from .methods import METHODS, get_method
 
 __all__ = [
     "COLUMNS",
@@ -123,10 +122,10 @@ def compare(
     ----------
     scenarios : sequence of Scenario
     methods : sequence of str
-        Names from :data:`safewing.compare.methods.METHODS`; unknown names raise, methods whose
+        Names from :data:`safewing.methods.METHODS`; unknown names raise, methods whose
         package is missing are skipped (``Comparison.skipped`` says why).
     executor : concurrent.futures.Executor, optional
-        Passed to :func:`safewing.campaign.run_jobs` (None: serially in this process).
+        Passed to :func:`safewing.executors.run_jobs` (None: serially in this process).
     on_result : callable (index, (scenario name, MethodRun)), optional
     """
     unknown = [name for name in methods if name not in METHODS]
@@ -141,7 +140,7 @@ def compare(
         else:
             skipped[name] = reason
     jobs = [(name, scenario) for scenario in scenarios for name in usable]
-    runs = run_jobs(jobs, executor, function=_fly, on_result=on_result)
+    runs = run_jobs(_fly, jobs, executor, on_result=on_result)
     return Comparison(runs, skipped)
 
 
@@ -160,8 +159,8 @@ def _definitions(d_safe: float) -> list[str]:
         "(native ORCA is holonomic; BlueSky turns faster than omega_max below the cruise speed).",
         "- `throughput`: aircraft-steps per second of wall time of the run's loop (one process).",
         "",
-        "Method settings and caveats: `safewing.compare.methods`, `safewing.compare.orca`, "
-        "`safewing.compare.mvp` (MVP's formula at UAV scale, BlueSky's performance model).",
+        "Method settings and caveats: `safewing.methods.registry`, `safewing.methods.orca`, "
+        "`safewing.methods.mvp` (MVP's formula at UAV scale, BlueSky's performance model).",
     ]
 
 

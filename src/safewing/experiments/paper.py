@@ -1,7 +1,7 @@
 """The paper's experiments (``safewing reproduce``): Fig. 4, the twenty-aircraft run, Section III.
 
 Everything runs through the ordinary simulator and built-in scenarios (overrides only), spread
-over processes by :func:`safewing.campaign.run_jobs`; the paper's own numbers are kept here as
+over processes by :func:`safewing.executors.run_jobs`; the paper's own numbers are kept here as
 data to compare with (:mod:`safewing.experiments.report` writes them side by side).
 """
 
@@ -16,8 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from ..barriers import SensorCompatible, StraightBarrier, TurnBarrier
-from ..campaign import Job, grid, run_jobs
+from ..campaign import Job, grid, run_job
 from ..controllers import HeadingController
+from ..executors import run_jobs
 from ..filters import SafetyFilter, Unfiltered
 from ..metrics import Summary
 from ..plots import new_figure
@@ -80,7 +81,7 @@ def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, executor: Executor | Non
         *grid("head-on", axis, ["barrier.sensor_compatible=false"]),
         Job(load_scenario("head-on", ['sensing.range="inf"'])),
     ]
-    summaries = run_jobs(jobs, executor)
+    summaries = run_jobs(run_job, jobs, executor)
     compatible, plain, unlimited = summaries[: len(ranges)], summaries[len(ranges) : -1], summaries[-1]
     paper = dict(zip(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION))
     rows = []
@@ -137,7 +138,7 @@ def twenty(out: Path, executor: Executor | None = None, overrides=()) -> dict:
             False,
         ),
     ]
-    limited, unlimited = run_jobs(tasks, executor, function=_fly_and_write)
+    limited, unlimited = run_jobs(_fly_and_write, tasks, executor)
     runs = {"limited": load_run(out / "twenty"), "unlimited": load_run(out / "twenty-unlimited")}
     fig = new_figure(figsize=(11, 4.5), layout="constrained")
     left, right = fig.subplots(1, 2)

@@ -1,7 +1,7 @@
 """The discrete-time stress suite (``safewing stress``): dense traffic, converging circles, loitering.
 
 The cases are data (:data:`STRESS_CASES`: a label, a built-in and overrides); the suite runs them
-through :func:`safewing.campaign.run_jobs` and writes ``stress.csv`` and ``stress.md``.
+through :func:`safewing.executors.run_jobs` and writes ``stress.csv`` and ``stress.md``.
 """
 
 from __future__ import annotations
@@ -9,7 +9,8 @@ from __future__ import annotations
 from concurrent.futures import Executor
 from pathlib import Path
 
-from ..campaign import Job, run_jobs
+from ..campaign import Job, run_job
+from ..executors import run_jobs
 from ..metrics import flat_summary
 from ..scenarios import load_scenario
 from ..tables import markdown_table, write_csv
@@ -111,7 +112,7 @@ def stress(out: Path, quick: bool = False, overrides=(), executor: Executor | No
         Job(load_scenario(source, [*case_overrides, *overrides]), label=label)
         for label, source, case_overrides in cases
     ]
-    summaries = run_jobs(jobs, executor)
+    summaries = run_jobs(run_job, jobs, executor)
     rows = [{"case": label, **flat_summary(summary)} for (label, _, _), summary in zip(cases, summaries)]
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "stress.csv", rows, STRESS_COLUMNS)

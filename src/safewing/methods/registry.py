@@ -1,24 +1,29 @@
-"""The methods the harness compares, one class each, and the registry :data:`METHODS`.
+"""The one registry of who avoids, :data:`METHODS`, and safewing's own methods.
 
 =================  ===========================================================================
+``scenario``        the scenario's own filter, as the file sets it (a campaign's default: exactly
+                    what :func:`safewing.simulate` of the scenario flies)
 ``safewing``        the product defaults: ``barrier.eps = "auto"``, ``filter.weights = "range"``,
                     ``filter.clip_nominal = true`` (whatever the scenario file says)
 ``safewing-paper``  the paper's settings: ``barrier.eps = 0``, ``filter.weights = "identity"``,
                     ``filter.clip_nominal = false``, ``nominal.layer_spacing = 0``
 ``unfiltered``      the nominal commands clipped to the box (:class:`safewing.Unfiltered`)
-``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`.orca`)
-``orca-native``     holonomic ORCA, the peer as it is (:mod:`.orca`)
-``mvp``             BlueSky's Modified Voltage Potential, run inside BlueSky (:mod:`.mvp`)
+``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`safewing.methods.orca`)
+``orca-native``     holonomic ORCA, the peer as it is (:mod:`safewing.methods.orca`)
+``mvp``             BlueSky's Modified Voltage Potential, run inside BlueSky (:mod:`safewing.methods.mvp`)
 =================  ===========================================================================
 
-The safewing methods and ``orca`` go through :func:`safewing.simulate` itself (a safewing
-method's run *is* a direct ``simulate`` of the scenario with its settings); ``orca-native`` and
-``mvp`` have their own dynamics and go through :func:`safewing.compare.base.fly` or BlueSky,
-measured by the same recorders.
+The comparison (``safewing compare --methods``) and campaigns (a variant's ``method``) both
+take these names. The safewing methods and ``orca`` go through :func:`safewing.simulate` itself
+(a safewing method's run *is* a direct ``simulate`` of the scenario with its settings);
+``orca-native`` and ``mvp`` have their own dynamics and go through
+:func:`safewing.methods.base.fly` or BlueSky, measured by the same recorders. A new method is
+one class with the :class:`~safewing.methods.base.Method` protocol and one entry here.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import replace
 
 from ..errors import ParameterError
@@ -26,31 +31,71 @@ from ..filters import Unfiltered
 from ..scenarios import Scenario
 from ..scenarios.build import resolve
 from ..sim import simulate
-from .base import MethodRun, comparison_recorders, fly, method_run, record_every_for
-from .orca import OrcaFilter, OrcaSettings, native_stepper, orca_available
+from .base import Method, MethodRun, comparison_recorders, method_run, record_every_for
+from .orca import OrcaMethod, OrcaNativeMethod
 
 __all__ = [
     "METHODS",
-    "OrcaMethod",
-    "OrcaNativeMethod",
+    "SCENARIO_METHOD",
     "SafewingMethod",
+    "ScenarioMethod",
     "UnfilteredMethod",
     "get_method",
     "with_settings",
 ]
 
+#: The name of the scenario's own filter: a campaign job's default method, which its key leaves out.
+SCENARIO_METHOD = "scenario"
+
 
 def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False) -> Scenario:
     """The scenario with the barrier smoothing and filter settings replaced (and, ``level``, the
-    altitude layers of the nominal off), resolved."""
+    altitude layers of the nominal off), resolved.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    eps : float or "auto"
+        ``barrier.eps``, m^2.
+    weights : str
+        ``filter.weights``.
+    clip_nominal : bool
+        ``filter.clip_nominal``.
+    level : bool
+        True: ``nominal.layer_spacing = 0`` (level flight).
+    """
     barrier = replace(scenario.barrier, eps=eps)
     config = replace(scenario.filter, weights=weights, clip_nominal=clip_nominal)
     nominal = replace(scenario.nominal, layer_spacing=0.0) if level else scenario.nominal
     return resolve(replace(scenario, barrier=barrier, filter=config, nominal=nominal))
 
 
+class ScenarioMethod:
+    """The scenario's own filter, as its file sets it, flown by :func:`safewing.simulate`."""
+
+    name = SCENARIO_METHOD
+    description = "safewing, the scenario's own filter and settings (a campaign's default)"
+
+    def available(self) -> str | None:
+        return None
+
+    def run(self, scenario: Scenario) -> MethodRun:
+        flown = resolve(scenario)
+        result = simulate(flown, record_every=record_every_for(flown), recorders=comparison_recorders())
+        config = flown.filter
+        notes = f"eps={flown.barrier.eps:.4g} m^2, weights={config.weights}, clip_nominal={config.clip_nominal}"
+        return method_run(self.name, result, notes)
+
+
 class SafewingMethod:
-    """safewing's decentralised filter with given settings, flown by :func:`safewing.simulate`."""
+    """safewing's decentralised filter with given settings, flown by :func:`safewing.simulate`.
+
+    Parameters
+    ----------
+    name, description : str
+    eps, weights, clip_nominal, level
+        As for :func:`with_settings`.
+    """
 
     def __init__(self, name: str, description: str, eps, weights: str, clip_nominal: bool, level: bool = False):
         self.name, self.description = name, description
@@ -90,59 +135,15 @@ class UnfilteredMethod:
         return method_run(self.name, result)
 
 
-class OrcaMethod:
-    """ORCA projected onto the fixed-wing limits (:class:`~safewing.compare.orca.OrcaFilter`)."""
-
-    name = "orca"
-    description = "RVO2 ORCA (pyrvo), velocities projected onto the fixed-wing limits"
-
-    def __init__(self, settings: OrcaSettings | None = None):
-        self.settings = settings or OrcaSettings()
-
-    def available(self) -> str | None:
-        return orca_available()
-
-    def run(self, scenario: Scenario) -> MethodRun:
-        scenario = resolve(scenario)
-        result = simulate(
-            scenario,
-            safety_filter=OrcaFilter(scenario, self.settings),
-            record_every=record_every_for(scenario),
-            recorders=comparison_recorders(),
-        )
-        s = self.settings
-        reach = s.neighbours_within(scenario)
-        notes = f"radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s, neighbours<={reach:g} m"
-        return method_run(self.name, result, notes)
-
-
-class OrcaNativeMethod(OrcaMethod):
-    """Holonomic ORCA (:func:`~safewing.compare.orca.native_stepper`)."""
-
-    name = "orca-native"
-    description = "RVO2 ORCA (pyrvo), holonomic agents (no fixed-wing limits)"
-
-    def run(self, scenario: Scenario) -> MethodRun:
-        scenario = resolve(scenario)
-        result = fly(
-            scenario,
-            native_stepper(scenario, self.settings),
-            record_every=record_every_for(scenario),
-            recorders=comparison_recorders(),
-        )
-        s = self.settings
-        notes = f"holonomic; radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s"
-        return method_run(self.name, result, notes)
-
-
-def _mvp():
-    from .mvp import MvpMethod
+def _mvp() -> Method:
+    from .mvp import MvpMethod  # BlueSky's bridge is imported only when MVP is asked for
 
     return MvpMethod()
 
 
-#: name -> factory of a fresh method object.
-METHODS = {
+#: name -> factory of a fresh method object (:class:`~safewing.methods.base.Method`).
+METHODS: dict[str, Callable[[], Method]] = {
+    SCENARIO_METHOD: ScenarioMethod,
     "safewing": lambda: SafewingMethod(
         "safewing", "safewing, product defaults (eps auto, range weights, clipped nominal)", "auto", "range", True
     ),
@@ -161,8 +162,19 @@ METHODS = {
 }
 
 
-def get_method(name: str):
-    """A fresh method object by name."""
-    if name not in METHODS:
-        raise ParameterError(f"--methods: expected names from {', '.join(METHODS)}, got {name!r}")
+def get_method(name: str) -> Method:
+    """A fresh method object by name.
+
+    Parameters
+    ----------
+    name : str
+        A key of :data:`METHODS`.
+
+    Raises
+    ------
+    ParameterError
+        ``name`` is not a key of :data:`METHODS`.
+    """
+    if not isinstance(name, str) or name not in METHODS:
+        raise ParameterError(f"method: expected one of {', '.join(map(repr, METHODS))}, got {name!r}")
     return METHODS[name]()

@@ -1,5 +1,5 @@
-r"""The comparison harness's common ground: the :class:`Method` protocol, the extra recorders
-(arrival, turn smoothness) and :func:`fly`, the loop for methods with their own dynamics.
+r"""What every method shares: the :class:`Method` protocol, the extra recorders (arrival, turn
+smoothness) and :func:`fly`, the loop for methods with their own dynamics.
 
 Every method flies the same :class:`~safewing.scenarios.Scenario`: the same aircraft, limits,
 nominal guidance (the scenario's controller), time step, duration and metrics. A method returns
@@ -101,7 +101,7 @@ class MethodRun:
 
 @runtime_checkable
 class Method(Protocol):
-    """A collision-avoidance method the harness can fly.
+    """A collision-avoidance method the comparison and campaigns can fly.
 
     ``name`` is its key on the command line; ``available()`` says whether its package is
     installed (a reason string when not, None when it is); ``run(scenario)`` flies the resolved

@@ -48,10 +48,20 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult
 from ..scenarios import Scenario
-from ..scenarios.build import build_controller
-from .base import MethodUnavailable, plain_result
+from ..scenarios.build import build_controller, resolve
+from ..sim import simulate
+from .base import MethodRun, MethodUnavailable, comparison_recorders, fly, method_run, plain_result, record_every_for
 
-__all__ = ["OrcaFilter", "OrcaSettings", "native_stepper", "orca_available", "park_position", "project"]
+__all__ = [
+    "OrcaFilter",
+    "OrcaMethod",
+    "OrcaNativeMethod",
+    "OrcaSettings",
+    "native_stepper",
+    "orca_available",
+    "park_position",
+    "project",
+]
 
 #: Where parked agents sit: this far out along +x, m (float32 keeps about 1 m there).
 PARK_DISTANCE = 1.0e7
@@ -245,7 +255,7 @@ def project(
 
 
 def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
-    """The holonomic ORCA step for :func:`safewing.compare.base.fly` (see the module docstring)."""
+    """The holonomic ORCA step for :func:`safewing.methods.base.fly` (see the module docstring)."""
     pyrvo = _rvo()
     settings = settings or OrcaSettings()
     limits, dt = scenario.vehicle, scenario.sim.dt
@@ -286,3 +296,58 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
         return following, applied
 
     return stepper
+
+
+class OrcaMethod:
+    """ORCA projected onto the fixed-wing limits (:class:`OrcaFilter`).
+
+    Parameters
+    ----------
+    settings : OrcaSettings, optional
+    """
+
+    name = "orca"
+    description = "RVO2 ORCA (pyrvo), velocities projected onto the fixed-wing limits"
+
+    def __init__(self, settings: OrcaSettings | None = None):
+        self.settings = settings or OrcaSettings()
+
+    def available(self) -> str | None:
+        return orca_available()
+
+    def run(self, scenario: Scenario) -> MethodRun:
+        scenario = resolve(scenario)
+        result = simulate(
+            scenario,
+            safety_filter=OrcaFilter(scenario, self.settings),
+            record_every=record_every_for(scenario),
+            recorders=comparison_recorders(),
+        )
+        s = self.settings
+        reach = s.neighbours_within(scenario)
+        notes = f"radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s, neighbours<={reach:g} m"
+        return method_run(self.name, result, notes)
+
+
+class OrcaNativeMethod(OrcaMethod):
+    """Holonomic ORCA (:func:`native_stepper`).
+
+    Parameters
+    ----------
+    settings : OrcaSettings, optional
+    """
+
+    name = "orca-native"
+    description = "RVO2 ORCA (pyrvo), holonomic agents (no fixed-wing limits)"
+
+    def run(self, scenario: Scenario) -> MethodRun:
+        scenario = resolve(scenario)
+        result = fly(
+            scenario,
+            native_stepper(scenario, self.settings),
+            record_every=record_every_for(scenario),
+            recorders=comparison_recorders(),
+        )
+        s = self.settings
+        notes = f"holonomic; radius={s.radius(scenario):g} m, tau={s.time_horizon:g} s"
+        return method_run(self.name, result, notes)
