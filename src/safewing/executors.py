@@ -1,4 +1,4 @@
-r"""Where the work runs: :func:`run_jobs`, the one place work is spread over processes, and the executors.
+r"""Where the work runs: ``run_jobs``, the one place work is spread over processes, and the executors.
 
 :func:`run_jobs` maps a function over jobs on any :class:`concurrent.futures.Executor` (``None``:
 serially in this process; a ``ProcessPoolExecutor``; a Dask client's ``get_executor()``): sweeps,
@@ -10,11 +10,11 @@ Executors: :func:`local_executor` is a process pool over a number of cores, or N
 process will do (:func:`open_local_executor` is the same as a context manager);
 :func:`open_executor` opens one by kind (:data:`EXECUTORS`): ``serial`` (this process),
 ``process`` (a local process pool, all cores by default) and ``dask``: a
-:class:`distributed.LocalCluster` bound to 127.0.0.1 with its dashboard off, or with
+``distributed.LocalCluster`` bound to 127.0.0.1 with its dashboard off, or with
 ``scheduler="tcp://HOST:PORT"`` a running cluster (for SLURM/PBS start one with
 ``dask-jobqueue``). A Dask scheduler runs whatever its clients send, so that address must be
 one you trust; use ``tls://`` and Dask's security settings (the ``distributed.comm.tls``
-configuration, which :class:`distributed.Client` reads) when the network is not. Tasks are
+configuration, which ``distributed.Client`` reads) when the network is not. Tasks are
 submitted with ``pure=False`` and ``retries=2``; a worker that dies mid-task has its task re-run
 elsewhere by the scheduler.
 """
@@ -55,7 +55,7 @@ def run_jobs(
     ----------
     function : callable
         A module-level function (it travels to other processes by name), e.g.
-        :func:`safewing.campaign.run_job`.
+        :func:`safewing.campaign.jobs.run_job`.
     jobs : sequence
         Whatever ``function`` takes (picklable when the executor runs other processes).
     executor : concurrent.futures.Executor, optional

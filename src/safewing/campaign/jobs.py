@@ -51,7 +51,7 @@ class Job:
     label : str
         Free text carried along (a grid point, a case name).
     method : str
-        Who avoids, a name of :data:`safewing.methods.METHODS`: ``"scenario"`` (the default),
+        Who avoids, a name of :data:`safewing.methods.registry.METHODS`: ``"scenario"`` (the default),
         the scenario's own filter, or another method of the registry (``"mvp"``: BlueSky's MVP;
         ``"orca"``, ``"orca-native"``: RVO2; ``"safewing"``: the product defaults forced over the
         scenario; ...) flying the same aircraft, nominal guidance, missions and flows. The
@@ -93,7 +93,7 @@ def run_job(job: Job) -> Summary:
     """Fly one job; its summary (:func:`safewing.metrics.summarize`).
 
     The scenario's own filter and the unfiltered twin are flown by :func:`safewing.simulate`
-    with the job's ``record_every``; another method by its :meth:`~safewing.methods.Method.run`.
+    with the job's ``record_every``; another method by its :meth:`~safewing.methods.base.Method.run`.
     """
     if job.filtered and job.method != SCENARIO_METHOD:
         return get_method(job.method).run(job.scenario).summary

@@ -1,5 +1,5 @@
-r"""What every method shares: the :class:`Method` protocol, the extra recorders (arrival, turn
-smoothness) and :func:`fly`, the loop for methods with their own dynamics.
+r"""What every method shares: the ``Method`` protocol, the extra recorders (arrival, turn
+smoothness) and ``fly``, the loop for methods with their own dynamics.
 
 Every method flies the same :class:`~safewing.scenarios.Scenario`: the same aircraft, limits,
 nominal guidance (the scenario's controller), time step, duration and metrics. A method returns
@@ -266,7 +266,8 @@ def fly(
     ----------
     scenario : Scenario
         Resolved here.
-    stepper : callable (t, states (N, 4), u_hat (N, 3), active (N,) bool or None) -> (states (N, 4), u (N, 3))
+    stepper : callable
+        ``stepper(t, states (N, 4), u_hat (N, 3), active (N,) bool or None) -> (states (N, 4), u (N, 3))``.
     initial_states : ndarray (N, 4), optional
         Default: the scenario's.
     record_every : int

@@ -1,6 +1,6 @@
 r"""BlueSky's MVP (Modified Voltage Potential) conflict resolution, run inside BlueSky.
 
-The scenario's aircraft are created in a headless BlueSky (:mod:`safewing.adapters.bluesky_bridge`
+The scenario's aircraft are created in a headless BlueSky (``safewing.adapters.bluesky_bridge``
 has the frames and units) with ``CRE``; BlueSky's own conflict detection (state-based) and
 ``RESO MVP`` resolve conflicts; BlueSky integrates the aircraft at the scenario's dt. The
 scenario's nominal controller is the autopilot: every step its command is written into the

@@ -129,7 +129,7 @@ class OrcaSettings:
 def park_position(i: int, neighbour_distance: float) -> tuple[float, float]:
     """Where agent ``i`` waits while its aircraft is outside the airspace, m.
 
-    :data:`PARK_DISTANCE` out along +x, the agents ``10 x neighbour_distance`` apart, so that no
+    ``PARK_DISTANCE`` out along +x, the agents ``10 x neighbour_distance`` apart, so that no
     parked agent is anyone's neighbour.
     """
     return PARK_DISTANCE + 10.0 * float(neighbour_distance) * i, 0.0

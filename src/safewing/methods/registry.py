@@ -1,6 +1,6 @@
-"""The one registry of who avoids, :data:`METHODS`, and safewing's own methods.
+"""The one registry of who avoids, ``METHODS``, and safewing's own methods.
 
-=================  ===========================================================================
+==================  =======================================================================
 ``scenario``        the scenario's own filter, as the file sets it (a campaign's default: exactly
                     what :func:`safewing.simulate` of the scenario flies)
 ``safewing``        the product defaults: ``barrier.eps = "auto"``, ``filter.weights = "range"``,
@@ -11,12 +11,12 @@
 ``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`safewing.methods.orca`)
 ``orca-native``     holonomic ORCA, the peer as it is (:mod:`safewing.methods.orca`)
 ``mvp``             BlueSky's Modified Voltage Potential, run inside BlueSky (:mod:`safewing.methods.mvp`)
-=================  ===========================================================================
+==================  =======================================================================
 
 The comparison (``safewing compare --methods``) and campaigns (a variant's ``method``) both
-take these names. The safewing methods and ``orca`` go through :func:`safewing.simulate` itself
-(a safewing method's run *is* a direct ``simulate`` of the scenario with its settings);
-``orca-native`` and ``mvp`` have their own dynamics and go through
+take these names (:data:`METHODS`). The safewing methods and ``orca`` go through
+:func:`safewing.simulate` itself (a safewing method's run *is* a direct ``simulate`` of the
+scenario with its settings); ``orca-native`` and ``mvp`` have their own dynamics and go through
 :func:`safewing.methods.base.fly` or BlueSky, measured by the same recorders. A new method is
 one class with the :class:`~safewing.methods.base.Method` protocol and one entry here.
 """
