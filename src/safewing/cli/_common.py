@@ -12,10 +12,11 @@ import sys
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
+from contextlib import AbstractContextManager
 from pathlib import Path
 from typing import Any, NoReturn
 
-from ..campaign import local_executor
+from ..executors import open_local_executor
 
 EXIT_OK, EXIT_UNSAFE, EXIT_BAD_INPUT, EXIT_INTERNAL, EXIT_INTERRUPTED = 0, 1, 2, 3, 130
 #: Exit code after SIGTERM (128 + 15, the shell's convention).
@@ -142,9 +143,10 @@ def compile_notice(quiet: bool) -> None:
         print("safewing: compiling the solver once (about 10 s; cached afterwards)", file=sys.stderr, flush=True)
 
 
-def executor_for(args: argparse.Namespace, jobs: int) -> Executor | None:
-    """The local pool for ``jobs`` jobs on ``--workers`` processes (None: run in this process)."""
-    return local_executor(getattr(args, "workers", None), jobs)
+def executor_for(args: argparse.Namespace, jobs: int) -> AbstractContextManager[Executor | None]:
+    """The local pool for ``jobs`` jobs on ``--workers`` processes (None: run in this process), as a
+    context manager that shuts it down (pending jobs cancelled) on exit."""
+    return open_local_executor(getattr(args, "workers", None), jobs)
 
 
 def replay_hooks(wanted: bool) -> tuple[Sequence[Any], Callable[[Any, Path], None] | None]:

@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from ..methods import METHODS
 from ..runs import check_writable
 from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
 
@@ -24,7 +25,7 @@ def register(subparsers: Subparsers) -> None:
     p.add_argument(
         "--methods",
         default="safewing,safewing-paper,orca,mvp,unfiltered",
-        help="comma separated: safewing, safewing-paper, unfiltered, orca, orca-native, mvp",
+        help=f"comma separated: {', '.join(METHODS)}",
     )
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a key of every scenario")
     add_output_args(p)
@@ -56,12 +57,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
                   f"mean delay {run.extra['mean_delay_s']} s, {run.extra['throughput']:.0f} aircraft-steps/s",
                   file=sys.stderr, flush=True)  # fmt: skip
 
-    executor = executor_for(args, len(scenarios) * len(methods))
-    try:
+    with executor_for(args, len(scenarios) * len(methods)) as executor:
         comparison = compare(scenarios, methods, executor=executor, on_result=report)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     for name, reason in comparison.skipped.items():
         print(f"safewing: skipped method {name}: {reason}", file=sys.stderr)
     overrides = [f"--set {item}" for item in args.set]

@@ -63,13 +63,9 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     compile_notice(args.quiet)
     start = time.perf_counter()
     which = args.experiment
-    executor = executor_for(args, 64)
-    try:
+    with executor_for(args, 64) as executor:
         sweep = experiments.sensing_sweep(out, executor=executor) if which in ("sensing-sweep", "all") else None
         twenty = experiments.twenty(out, executor=executor) if which in ("twenty", "all") else None
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     example_numbers = experiments.examples(out) if which in ("examples", "all") else None
     path = experiments.write_report(out, sweep, twenty, example_numbers, time.perf_counter() - start)
     print(f"wrote {path}")
@@ -88,12 +84,8 @@ def cmd_stress(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out, args.force)
     compile_notice(args.quiet)
-    executor = executor_for(args, 16)
-    try:
+    with executor_for(args, 16) as executor:
         rows = experiments.stress(out, quick=args.quick, overrides=args.set, executor=executor)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
     print((out / "stress.md").read_text(), end="")
     return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
 

@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
-from ..campaign import grid, local_executor, run_jobs
+from ..campaign import grid, run_job
 from ..errors import RunFolderError, ScenarioError
+from ..executors import open_local_executor, run_jobs
 from ..metrics import flat_summary
 from ..plots import new_figure, plot_sweep, write_run_figures
 from ..runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
@@ -229,12 +230,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     check_writable(out, args.force)
     jobs = grid(args.scenario, axes, args.set, authors_delta=args.authors_delta)
     compile_notice(args.quiet)
-    executor = local_executor(args.workers, len(jobs))
-    try:
-        summaries = run_jobs(jobs, executor)
-    finally:
-        if executor is not None:
-            executor.shutdown(cancel_futures=True)
+    with open_local_executor(args.workers, len(jobs)) as executor:
+        summaries = run_jobs(run_job, jobs, executor)
     keys = [key for key, _ in axes]
     points = list(_points(axes))
     rows = [{**dict(zip(keys, point)), **flat_summary(s)} for point, s in zip(points, summaries)]
