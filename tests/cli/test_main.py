@@ -46,3 +46,22 @@ def test_bad_scenario_file_exits_2(tmp_path, capsys):
     broken = tmp_path / "broken.toml"
     broken.write_text("[vehicle\n")
     assert main(["check", str(broken)]) == 2
+
+
+def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
+    # The command groups (numpy, numba's cache set-up) load inside main's error policy.
+    import importlib
+
+    import safewing.cli as cli
+
+    real = importlib.import_module
+
+    def interrupted(name, package=None):
+        if package == "safewing.cli":
+            raise KeyboardInterrupt
+        return real(name, package)
+
+    monkeypatch.setattr(cli.importlib, "import_module", interrupted)
+    assert cli.main(["list"]) == 130
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "interrupted" in err and "Traceback" not in err

@@ -122,8 +122,11 @@ def run_job_batch(jobs: Sequence[Job]) -> list[Summary]:
         results = simulate_many(
             [jobs[i].scenario for i in members], record_every=every, filtered=[jobs[i].filtered for i in members]
         )
-        for index, result in zip(members, results):
+        for index, result in zip(members, results, strict=True):
             summaries[index] = summarize(result)
+    missing = [index for index, summary in enumerate(summaries) if summary is None]
+    if missing:  # a gap would shift every later summary onto another job's ledger row
+        raise RuntimeError(f"run_job_batch: no summary for jobs {missing}")
     return [summary for summary in summaries if summary is not None]
 
 
@@ -143,7 +146,7 @@ def grid(
     """
     jobs = []
     for point in itertools.product(*(values for _, values in axes)):
-        overrides = [*fixed, *(f"{key}={value!r}" for (key, _), value in zip(axes, point))]
+        overrides = [*fixed, *(f"{key}={value!r}" for (key, _), value in zip(axes, point, strict=True))]
         scenario = load_any(source, overrides, authors_delta)
         jobs.append(Job(scenario, label=" ".join(overrides), **options))
     return jobs

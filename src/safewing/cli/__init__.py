@@ -5,12 +5,15 @@ stderr, never a traceback); 3 an internal error (one line, and where the traceba
 ``--debug`` prints it); 130 interrupted (Ctrl-C); 143 terminated (SIGTERM, stopped as cleanly).
 
 Each command group is one module with ``register(subparsers)`` next to its ``cmd_*``
-functions; :data:`GROUPS` is the table that builds the parser, in the order of ``--help``.
+functions; :data:`GROUPS` is the table that builds the parser, in the order of ``--help``. The
+groups (and with them numpy and the library) are imported by :func:`main` inside its error
+policy, so a Ctrl-C while the program starts ends as cleanly (one line, exit 130) as later.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import os
 import sys
 import tempfile
@@ -18,7 +21,6 @@ import traceback
 from types import FrameType
 
 from ..errors import SafewingError
-from . import campaign, compare, experiments, replay, runs
 from ._common import (
     EXIT_BAD_INPUT,
     EXIT_INTERNAL,
@@ -42,8 +44,9 @@ __all__ = [
     "main",
 ]
 
-#: The command groups, in the order their subcommands appear in ``safewing --help``.
-GROUPS = (runs, experiments, campaign, replay, compare)
+#: The command groups (modules of this package), in the order their subcommands appear in
+#: ``safewing --help``.
+GROUPS = ("runs", "experiments", "campaign", "replay", "compare")
 
 
 class _Terminated(KeyboardInterrupt):
@@ -63,8 +66,8 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
-    for group in GROUPS:
-        group.register(subparsers)
+    for name in GROUPS:
+        importlib.import_module(f".{name}", __name__).register(subparsers)
     return parser
 
 
@@ -94,10 +97,9 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def _main(argv: list[str] | None) -> int:
-    parser = build_parser()
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
-        args = parser.parse_args(argv)
+        args = build_parser().parse_args(argv)
         return args.func(args)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)

@@ -234,7 +234,9 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         summaries = run_jobs(run_job, jobs, executor)
     keys = [key for key, _ in axes]
     points = list(_points(axes))
-    rows = [{**dict(zip(keys, point)), **flat_summary(s)} for point, s in zip(points, summaries)]
+    rows = [
+        {**dict(zip(keys, point, strict=True)), **flat_summary(s)} for point, s in zip(points, summaries, strict=True)
+    ]
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "sweep.csv", rows, [*keys, *SWEEP_COLUMNS])
     fig = new_figure(figsize=(6, 4), layout="constrained")

@@ -150,7 +150,7 @@ def _new_simulator(pyrvo, dt: float, positions: np.ndarray, velocities: np.ndarr
     simulator.set_time_step(float(dt))
     radius = settings.radius(scenario)
     neighbours = settings.neighbours_within(scenario)
-    for p, v in zip(positions, velocities):
+    for p, v in zip(positions, velocities, strict=True):
         simulator.add_agent(
             (float(p[0]), float(p[1])),
             float(neighbours),
