@@ -62,7 +62,7 @@ import math
 import re
 import xml.etree.ElementTree as ET
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from ..errors import ScenarioError
 from .io import scenario_from_dict
@@ -286,12 +286,12 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     if not entities:
         raise ScenarioError(f"{label}: missing required tag <entity> (no aircraft)")
     used_commons: set[str] = set()
-    parsed = []
+    parsed: list[tuple[str, _Entity]] = []
     for index, entity in enumerate(entities, start=1):
         where = f"{label}: <entity> {index}"
-        parsed.append((where, *_entity(_inherit(entity, commons, used_commons, where), param_sets, ignored, where)))
-    _, barrier_params, nominal, _ = parsed[0]
-    for where, params, entity_nominal, _ in parsed[1:]:
+        parsed.append((where, _entity(_inherit(entity, commons, used_commons, where), param_sets, ignored, where)))
+    barrier_params, nominal = parsed[0][1].barrier_params, parsed[0][1].nominal
+    for where, (params, entity_nominal, _) in parsed[1:]:
         for key in sorted(set(params) | set(barrier_params)):
             if params.get(key) != barrier_params.get(key):
                 raise ScenarioError(
@@ -302,7 +302,7 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             raise ScenarioError(
                 f"{where}: its {_POINT} gains {entity_nominal} differ from the first entity's {nominal}"
             )
-    aircraft = [craft for *_, craft in parsed]
+    aircraft = [entity.aircraft for _, entity in parsed]
     for name in commons:
         if name not in used_commons:
             ignored.add(f"entity_common[{name}]")
@@ -403,8 +403,16 @@ def _plugin_params(element: ET.Element, param_sets: dict[str, dict[str, str]], w
     return params
 
 
-def _entity(tags, param_sets, ignored: _Ignored, where: str):
-    """(barrier params, nominal gains, aircraft table) of one entity."""
+class _Entity(NamedTuple):
+    """One ``<entity>`` read: its barrier parameters, nominal gains and ``[[aircraft]]`` table."""
+
+    barrier_params: dict[str, str]
+    nominal: dict[str, float]
+    aircraft: dict[str, Any]
+
+
+def _entity(tags, param_sets, ignored: _Ignored, where: str) -> _Entity:
+    """The barrier params, nominal gains and aircraft table of one entity."""
     values: dict[str, str] = {}
     controllers: list[ET.Element] = []
     motion = autonomy = None
@@ -490,7 +498,7 @@ def _entity(tags, param_sets, ignored: _Ignored, where: str):
         else:
             raise ScenarioError(f"{where}: <autonomy> attribute {attribute}={value!r} is not supported")
     craft = {"position": position, "heading_deg": heading, "goal": goal}
-    return barrier_params, nominal, craft
+    return _Entity(barrier_params, nominal, craft)
 
 
 def _check_interactions(interactions, param_sets, barrier_params, centralized: bool, label: str) -> None:
