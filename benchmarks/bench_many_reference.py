@@ -51,7 +51,7 @@ def main() -> None:
     start = time.perf_counter()
     alone = [sw.simulate(s, record_every=1000) for s in batch[: args.alone]]
     alone_s = (time.perf_counter() - start) / max(1, args.alone)
-    for a, b in zip(alone, packed):
+    for a, b in zip(alone, packed, strict=False):  # only the first --alone were also flown alone
         np.testing.assert_array_equal(a.states, b.states)
         np.testing.assert_array_equal(a.min_separation, b.min_separation)
     steps = batch[0].steps

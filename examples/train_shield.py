@@ -93,7 +93,7 @@ class LinearGaussian:
     def update(self, phis: list, actions: list, advantages: list) -> None:
         """One Adam ascent step on sum_t A_t grad log pi(a_t | phi_t)."""
         grad = np.zeros_like(self.W)
-        for phi, action, advantage in zip(phis, actions, advantages):
+        for phi, action, advantage in zip(phis, actions, advantages, strict=True):
             error = (action - phi @ self.W.T) / self.sigma**2  # (n, 3)
             grad += (error * advantage[:, None]).T @ phi
         grad /= max(1, sum(len(a) for a in advantages))

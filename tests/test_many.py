@@ -51,7 +51,7 @@ def test_fifty_scenarios_packed_equal_fifty_separate_runs():
     packed = simulate_many(batch, seeds, record_every=7)
     assert len(packed) == len(batch)
     assert sum(r.stats["engine"] == "compiled" for r in packed) == len(batch)
-    for scenario, seed, result in zip(batch, seeds, packed):
+    for scenario, seed, result in zip(batch, seeds, packed, strict=True):
         assert_same(result, sw.simulate(scenario, seed, record_every=7))
 
 
@@ -62,7 +62,7 @@ def test_scenarios_that_cannot_be_packed_run_alone_with_the_same_result():
     results = simulate_many([lagged, noisy, plain, plain])
     # Autopilot lag flies on the compiled engine (alone here: its vehicle is its own group).
     assert [r.stats["engine"] for r in results] == ["compiled", "reference", "compiled", "compiled"]
-    for scenario, result in zip([lagged, noisy, plain], results):
+    for scenario, result in zip([lagged, noisy, plain], results, strict=False):  # the fourth result is plain again
         assert_same(result, sw.simulate(scenario))
 
 
@@ -79,7 +79,7 @@ def test_lagged_and_instant_scenarios_packed_equal_each_alone():
     assert all(taus.count(tau) >= 3 for tau in taus)
     packed = simulate_many(batch, record_every=3)
     assert all(r.stats["engine"] == "compiled" for r in packed)
-    for scenario, result in zip(batch, packed):
+    for scenario, result in zip(batch, packed, strict=True):
         assert_same(result, sw.simulate(scenario, record_every=3))
     # The lag is flown: where the commands change, the same draw with and without it differ.
     plain = simulate_many(base, record_every=3)

@@ -78,7 +78,7 @@ def test_twenty_four_mixed_scenarios_packed_equal_each_alone():
     packed = simulate_many(batch, seeds, record_every=5)
     assert all(r.stats["engine"] == "reference" for r in packed)
     close = 0
-    for scenario, seed, result in zip(batch, seeds, packed):
+    for scenario, seed, result in zip(batch, seeds, packed, strict=True):
         alone = sw.simulate(scenario, seed, record_every=5)
         assert_same(result, alone)
         close += int(result.min_separation.min() < 200.0)
@@ -89,7 +89,7 @@ def test_unfiltered_twins_packed_equal_each_alone_and_mix_with_filtered_ones():
     batch, seeds = mixed(2)
     flags = [n % 2 == 0 for n in range(len(batch))]
     packed = simulate_many(batch, seeds, record_every=9, filtered=flags)
-    for scenario, seed, flag, result in zip(batch, seeds, flags, packed):
+    for scenario, seed, flag, result in zip(batch, seeds, flags, packed, strict=True):
         chosen = None if flag else Unfiltered(scenario.vehicle)
         assert_same(result, sw.simulate(scenario, seed, safety_filter=chosen, record_every=9))
 
@@ -99,7 +99,7 @@ def test_a_world_does_not_see_the_others_even_when_they_overlap():
     # only its own partner (else the neighbour counts and the commands change).
     scenario = load_scenario("head-on", ["sim.duration=10", "sensing.range=350", "sensing.position_noise_m=1.0"])
     packed = simulate_many([scenario] * 6, [5, 5, 6, 6, 7, 7])
-    for result, seed in zip(packed, [5, 5, 6, 6, 7, 7]):
+    for result, seed in zip(packed, [5, 5, 6, 6, 7, 7], strict=True):
         assert result.neighbours.max() == 1
         assert_same(result, sw.simulate(scenario, seed))
     # The barrier is evaluated on the reports: another seed, other noise.
@@ -155,7 +155,7 @@ def test_a_packed_sensor_reports_to_each_world_what_it_reports_alone():
     rng = np.random.default_rng(4)
     counts, seeds = [3, 2, 5, 1, 4], [10, 11, 12, 13, 14]
     packed = Sensor(MODEL, 350.0, counts, seeds)
-    alone = [Sensor(MODEL, 350.0, count, seed) for count, seed in zip(counts, seeds)]
+    alone = [Sensor(MODEL, 350.0, count, seed) for count, seed in zip(counts, seeds, strict=True)]
     worlds = packed.worlds
     states = random_worlds(rng, counts, 200.0)
     for k in range(30):

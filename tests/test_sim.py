@@ -65,7 +65,7 @@ def _random_fleet(seed: int, count: int, sensing_range: float):
             goals = -positions + rng.normal(0, 50, positions.shape)
             crafts = tuple(
                 AircraftConfig(position=tuple(p), heading=float(h), goal=tuple(g))
-                for p, h, g in zip(positions, headings, goals)
+                for p, h, g in zip(positions, headings, goals, strict=True)
             )
             return replace(scenario, aircraft=crafts, formation=None)
     raise AssertionError("no safe start found")

@@ -165,7 +165,7 @@ class Worlds:
         """Every pair ``(i, j)``, ``i < j``, of one world, (P, 2) int64, sorted lexicographically."""
         if self._all_pairs is None:
             blocks = []
-            for offset, count in zip(self.offsets.tolist(), self.counts.tolist()):
+            for offset, count in zip(self.offsets.tolist(), self.counts.tolist(), strict=True):
                 first, second = np.triu_indices(count, k=1)
                 blocks.append(np.column_stack([first, second]).astype(np.int64) + offset)
             self._all_pairs = np.concatenate(blocks) if blocks else np.empty((0, 2), dtype=np.int64)

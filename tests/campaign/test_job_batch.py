@@ -38,8 +38,8 @@ def test_packed_batch_gives_the_summaries_of_single_jobs():
     batch = jobs()
     packed = run_job_batch(batch)
     assert len(packed) == len(batch)
-    for job, summary in zip(batch, packed):
+    for job, summary in zip(batch, packed, strict=True):
         assert without_time(summary) == without_time(run_job(job))
     # The twins differ: the unfiltered ones come closer.
-    for filtered, unfiltered in zip(packed[::2], packed[1::2]):
+    for filtered, unfiltered in zip(packed[::2], packed[1::2], strict=True):
         assert unfiltered["min_separation_m"] < filtered["min_separation_m"]

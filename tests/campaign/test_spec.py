@@ -134,7 +134,7 @@ def _straight_cpa(scenario, horizon: float):
     """Closest approach of the straight constant-speed nominal paths, sampled every 1 ms."""
     t = np.arange(0.0, horizon, 1e-3)
     paths = []
-    for craft, speed in zip(scenario.aircraft, aircraft_speeds(scenario)):
+    for craft, speed in zip(scenario.aircraft, aircraft_speeds(scenario), strict=True):
         direction = np.array([math.cos(craft.heading), math.sin(craft.heading), 0.0])
         paths.append(np.asarray(craft.position) + speed * t[:, None] * direction)
     gap = np.linalg.norm(paths[1] - paths[0], axis=1)
@@ -242,9 +242,9 @@ def test_the_dense_robustness_campaign_flies_the_pair_campaigns_departures():
     # and dropouts (no bound) have none, as for pairs.
     campaigns = Path(__file__).resolve().parents[2] / "campaigns"
     pairs, dense = load_spec(campaigns / "robustness.toml"), load_spec(campaigns / "robustness-dense.toml")
-    pair_points = dict(zip(pairs.labels(), pairs.points()))
+    pair_points = dict(zip(pairs.labels(), pairs.points(), strict=True))
     labels = dense.labels()
-    for label, point in zip(labels, dense.points()):
+    for label, point in zip(labels, dense.points(), strict=True):
         assert pair_points[label] == point
     departures = [label for label in labels if label != "ideal" and not label.endswith(", margin")]
     kinds = {" ".join(label.split()[:2]) if label.startswith("heading") else label.split()[0] for label in departures}
@@ -274,8 +274,8 @@ def test_overtaking_pairs_keep_separation_and_their_unfiltered_twins_do_not():
     ).replace("draws = 1", "draws = 6").replace("[base]", "baseline = true\n[base]")  # fmt: skip
     jobs = [item.job for item in expand(spec_from_dict(tomllib.loads(text)))]
     summaries = run_job_batch(jobs)
-    filtered = [s["min_separation_m"] for job, s in zip(jobs, summaries) if job.filtered]
-    twins = [s["min_separation_m"] for job, s in zip(jobs, summaries) if not job.filtered]
+    filtered = [s["min_separation_m"] for job, s in zip(jobs, summaries, strict=True) if job.filtered]
+    twins = [s["min_separation_m"] for job, s in zip(jobs, summaries, strict=True) if not job.filtered]
     assert len(filtered) == len(twins) == 6
     assert min(filtered) >= 5.0
     assert sum(d < 5.0 for d in twins) >= 4  # without the filter the overtaker runs into the slower one

@@ -453,7 +453,7 @@ def test_moving_an_unsensed_aircraft_leaves_the_command_bit_identical(seed, coun
     before, after = filt(states, u_hat), filt(moved, u_hat)
     assert np.array_equal(before.u[i], after.u[i])
     assert before.status[i] == after.status[i]
-    for old, new in zip(own_rows(before.rows, i), own_rows(after.rows, i)):
+    for old, new in zip(own_rows(before.rows, i), own_rows(after.rows, i), strict=True):
         assert np.array_equal(old, new)
     assert np.array_equal(before.gamma[i], after.gamma[i], equal_nan=True)
 
@@ -905,7 +905,7 @@ def test_nearest_distance_and_close_pairs_match_brute_force():
             assert distance == math.inf and close.shape == (0, 2)
             continue
         assert distance == pytest.approx(gaps[first, second].min(), abs=1e-12)
-        expected = {(int(i), int(j)) for i, j in zip(first, second) if gaps[i, j] < 10.0}
+        expected = {(int(i), int(j)) for i, j in zip(first, second, strict=True) if gaps[i, j] < 10.0}
         assert set(map(tuple, close.tolist())) == expected
 
 

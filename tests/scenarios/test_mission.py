@@ -64,7 +64,7 @@ def test_sensing_mission_is_the_twenty_vehicle_run():
 def test_sensing_mission_matches_the_circle_builtin():
     mission, _ = load_mission(SENSING)
     builtin = load_scenario("circle-20")
-    for ours, theirs in zip(builtin.aircraft, mission.aircraft):
+    for ours, theirs in zip(builtin.aircraft, mission.aircraft, strict=True):
         assert ours.position == pytest.approx(theirs.position, abs=0.005)  # the mission rounds to 1 cm
         assert ours.goal == pytest.approx(theirs.goal, abs=1e-8)
         assert math.cos(ours.heading - theirs.heading) == pytest.approx(1.0, abs=1e-15)

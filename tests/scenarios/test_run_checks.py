@@ -118,7 +118,7 @@ def test_matches_a_brute_force_double_loop(seed):
     expected = brute_force(scenario, barrier)
     got = unsafe_start_pairs(scenario, barrier)
     assert [(p.first, p.second) for p in got] == [(i, j) for i, j, _, _ in expected]
-    for pair, (_, _, distance, h) in zip(got, expected):
+    for pair, (_, _, distance, h) in zip(got, expected, strict=True):
         assert pair.distance == pytest.approx(distance, rel=1e-12)
         assert pair.h == pytest.approx(h, rel=1e-9, abs=1e-12)
         assert pair.too_close == (distance < scenario.barrier.d_safe)

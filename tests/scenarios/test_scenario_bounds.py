@@ -278,7 +278,7 @@ def test_to_dict_writes_exactly_the_file_keys(name):
         assert set(data[section]) <= set(keys)
         # one key per field: the twin of a degrees key is written only in its place
         assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])), section
-    for craft, config in zip(data["aircraft"], scenario.aircraft):
+    for craft, config in zip(data["aircraft"], scenario.aircraft, strict=True):
         # one key per field here too (heading_deg or heading, never both); an aircraft without
         # its own speed has no speed key
         assert set(craft) <= set(io.AIRCRAFT_KEYS)

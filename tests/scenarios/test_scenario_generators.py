@@ -52,7 +52,7 @@ def test_circle_matches_the_authors_twenty_vehicle_mission():
 def test_heading_offset_and_noise():
     plain = circle_formation(circle(), seed=1)
     offset = circle_formation(circle(heading_offset=0.25), seed=1)
-    assert [b.heading - a.heading for a, b in zip(plain, offset)] == pytest.approx([0.25] * 20)
+    assert [b.heading - a.heading for a, b in zip(plain, offset, strict=True)] == pytest.approx([0.25] * 20)
     noisy = circle_formation(circle(count=4000, radius=1.0e5, heading_noise=math.radians(2.0)), seed=3)
     base = 2.0 * math.pi * np.arange(4000) / 4000
     noise = np.array([a.heading for a in noisy]) - base

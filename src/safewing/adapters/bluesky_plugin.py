@@ -164,7 +164,9 @@ class Safewing(ConflictResolution):
     @stack.command(name="SAFEWING")
     def status(self):
         """SAFEWING: the method's limits, D_s, range and the filter statuses counted so far."""
-        counts = ", ".join(f"{name} {int(n)}" for name, n in zip(sw.FilterStatus.names(), self.status_counts))
+        counts = ", ".join(
+            f"{name} {int(n)}" for name, n in zip(sw.FilterStatus.names(), self.status_counts, strict=True)
+        )
         d_safe = self._key[1] if self._key else float("nan")
         return True, (
             f"safewing: limits {self.limits}, D_s {d_safe:.4g} m, range {self.sensing_range:g} m, "

@@ -116,7 +116,7 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
     """
     jobs: list[CampaignJob] = []
     for encounter_class in spec.classes:
-        for index, (point, label) in enumerate(zip(spec.points(), spec.labels())):
+        for index, (point, label) in enumerate(zip(spec.points(), spec.labels(), strict=True)):
             frame = spec.frame(point)
             method = dict(point).get("method", "safewing")
             for draw in range(spec.draws):
@@ -456,7 +456,7 @@ def run_campaign(
 
         def on_result(index: int, rows: list[dict[str, Any]]) -> None:
             task = tasks[index]
-            ledger.record({**item.row(), **row} for item, row in zip(task, rows))
+            ledger.record({**item.row(), **row} for item, row in zip(task, rows, strict=True))
             state["done"] += len(rows)
             state["failed"] += sum(row["status"] == "failed" for row in rows)
             if progress is not None:

@@ -314,7 +314,7 @@ def read_rows(path: str | Path) -> tuple[dict[str, str], list[dict[str, Any]]]:
         cursor = connection.execute(
             "SELECT " + ", ".join(f'"{c}"' for c in COLUMNS) + " FROM jobs ORDER BY class, point, draw, filtered DESC"
         )
-        rows = [dict(zip(COLUMNS, values)) for values in cursor.fetchall()]
+        rows = [dict(zip(COLUMNS, values, strict=True)) for values in cursor.fetchall()]
     except sqlite3.Error as exc:
         raise RunFolderError(f"{path}: damaged campaign ledger ({exc})") from None
     finally:

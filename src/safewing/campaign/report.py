@@ -133,14 +133,14 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
     arrivals = [int(m.get("arrivals") or 0) for m in metrics]
     if not filtered or (sum(due) == 0 and sum(arrivals) == 0):
         return None
-    on_time = [round(float(m.get("on_time_fraction") or 0.0) * d) for m, d in zip(metrics, due)]
-    all_on_time = sum(o == d for o, d in zip(on_time, due))
+    on_time = [round(float(m.get("on_time_fraction") or 0.0) * d) for m, d in zip(metrics, due, strict=True)]
+    all_on_time = sum(o == d for o, d in zip(on_time, due, strict=True))
 
     def largest(key: str) -> float | None:
         values = [float(m[key]) for m in metrics if isinstance(m.get(key), (int, float))]
         return max(values) if values else None
 
-    weighted = sum(float(m.get("delay_mean_s") or 0.0) * a for m, a in zip(metrics, arrivals))
+    weighted = sum(float(m.get("delay_mean_s") or 0.0) * a for m, a in zip(metrics, arrivals, strict=True))
     separations = [r["min_separation_m"] for r in filtered if r["min_separation_m"] is not None]
     return {
         "runs": len(filtered),

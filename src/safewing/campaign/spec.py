@@ -320,7 +320,7 @@ class CampaignSpec:
         for name, pairs in variants:
             head = ((("variant", name),) if name else ()) + tuple(pairs)
             for values in itertools.product(*(values for _, values in self.grid)):
-                points.append(head + tuple(zip(keys, values)))
+                points.append(head + tuple(zip(keys, values, strict=True)))
         return points
 
     def labels(self) -> list[str]:

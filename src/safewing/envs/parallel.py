@@ -199,12 +199,12 @@ class SafewingParallelEnv(ParallelEnv):
         obs, outcome, reward, _ = self._shell.step(commands)
         arrived = outcome.arrived[rows].tolist()
         truncated = self._shell.truncated
-        observations = dict(zip(agents, obs[rows]))
-        rewards = dict(zip(agents, reward[rows].tolist()))
-        terminations = dict(zip(agents, arrived))
-        truncations = dict(zip(agents, [truncated and not done for done in arrived]))
-        infos = dict(zip(agents, self._shell.infos(outcome, rows)))
-        self.agents = [agent for agent, done in zip(agents, arrived) if not (done or truncated)]
+        observations = dict(zip(agents, obs[rows], strict=True))
+        rewards = dict(zip(agents, reward[rows].tolist(), strict=True))
+        terminations = dict(zip(agents, arrived, strict=True))
+        truncations = dict(zip(agents, [truncated and not done for done in arrived], strict=True))
+        infos = dict(zip(agents, self._shell.infos(outcome, rows), strict=True))
+        self.agents = [agent for agent, done in zip(agents, arrived, strict=True) if not (done or truncated)]
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> np.ndarray | None:

@@ -231,8 +231,9 @@ class FleetShell:
             outcome.min_separation[rows].tolist(),
             outcome.lost[rows].tolist(),
             outcome.arrived[rows].tolist(),
+            strict=True,
         )
-        return [dict(zip(INFO_KEYS, values)) for values in columns]
+        return [dict(zip(INFO_KEYS, values, strict=True)) for values in columns]
 
     def next_seed(self, generator: np.random.Generator) -> int:
         """An episode seed drawn from ``generator`` (for a reset without a seed)."""

@@ -591,7 +591,7 @@ def _write_stuck(result: SimResult, stuck: dict, out: Path) -> list[Path]:
     lines = -(-len(groups) // columns)
     fig = new_figure(figsize=(4.5 * columns, 4.2 * lines), layout="constrained")
     axes = np.atleast_1d(fig.subplots(lines, columns, squeeze=False)).ravel()
-    for ax, group in zip(axes, groups):
+    for ax, group in zip(axes, groups, strict=False):  # the grid may have more panels than groups
         plot_stuck_group(ax, result, group)
     for ax in axes[len(groups) :]:
         ax.set_visible(False)

@@ -82,9 +82,9 @@ def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, executor: Executor | Non
     ]
     summaries = run_jobs(jobs, executor)
     compatible, plain, unlimited = summaries[: len(ranges)], summaries[len(ranges) : -1], summaries[-1]
-    paper = dict(zip(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION))
+    paper = dict(zip(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, strict=True))
     rows = []
-    for r, ours, bare in zip(ranges, compatible, plain):
+    for r, ours, bare in zip(ranges, compatible, plain, strict=True):
         reference = paper.get(float(r))
         rows.append(
             {

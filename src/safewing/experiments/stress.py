@@ -112,7 +112,7 @@ def stress(out: Path, quick: bool = False, overrides=(), executor: Executor | No
         for label, source, case_overrides in cases
     ]
     summaries = run_jobs(jobs, executor)
-    rows = [{"case": label, **flat_summary(summary)} for (label, _, _), summary in zip(cases, summaries)]
+    rows = [{"case": label, **flat_summary(summary)} for (label, _, _), summary in zip(cases, summaries, strict=True)]
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "stress.csv", rows, STRESS_COLUMNS)
     lines = [

@@ -98,7 +98,7 @@ def _gather(offsets: np.ndarray, frames: np.ndarray) -> tuple[np.ndarray, np.nda
 def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     """(first, last) index of every run of True."""
     edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
-    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist()))
+    return list(zip(np.flatnonzero(edges == 1).tolist(), (np.flatnonzero(edges == -1) - 1).tolist(), strict=True))
 
 
 def _closest_pair(states: np.ndarray) -> tuple[int, int, float, float, float]:

@@ -181,7 +181,7 @@ def expand_flows(
             t += rng.exponential(gap) if flow.poisson else gap
         starts = _along(flow.origin, rng, len(times))
         goals = _along(flow.destination, rng, len(times))
-        for when, start, goal in zip(times, starts, goals):
+        for when, start, goal in zip(times, starts, goals, strict=True):
             heading = math.atan2(goal[1] - start[1], goal[0] - start[0])
             aircraft.append(
                 AircraftConfig(position=tuple(start), heading=heading, goal=tuple(goal), spawn_time=float(when))

@@ -1239,7 +1239,7 @@ def unsafe_start_pairs(scenario: Scenario, barrier: Any = None) -> tuple[UnsafeP
         sensed = sensed_pairs(states, scenario.sensing.range)
         if len(sensed):
             h = barrier.for_pairs(sensed[:, 0], sensed[:, 1]).value(states[sensed[:, 0]], states[sensed[:, 1]])
-            h_of = {(int(i), int(j)): float(value) for (i, j), value in zip(sensed, np.atleast_1d(h))}
+            h_of = {(int(i), int(j)): float(value) for (i, j), value in zip(sensed, np.atleast_1d(h), strict=True)}
     candidates = {(int(i), int(j)) for i, j in close} | {pair for pair, value in h_of.items() if value < 0.0}
     # Only the initial fleet starts together; later entries are checked when they enter.
     initial = {index for index, craft in enumerate(scenario.aircraft) if craft.spawn_time <= 0.0}
