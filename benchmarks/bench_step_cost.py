@@ -3,7 +3,7 @@
 Circles of 20, 100 and 400 aircraft (the circle-20 built-in with ``formation.count`` changed,
 radius 1500 m, so the aircraft are spread out and few pairs are sensed), 2 s of flight (400
 steps), ``record_every = 50``, after a short warm-up run (numba's compile or cache load is
-excluded). Prints us per step and per aircraft-step; ``safewing.scenarios.schema``'s
+excluded). Prints us per step and per aircraft-step; ``safewing.scenarios.checks``'s
 ``SECONDS_PER_STEP`` and ``SECONDS_PER_AIRCRAFT_STEP`` were set from it.
 
 Run: ``PYTHONPATH=src python benchmarks/bench_step_cost.py``.

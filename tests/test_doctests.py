@@ -19,7 +19,7 @@ WITH_EXAMPLES = {
     "safewing.filters.safety_filter",
     "safewing.replay.recorder",
     "safewing.scenarios.io",
-    "safewing.scenarios.schema",
+    "safewing.scenarios.checks",
 }
 MODULES = sorted(
     info.name

@@ -76,11 +76,11 @@ import numpy as np
 from ..barriers import TurnBarrier
 from ..errors import ParameterError, ScenarioError
 from ..metrics import ON_TIME_FACTOR, ON_TIME_SLACK_S
-from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic
-from ..scenarios import schema as checks
+from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic, schema
 from ..scenarios.build import build_barrier, cruise_speed, resolve
+from ..scenarios.checks import unsafe_start_pairs
 from ..scenarios.generators import expand_flows
-from ..scenarios.schema import FlowConfig, unsafe_start_pairs
+from ..scenarios.schema import FlowConfig
 
 __all__ = ["GENERATORS", "Parameter", "draw_rng", "draw_seed", "encounter", "parameter_table"]
 
@@ -95,30 +95,30 @@ class Parameter:
 
 
 def _real(key, value):
-    return checks.real(key, value)
+    return schema.real(key, value)
 
 
 def _positive(key, value):
-    return checks.positive(key, value)
+    return schema.positive(key, value)
 
 
 def _nonnegative(key, value):
-    return checks.nonnegative(key, value)
+    return schema.nonnegative(key, value)
 
 
 def _flag(key, value):
-    return checks.flag(key, value)
+    return schema.flag(key, value)
 
 
 def _count(minimum):
     def check(key, value):
-        return checks.integer(key, value, minimum)
+        return schema.integer(key, value, minimum)
 
     return check
 
 
 def _angle(key, value):
-    value = checks.real(key, value)
+    value = schema.real(key, value)
     if not -360.0 <= value <= 360.0:
         raise ScenarioError(f"{key}: expected an angle in [-360, 360] degrees, got {value!r}")
     return value
@@ -341,7 +341,7 @@ def _stop(key, value):
         return value
     if isinstance(value, str):
         raise ScenarioError(f'{key}: expected a time > 0 (s) or "{STOP_DUE}", got {value!r}')
-    return checks.positive(key, value)
+    return schema.positive(key, value)
 
 
 class FlowsGenerator:

@@ -2,12 +2,14 @@
 
 :func:`load_scenario` reads a file or a built-in (:func:`builtin_names`) with optional
 ``"dotted.key=value"`` overrides; :func:`to_toml` writes a resolved scenario back (exact round
-trip); :func:`load_mission` imports the authors' SCRIMMAGE mission XML. Before a run,
-:func:`estimate_run_size` / :func:`check_run_size` bound its memory and time and
-:func:`unsafe_start_pairs` lists aircraft that start closer than ``d_safe`` or with ``h < 0``. Generators for converging
-circles and random traffic are in :mod:`safewing.scenarios.generators`.
+trip); :func:`load_mission` imports the authors' SCRIMMAGE mission XML. Before a run
+(:mod:`safewing.scenarios.checks`), :func:`estimate_run_size` / :func:`check_run_size` bound its
+memory and time and :func:`unsafe_start_pairs` lists aircraft that start closer than ``d_safe``
+or with ``h < 0``. Generators for converging circles and random traffic are in
+:mod:`safewing.scenarios.generators`.
 """
 
+from .checks import RunSize, UnsafePair, auto_record_every, check_run_size, estimate_run_size, unsafe_start_pairs
 from .generators import circle_formation, expand_formation, random_traffic
 from .io import builtin_descriptions, builtin_names, load_scenario, scenario_from_dict, scenario_to_dict, to_toml
 from .mission import load_mission
@@ -20,16 +22,10 @@ from .schema import (
     MissionConfig,
     NominalConfig,
     RobustnessConfig,
-    RunSize,
     Scenario,
     SensingConfig,
     SimConfig,
-    UnsafePair,
-    auto_record_every,
-    check_run_size,
     check_sensing_range,
-    estimate_run_size,
-    unsafe_start_pairs,
 )
 
 __all__ = [
