@@ -2,7 +2,8 @@
 
 A campaign (:mod:`~safewing.campaign.spec`) draws encounters from generators
 (:mod:`~safewing.campaign.generators`), runs them with their unfiltered twins on an executor
-(:mod:`~safewing.campaign.driver`: serial, process pool, Dask) into a resumable SQLite ledger
+(:mod:`~safewing.campaign.driver`: serial, process pool, Dask) into a campaign folder
+(:mod:`~safewing.campaign.folder`) with a resumable SQLite ledger
 (:mod:`~safewing.campaign.ledger`) and reports rates with confidence intervals
 (:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See docs/campaigns.md.
 """

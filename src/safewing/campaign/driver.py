@@ -8,9 +8,9 @@ a list of jobs, :func:`run_batch`; small encounters go many to a task so that th
 task stays small, long ones one to a task) and hands the tasks to
 :func:`safewing.campaign.jobs.run_jobs` on the chosen executor; the ledger commits a task's rows
 when it finishes, in this process. A ``kill -9`` of the driver therefore loses at most the tasks
-in flight, and a resumed run never runs a finished job again. A driver holds an exclusive
-``flock`` on ``DIR/.campaign.lock`` while it runs (the OS releases it when the process ends), so
-a second driver on the same folder is refused.
+in flight, and a resumed run never runs a finished job again. The folder itself (spec file,
+ledger, the exclusive ``flock`` on ``DIR/.campaign.lock`` a driver holds while it runs, so that a
+second driver on the same folder is refused) is :mod:`safewing.campaign.folder`.
 
 Executors (:func:`open_executor`): ``serial`` (this process), ``process`` (a local process pool,
 all cores by default) and ``dask``: a :class:`distributed.LocalCluster` bound to 127.0.0.1 with
@@ -30,20 +30,18 @@ import math
 import os
 import socket
 import time
-import tomllib
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
 
-from .._version import __version__
 from ..errors import ParameterError, RunFolderError, ScenarioError
 from ..metrics import flat_summary
-from ..scenarios.io import toml_value
+from .folder import exclusive_lock, load_folder_spec, prepare_folder
 from .generators import encounter
 from .jobs import Job, run_job, run_job_batch, run_jobs
-from .ledger import LEDGER_NAME, Ledger, check_ledger, create_ledger, export, utc_now
-from .spec import BATCH_AUTO, CampaignSpec, spec_from_dict
+from .ledger import Ledger, export, utc_now
+from .spec import BATCH_AUTO, CampaignSpec
 
 __all__ = [
     "EXECUTORS",
@@ -56,13 +54,10 @@ __all__ = [
     "estimate",
     "expand",
     "find_job",
-    "load_folder_spec",
     "open_executor",
-    "prepare_folder",
     "rerun",
     "run_batch",
     "run_campaign",
-    "spec_to_toml",
 ]
 
 EXECUTORS = ("serial", "process", "dask")
@@ -74,7 +69,6 @@ TARGET_TASK_AIRCRAFT = 1024
 #: driver loses at most the tasks in flight.
 TARGET_TASK_WORK = 2.5e7
 MAX_BATCH = 512
-SPEC_NAME = "spec.toml"
 
 
 @dataclass(frozen=True)
@@ -287,112 +281,6 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
             cluster.close()
 
 
-# --------------------------------------------------------------------------- the folder
-
-
-def spec_to_toml(spec: CampaignSpec) -> str:
-    """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
-    data = spec.to_data()
-    lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
-    lines += [f"{key} = {toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
-    lines += ["", "[base]"]
-    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["base"].items()]
-    for entry in data["variants"]:
-        lines += ["", "[[variants]]"]
-        lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in entry.items()]
-    lines += ["", "[grid]"]
-    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["grid"].items()]
-    for entry in data["classes"]:
-        lines += ["", "[[classes]]"]
-        for key, value in entry.items():
-            if isinstance(value, dict):
-                ((kind, values),) = value.items()
-                lines.append(f"{key} = {{ {kind} = {toml_value(values)} }}")
-            else:
-                lines.append(f"{key} = {toml_value(value)}")
-    return "\n".join(lines) + "\n"
-
-
-def load_folder_spec(directory: str | Path) -> CampaignSpec:
-    """The spec a campaign folder was made with (``spec.toml``), checked against its ledger."""
-    directory = Path(directory)
-    path = directory / SPEC_NAME
-    meta = check_ledger(directory / LEDGER_NAME)
-    try:
-        spec = spec_from_dict(tomllib.loads(path.read_text(encoding="utf-8")))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError, ScenarioError) as exc:
-        raise RunFolderError(f"{path}: expected the campaign's spec file, cannot read it ({exc})") from None
-    if spec.digest != meta.get("digest"):
-        raise RunFolderError(
-            f"{path}: expected the spec of the ledger (digest {meta.get('digest', '?')[:12]}), got another"
-        )
-    return spec
-
-
-def _write_spec(directory: Path, spec: CampaignSpec) -> None:
-    partial = directory / f".{SPEC_NAME}.partial"
-    partial.write_text(spec_to_toml(spec), encoding="utf-8")
-    os.replace(partial, directory / SPEC_NAME)
-
-
-def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
-    """Create the campaign folder (spec file, empty ledger) or check the one there; the ledger path.
-
-    Raises
-    ------
-    RunFolderError
-        The folder holds the ledger of another campaign (nothing is changed), or files but no
-        ledger, or is a file.
-    """
-    directory = Path(directory)
-    ledger = directory / LEDGER_NAME
-    if str(directory) in ("", "."):
-        raise RunFolderError(f"--out: expected a folder name, got {str(directory)!r}")
-    if directory.exists() and not directory.is_dir():
-        raise RunFolderError(f"--out: expected a folder, got the file {directory}")
-    if ledger.exists():
-        check_ledger(ledger, spec.digest)
-        if not (directory / SPEC_NAME).exists():  # the ledger proves it is this campaign's folder
-            _write_spec(directory, spec)
-        return ledger
-    if directory.exists():
-        others = [p.name for p in directory.iterdir() if p.name != SPEC_NAME and not p.name.startswith(".")]
-        if others:
-            raise RunFolderError(
-                f"--out: {directory} exists and holds no campaign ledger ({others[0]}, ...); choose a new folder"
-            )
-    directory.mkdir(parents=True, exist_ok=True)
-    _write_spec(directory, spec)
-    create_ledger(
-        ledger,
-        {"campaign": spec.name, "digest": spec.digest, "engine": f"safewing {__version__}", "jobs": str(total),
-         "created_at": utc_now()},
-    )  # fmt: skip
-    return ledger
-
-
-LOCK_NAME = ".campaign.lock"
-
-
-@contextlib.contextmanager
-def _exclusive(directory: Path) -> Iterator[None]:
-    """Hold an exclusive lock on the folder (released by the OS when the process dies, even by kill -9)."""
-    try:
-        import fcntl
-    except ImportError:  # not POSIX: no lock, the ledger's primary key still keeps rows unique
-        yield
-        return
-    handle = open(directory / LOCK_NAME, "a+")
-    try:
-        try:
-            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise RunFolderError(f"--out: another safewing campaign is running in {directory}") from None
-        yield
-    finally:
-        handle.close()
-
-
 @dataclass(frozen=True)
 class CampaignOutcome:
     """What a call of :func:`run_campaign` did."""
@@ -443,7 +331,7 @@ def run_campaign(
     jobs = list(expand(spec) if jobs is None else jobs)
     check_methods(spec)
     ledger_path = prepare_folder(directory, spec, len(jobs))
-    with _exclusive(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
+    with exclusive_lock(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
         finished = ledger.done_keys()
         pending = [item for item in jobs if item.key not in finished]
         skipped = len(jobs) - len(pending)

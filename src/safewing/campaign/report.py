@@ -43,6 +43,7 @@ import numpy as np
 from ..plots import new_figure
 from ..scenarios import to_toml
 from ..tables import markdown_table
+from .folder import load_folder_spec
 from .ledger import LEDGER_NAME, export, read_rows
 from .stats import risk_ratio, wilson_interval
 
@@ -276,7 +277,7 @@ def _fmt(value: Any, digits: int = 4) -> str:
 
 def write_report(directory: str | Path, worst: int = WORST) -> Path:
     """Write ``report.md``, ``cdf_CLASS.png``, ``worst/KEY.toml`` and the exports; the report's path."""
-    from .driver import expand, load_folder_spec
+    from .driver import expand
 
     directory = Path(directory)
     meta, rows = read_rows(directory / LEDGER_NAME)

@@ -68,7 +68,7 @@ import numpy as np
 
 from ..errors import ScenarioError
 from ..scenarios import Scenario, scenario_from_dict
-from ..scenarios.io import SECTION_CLASSES
+from ..scenarios.io import SECTION_CLASSES, toml_value
 from ..scenarios.schema import is_number
 from .jobs import METHODS
 
@@ -79,6 +79,7 @@ __all__ = [
     "EncounterClass",
     "load_spec",
     "spec_from_dict",
+    "spec_to_toml",
 ]
 
 TOP_KEYS = ("name", "seed", "draws", "baseline", "batch", "base", "variants", "grid", "classes")
@@ -518,3 +519,26 @@ def load_spec(source: str | Path) -> CampaignSpec:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
     return spec_from_dict(data)
+
+
+def spec_to_toml(spec: CampaignSpec) -> str:
+    """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
+    data = spec.to_data()
+    lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
+    lines += [f"{key} = {toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
+    lines += ["", "[base]"]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["base"].items()]
+    for entry in data["variants"]:
+        lines += ["", "[[variants]]"]
+        lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in entry.items()]
+    lines += ["", "[grid]"]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["grid"].items()]
+    for entry in data["classes"]:
+        lines += ["", "[[classes]]"]
+        for key, value in entry.items():
+            if isinstance(value, dict):
+                ((kind, values),) = value.items()
+                lines.append(f"{key} = {{ {kind} = {toml_value(values)} }}")
+            else:
+                lines.append(f"{key} = {toml_value(value)}")
+    return "\n".join(lines) + "\n"
