@@ -1,17 +1,14 @@
-"""Experiments: the paper's (:mod:`.paper`, :mod:`.report`), the stress suite and the diagnosis."""
+"""Experiments: the paper's (:mod:`.paper`, :mod:`.report`), the stress suite and the diagnosis.
 
-from .diagnosis import (
-    DIAGNOSIS_COLUMNS,
-    SHARED_TURN_FRACTION,
-    STUCK_COLUMNS,
-    Diagnosis,
-    diagnose,
-    diagnose_run,
-    stuck_groups,
-)
+The diagnosis (``safewing diagnose``) is the closest pair before a violation
+(:mod:`.closest_pair`) and the groups of aircraft stuck together (:mod:`.stuck`).
+"""
+
+from .closest_pair import DIAGNOSIS_COLUMNS, Diagnosis, diagnose, diagnose_run
 from .paper import PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, examples, sensing_sweep, twenty
 from .report import write_report
 from .stress import STRESS_CASES, stress
+from .stuck import SHARED_TURN_FRACTION, STUCK_COLUMNS, stuck_groups
 
 __all__ = [
     "DIAGNOSIS_COLUMNS",

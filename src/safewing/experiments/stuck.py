@@ -1,58 +1,12 @@
-"""``safewing diagnose``: the closest pair before a run's first separation violation, and the stuck groups.
+"""The groups of aircraft that were stuck together in a run (``safewing diagnose``'s stuck files).
 
-Separation (``diagnosis.csv``, ``diagnosis.png``, ``diagnosis.json``): the closest pair of the
-first state closer than D_s (or of the closest state of the run), traced over the window before
-it, see :func:`diagnose`.
-
-Stuck groups (``stuck.json``, ``stuck.csv``, ``stuck.png``, written only when some aircraft was
-counted stuck), see :func:`stuck_groups`. The definitions:
-
-Stuck time
-    The liveness recorder's own (:class:`safewing.metrics.LivenessRecorder`, run with
-    ``trace=True`` beside the core one, which leaves the run and its arrays unchanged): once a
-    second it counts an aircraft stuck when it has been in the airspace a whole
-    ``mission.stuck_window_s``, has not arrived, and came less than ``mission.stuck_progress_m``
-    closer to its waypoint over that window. A sample counted stuck covers the steps up to the
-    next sample, so an aircraft's stuck steps add up to its ``stuck_s``. Its stuck interval runs
-    from its first stuck sample to the end of its last one (``stuck_from_s``, ``stuck_until_s``;
-    ``stuck_spells`` counts the separate runs of stuck samples inside it; the window without
-    progress that led to the first one began ``stuck_window_s`` earlier). Its distances to goal
-    are the recorder's distances to the current waypoint at the first and the last stuck sample.
-Coupling
-    At a recorded step, a sensed pair (inside sensing range, as the filter saw it) is coupled when
-    both aircraft are constrained (filter status optimal: an active barrier row) -- *constrained
-    together* -- or when they are closer than ``coupling_distance_m`` (default: one turning
-    diameter at top speed, ``2 v_max / omega_max``, 220 m with the default limits, the scale of the
-    shared evading turn). Two aircraft are coupled while ``i`` is stuck when their coupled steps
-    during ``i``'s stuck time add up to at least ``coupling_min_s`` (default 10 s, a sixth of the
-    default window, so that a brief encounter does not join a group). The run
-    records statuses per aircraft, not which pair's row is active (that needs the replay recorder
-    and the reference pipeline, which would change the run diagnosed), so with several aircraft
-    in range *constrained together* may count a row that belongs to a third aircraft.
-Groups
-    The connected components, holding at least one stuck aircraft, of the graph that joins two
-    aircraft coupled during the stuck time of either (transitive closure); built from the aircraft
-    stuck longest down, numbered in that order. A group of one is an aircraft stuck without a
-    partner (e.g. one orbiting its own goal). A member never counted stuck is a *partner*
-    (``stuck_s = 0``, e.g. an aircraft that arrived and orbits its goal); its interval is the
-    group's and its measures are taken over the group's stuck time (the union of the stuck
-    members' stuck steps), while a stuck member's are taken over its own.
-Measures
-    ``constrained_while_stuck_s``: time with filter status optimal during the member's stuck time
-    (``constrained_s`` is the recorder's figure for the whole run); ``turn_rate_mean_rad_s``: the
-    mean heading rate flown (from the recorded headings, unwrapped) during that time, positive to
-    the left, and ``same_sign_turn_fraction`` the share of those steps turning in that sense;
-    ``closest_member_m``: the member's closest approach to another member during the group's stuck
-    time. Per group: its interval, closest approach between members (pair and time), the coupled
-    pairs with their coupled and constrained-together times and closest approach (during the stuck
-    time of either aircraft of the pair), and ``shared_turn``: the group has two members or more,
-    every member turned on average in one sense, and in that sense for at least
-    ``SHARED_TURN_FRACTION`` (2/3) of its stuck time -- the signature of mutual circling, where
-    the aircraft fly the barrier's shared evading turn.
-
-The CLI (``safewing diagnose``) prints ``diagnosis.json`` and then one line per group (ids, stuck
-times, distances to goal at the start and end of each stuck interval), or one line saying no
-aircraft was counted stuck.
+:func:`stuck_groups` reads a run flown with the liveness recorder's trace
+(``LivenessRecorder(trace=True)``) and joins the aircraft counted stuck with those they were
+coupled to while stuck (constrained together, or close), transitively, into groups with their
+intervals, closest approaches, constrained times and turn rates; :func:`write_stuck_files`
+writes ``stuck.json``, ``stuck.csv`` and ``stuck.png`` (:func:`plot_stuck_group` per group). The
+definitions (stuck time, coupling, groups, measures) are in ``docs/liveness.md``, section
+"Stuck groups: the definitions".
 """
 
 from __future__ import annotations
@@ -60,258 +14,26 @@ from __future__ import annotations
 import csv
 import json
 import math
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from ..barriers import SensorCompatible, TurnBarrier, lie_derivative
 from ..errors import ParameterError
 from ..filters import OPTIMAL
-from ..metrics import LivenessRecorder
 from ..plots import new_figure
 from ..results import SimResult
-from ..runs import load_any
-from ..scenarios.build import build_barrier
-from ..sensing import positions
-from ..sim import simulate
 
 __all__ = [
-    "DIAGNOSIS_COLUMNS",
     "PLOTTED_GROUPS",
     "SHARED_TURN_FRACTION",
     "STUCK_COLUMNS",
     "STUCK_FILES",
-    "Diagnosis",
-    "diagnose",
-    "diagnose_run",
+    "check_coupling",
     "plot_stuck_group",
     "stuck_groups",
+    "write_stuck_files",
 ]
-
-DIAGNOSIS_COLUMNS = (
-    "step",
-    "t_s",
-    "distance_m",
-    "h",
-    "amplitude_m2",
-    "heading_difference_deg",
-    "a_omega_i",
-    "a_omega_j",
-    "omega_i",
-    "omega_j",
-    "v_i",
-    "v_j",
-    "status_i",
-    "status_j",
-)
-
-
-def diagnose(
-    source: str,
-    overrides,
-    out: Path,
-    window_s: float = 3.0,
-    coupling_distance_m: float | None = None,
-    coupling_min_s: float = 10.0,
-) -> dict:
-    """Trace the closest pair of a run in the steps before its first separation violation.
-
-    Runs the scenario recording every step, takes the first state closer than d_safe (or the
-    closest state of the run when there is none), and writes, for the pair involved and the
-    ``window_s`` seconds before it: distance, barrier value, the amplitude ``|X + iY|`` of h_turn,
-    heading difference, each aircraft's ``L_g h`` turn component and the commands
-    (``diagnosis.csv``, ``diagnosis.png``, ``diagnosis.json``). When some aircraft was counted
-    stuck it also writes the stuck groups (``stuck.json``, ``stuck.csv``, ``stuck.png``, see
-    ``safewing.experiments.diagnose_run``).
-
-    Parameters
-    ----------
-    source : str
-        A scenario file, built-in name or mission (as :func:`safewing.runs.load_any`).
-    overrides : sequence of str
-        ``"dotted.key=value"`` strings.
-    out : Path
-        Folder the files are written to (created if needed).
-    window_s : float
-        Seconds traced before the violation, > 0.
-    coupling_distance_m, coupling_min_s : float, optional
-        The stuck groups' coupling, see ``safewing.experiments.stuck_groups``.
-
-    Returns
-    -------
-    dict
-        The content of ``diagnosis.json``.
-    """
-    return diagnose_run(source, overrides, out, window_s, coupling_distance_m, coupling_min_s).summary
-
-
-@dataclass(frozen=True)
-class Diagnosis:
-    """What :func:`diagnose_run` found.
-
-    Attributes
-    ----------
-    summary : dict
-        The separation diagnosis (the content of ``diagnosis.json``).
-    stuck : dict
-        The stuck groups (:func:`stuck_groups`; the content of ``stuck.json`` when its
-        ``groups`` is not empty, else no stuck file is written and any left in the folder by an
-        earlier diagnosis is removed).
-    files : tuple of Path
-        The files written.
-    """
-
-    summary: dict
-    stuck: dict
-    files: tuple[Path, ...]
-
-
-def diagnose_run(
-    source: str,
-    overrides,
-    out: Path,
-    window_s: float = 3.0,
-    coupling_distance_m: float | None = None,
-    coupling_min_s: float = 10.0,
-) -> Diagnosis:
-    """Run a scenario once, recording every step; write the separation diagnosis and the stuck groups.
-
-    The run is the one :func:`diagnose` always flew (the scenario's own engine and recorders) with
-    the liveness recorder's per-sample trace beside it, which changes no state or command.
-
-    Parameters
-    ----------
-    source : str
-        A scenario file, built-in name or mission (as :func:`safewing.runs.load_any`).
-    overrides : sequence of str
-        ``"dotted.key=value"`` strings.
-    out : Path
-        Folder the files are written to (created if needed).
-    window_s : float
-        Seconds traced before the violation, > 0.
-    coupling_distance_m : float, optional
-        Distance below which a sensed pair counts as coupled, m > 0 (default ``2 v_max / omega_max``).
-    coupling_min_s : float
-        Coupled time that makes two aircraft partners, s >= 0.
-
-    Returns
-    -------
-    Diagnosis
-    """
-    if not (isinstance(window_s, (int, float)) and math.isfinite(window_s) and window_s > 0):
-        raise ParameterError(f"window_s: expected a number of seconds > 0, got {window_s!r}")
-    _check_coupling(coupling_distance_m, coupling_min_s)
-    scenario = load_any(source, overrides)
-    result = simulate(scenario, recorders=[LivenessRecorder(trace=True)])
-    out = Path(out)
-    summary = _separation(result, out, window_s)
-    stuck = stuck_groups(result, coupling_distance_m, coupling_min_s)
-    files = [out / "diagnosis.csv", out / "diagnosis.json", out / "diagnosis.png"]
-    if stuck["groups"]:
-        files += _write_stuck(result, stuck, out)
-    else:  # a folder diagnosed before (--force) keeps no stuck files of another run
-        for name in STUCK_FILES:
-            (out / name).unlink(missing_ok=True)
-    return Diagnosis(summary, stuck, tuple(files))
-
-
-def _separation(result: SimResult, out: Path, window_s: float) -> dict:
-    """The separation diagnosis of a run recorded at every step (the files and ``diagnosis.json``)."""
-    scenario = result.scenario
-    d_safe, dt = scenario.barrier.d_safe, scenario.sim.dt
-    below = np.flatnonzero(result.min_separation < d_safe)
-    violated = bool(below.size)
-    k_end = int(below[0]) if violated else int(np.argmin(result.min_separation))
-    k_end = min(k_end, result.u_safe.shape[0] - 1)
-    p = positions(result.states[k_end])
-    distance, index = cKDTree(p).query(p, k=2)
-    first = int(np.argmin(distance[:, 1]))
-    i, j = sorted((first, int(index[first, 1])))
-    barrier = build_barrier(scenario).for_pairs(np.array([i]), np.array([j]))
-    turn = barrier.barrier if isinstance(barrier, SensorCompatible) else barrier
-    steps = np.arange(max(0, k_end - int(round(window_s / dt))), k_end + 1)
-    x1, x2 = result.states[steps, i], result.states[steps, j]
-    h, grad = barrier.value_and_grad(x1, x2)
-    a1, a2 = lie_derivative(grad, x1, x2)
-    if isinstance(turn, TurnBarrier):
-        _, big_x, big_y = turn.sinusoid(x1, x2)
-        amplitude = np.hypot(big_x, big_y)
-    else:
-        amplitude = np.full(len(steps), np.nan)
-    heading = np.degrees(np.arctan2(np.sin(x1[:, 2] - x2[:, 2]), np.cos(x1[:, 2] - x2[:, 2])))
-    u = result.u_safe[steps]
-    status = result.status[steps]
-    table = np.column_stack(
-        [
-            steps,
-            steps * dt,
-            np.linalg.norm(positions(x1) - positions(x2), axis=1),
-            h,
-            amplitude,
-            heading,
-            a1[:, 1],
-            a2[:, 1],
-            u[:, i, 1],
-            u[:, j, 1],
-            u[:, i, 0],
-            u[:, j, 0],
-            status[:, i],
-            status[:, j],
-        ]
-    )
-    out.mkdir(parents=True, exist_ok=True)
-    with open(out / "diagnosis.csv", "w", newline="") as handle:
-        writer = csv.writer(handle)
-        writer.writerow(DIAGNOSIS_COLUMNS)
-        writer.writerows(table.tolist())
-    sign_flips = int(np.count_nonzero(np.diff(np.sign(a1[:, 1])) != 0))
-    omega_span = 2.0 * scenario.vehicle.omega_max
-    summary = {
-        "scenario": scenario.name,
-        "violated": violated,
-        "step": k_end,
-        "t_s": k_end * dt,
-        "pair": [i, j],
-        "separation_m": float(result.min_separation[k_end]),
-        "h_at_window_start": float(h[0]),
-        "h_at_end": float(h[-1]),
-        "a_omega_sign_flips": sign_flips,
-        "omega_bound_flips_i": int(np.count_nonzero(np.abs(np.diff(u[:, i, 1])) >= 0.98 * omega_span)),
-        "omega_bound_flips_j": int(np.count_nonzero(np.abs(np.diff(u[:, j, 1])) >= 0.98 * omega_span)),
-        "min_amplitude_m2": float(np.nanmin(amplitude)) if np.isfinite(amplitude).any() else None,
-        "eps_m2": getattr(turn, "eps", None),
-    }
-    (out / "diagnosis.json").write_text(json.dumps(summary, indent=2) + "\n")
-    fig = new_figure(figsize=(8, 9), layout="constrained")
-    axes = fig.subplots(4, 1, sharex=True)
-    t = steps * dt
-    axes[0].plot(t, table[:, 2], label="distance")
-    axes[0].plot(t, h, label="h")
-    axes[0].axhline(d_safe, color="red", ls="--", lw=0.8, label="D_s")
-    axes[0].axhline(0.0, color="k", lw=0.5)
-    axes[0].legend(fontsize=7)
-    axes[0].set_title(
-        f"{scenario.name}: aircraft {i} and {j}, "
-        f"{'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s"
-    )
-    axes[1].semilogy(t, np.maximum(amplitude, 1e-6))
-    axes[1].set_ylabel("|X + iY| [m^2]")
-    axes[2].plot(t, a1[:, 1], lw=0.8, label=f"dh/dtheta, aircraft {i}")
-    axes[2].plot(t, a2[:, 1], lw=0.8, label=f"dh/dtheta, aircraft {j}")
-    axes[2].legend(fontsize=7)
-    axes[3].plot(t, u[:, i, 1], lw=0.8, label=f"omega {i}")
-    axes[3].plot(t, u[:, j, 1], lw=0.8, label=f"omega {j}")
-    axes[3].set_ylabel("omega [rad/s]")
-    axes[3].set_xlabel("t [s]")
-    axes[3].legend(fontsize=7)
-    fig.savefig(out / "diagnosis.png", dpi=110)
-    return summary
-
-
-# --------------------------------------------------------------------------- stuck groups
 
 #: A group shows a shared turn when every member turned, on average, in one sense, and in that
 #: sense for at least this share of its stuck time.
@@ -342,7 +64,21 @@ STUCK_FILES = ("stuck.json", "stuck.csv", "stuck.png")
 PLOTTED_GROUPS = 6
 
 
-def _check_coupling(coupling_distance_m, coupling_min_s) -> None:
+def check_coupling(coupling_distance_m, coupling_min_s) -> None:
+    """Refuse coupling bounds :func:`stuck_groups` cannot use (before a run is flown for them).
+
+    Parameters
+    ----------
+    coupling_distance_m : float or None
+        m > 0, or None (the default of :func:`stuck_groups`).
+    coupling_min_s : float
+        s >= 0.
+
+    Raises
+    ------
+    ParameterError
+        ``coupling_distance_m: expected ...`` or ``coupling_min_s: expected ...``.
+    """
     if coupling_distance_m is not None and not (
         isinstance(coupling_distance_m, (int, float))
         and not isinstance(coupling_distance_m, bool)
@@ -383,14 +119,14 @@ def _spells(flags: np.ndarray) -> int:
 
 
 def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, coupling_min_s: float = 10.0) -> dict:
-    """The groups of aircraft that were stuck together (definitions in the module docstring).
+    """The groups of aircraft that were stuck together (definitions in ``docs/liveness.md``).
 
     Parameters
     ----------
     result : SimResult
         A run with the liveness recorder's trace: ``simulate(scenario, recorders=[LivenessRecorder(trace=True)])``.
         Couplings, constrained times and turn rates are measured at its recorded steps
-        (``record_every = 1``, as :func:`diagnose_run` runs, measures every step).
+        (``record_every = 1``, as :func:`~safewing.experiments.closest_pair.diagnose_run` runs, measures every step).
     coupling_distance_m : float, optional
         A sensed pair closer than this is coupled, m > 0. Default: one turning diameter at top
         speed, ``2 v_max / omega_max``.
@@ -418,7 +154,7 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
     >>> stuck_groups(result)["groups"]
     []
     """
-    _check_coupling(coupling_distance_m, coupling_min_s)
+    check_coupling(coupling_distance_m, coupling_min_s)
     scenario = result.scenario
     limits = scenario.vehicle
     if coupling_distance_m is None:
@@ -574,8 +310,30 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
     return report
 
 
-def _write_stuck(result: SimResult, stuck: dict, out: Path) -> list[Path]:
-    """Write ``stuck.json``, ``stuck.csv`` and ``stuck.png``; return their paths."""
+def write_stuck_files(result: SimResult, stuck: dict, out: Path) -> list[Path]:
+    """Write ``stuck.json``, ``stuck.csv`` and ``stuck.png`` when ``stuck`` has groups; their paths.
+
+    Without groups nothing is written, and any stuck file left in ``out`` by an earlier diagnosis
+    (``--force``) is removed, so that a folder keeps no stuck files of another run.
+
+    Parameters
+    ----------
+    result : SimResult
+        The run (its recorded states, for the figure).
+    stuck : dict
+        ``stuck_groups(result)``.
+    out : Path
+        The folder (created if needed).
+
+    Returns
+    -------
+    list of Path
+        The files written (empty without groups).
+    """
+    if not stuck["groups"]:
+        for name in STUCK_FILES:
+            (out / name).unlink(missing_ok=True)
+        return []
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "stuck.json", out / "stuck.csv", out / "stuck.png"]
     paths[0].write_text(json.dumps(stuck, indent=2, allow_nan=False) + "\n", encoding="utf-8")

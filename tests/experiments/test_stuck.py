@@ -1,4 +1,4 @@
-"""``safewing diagnose``: the stuck groups (issue 18) and the separation diagnosis left as it was."""
+"""``safewing diagnose``'s stuck groups (:mod:`safewing.experiments.stuck`) and the liveness trace they read."""
 
 from __future__ import annotations
 
@@ -17,25 +17,9 @@ from safewing.filters import OPTIMAL
 from safewing.metrics import LivenessRecorder, default_recorders
 from safewing.results import SimResult
 
-CIRCLING_PAIR = Path(__file__).parent / "data" / "circling-pair.toml"
+CIRCLING_PAIR = Path(__file__).parents[1] / "data" / "circling-pair.toml"
 STUCK_FILES = {"stuck.json", "stuck.csv", "stuck.png"}
 DIAGNOSIS_FILES = {"diagnosis.csv", "diagnosis.json", "diagnosis.png"}
-# The keys diagnosis.json had before the stuck groups: they must stay exactly these.
-DIAGNOSIS_KEYS = {
-    "scenario",
-    "violated",
-    "step",
-    "t_s",
-    "pair",
-    "separation_m",
-    "h_at_window_start",
-    "h_at_end",
-    "a_omega_sign_flips",
-    "omega_bound_flips_i",
-    "omega_bound_flips_j",
-    "min_amplitude_m2",
-    "eps_m2",
-}
 
 
 # --------------------------------------------------------------------------- definitions on built arrays
@@ -199,31 +183,6 @@ def test_the_trace_leaves_the_run_and_the_core_outputs_unchanged():
         LivenessRecorder(trace="yes")
 
 
-def test_the_separation_diagnosis_is_unchanged_and_no_stuck_file_is_written(tmp_path, capsys):
-    out = tmp_path / "d"
-    code = main(
-        ["diagnose", "head-on", "--set", "barrier.kind=straight", "--set", "sensing.range=30"]
-        + ["--set", "sim.duration=12", "--window", "1", "--out", str(out)]
-    )
-    assert code == 1  # the violation
-    assert {p.name for p in out.iterdir()} == DIAGNOSIS_FILES
-    summary = json.loads((out / "diagnosis.json").read_text())
-    assert set(summary) == DIAGNOSIS_KEYS and summary["violated"] and summary["pair"] == [0, 1]
-    # The traced distance column is the plain run's (the diagnosis flies the run it always flew).
-    scenario = sw.load_scenario("head-on", ["barrier.kind=straight", "sensing.range=30", "sim.duration=12"])
-    plain = sw.simulate(scenario)
-    with open(out / "diagnosis.csv", newline="") as handle:
-        rows = list(csv.DictReader(handle))
-    steps = np.array([int(float(row["step"])) for row in rows])
-    assert steps[-1] == summary["step"]
-    expected = np.linalg.norm(plain.states[steps, 0][:, [0, 1, 3]] - plain.states[steps, 1][:, [0, 1, 3]], axis=1)
-    assert [float(row["distance_m"]) for row in rows] == expected.tolist()
-    printed = capsys.readouterr().out
-    text, last = printed.rsplit("}\n", 1)
-    assert json.loads(text + "}") == summary
-    assert last.strip().startswith("no stuck aircraft") and last.count("\n") == 1
-
-
 # --------------------------------------------------------------------------- the circling pair
 
 
@@ -292,7 +251,7 @@ def test_diagnose_finds_no_stuck_group_on_altitude_layers(tmp_path, capsys):
 
 
 def test_an_aircraft_orbiting_its_goal_alone_is_a_group_of_one():
-    scenario = sw.load_scenario(str(Path(__file__).parent / "data" / "goal-orbit.toml"))
+    scenario = sw.load_scenario(str(Path(__file__).parents[1] / "data" / "goal-orbit.toml"))
     result = sw.simulate(scenario, recorders=[LivenessRecorder(trace=True)])
     stuck_s = result.stats["stuck_s"]
     assert stuck_s[0] > 0.0 and stuck_s[1] == 0.0 and np.isfinite(result.stats["arrived_at_s"][1])
