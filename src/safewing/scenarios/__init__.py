@@ -12,7 +12,6 @@ or with ``h < 0``. Generators for converging circles and random traffic are in
 from .checks import RunSize, UnsafePair, auto_record_every, check_run_size, estimate_run_size, unsafe_start_pairs
 from .generators import circle_formation, expand_formation, random_traffic
 from .io import builtin_descriptions, builtin_names, load_scenario, scenario_from_dict, scenario_to_dict, to_toml
-from .mission import load_mission
 from .schema import (
     AircraftConfig,
     AlphaConfig,
@@ -27,6 +26,7 @@ from .schema import (
     SimConfig,
     check_sensing_range,
 )
+from .scrimmage import load_mission
 
 __all__ = [
     "AircraftConfig",

@@ -4,7 +4,7 @@ They use the features of the authors' seven missions: numbers with trailing comm
 (``barrier_certs_example.xml``), the straight barrier with ``vel_min = 0``
 (``barrier_certs_sensing_ex1.xml``), ``entity_common`` inheritance with entity overrides, a
 centralised QP with ``BarrierCertCentralized``, unlimited sensing (``-1``) and ``delta = 0``.
-The authors' own files are tested in test_mission.py when ../shared is present; the last test
+The authors' own files are tested in test_scrimmage.py when ../shared is present; the last test
 here loads all seven of them (skipped, with the reason, when that folder is absent).
 """
 
@@ -19,8 +19,7 @@ import pytest
 from safewing.dynamics import FixedWingLimits
 from safewing.errors import ScenarioError
 from safewing.scenarios import io as scenario_io
-from safewing.scenarios import load_mission, load_scenario, to_toml
-from safewing.scenarios import mission as mission_module
+from safewing.scenarios import load_mission, load_scenario, scrimmage, to_toml
 from safewing.sim import simulate
 
 DATA = Path(__file__).resolve().parents[1] / "data" / "missions"
@@ -68,7 +67,7 @@ def test_crossing_turn_centralized_with_zero_delta():
     scenario, ignored = load_mission(CROSSING)
     assert scenario.count == 2 and scenario.filter.mode == "centralized"
     assert scenario.sensing.range == math.inf and scenario.barrier.kind == "turn"
-    assert scenario.barrier.delta == mission_module.ZERO_DELTA == 1e-12
+    assert scenario.barrier.delta == scrimmage.ZERO_DELTA == 1e-12
     assert "param_common/delta=0 (read as 1e-12 m^2: safewing's h_turn needs delta > 0)" in ignored
     assert [a.heading for a in scenario.aircraft] == [0.0, math.pi / 2]
 
@@ -90,10 +89,10 @@ def test_our_missions_run_safely(source):
 
 
 def test_mission_parameter_table_names_file_keys():
-    for tag, key in mission_module._PARAM_KEYS.items():
+    for tag, key in scrimmage._PARAM_KEYS.items():
         section, _, name = key.partition(".")
         assert name in scenario_io.SECTION_KEYS[section], (tag, key)
-    for key in mission_module._SOURCE_TAG:
+    for key in scrimmage._SOURCE_TAG:
         section, _, name = key.partition(".")
         assert name in scenario_io.SECTION_KEYS[section], key
 

@@ -18,7 +18,7 @@ HEAD_ON = MISSIONS / "barrier_certs.xml"
 pytestmark = pytest.mark.skipif(
     not SENSING.is_file() or not HEAD_ON.is_file(),
     reason=f"the authors' missions are not at {MISSIONS} (no ../shared beside the clone); "
-    "test_mission_own.py covers the same features with the project's own missions",
+    "test_scrimmage_own.py covers the same features with the project's own missions",
 )
 
 
