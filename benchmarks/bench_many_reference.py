@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 import safewing as sw
-from safewing.campaign.generators import encounter
+from safewing.campaign.encounters import encounter
 from safewing.campaign.spec import load_spec
 from safewing.many import simulate_many
 

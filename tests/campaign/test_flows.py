@@ -10,7 +10,7 @@ import pytest
 
 from safewing.campaign import Job
 from safewing.campaign.driver import expand, run_campaign
-from safewing.campaign.generators import GENERATORS, draw_rng, encounter
+from safewing.campaign.encounters import GENERATORS, draw_rng, encounter
 from safewing.campaign.ledger import LEDGER_NAME, read_rows
 from safewing.campaign.report import write_report
 from safewing.campaign.spec import spec_from_dict

@@ -13,7 +13,7 @@ from hypothesis import strategies as st
 
 from safewing.campaign import Job
 from safewing.campaign.driver import expand
-from safewing.campaign.generators import draw_rng, encounter
+from safewing.campaign.encounters import draw_rng, encounter
 from safewing.campaign.spec import load_spec, spec_from_dict, spec_to_toml
 from safewing.errors import ScenarioError
 from safewing.scenarios.build import aircraft_speeds, build_barrier, resolve

@@ -37,8 +37,8 @@ from typing import Any, cast
 
 from ..errors import ParameterError, RunFolderError, ScenarioError
 from ..metrics import flat_summary
+from .encounters import encounter
 from .folder import exclusive_lock, load_folder_spec, prepare_folder
-from .generators import encounter
 from .jobs import Job, run_job, run_job_batch, run_jobs
 from .ledger import Ledger, export, utc_now
 from .spec import BATCH_AUTO, CampaignSpec

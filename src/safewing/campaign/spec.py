@@ -29,7 +29,7 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 
     [[classes]]
     name = "pairs"
-    generator = "pair"     # "pair" | "circle" | "box" (see safewing.campaign.generators)
+    generator = "pair"     # "pair" | "circle" | "box" (see safewing.campaign.encounters)
     crossing_angle_deg = { uniform = [0.0, 180.0] }
     miss_distance = { uniform = [-50.0, 50.0] }
     time_to_cpa = 30.0
@@ -192,7 +192,7 @@ class EncounterClass:
     name : str
         Unique in the campaign (it seeds the class's draws).
     generator : str
-        A name of :data:`safewing.campaign.generators.GENERATORS`.
+        A name of :data:`safewing.campaign.encounters.GENERATORS`.
     parameters : tuple of (str, Distribution)
         Every parameter of the generator, in the generator's order (defaults filled in).
     """
@@ -202,7 +202,7 @@ class EncounterClass:
     parameters: tuple[tuple[str, Distribution], ...]
 
     def __post_init__(self) -> None:
-        from .generators import GENERATORS, parameter_table
+        from .encounters import GENERATORS, parameter_table
 
         if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
             raise ScenarioError(
@@ -245,7 +245,7 @@ class CampaignSpec:
     name : str
     seed : int
         >= 0; with a class name and a draw index it determines the draw
-        (:func:`safewing.campaign.generators.draw_rng`).
+        (:func:`safewing.campaign.encounters.draw_rng`).
     draws : int
         >= 1, random draws per class and grid point.
     baseline : bool
@@ -433,7 +433,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> CampaignSpec:
     ScenarioError
         One line naming the dotted key, the value and what was expected.
     """
-    from .generators import parameter_table
+    from .encounters import parameter_table
 
     if not isinstance(data, Mapping):
         raise ScenarioError(f"campaign: expected a table of keys, got {data!r}")
