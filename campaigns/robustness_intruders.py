@@ -101,8 +101,8 @@ def main() -> None:
         if executor is not None:
             executor.shutdown()
     rows = []
-    for task, results in zip(tasks, summaries):
-        for (case, item, job), summary in zip(task, results):
+    for task, results in zip(tasks, summaries, strict=True):
+        for (case, item, job), summary in zip(task, results, strict=True):
             flat = flat_summary(summary)
             flat.update(case=case, filtered=job.filtered, draw=item.draw, d_safe_m=job.scenario.barrier.d_safe)
             rows.append(flat)

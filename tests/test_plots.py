@@ -26,7 +26,7 @@ def test_a_two_key_sweep_is_one_line_per_value_of_the_second_key():
     lines = data_lines(ax)
     assert [len(line.get_xdata()) for line in lines] == [2, 2]
     assert [line.get_label() for line in lines] == ["barrier.delta = 1", "barrier.delta = 2"]
-    for line, separations in zip(lines, ([5.1, 6.1], [5.2, 6.2])):
+    for line, separations in zip(lines, ([5.1, 6.1], [5.2, 6.2]), strict=True):
         assert np.array_equal(line.get_xdata(), [320.0, 330.0])
         assert np.array_equal(line.get_ydata(), separations)
     (d_safe,) = [line for line in ax.lines if line.get_label() == "D_s"]

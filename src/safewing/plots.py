@@ -169,12 +169,12 @@ def plot_sweep(
         ax.plot([point[0] for point in points], list(min_separation), "o-", ms=3, label="safewing")
     else:
         lines: dict[tuple[Any, ...], tuple[list[Any], list[float | None]]] = {}
-        for point, separation in zip(points, min_separation):
+        for point, separation in zip(points, min_separation, strict=True):
             x, y = lines.setdefault(tuple(point[1:]), ([], []))
             x.append(point[0])
             y.append(separation)
         for others, (x, y) in lines.items():
-            label = ", ".join(f"{key} = {value:g}" for key, value in zip(keys[1:], others))
+            label = ", ".join(f"{key} = {value:g}" for key, value in zip(keys[1:], others, strict=True))
             ax.plot(x, y, "o-", ms=3, label=label)
     ax.axhline(d_safe, color="red", ls="--", lw=0.8, label="D_s")
     ax.set_xlabel(keys[0])

@@ -2,11 +2,11 @@
 
 A :class:`Job` is one run to do (:mod:`~safewing.campaign.jobs`); jobs are spread over processes
 by :func:`safewing.executors.run_jobs`. A campaign (:mod:`~safewing.campaign.spec`) draws
-encounters from generators (:mod:`~safewing.campaign.generators`), runs them with their
+encounters from generators (:mod:`~safewing.campaign.encounters`), runs them with their
 unfiltered twins on an executor (:mod:`~safewing.campaign.driver`: serial, process pool, Dask)
-into a resumable SQLite ledger (:mod:`~safewing.campaign.ledger`) and reports rates with
-confidence intervals (:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See
-docs/campaigns.md.
+into a campaign folder (:mod:`~safewing.campaign.folder`) with a resumable SQLite ledger
+(:mod:`~safewing.campaign.ledger`) and reports rates with confidence intervals
+(:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See docs/campaigns.md.
 """
 
 from .jobs import Job, grid, run_job

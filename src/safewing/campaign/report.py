@@ -45,6 +45,7 @@ from ..methods import SCENARIO_METHOD
 from ..plots import new_figure
 from ..scenarios import to_toml
 from ..tables import markdown_table
+from .folder import load_folder_spec
 from .ledger import LEDGER_NAME, export, read_rows
 from .stats import risk_ratio, wilson_interval
 
@@ -135,14 +136,14 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
     arrivals = [int(m.get("arrivals") or 0) for m in metrics]
     if not filtered or (sum(due) == 0 and sum(arrivals) == 0):
         return None
-    on_time = [round(float(m.get("on_time_fraction") or 0.0) * d) for m, d in zip(metrics, due)]
-    all_on_time = sum(o == d for o, d in zip(on_time, due))
+    on_time = [round(float(m.get("on_time_fraction") or 0.0) * d) for m, d in zip(metrics, due, strict=True)]
+    all_on_time = sum(o == d for o, d in zip(on_time, due, strict=True))
 
     def largest(key: str) -> float | None:
         values = [float(m[key]) for m in metrics if isinstance(m.get(key), (int, float))]
         return max(values) if values else None
 
-    weighted = sum(float(m.get("delay_mean_s") or 0.0) * a for m, a in zip(metrics, arrivals))
+    weighted = sum(float(m.get("delay_mean_s") or 0.0) * a for m, a in zip(metrics, arrivals, strict=True))
     separations = [r["min_separation_m"] for r in filtered if r["min_separation_m"] is not None]
     return {
         "runs": len(filtered),
@@ -278,7 +279,7 @@ def _fmt(value: Any, digits: int = 4) -> str:
 
 def write_report(directory: str | Path, worst: int = WORST) -> Path:
     """Write ``report.md``, ``cdf_CLASS.png``, ``worst/KEY.toml`` and the exports; the report's path."""
-    from .driver import expand, load_folder_spec
+    from .driver import expand
 
     directory = Path(directory)
     meta, rows = read_rows(directory / LEDGER_NAME)

@@ -29,7 +29,7 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 
     [[classes]]
     name = "pairs"
-    generator = "pair"     # "pair" | "circle" | "box" (see safewing.campaign.generators)
+    generator = "pair"     # "pair" | "circle" | "box" (see safewing.campaign.encounters)
     crossing_angle_deg = { uniform = [0.0, 180.0] }
     miss_distance = { uniform = [-50.0, 50.0] }
     time_to_cpa = 30.0
@@ -70,7 +70,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..methods import METHODS, SCENARIO_METHOD
 from ..scenarios import Scenario, scenario_from_dict
-from ..scenarios.io import SECTION_CLASSES
+from ..scenarios.io import SECTION_CLASSES, toml_value
 from ..scenarios.schema import is_number
 
 __all__ = [
@@ -80,6 +80,7 @@ __all__ = [
     "EncounterClass",
     "load_spec",
     "spec_from_dict",
+    "spec_to_toml",
 ]
 
 TOP_KEYS = ("name", "seed", "draws", "baseline", "batch", "base", "variants", "grid", "classes")
@@ -192,7 +193,7 @@ class EncounterClass:
     name : str
         Unique in the campaign (it seeds the class's draws).
     generator : str
-        A name of :data:`safewing.campaign.generators.GENERATORS`.
+        A name of :data:`safewing.campaign.encounters.GENERATORS`.
     parameters : tuple of (str, Distribution)
         Every parameter of the generator, in the generator's order (defaults filled in).
     """
@@ -202,7 +203,7 @@ class EncounterClass:
     parameters: tuple[tuple[str, Distribution], ...]
 
     def __post_init__(self) -> None:
-        from .generators import GENERATORS, parameter_table
+        from .encounters import GENERATORS, parameter_table
 
         if not isinstance(self.name, str) or not self.name or not all(c.isalnum() or c in "-_." for c in self.name):
             raise ScenarioError(
@@ -245,7 +246,7 @@ class CampaignSpec:
     name : str
     seed : int
         >= 0; with a class name and a draw index it determines the draw
-        (:func:`safewing.campaign.generators.draw_rng`).
+        (:func:`safewing.campaign.encounters.draw_rng`).
     draws : int
         >= 1, random draws per class and grid point.
     baseline : bool
@@ -321,7 +322,7 @@ class CampaignSpec:
         for name, pairs in variants:
             head = ((("variant", name),) if name else ()) + tuple(pairs)
             for values in itertools.product(*(values for _, values in self.grid)):
-                points.append(head + tuple(zip(keys, values)))
+                points.append(head + tuple(zip(keys, values, strict=True)))
         return points
 
     def labels(self) -> list[str]:
@@ -433,7 +434,7 @@ def spec_from_dict(data: Mapping[str, Any]) -> CampaignSpec:
     ScenarioError
         One line naming the dotted key, the value and what was expected.
     """
-    from .generators import parameter_table
+    from .encounters import parameter_table
 
     if not isinstance(data, Mapping):
         raise ScenarioError(f"campaign: expected a table of keys, got {data!r}")
@@ -519,3 +520,26 @@ def load_spec(source: str | Path) -> CampaignSpec:
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
     return spec_from_dict(data)
+
+
+def spec_to_toml(spec: CampaignSpec) -> str:
+    """A campaign file with every default explicit; :func:`load_spec` reads it to the same digest."""
+    data = spec.to_data()
+    lines = [f"# campaign {spec.name}: written by safewing (digest {spec.digest})"]
+    lines += [f"{key} = {toml_value(data[key])}" for key in ("name", "seed", "draws", "baseline", "batch")]
+    lines += ["", "[base]"]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["base"].items()]
+    for entry in data["variants"]:
+        lines += ["", "[[variants]]"]
+        lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in entry.items()]
+    lines += ["", "[grid]"]
+    lines += [f"{toml_value(key)} = {toml_value(value)}" for key, value in data["grid"].items()]
+    for entry in data["classes"]:
+        lines += ["", "[[classes]]"]
+        for key, value in entry.items():
+            if isinstance(value, dict):
+                ((kind, values),) = value.items()
+                lines.append(f"{key} = {{ {kind} = {toml_value(values)} }}")
+            else:
+                lines.append(f"{key} = {toml_value(value)}")
+    return "\n".join(lines) + "\n"

@@ -18,7 +18,7 @@ HEAD_ON = MISSIONS / "barrier_certs.xml"
 pytestmark = pytest.mark.skipif(
     not SENSING.is_file() or not HEAD_ON.is_file(),
     reason=f"the authors' missions are not at {MISSIONS} (no ../shared beside the clone); "
-    "test_mission_own.py covers the same features with the project's own missions",
+    "test_scrimmage_own.py covers the same features with the project's own missions",
 )
 
 
@@ -64,7 +64,7 @@ def test_sensing_mission_is_the_twenty_vehicle_run():
 def test_sensing_mission_matches_the_circle_builtin():
     mission, _ = load_mission(SENSING)
     builtin = load_scenario("circle-20")
-    for ours, theirs in zip(builtin.aircraft, mission.aircraft):
+    for ours, theirs in zip(builtin.aircraft, mission.aircraft, strict=True):
         assert ours.position == pytest.approx(theirs.position, abs=0.005)  # the mission rounds to 1 cm
         assert ours.goal == pytest.approx(theirs.goal, abs=1e-8)
         assert math.cos(ours.heading - theirs.heading) == pytest.approx(1.0, abs=1e-15)
