@@ -9,6 +9,12 @@
   adapters ...);
 * the simulator's loop, steppers and recorders read plans, never scenarios (they do not import
   :mod:`safewing.scenarios`; only the entry points of ``sim/api.py`` build plans);
+* the applications (``campaign``, ``compare``, ``experiments``, ``envs``, ``replay``, ``adapters``,
+  ``cli``) stand on the public face: the documented modules of the floors below and of the
+  extension tier (``sim``, ``methods``, ``executors``, ``scenarios``), and of another
+  application only its package (``safewing.campaign``, not ``safewing.campaign.driver``); never
+  a private module of another package (``_validate`` and ``_version``, the package-private
+  helpers every floor shares, aside);
 * no module calls another object's private method.
 """
 
@@ -198,3 +204,24 @@ def test_import_safewing_is_light():
     env = {k: v for k, v in os.environ.items() if k != "OMP_WAIT_POLICY"}
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, check=True)
     assert out.stdout.strip() == "[] False"
+
+
+APPLICATIONS = ("campaign", "compare", "experiments", "envs", "replay", "adapters", "cli")
+
+
+@pytest.mark.parametrize("application", APPLICATIONS)
+def test_applications_stand_on_the_public_face(application):
+    shared = {"safewing._validate", "safewing._version"}
+    wrong = set()
+    for name, targets in GRAPH.items():
+        if _room(name) != application:
+            continue
+        for target in targets:
+            room = _room(target)
+            if room == application or target in shared or target == "safewing":
+                continue
+            private = any(part.startswith("_") for part in target.split(".")[1:])
+            other_application = room in APPLICATIONS and target != f"safewing.{room}"
+            if private or other_application:
+                wrong.add(f"{name} -> {target}")
+    assert not wrong, "applications reaching past the public face: " + ", ".join(sorted(wrong))

@@ -4,7 +4,10 @@
   finite differences, swap symmetry of the value where the barrier is symmetric, ``unwrapped``,
   ``derived()`` naming D_s and its buffer;
 * every stepper: the compiled engine against the reference pipeline on the same plan;
-* every default recorder: packed worlds against each world alone.
+* every default recorder: packed worlds against each world alone;
+* every method of :data:`safewing.methods.METHODS`: the summary's keys, commands in the box,
+  statuses in range;
+* every local executor: the serial results, in job order.
 """
 
 from __future__ import annotations
@@ -12,6 +15,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from safewing.executors import open_executor, run_jobs
+from safewing.filters import FilterStatus
+from safewing.methods import METHODS, get_method
+from safewing.methods.base import EXTRA_KEYS
+from safewing.metrics import Summary
 from safewing.scenarios import load_scenario
 from safewing.scenarios.build import build_barrier, packed_controller, plan
 from safewing.scenarios.registry import BARRIERS
@@ -97,3 +105,32 @@ def test_every_recorder_measures_packed_worlds_as_alone(recorder):
         assert together.extras.keys() == single.extras.keys()
         for key, value in single.extras.items():
             np.testing.assert_array_equal(together.extras[key], value, err_msg=key)
+
+
+@pytest.mark.parametrize("name", sorted(METHODS))
+def test_every_method_meets_the_method_contract(name):
+    method = get_method(name)
+    reason = method.available()
+    if reason is not None:
+        pytest.skip(f"{name}: {reason}")
+    scenario = load_scenario("head-on", ["sim.duration=2", "sensing.range=400"])
+    run = method.run(scenario)
+    assert run.method == name
+    assert set(run.summary) == set(Summary.__annotations__)
+    assert set(EXTRA_KEYS) <= set(run.extra)
+    limits = scenario.vehicle
+    assert np.all(limits.contains(run.result.u_safe))
+    assert np.all((run.result.status >= 0) & (run.result.status < len(FilterStatus)))
+    assert run.summary["aircraft"] == 2 and run.summary["d_safe_m"] == scenario.barrier.d_safe
+
+
+def _square(value: int) -> int:
+    return value * value
+
+
+@pytest.mark.parametrize("kind", ["serial", "process"])
+def test_every_executor_gives_the_serial_results_in_order(kind):
+    # dask is the third kind; its real-cluster test is tests/campaign/test_executors.py.
+    jobs = list(range(7))
+    with open_executor(kind, workers=2) as executor:
+        assert run_jobs(_square, jobs, executor) == [job * job for job in jobs]

@@ -9,6 +9,23 @@ into a campaign folder (:mod:`~safewing.campaign.folder`) with a resumable SQLit
 (:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See docs/campaigns.md.
 """
 
+from .driver import batch_size, estimate, expand, rerun, run_campaign
 from .jobs import Job, grid, run_job
+from .ledger import LEDGER_NAME, read_rows
+from .report import write_report
+from .spec import load_spec
 
-__all__ = ["Job", "grid", "run_job"]
+__all__ = [
+    "LEDGER_NAME",
+    "Job",
+    "batch_size",
+    "estimate",
+    "expand",
+    "grid",
+    "load_spec",
+    "read_rows",
+    "rerun",
+    "run_campaign",
+    "run_job",
+    "write_report",
+]

@@ -59,9 +59,7 @@ def register(subparsers: Subparsers) -> None:
 
 def cmd_campaign_run(args: argparse.Namespace) -> int:
     """``safewing campaign run``: run or resume a campaign into its folder's ledger."""
-    from ..campaign.driver import expand, run_campaign
-    from ..campaign.ledger import LEDGER_NAME, read_rows
-    from ..campaign.spec import load_spec
+    from ..campaign import LEDGER_NAME, expand, load_spec, read_rows, run_campaign
 
     spec = load_spec(args.spec)
     jobs = expand(spec)
@@ -91,8 +89,7 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
 def cmd_campaign_check(args: argparse.Namespace) -> int:
     """``safewing campaign check``: validate a campaign file, count its jobs and estimate its run time."""
-    from ..campaign.driver import batch_size, estimate, expand
-    from ..campaign.spec import load_spec
+    from ..campaign import batch_size, estimate, expand, load_spec
 
     spec = load_spec(args.spec)
     jobs = expand(spec)
@@ -124,7 +121,7 @@ def cmd_campaign_check(args: argparse.Namespace) -> int:
 
 def cmd_campaign_report(args: argparse.Namespace) -> int:
     """``safewing campaign report``: write report.md and figures from a campaign's ledger."""
-    from ..campaign.report import write_report
+    from ..campaign import write_report
 
     print(f"wrote {write_report(args.campaign_dir)}")
     return EXIT_OK
@@ -132,7 +129,7 @@ def cmd_campaign_report(args: argparse.Namespace) -> int:
 
 def cmd_campaign_rerun(args: argparse.Namespace) -> int:
     """``safewing campaign rerun``: fly one job of a campaign again as an ordinary run folder."""
-    from ..campaign.driver import rerun
+    from ..campaign import rerun
 
     recorders, replay = replay_hooks(args.replay)
     summary, item = rerun(
