@@ -21,7 +21,7 @@ from safewing.controllers import PointController
 from safewing.dynamics import step
 from safewing.engine import PARALLEL_MIN, CompiledEngine
 from safewing.errors import ParameterError
-from safewing.filters import FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED, Unfiltered
+from safewing.filters import FilterStatus, Unfiltered
 from safewing.scenarios.build import resolve
 from safewing.sensing import nearest_distance
 
@@ -126,7 +126,7 @@ def test_random_fleets_match_the_reference_filter():
         out, _ = assert_step_matches(filt, engine, states, random_commands(rng, count), float(rng.uniform(0.001, 0.1)))
         seen.update(out.status.tolist())
     # The comparisons covered constrained aircraft and the infeasible branch, not just free flight.
-    assert {UNCONSTRAINED, OPTIMAL, INFEASIBLE} <= seen
+    assert {FilterStatus.UNCONSTRAINED, FilterStatus.OPTIMAL, FilterStatus.INFEASIBLE} <= seen
 
 
 @pytest.mark.parametrize("kind", ["compatible", "finite", "unlimited"])
@@ -165,7 +165,7 @@ def test_weights_range_keeps_an_unconstrained_nominal_bit_for_bit():
     states = np.array([[0.0, 0.0, 0.0, 0.0], [2000.0, 0.0, 0.0, 0.0], [2300.0, 0.0, math.pi, 0.0]])
     u_hat = np.array([[20.0, 0.1, 1.0], [21.0, 0.0, 0.0], [19.0, 0.0, 0.0]])
     out, ref = assert_step_matches(filt, CompiledEngine.from_filter(filt), states, u_hat, 0.005)
-    assert np.array_equal(out.u[0], u_hat[0]) and out.status[0] == UNCONSTRAINED
+    assert np.array_equal(out.u[0], u_hat[0]) and out.status[0] == FilterStatus.UNCONSTRAINED
     assert out.pairs.tolist() == [[1, 2]]
 
 
@@ -176,7 +176,7 @@ def test_fallback_flies_gamma_with_the_reference_status():
     filt = sw.SafetyFilter(sw.SensorCompatible(turn, sensing_range=350.0), sw.Linear(1.0), limits)
     states = np.array([[0.0, 0.0, 0.0, 0.0], [2.0, 0.0, math.pi, 0.0]])
     out, ref = assert_step_matches(filt, CompiledEngine.from_filter(filt), states, np.full((2, 3), 20.0), 0.005)
-    assert set(out.status.tolist()) <= {FALLBACK, INFEASIBLE}
+    assert set(out.status.tolist()) <= {FilterStatus.FALLBACK, FilterStatus.INFEASIBLE}
     np.testing.assert_array_equal(out.u, np.tile([turn.speed, turn.turn_rate, 0.0], (2, 1)))
     assert out.close_pairs.tolist() == [[0, 1]]
 
@@ -251,7 +251,7 @@ def test_closed_loop_runs_match_step_by_step(seed, kind, layout):
             assert out.min_separation[0] == pytest.approx(distance, rel=1e-12)
         x_eng = out.next_states
         statuses.update(out.status.tolist())
-    assert OPTIMAL in statuses  # the fleets met: the filter was active
+    assert FilterStatus.OPTIMAL in statuses  # the fleets met: the filter was active
     # Same operations in the same order (alpha through numpy's own power): the same bits.
     np.testing.assert_array_equal(x_eng, x_ref)
 
@@ -468,7 +468,7 @@ def test_autopilot_lag_on_the_compiled_engine_matches_the_reference_at_every_ste
     # metrics'), not below the margin-inflated D_s of the barrier the filter flies.
     for key in ("pairs_below_d_safe", "constrained_steps", "fallback_steps", "infeasible_steps"):
         assert compiled.stats[key] == reference.stats[key], key
-    assert OPTIMAL in set(compiled.status.ravel().tolist())  # the aircraft met: the filter acted
+    assert FilterStatus.OPTIMAL in set(compiled.status.ravel().tolist())  # the aircraft met: the filter acted
     # The lag is flown: without it the same aircraft go elsewhere.
     instant = sw.simulate(
         dataclasses.replace(scenario, vehicle=dataclasses.replace(scenario.vehicle, autopilot_lag_s=0.0))

@@ -13,7 +13,7 @@ import safewing as sw
 from safewing import experiments
 from safewing.cli import main
 from safewing.errors import ParameterError
-from safewing.filters import OPTIMAL
+from safewing.filters import FilterStatus
 from safewing.results import SimResult
 from safewing.sim import LivenessRecorder, default_recorders
 
@@ -50,7 +50,7 @@ def _built_run(tmp_path: Path) -> SimResult:
     theta = t[:, None] * np.array([0.1, 0.2, -0.05, 0.0, 0.0])
     states[:, :, 2] = np.angle(np.exp(1j * theta))
     status = np.zeros((steps, count), dtype=np.int8)
-    status[250:500, [0, 1]] = OPTIMAL
+    status[250:500, [0, 1]] = FilterStatus.OPTIMAL
     pairs = [(k, 0, 1) for k in range(steps)]
     pairs += [(k, 1, 2) for k in range(300, 450)] + [(k, 0, 4) for k in range(400, 450)]
     sample_steps = np.arange(0, steps, 10)

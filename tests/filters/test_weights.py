@@ -47,7 +47,7 @@ def test_range_weights_choose_a_different_safe_command_in_an_encounter():
     u_hat = np.array([[20.0, 0.0, 0.0], [20.0, 0.0, 0.0]])
     weighted = sw.SafetyFilter(SAFE, sw.Cubic(0.1), LIMITS, weights="range")(states, u_hat)
     identity = sw.SafetyFilter(SAFE, sw.Cubic(0.1), LIMITS)(states, u_hat)
-    assert np.all(weighted.status == sw.filters.OPTIMAL) and np.all(identity.status == sw.filters.OPTIMAL)
+    assert np.all(weighted.status == sw.FilterStatus.OPTIMAL) and np.all(identity.status == sw.FilterStatus.OPTIMAL)
     # In SI units a rad/s is as cheap as a m/s, so the paper's metric turns; "range" also slows down.
     assert abs(weighted.u[0, 0] - 20.0) > abs(identity.u[0, 0] - 20.0) + 0.1
 

@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParameterError
-from ..filters import OPTIMAL
+from ..filters import FilterStatus
 from ..plots import new_figure
 from ..results import SimResult
 
@@ -196,7 +196,9 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
     frame, low, high, low_stuck, high_stuck = frame[keep], low[keep], high[keep], low_stuck[keep], high_stuck[keep]
     xyz = result.states[:, :, [0, 1, 3]]
     distance = np.linalg.norm(xyz[frame, low] - xyz[frame, high], axis=1)
-    together = (result.status[frame, low] == OPTIMAL) & (result.status[frame, high] == OPTIMAL)
+    together = (result.status[frame, low] == FilterStatus.OPTIMAL) & (
+        result.status[frame, high] == FilterStatus.OPTIMAL
+    )
     coupled = together | (distance < coupling_distance_m)
     codes, which = np.unique(low * count + high, return_inverse=True)
     size = len(codes)
@@ -283,7 +285,9 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
                     "goal_distance_start_m": float(goal_distance[start, a]),
                     "goal_distance_end_m": float(goal_distance[last, a]),
                     "constrained_s": float(constrained_s[a]),
-                    "constrained_while_stuck_s": float(np.count_nonzero(result.status[when, a] == OPTIMAL) * frame_dt),
+                    "constrained_while_stuck_s": float(
+                        np.count_nonzero(result.status[when, a] == FilterStatus.OPTIMAL) * frame_dt
+                    ),
                     "turn_rate_mean_rad_s": mean_rate,
                     "same_sign_turn_fraction": float(np.mean(np.sign(rate) == sense)) if rate.size and sense else 0.0,
                     "closest_member_m": nearest_member[a],

@@ -6,12 +6,8 @@ are in their modules (:mod:`~safewing.filters.rows`, :mod:`~safewing.filters.qp`
 """
 
 from .safety_filter import (
-    FALLBACK,
-    INFEASIBLE,
     MODES,
-    OPTIMAL,
     STATUS_NAMES,
-    UNCONSTRAINED,
     WEIGHTS,
     FilterResult,
     SafetyFilter,
@@ -21,12 +17,8 @@ from .safety_filter import (
 from .status import FilterStatus, QPStatus
 
 __all__ = [
-    "FALLBACK",
-    "INFEASIBLE",
     "MODES",
-    "OPTIMAL",
     "STATUS_NAMES",
-    "UNCONSTRAINED",
     "WEIGHTS",
     "FilterResult",
     "FilterStatus",
