@@ -12,7 +12,7 @@ from safewing.campaign import grid, run_job
 from safewing.executors import run_jobs
 from safewing.scenarios.build import PAPER_SETTINGS
 
-SHARED_SWEEP = Path(__file__).resolve().parents[1].parent / "shared" / "reference" / "paper_sensing_sweep.csv"
+SHARED_SWEEP = Path(__file__).resolve().parents[2].parent / "shared" / "reference" / "paper_sensing_sweep.csv"
 
 
 def test_embedded_paper_curve_matches_the_reference_data():
