@@ -17,8 +17,10 @@ aircraft with spawn time 0 are the scenario's initial fleet and are there from t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
+import numba
 import numpy as np
 
 from . import _validate
@@ -68,6 +70,7 @@ class Missions:
         self.removed = np.zeros(count, dtype=bool)
         self.active = np.zeros(count, dtype=bool)
         self.goals = np.array([w[0] for w in self.waypoints])
+        self._unspawned = count  # aircraft not spawned yet (nothing to check once it is 0)
 
     @property
     def count(self) -> int:
@@ -100,18 +103,18 @@ class Missions:
             ``safe_to_spawn(i, active) -> bool``: may aircraft ``i`` appear now among the
             ``active`` ones; default always.
         """
-        waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
-        for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
-            # The scenario's initial fleet (spawn time 0) is there from the start, whatever its
-            # geometry: a start that is not safe is the caller's to refuse (the CLI does).
-            if self.spawn_times[i] <= 0.0 or safe_to_spawn is None or safe_to_spawn(int(i), self.active):
-                self.active[i] = True
-                self.spawned_at[i] = t
-        live = np.flatnonzero(self.active)
-        if not live.size:
-            return
-        reached = np.linalg.norm(positions[live] - self.goals[live], axis=1) <= self.arrival_radius
-        for i in live[reached]:
+        if self._unspawned:
+            waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
+            for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
+                # The scenario's initial fleet (spawn time 0) is there from the start, whatever its
+                # geometry: a start that is not safe is the caller's to refuse (the CLI does).
+                if self.spawn_times[i] <= 0.0 or safe_to_spawn is None or safe_to_spawn(int(i), self.active):
+                    self.active[i] = True
+                    self.spawned_at[i] = t
+                    self._unspawned -= 1
+        # The aircraft in the airspace within the arrival radius of their waypoint (3-D distance,
+        # summed over x, y, z in that order as numpy.linalg.norm does).
+        for i in _arrivals(np.ascontiguousarray(positions, dtype=float), self.goals, self.active, self.arrival_radius):
             last = self.index[i] == len(self.waypoints[i]) - 1
             if not last:
                 self.index[i] += 1
@@ -125,3 +128,19 @@ class Missions:
             elif self.on_arrival == "next":
                 self.index[i] = 0
                 self.goals[i] = self.waypoints[i][0]
+
+
+@numba.njit(cache=True)
+def _arrivals(positions: np.ndarray, goals: np.ndarray, active: np.ndarray, radius: float) -> np.ndarray:
+    """Ids of the active aircraft within ``radius`` of their goal, in id order."""
+    reached = np.empty(len(positions), dtype=np.int64)
+    count = 0
+    for i in range(len(positions)):
+        if active[i]:
+            dx = positions[i, 0] - goals[i, 0]
+            dy = positions[i, 1] - goals[i, 1]
+            dz = positions[i, 2] - goals[i, 2]
+            if math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
+                reached[count] = i
+                count += 1
+    return reached[:count]

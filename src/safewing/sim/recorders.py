@@ -32,6 +32,7 @@ from ..filters import FilterStatus
 from ..missions import Missions
 from ..results import neighbour_dtype
 from ..sensors import Worlds
+from . import kernels
 
 __all__ = [
     "COMPONENTS",
@@ -456,8 +457,12 @@ class CommandRecorder(_WorldsBase):
         self.worlds = info.worlds
         self.lower, self.upper = info.limits.lower, info.limits.upper
         self.span = self.upper - self.lower
-        self.previous: np.ndarray | None = None
-        self.previous_nominal: np.ndarray | None = None
+        self.threshold = FLIP_FRACTION * self.span
+        self.bounds = (self.lower - 1e-9, self.upper + 1e-9)
+        self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
+        self.has_previous = False
+        self.previous = np.zeros((count, 3))
+        self.previous_nominal = np.zeros((count, 3))
         self.max_step = np.zeros((worlds, 3))
         self.flips = np.zeros((worlds, 3), dtype=np.int64)
         self.filter_flips = np.zeros((worlds, 3), dtype=np.int64)
@@ -468,29 +473,19 @@ class CommandRecorder(_WorldsBase):
         self.violations = np.zeros(worlds, dtype=np.int64)
 
     def record(self, step: StepData) -> None:
-        u, u_hat = step.result.u, step.u_hat
-        worlds = self.worlds
-        running = _running(step, len(worlds))
-        ongoing = running[:, None]
-        outside = ((u < self.lower - 1e-9) | (u > self.upper + 1e-9)).sum(axis=1)
-        self.violations += np.where(running, worlds.segment_sum(outside), 0)
-        nominal = np.clip(u_hat, self.lower, self.upper)
-        if self.previous is not None:
-            change = np.abs(u - self.previous)
-            self.max_step = np.where(ongoing, np.maximum(self.max_step, worlds.segment_max(change)), self.max_step)
-            flip = change >= FLIP_FRACTION * self.span
-            nominal_flip = np.abs(nominal - self.previous_nominal) >= FLIP_FRACTION * self.span
-            own = flip & ~nominal_flip
-            self.flips += np.where(ongoing, worlds.segment_sum(flip.astype(np.int64)), 0)
-            self.filter_flips += np.where(ongoing, worlds.segment_sum(own.astype(np.int64)), 0)
-            self.filter_streak = np.where(own, self.filter_streak + 1, 0)
-            self.streak = np.where(flip, self.streak + 1, 0)
-            self.filter_longest = np.where(
-                ongoing, np.maximum(self.filter_longest, worlds.segment_max(self.filter_streak)), self.filter_longest
-            )
-            self.longest = np.where(ongoing, np.maximum(self.longest, worlds.segment_max(self.streak)), self.longest)
-        self.previous = u
-        self.previous_nominal = nominal
+        # The numpy statistics, compiled (safewing.sim.kernels.command_step): the change of every
+        # command since the last step, its per-world maximum, the flips (a change of at least
+        # FLIP_FRACTION of the range), the filter's own flips (where the clipped nominal did not
+        # flip), their streaks and the commands outside the box.
+        nominal = np.clip(step.u_hat, self.lower, self.upper)
+        running = _running(step, len(self.worlds))
+        kernels.command_step(
+            np.ascontiguousarray(step.result.u, dtype=float), nominal, self.previous, self.previous_nominal,
+            self.threshold, self.bounds[0], self.bounds[1], self.world, running, self.has_previous,
+            self.max_step, self.flips, self.filter_flips, self.streak, self.longest, self.filter_streak,
+            self.filter_longest, self.violations,
+        )  # fmt: skip
+        self.has_previous = True
 
     def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
         return [
@@ -568,7 +563,11 @@ class LivenessRecorder(_WorldsBase):
         self.path = np.zeros(count)
         self.constrained = np.zeros(count)
         self.stuck = np.zeros(count)
-        self.previous: np.ndarray | None = None
+        self.previous = np.zeros((count, 3))
+        self.has_previous = False
+        self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
+        self.everyone = np.ones(count, dtype=bool)
+        self.no_arrivals = np.full(count, np.nan)
         mission = info.scenario.mission
         self.sample_every = max(1, int(round(1.0 / info.dt)))  # distance to goal once a second
         self.window = max(1, int(round(mission.stuck_window_s)))
@@ -583,23 +582,23 @@ class LivenessRecorder(_WorldsBase):
         self.trace_stuck: list[np.ndarray] = []
 
     def record(self, step: StepData) -> None:
-        p = step.states[:, [0, 1, 3]]
         running = _running(step, len(self.worlds))
-        live = running[self.worlds.world] if len(self.worlds) > 1 else np.full(self.count, bool(running[0]))
-        active = live if step.active is None else live & step.active
         missions = self.missions
-        if missions is not None:  # arrivals after a world's end are not its arrivals
-            fresh = np.isnan(self.arrived_at) & ~np.isnan(missions.arrived_at) & live
-            self.arrived_at[fresh] = missions.arrived_at[fresh]
-        if self.previous is not None:
-            self.path += np.where(active, np.linalg.norm(p - self.previous, axis=1), 0.0)
-        self.previous = p
-        if missions is not None:
-            new = ~np.isnan(self.arrived_at) & np.isnan(self.path_at_arrival)
-            self.path_at_arrival[new] = self.path[new]
-        self.constrained += np.where(active & (step.result.status == FilterStatus.OPTIMAL), self.dt, 0.0)
+        # Compiled (safewing.sim.kernels.liveness_step): arrivals while the world runs (arrivals
+        # after a world's end are not its arrivals), the path flown, the path at arrival and the
+        # time constrained, for the aircraft in the airspace of running worlds.
+        kernels.liveness_step(
+            step.states, self.previous, self.has_previous, self.everyone if step.active is None else step.active,
+            np.ascontiguousarray(step.result.status), int(FilterStatus.OPTIMAL), self.dt,
+            self.no_arrivals if missions is None else missions.arrived_at, self.world, running,
+            self.arrived_at, self.path, self.path_at_arrival, self.constrained,
+        )  # fmt: skip
+        self.has_previous = True
         if step.k % self.sample_every or missions is None:
             return
+        live = running[self.worlds.world] if len(self.worlds) > 1 else np.full(self.count, bool(running[0]))
+        active = live if step.active is None else live & step.active
+        p = step.states[:, [0, 1, 3]]
         distance = np.linalg.norm(p - missions.goals, axis=1)
         self.history.append(distance)
         stuck = np.zeros(self.count, dtype=bool)
