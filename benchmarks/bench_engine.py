@@ -21,6 +21,13 @@ filter is the scenario files' default: h~ of h_turn (R = 350 m, beta = 0.5, eps 
 All but ``auto`` run on one thread (pyrvo's RVO2 is built without OpenMP); ``cmp/ORCA`` compares
 the one-thread engine with ORCA's one thread, ``auto/ORCA`` what a user gets from this machine.
 
+Then the product path, on the same fleets written as a scenario file (``[[aircraft]]`` with
+their positions, headings and goals, every other key at its default: point nominal on altitude
+layers, the product filter): ``sw.simulate`` of the loaded scenario (default recorders, record
+every 100 steps), the same run's controller + engine alone (the plan's nominal controller and
+the compiled engine in closed loop, nothing else), the share of it ``simulate`` keeps, and
+``safewing run FILE`` as a whole process (import, load, check, fly, write the run folder).
+
 Then batches of K two-aircraft encounters packed as K worlds in one ``step`` call (each pair
 within 200-600 m of each other, converging; the worlds overlap in space), as aircraft-steps/s
 and one-minute encounters (12000 steps at dt = 0.005 s) per second. Finally numba's compile
@@ -135,6 +142,65 @@ def orca(states, goals, steps, driven: bool):
     return time.perf_counter() - start
 
 
+def fleet_toml(states: np.ndarray, goals: np.ndarray, duration: float) -> str:
+    """The fleet as a scenario file: its aircraft, the sensing range and dt; defaults otherwise."""
+    lines = ["[sensing]", f"range = {RANGE!r}", "", "[sim]", f"dt = {DT!r}", f"duration = {duration!r}", ""]
+    for (x, y, theta, z), (gx, gy, gz) in zip(states.tolist(), goals.tolist(), strict=True):
+        lines += [
+            "[[aircraft]]",
+            f"position = [{x!r}, {y!r}, {z!r}]",
+            f"heading_deg = {math.degrees(theta)!r}",
+            f"goal = [{gx!r}, {gy!r}, {gz!r}]",
+            "",
+        ]
+    return "\n".join(lines)
+
+
+def product_path(states: np.ndarray, goals: np.ndarray, seconds: float, folder: str) -> tuple[float, float, float]:
+    """M aircraft-steps/s of ``sw.simulate``, of the same run's controller + engine, and of
+    ``safewing run`` (whole process)."""
+    from safewing.scenarios.build import plan
+
+    count = len(states)
+    steps = max(20, steps_for(count, seconds, 1e6))
+    path = os.path.join(folder, f"fleet-{count}.toml")
+    with open(path, "w", encoding="utf-8") as handle:
+        handle.write(fleet_toml(states, goals, steps * DT))
+    scenario = sw.load_scenario(path)
+    start = time.perf_counter()
+    sw.simulate(scenario, record_every=100)
+    simulate_rate = steps * count / (time.perf_counter() - start)
+    run = plan(scenario)
+    engine = CompiledEngine.from_filter(run.safety_filter, threads=1)
+    x = run.initial_states.copy()
+    goals3 = np.array([route[-1] for route in run.routes])
+    start = time.perf_counter()
+    for k in range(steps):
+        x = engine.step(x, run.controller(k * DT, x, goals3), DT).next_states
+    loop_rate = steps * count / (time.perf_counter() - start)
+    out = os.path.join(folder, f"run-{count}")
+    start = time.perf_counter()
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "safewing",
+            "run",
+            path,
+            "--out",
+            out,
+            "--record-every",
+            "100",
+            "--force",
+            "--allow-unsafe-start",
+        ],
+        check=True,
+        capture_output=True,
+    )
+    run_rate = steps * count / (time.perf_counter() - start)
+    return simulate_rate, loop_rate, run_rate
+
+
 def steps_for(count: int, seconds: float, rate: float) -> int:
     """Steps that take about ``seconds`` at ``rate`` aircraft-steps/s (at least 2)."""
     return max(2, int(seconds * rate / count))
@@ -167,6 +233,9 @@ def main(argv=None) -> int:
     parser.add_argument("--encounters", type=int, nargs="+", default=[100, 1000, 10000])
     parser.add_argument("--seconds", type=float, default=2.0, help="target wall time per measurement")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--product-sizes", type=int, nargs="*", default=[1000, 10000], help="fleets flown through sw.simulate"
+    )
     parser.add_argument("--no-compile-time", action="store_true", help="skip the fresh-process compile timing")
     args = parser.parse_args(argv)
 
@@ -213,6 +282,20 @@ def main(argv=None) -> int:
             f"{compiled / orca_driven:10.2f}",
             flush=True,
         )
+
+    print("the product path: a scenario file of the same fleet, sw.simulate and safewing run (M aircraft-steps/s)")
+    print(f"{'N':>7s} {'simulate':>9s} {'ctrl+eng':>9s} {'share':>6s} {'sim/ORCA':>8s} {'run (proc)':>10s}")
+    with tempfile.TemporaryDirectory() as folder:
+        for count in args.product_sizes:
+            states, goals = make_fleet(rng, count)
+            simulate_rate, loop_rate, run_rate = product_path(states, goals, args.seconds, folder)
+            s = steps_for(count, args.seconds, 1e6)
+            orca_bare = s * count / orca(states, goals, s, driven=False)
+            print(
+                f"{count:7d} {simulate_rate / 1e6:9.3f} {loop_rate / 1e6:9.3f} {simulate_rate / loop_rate:6.2f} "
+                f"{simulate_rate / orca_bare:8.2f} {run_rate / 1e6:10.3f}",
+                flush=True,
+            )
 
     print("batches of two-aircraft encounters packed as worlds (one step call per step, one thread)")
     print(f"{'K':>7s} {'M aircraft-steps/s':>19s} {'(engine)':>10s} {'1-min encounters/s':>19s}")
