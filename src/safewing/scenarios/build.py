@@ -26,6 +26,7 @@ from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
 from ..errors import ParameterError, ScenarioError
 from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
+from ..plants.config import JSBSimConfig
 from ..sensors import SensorModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -298,6 +299,9 @@ class Plan:
     packing_key : tuple or None
         Plans with equal keys may fly packed as worlds of one fleet
         (:func:`safewing.sim.simulate_many`); None: this run flies alone.
+    plant : JSBSimConfig or None
+        The JSBSim plant that flies the safe commands (``[vehicle] model = "jsbsim"``,
+        :class:`safewing.sim.jsbsim.JSBSimStepper`); None: the kinematic model.
     """
 
     scenario: Scenario
@@ -321,6 +325,7 @@ class Plan:
     engine: str
     spawn_barrier: PairBarrier | None
     packing_key: tuple | None
+    plant: JSBSimConfig | None = None
 
     @property
     def count(self) -> int:
@@ -406,6 +411,7 @@ def plan(
         engine=scenario.sim.engine,
         spawn_barrier=getattr(filt, "barrier", None) if isinstance(filt, SafetyFilter) else None,
         packing_key=key,
+        plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
     )
 
 
@@ -416,7 +422,8 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
     setting but the aircraft, the seed and the duration is part of the key.
     """
     if (
-        scenario.mission.on_arrival != "loiter"
+        scenario.plant.model != "kinematic"  # a JSBSim run flies alone
+        or scenario.mission.on_arrival != "loiter"
         or any(craft.spawn_time > 0 for craft in scenario.aircraft)
         or scenario.count > MAX_PACKED_AIRCRAFT
     ):

@@ -41,8 +41,9 @@ from typing import Any
 
 from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
+from ..plants.config import JSBSimConfig
 from .generators import expand_flows, expand_formation
-from .schema import AircraftConfig, FlowConfig, FormationConfig, Scenario, cruise_speed
+from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
@@ -82,7 +83,7 @@ class Spelling:
 SECTION_CLASSES: dict[str, Any] = {
     spec.name: hint
     for spec in fields(Scenario)
-    if dataclasses.is_dataclass(hint := typing.get_type_hints(Scenario)[spec.name])
+    if dataclasses.is_dataclass(hint := typing.get_type_hints(Scenario)[spec.name]) and spec.name != "plant"
 }
 #: The file-only spellings, ``(section, field) -> Spelling``; every other field of a section's
 #: dataclass is a file key of the same name. Together with the dataclasses this is the one
@@ -156,6 +157,59 @@ def builtin_descriptions() -> dict[str, str]:
         first = next((line for line in text.splitlines() if line.lstrip().startswith("#")), "#")
         descriptions[name] = first.lstrip().lstrip("#").strip()
     return descriptions
+
+
+# --------------------------------------------------------------------------- plant (issue #26)
+# ``[vehicle] model`` and the ``[vehicle.jsbsim]`` table are read into Scenario.plant (a
+# PlantConfig), not into the [vehicle] dataclass; a kinematic default writes neither, so every
+# file reads and writes as before.
+
+#: The plant keys of ``[vehicle]`` (besides its dataclass's fields).
+PLANT_KEYS = ("model", "jsbsim")
+#: Keys of the ``[vehicle.jsbsim]`` table.
+JSBSIM_KEYS = tuple(spec.name for spec in fields(JSBSimConfig))
+
+
+def _plant_override(data: dict, leaf: str, value: Any) -> bool:
+    """Apply ``vehicle.model=...`` or ``vehicle.jsbsim.KEY=...``; False for any other key."""
+    vehicle = data.setdefault("vehicle", {})
+    if not isinstance(vehicle, dict):
+        raise ScenarioError(f"vehicle: expected a table, got {vehicle!r}")
+    if leaf == "model":
+        vehicle["model"] = value
+        return True
+    head, dot, key = leaf.partition(".")
+    if head != "jsbsim" or not dot:
+        return False
+    if key not in JSBSIM_KEYS:
+        raise ScenarioError(f"override vehicle.{leaf}: unknown key; expected one of {', '.join(JSBSIM_KEYS)}")
+    table = vehicle.setdefault("jsbsim", {})
+    if not isinstance(table, dict):
+        raise ScenarioError(f"vehicle.jsbsim: expected a table, got {table!r}")
+    table[key] = value
+    return True
+
+
+def _read_plant(data: Mapping) -> tuple[Mapping, PlantConfig]:
+    """The data without the plant keys of ``[vehicle]``, and the PlantConfig they give."""
+    vehicle = data.get("vehicle")
+    if not isinstance(vehicle, Mapping) or not any(key in vehicle for key in PLANT_KEYS):
+        return data, PlantConfig()
+    rest = {key: value for key, value in vehicle.items() if key not in PLANT_KEYS}
+    table = vehicle.get("jsbsim", {})
+    if not isinstance(table, Mapping):
+        raise ScenarioError(f"vehicle.jsbsim: expected a table of keys, got {table!r}")
+    _known(table, "vehicle.jsbsim", JSBSIM_KEYS)
+    jsbsim = _build(JSBSimConfig, table, "vehicle.jsbsim", "vehicle.jsbsim")
+    return {**data, "vehicle": rest}, PlantConfig(model=vehicle.get("model", "kinematic"), jsbsim=jsbsim)
+
+
+def _write_plant(plant: PlantConfig, vehicle: dict) -> None:
+    """Add the plant keys to a written ``[vehicle]`` table (nothing for the kinematic default)."""
+    if plant == PlantConfig():
+        return
+    vehicle["model"] = plant.model
+    vehicle["jsbsim"] = _write(plant.jsbsim, "vehicle.jsbsim")
 
 
 # --------------------------------------------------------------------------- loading
@@ -233,6 +287,8 @@ def _apply_override(data: dict, override: str) -> None:
         data["name"] = value
         return
     head, dot, leaf = key.partition(".")
+    if head == "vehicle" and _plant_override(data, leaf, value):
+        return
     if not dot or not leaf or "." in leaf:
         raise ScenarioError(
             f"override {key}: unknown key; expected 'name', 'section.key' with a section among "
@@ -396,6 +452,7 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
     for key in data:
         if key not in TOP_LEVEL_KEYS:
             raise ScenarioError(f"{key}: unknown section; expected one of {', '.join(TOP_LEVEL_KEYS)}")
+    data, plant = _read_plant(data)
     sections = {}
     for section, cls in SECTION_CLASSES.items():
         table = _table(data, section)
@@ -418,7 +475,9 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
     if flows:
         speed = cruise_speed(sections["nominal"], sections["vehicle"])
         aircraft = (*aircraft, *expand_flows(flows, sections["sim"].duration, speed, seed))
-    return Scenario(name=data.get("name", name), **sections, aircraft=aircraft, formation=formation, flows=flows)
+    return Scenario(
+        name=data.get("name", name), **sections, aircraft=aircraft, formation=formation, flows=flows, plant=plant
+    )
 
 
 def _flows(data: Mapping) -> tuple[FlowConfig, ...]:
@@ -471,6 +530,7 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data: dict[str, Any] = {"name": scenario.name}
     for section in SECTION_CLASSES:
         data[section] = _write(getattr(scenario, section), section)
+    _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
     # scenario without per-aircraft speeds reads as before.
     data["aircraft"] = [
@@ -518,7 +578,11 @@ def to_toml(scenario: Scenario) -> str:
         else:
             lines.append("")
             lines.append(f"[{section}]")
-            lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items())
+            lines.extend(f"{key} = {toml_value(value)}" for key, value in table.items() if not isinstance(value, dict))
+            for key, value in table.items():  # a sub-table: [vehicle.jsbsim]
+                if isinstance(value, dict):
+                    lines.extend(["", f"[{section}.{key}]"])
+                    lines.extend(f"{name} = {toml_value(item)}" for name, item in value.items())
     return "\n".join(lines) + "\n"
 
 

@@ -38,6 +38,7 @@ from ..barriers import TurnBarrier, evading_speed
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
 from ..missions import ON_ARRIVAL
+from ..plants.config import JSBSimConfig
 from . import registry
 
 __all__ = [
@@ -806,6 +807,38 @@ class FormationConfig:
                 )
 
 
+# --------------------------------------------------------------------------- plant (issue #26)
+# ``[vehicle] model`` and the ``[vehicle.jsbsim]`` table: which plant flies the safe commands.
+# (io.py reads and writes them in its own "plant" block; build.plan puts them in the Plan.)
+
+#: ``[vehicle] model``: safewing's kinematic model (the paper's, the default) or JSBSim.
+VEHICLE_MODELS = ("kinematic", "jsbsim")
+
+
+@dataclass(frozen=True)
+class PlantConfig:
+    """Which plant flies the safe commands (file: ``[vehicle] model`` and ``[vehicle.jsbsim]``).
+
+    Parameters
+    ----------
+    model : str
+        ``"kinematic"`` (the default: the commands act at once, or through
+        ``vehicle.autopilot_lag_s``) or ``"jsbsim"`` (a 6-DOF aircraft per vehicle behind an
+        autopilot, the extra ``safewing[jsbsim]``; docs/real-aircraft.md).
+    jsbsim : JSBSimConfig
+        The JSBSim plant's settings (:class:`safewing.plants.JSBSimConfig`).
+    """
+
+    model: str = "kinematic"
+    jsbsim: JSBSimConfig = field(default_factory=JSBSimConfig)
+
+    def __post_init__(self) -> None:
+        if self.model not in VEHICLE_MODELS:
+            raise ScenarioError(f"vehicle.model: expected one of {', '.join(VEHICLE_MODELS)}, got {self.model!r}")
+        if not isinstance(self.jsbsim, JSBSimConfig):
+            raise ScenarioError(f"vehicle.jsbsim: expected a JSBSimConfig, got {self.jsbsim!r}")
+
+
 # --------------------------------------------------------------------------- scenario
 
 
@@ -834,6 +867,9 @@ class Scenario:
     mission, robustness
         Arrival and liveness settings (:class:`MissionConfig`) and the safety margin
         (:class:`RobustnessConfig`); defaults keep the paper's behaviour.
+    plant : PlantConfig
+        Which plant flies the safe commands (file: ``[vehicle] model``, ``[vehicle.jsbsim]``);
+        default the kinematic model.
     """
 
     name: str
@@ -849,6 +885,7 @@ class Scenario:
     mission: MissionConfig = field(default_factory=MissionConfig)
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
     flows: tuple[FlowConfig, ...] = field(default=(), compare=False)
+    plant: PlantConfig = field(default_factory=PlantConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:

@@ -18,6 +18,7 @@ path is one stepper here plus one line there.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -412,6 +413,8 @@ def stepper_for(plans: Sequence[Plan], wants_internals: bool = False) -> Stepper
         A recorder reads the filter's rows (only the reference pipeline has them).
     """
     first = plans[0]
+    if first.plant is not None:  # JSBSim flies the safe commands of the kinematic stepper's filter
+        return _jsbsim(plans, stepper_for([dataclasses.replace(p, plant=None) for p in plans], wants_internals))
     choice = first.engine
     if choice == "reference":
         return ReferenceStepper(plans)
@@ -431,3 +434,10 @@ def stepper_for(plans: Sequence[Plan], wants_internals: bool = False) -> Stepper
     if choice == "compiled":
         raise ParameterError(f"sim.engine: expected a run the compiled engine supports, got one with {problem}")
     return ReferenceStepper(plans)
+
+
+def _jsbsim(plans: Sequence[Plan], inner: Stepper) -> Stepper:
+    """:class:`safewing.sim.jsbsim.JSBSimStepper` (jsbsim imported when a JSBSim run starts)."""
+    from .jsbsim import JSBSimStepper
+
+    return JSBSimStepper(plans, inner)

@@ -82,8 +82,6 @@
 
   <propulsion>
     <engine file="safewing_uav_motor">
-      <location unit="M"><x> 0.0 </x><y> 0.0 </y><z> 0.0 </z></location>
-      <orient unit="DEG"><pitch> 0.0 </pitch><roll> 0.0 </roll><yaw> 0.0 </yaw></orient>
       <thruster file="safewing_uav_thrust">
         <location unit="M"><x> -0.05 </x><y> 0.0 </y><z> 0.0 </z></location>
         <orient unit="DEG"><pitch> 0.0 </pitch><roll> 0.0 </roll><yaw> 0.0 </yaw></orient>
