@@ -91,6 +91,14 @@ def open_fdm(aircraft: str, rate_hz: float) -> jsbsim.FGFDMExec:
     return fdm
 
 
+def _node(manager: jsbsim.FGPropertyManager, name: str) -> jsbsim.FGPropertyNode:
+    """The property node ``name`` (read and written without a lookup per call)."""
+    node = manager.get_node(name, False)
+    if node is None:
+        raise ParameterError(f"aircraft: expected a JSBSim model with the property {name!r}, got none")
+    return node
+
+
 def _engines(fdm: jsbsim.FGFDMExec) -> int:
     manager = fdm.get_property_manager()
     count = 0
@@ -186,10 +194,9 @@ class Fleet:
             fdm["propulsion/set-running"] = -1
             self.throttles.append(engines)
         manager = [fdm.get_property_manager() for fdm in self.fdms]
-        self._read = [[m.get_node(name, False) for name in _READ] for m in manager]
+        self._read = [[_node(m, name) for name in _READ] for m in manager]
         self._write = [
-            [m.get_node(name, False) for name in _CONTROLS]
-            + [m.get_node(f"fcs/throttle-cmd-norm[{e}]", False) for e in range(engines)]
+            [_node(m, name) for name in _CONTROLS] + [_node(m, f"fcs/throttle-cmd-norm[{e}]") for e in range(engines)]
             for m, engines in zip(manager, self.throttles)
         ]
         self.theta = states[:, 2].copy()
