@@ -94,7 +94,11 @@ def in_open_interval(name: str, value: Any, low: float, high: float) -> float:
 
 
 def state_array(name: str, value: Any, width: int) -> np.ndarray:
-    """Return ``value`` as a float array of shape (..., width) with no NaN, or raise."""
+    """Return ``value`` as a float array of shape (..., width) with no NaN, or raise.
+
+    Only real numbers are taken: booleans, complex numbers and strings are refused, not cast.
+    """
+    real_numbers(name, value, f"an array of numbers of shape (..., {width})")
     try:
         array = np.asarray(value, dtype=float)
     except (TypeError, ValueError):
@@ -108,3 +112,47 @@ def state_array(name: str, value: Any, width: int) -> np.ndarray:
         index = tuple(int(i) for i in np.argwhere(bad)[0])
         raise ParameterError(f"{name}: expected finite values, got {float(array[index])!r} at index {index}")
     return array
+
+
+# --------------------------------------------------------------------------- typed inputs
+# Numbers and flags that enter from a file or a library call are taken only in their own type:
+# a bool, a complex number or a string is never cast to a float, nor a word to a flag.
+
+_REAL_KINDS = "iuf"  # numpy dtype kinds of real numbers (bool is "b", complex "c")
+
+
+def real_numbers(name: str, value: Any, expected: str) -> None:
+    """Raise ``ParameterError`` unless ``value`` holds only real numbers (no bool, complex or str).
+
+    An array is checked by its dtype (cheap on the hot path); nested lists item by item.
+    """
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind in _REAL_KINDS:
+            return
+        if value.dtype.kind != "O":
+            raise ParameterError(f"{name}: expected {expected}, got an array of dtype {value.dtype}")
+        items: Any = value.ravel().tolist()
+    else:
+        items = [value]
+    stack = list(items)
+    while stack:
+        item = stack.pop()
+        if isinstance(item, (list, tuple)):
+            stack.extend(item)
+        elif isinstance(item, np.ndarray):
+            real_numbers(name, item, expected)
+        elif not is_number(item):
+            raise ParameterError(f"{name}: expected {expected}, got {type(item).__name__} {show(item)}")
+
+
+def flags(name: str, value: Any, count: int) -> np.ndarray:
+    """Return ``value`` as a bool array of shape ``(count,)``; only true/false (Python or numpy
+    booleans), never words such as ``"no"`` (a non-empty string is true) or numbers."""
+    array = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
+    if array.dtype.kind != "b" and not (
+        array.dtype.kind == "O" and all(isinstance(item, (bool, np.bool_)) for item in array.ravel().tolist())
+    ):
+        raise ParameterError(f"{name}: expected {count} booleans (true or false), got {show(value)}")
+    if array.shape != (count,):
+        raise ParameterError(f"{name}: expected {count} flags (one per aircraft), got shape {array.shape}")
+    return array.astype(bool)

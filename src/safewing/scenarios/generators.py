@@ -25,7 +25,7 @@ from typing import cast
 import numpy as np
 
 from ..errors import ScenarioError
-from .schema import AircraftConfig, FlowConfig, FormationConfig
+from .schema import MAX_FLOW_AIRCRAFT, AircraftConfig, FlowConfig, FormationConfig
 
 __all__ = ["MAX_DRAWS_PER_AIRCRAFT", "circle_formation", "expand_flows", "expand_formation", "random_traffic"]
 
@@ -154,7 +154,9 @@ def expand_flows(
     ``stop_s`` (default ``duration``), with gaps ``g = 3600 / rate_per_hour`` or ``spacing_m /
     cruise_speed`` (exponential with that mean when ``poisson``). A start (goal) on a segment is
     uniform along it. Each aircraft heads for its goal. Draws come from
-    ``default_rng(SeedSequence([seed, f, 0xF10]))`` in the order gaps, starts, goals.
+    ``default_rng(SeedSequence([seed, f, 0xF10]))`` in the order gaps, starts, goals. A flow
+    that would enter more than :data:`~safewing.scenarios.schema.MAX_FLOW_AIRCRAFT` aircraft is
+    refused (a ``ScenarioError`` naming ``flow[f]``, the count and the limit), never cut.
 
     Parameters
     ----------
@@ -174,9 +176,23 @@ def expand_flows(
             else cast(float, flow.spacing_m) / cruise_speed
         )
         stop = duration if flow.stop_s is None else min(flow.stop_s, duration)
+        if not flow.poisson and stop > flow.start_s and (stop - flow.start_s) > (MAX_FLOW_AIRCRAFT + 1) * gap:
+            # A regular stream's count is known before drawing anything (compared as a product:
+            # the quotient may overflow for a gap like 1e-300 s).
+            wanted = math.ceil((stop - flow.start_s) / gap) if (stop - flow.start_s) / gap < 1e18 else None
+            raise ScenarioError(
+                f"flow[{f}]: expected at most {MAX_FLOW_AIRCRAFT} aircraft per flow, got "
+                f"{'more than 1e18' if wanted is None else wanted} (one every {gap:.6g} s from "
+                f"{flow.start_s:g} s to {stop:g} s)"
+            )
         times: list[float] = []
         t = flow.start_s
-        while t < stop and len(times) < 100000:
+        while t < stop:
+            if len(times) == MAX_FLOW_AIRCRAFT:
+                raise ScenarioError(
+                    f"flow[{f}]: expected at most {MAX_FLOW_AIRCRAFT} aircraft per flow, got more (a Poisson "
+                    f"stream with a mean gap of {gap:.6g} s from {flow.start_s:g} s to {stop:g} s)"
+                )
             times.append(t)
             t += rng.exponential(gap) if flow.poisson else gap
         starts = _along(flow.origin, rng, len(times))

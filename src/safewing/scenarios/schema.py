@@ -84,6 +84,11 @@ SEED_MAX = 2**63 - 1
 DURATION_MAX = 1e9
 #: Largest heading noise, rad (a std-dev beyond one full turn adds no randomness).
 HEADING_NOISE_MAX = 2.0 * math.pi
+#: Largest |heading| (``aircraft.heading``, ``formation.heading_offset``), rad: 1e6 degrees. The
+#: heading is integrated as a float; at 1e16 rad one step of the turn rate no longer changes it.
+HEADING_MAX = math.radians(1e6)
+#: Largest number of aircraft one ``[[flow]]`` enters.
+MAX_FLOW_AIRCRAFT = 100_000
 
 
 # --------------------------------------------------------------------------- validators
@@ -125,6 +130,17 @@ def coordinate(key: str, value: Any) -> float:
     if abs(number) > LENGTH_MAX:
         raise ScenarioError(
             f"{key}: expected a number in [-{LENGTH_MAX:g}, {LENGTH_MAX:g}] m, got {_validate.show(value)}"
+        )
+    return number
+
+
+def heading(key: str, value: Any) -> float:
+    """``value`` as a float with ``|value| <= HEADING_MAX`` rad (1e6 degrees)."""
+    number = real(key, value)
+    if abs(number) > HEADING_MAX:
+        raise ScenarioError(
+            f"{key}: expected a heading in [-{HEADING_MAX:.6g}, {HEADING_MAX:.6g}] rad (+-1e6 degrees), "
+            f"got {_validate.show(value)}"
         )
     return number
 
@@ -544,7 +560,7 @@ class AircraftConfig:
 
     def __post_init__(self) -> None:
         _set(self, "position", point("aircraft.position", self.position, 3))
-        _set(self, "heading", real("aircraft.heading", self.heading))
+        _set(self, "heading", heading("aircraft.heading", self.heading))
         _set(self, "goal", point("aircraft.goal", self.goal, 3))
         if isinstance(self.waypoints, (str, bytes)) or not isinstance(self.waypoints, (Sequence, np.ndarray)):
             raise ScenarioError(f"aircraft.waypoints: expected a list of [x, y, z] points, got {_show(self.waypoints)}")
@@ -773,7 +789,7 @@ class FormationConfig:
         kind = choice("formation.kind", self.kind, FORMATION_KINDS)
         _set(self, "count", integer("formation.count", self.count, 2 if kind == "circle" else 1, MAX_AIRCRAFT))
         _set(self, "altitude", coordinate("formation.altitude", self.altitude))
-        _set(self, "heading_offset", real("formation.heading_offset", self.heading_offset))
+        _set(self, "heading_offset", heading("formation.heading_offset", self.heading_offset))
         noise = nonnegative("formation.heading_noise", self.heading_noise)
         _set(self, "heading_noise", at_most("formation.heading_noise", noise, HEADING_NOISE_MAX, "rad"))
         _set(self, "center", point("formation.center", self.center, 2))
@@ -878,6 +894,14 @@ class Scenario:
                 )
             seen[where] = index
         _set(self, "aircraft", aircraft)
+        duration = self.sim.duration
+        if all(craft.spawn_time >= duration for craft in aircraft):
+            first = min(craft.spawn_time for craft in aircraft)
+            raise ScenarioError(
+                f"aircraft.spawn_time: expected at least one aircraft with spawn_time < sim.duration = "
+                f"{duration!r} s (a run ends before any aircraft enters), got the earliest at {first!r} s"
+            )
+        self._check_sensing_times()
         limits = self.vehicle
         if self.nominal.speed is not None and not limits.v_min <= self.nominal.speed <= limits.v_max:
             raise ScenarioError(
@@ -907,6 +931,23 @@ class Scenario:
             if len(aircraft) > 1:
                 self._check_straight_speeds()
         check_sensing_range(self)
+
+    def _check_sensing_times(self) -> None:
+        # The sensor counts its times in steps of dt (SensingConfig.model): every count must stay
+        # within MAX_STEPS (compared as products: a time / dt may overflow).
+        sensing, dt = self.sensing, self.sim.dt
+        for key, seconds in (("latency_s", sensing.latency_s), ("burst_s", sensing.burst_s)):
+            if seconds > MAX_STEPS * dt:
+                raise ScenarioError(
+                    f"sensing.{key}: expected at most {MAX_STEPS:g} steps of sim.dt = {dt!r} s "
+                    f"(<= {MAX_STEPS * dt:g} s), got {seconds!r}"
+                )
+        rate = sensing.update_rate_hz
+        if not math.isinf(rate) and rate * dt * MAX_STEPS < 1.0:
+            raise ScenarioError(
+                f"sensing.update_rate_hz: expected at least one update in {MAX_STEPS:g} steps of sim.dt = {dt!r} s "
+                f"(a rate >= {1.0 / (MAX_STEPS * dt):g} Hz), got {rate!r}"
+            )
 
     def _check_turn_radius(self) -> None:
         # r = v / omega of the evading turn; beyond LENGTH_MAX its squares lose every digit of the

@@ -44,7 +44,10 @@ visual models, logging, metrics, ``SimpleCollision``, ``draw_*``, origins, ...) 
 a list of ignored names, each once: ``tag`` for a top-level tag,
 ``tag[Plugin]`` for a plugin tag, ``tag/@attribute`` for an attribute,
 ``param_common/key`` for a parameter, ``entity/tag`` for an entity tag and
-``entity_common[name]`` for an unused ``entity_common``. Two readings that are not a plain
+``entity_common[name]`` for an unused ``entity_common``. A tag given twice where a mission has
+one (``<run>``, ``<seed>``, a ``param_common`` or ``entity_common`` name, a parameter, an
+entity's ``<x>``, ``<heading>``, ``<motion_model>``, ...) is refused, naming the tag: which copy
+counts is ambiguous (an entity's ``<controller>`` list is the one repeated tag). Two readings that are not a plain
 copy are reported there too: ``<delta>0</delta>`` is read as ``ZERO_DELTA`` (safewing's
 h_turn needs delta > 0), noted as ``param_common/delta=0 (...)``.
 
@@ -219,6 +222,9 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     commons: dict[str, ET.Element] = {}
     entities: list[ET.Element] = []
     interactions: list[ET.Element] = []
+    _refuse_duplicates(root, ("run", "seed", "end_condition"), f"{label}: <runscript>")
+    for kind in ("param_common", "entity_common"):
+        _refuse_duplicates(root, (kind,), f"{label}: <runscript>", by_name=True)
     for element in root:
         tag = element.tag
         if tag == "run":
@@ -234,6 +240,7 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             name = element.get("name")
             if not name:
                 raise ScenarioError(f"{label}: <param_common> without a name attribute")
+            _refuse_duplicates(element, None, f"{label}: <param_common name={name!r}>")
             param_sets[name] = {child.tag: _text(child) for child in element}
         elif tag == "entity_common":
             name = element.get("name")
@@ -373,6 +380,23 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
     return scenario, list(ignored)
 
 
+def _refuse_duplicates(parent: ET.Element, tags, where: str, *, by_name: bool = False) -> None:
+    """Refuse a tag given twice where a mission has one (``tags`` None: every child tag), or,
+    with ``by_name``, two ``tags`` of one ``name`` attribute: which copy counts is ambiguous."""
+    seen: dict[Any, int] = {}
+    for child in parent:
+        if tags is not None and child.tag not in tags:
+            continue
+        key = (child.tag, child.get("name")) if by_name else child.tag
+        seen[key] = seen.get(key, 0) + 1
+    for key, count in seen.items():
+        if count > 1:
+            what = f"<{key[0]} name={key[1]!r}>" if by_name else f"<{key}>"
+            raise ScenarioError(
+                f"{where}: {what} appears {count} times; expected at most one (which copy counts is ambiguous)"
+            )
+
+
 def _inherit(entity: ET.Element, commons: dict[str, ET.Element], used: set[str], where: str) -> list[ET.Element]:
     """The entity's tags after entity_common inheritance (own tags replace common ones by name)."""
     for attribute in entity.attrib:
@@ -413,6 +437,14 @@ class _Entity(NamedTuple):
 
 def _entity(tags, param_sets, ignored: _Ignored, where: str) -> _Entity:
     """The barrier params, nominal gains and aircraft table of one entity."""
+    counts: dict[str, int] = {}
+    for element in tags:
+        counts[element.tag] = counts.get(element.tag, 0) + 1
+    for tag, count in counts.items():
+        if count > 1 and tag != "controller":
+            raise ScenarioError(
+                f"{where}: <{tag}> appears {count} times; expected at most one (which copy counts is ambiguous)"
+            )
     values: dict[str, str] = {}
     controllers: list[ET.Element] = []
     motion = autonomy = None
