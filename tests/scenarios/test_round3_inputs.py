@@ -180,3 +180,8 @@ def test_a_duplicated_mission_tag_is_refused_naming_it(tmp_path, old, new, tag):
 def test_the_project_missions_still_load():
     scenario, _ = load_mission(MISSION)
     assert scenario.count == 2
+
+
+def test_a_straight_speed_offset_beyond_1e6_is_refused():
+    with pytest.raises(ScenarioError, match=r"^barrier\.straight_speed_offset: expected a number <= 1e\+06"):
+        load_scenario("head-on", overrides=["barrier.straight_speed_offset=1e308"])

@@ -253,7 +253,7 @@ class BarrierConfig:
     straight_speed_offset : float
         For ``kind = "straight"``: aircraft ``i`` (0-based) flies the straight manoeuvre at
         ``(1 + straight_speed_offset * i) * v_gamma``, ``v_gamma = v_min + m (v_max - v_min)``,
-        so every pair has distinct speeds; >= 0.
+        so every pair has distinct speeds; in ``[0, 1e6]``.
     """
 
     kind: str = "turn"
@@ -278,7 +278,8 @@ class BarrierConfig:
             if isinstance(self.eps, str):
                 raise ScenarioError(f'barrier.eps: expected a number >= 0 (m^2) or "auto", got {self.eps!r}')
             _set(self, "eps", at_most("barrier.eps", nonnegative("barrier.eps", self.eps), AREA_MAX, "m^2"))
-        _set(self, "straight_speed_offset", nonnegative("barrier.straight_speed_offset", self.straight_speed_offset))
+        offset = nonnegative("barrier.straight_speed_offset", self.straight_speed_offset)
+        _set(self, "straight_speed_offset", at_most("barrier.straight_speed_offset", offset, GAIN_MAX))
 
 
 @dataclass(frozen=True)
