@@ -1,7 +1,9 @@
 """Figures of a run and of a sweep. Every function draws on the ``ax`` it is given and never calls ``show()``.
 
 :func:`write_run_figures` renders the standard set of a run folder with matplotlib's
-object-oriented API (no pyplot state, no backend switch at import).
+object-oriented API (no pyplot state, no backend switch at import). Figures are written to
+temporary files beside their target and renamed into place (:mod:`safewing._atomic`): an
+interrupt leaves the previous figures whole and no half-written file.
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ._atomic import replace_files
 from .results import SimResult
 
 
@@ -184,19 +187,35 @@ def plot_sweep(
 
 def write_run_figures(result: SimResult, directory: str | Path) -> list[Path]:
     """Write paths.png (with the closest approach zoomed), separation.png, barrier.png and
-    commands.png; return their paths."""
+    commands.png; return their paths.
+
+    All four are drawn before any replaces its predecessor: an interrupt or an error while
+    drawing leaves the folder's previous figures as they were.
+    """
     directory = Path(directory)
-    written = []
+    outputs = []
     for name, draw, rows, columns, size in (
         ("paths", _paths_figure, 1, 2, (11.0, 5.0)),
         ("separation", plot_separation, 1, 1, (6.0, 4.5)),
         ("barrier", plot_barrier, 1, 1, (6.0, 4.5)),
         ("commands", plot_commands, 3, 1, (6.0, 7.0)),
     ):
+        outputs.append((directory / f"{name}.png", _figure_writer(draw, rows, columns, size, result)))
+    # All four are drawn to temporaries first, then renamed: an interrupt leaves the old ones.
+    replace_files(outputs)
+    return [path for path, _ in outputs]
+
+
+def _figure_writer(draw, rows: int, columns: int, size: tuple[float, float], result: SimResult):
+    def write(path: Path) -> None:
         fig = new_figure(figsize=size, layout="constrained")
         axes = fig.subplots(rows, columns, sharex=rows > 1) if rows * columns > 1 else fig.subplots()
         draw(axes, result)
-        path = directory / f"{name}.png"
-        fig.savefig(path, dpi=110)
-        written.append(path)
-    return written
+        save_figure(fig, path)
+
+    return write
+
+
+def save_figure(fig, path: str | Path, dpi: int = 110) -> None:
+    """``fig.savefig(path)`` as a PNG; the format is given, never read off the (temporary) name."""
+    fig.savefig(path, dpi=dpi, format="png")

@@ -41,20 +41,24 @@ def register(subparsers: Subparsers) -> None:
 def cmd_compare(args: argparse.Namespace) -> int:
     """``safewing compare``: fly safewing and its peers on the same encounters and tabulate them."""
     from ..compare import compare, load_specs, write_comparison
+    from ..compare.harness import check_comparison_folder, format_value
 
     methods = [name.strip() for name in args.methods.split(",") if name.strip()]
     scenarios = load_specs(args.spec, args.set)
     out = Path(args.out)
     check_writable(out, args.force)
+    check_comparison_folder(out)
     compile_notice(args.quiet)
 
     def report(index: int, item: Any) -> None:
         name, run = item
         if not args.quiet:
-            s = run.summary
-            print(f"{name} {run.method}: min separation {s['min_separation_m']} m, "
-                  f"{s['pairs_below_d_safe']} pairs below D_s, arrived {run.extra['arrival_fraction']}, "
-                  f"mean delay {run.extra['mean_delay_s']} s, {run.extra['throughput']:.0f} aircraft-steps/s",
+            s, extra = run.summary, run.extra
+            print(f"{name} {run.method}: min separation {format_value('min_separation_m', s['min_separation_m'])} m, "
+                  f"{s['pairs_below_d_safe']} pairs below D_s, "
+                  f"arrived {format_value('arrival_fraction', extra['arrival_fraction'])}, "
+                  f"mean delay {format_value('mean_delay_s', extra['mean_delay_s'])} s, "
+                  f"{format_value('throughput', extra['throughput'])} aircraft-steps/s",
                   file=sys.stderr, flush=True)  # fmt: skip
 
     with executor_for(args, len(scenarios) * len(methods)) as executor:

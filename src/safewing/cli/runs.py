@@ -14,11 +14,12 @@ from typing import Any
 
 import numpy as np
 
+from .._atomic import check_replaceable, staged_folder
 from ..campaign import grid, run_job
 from ..errors import RunFolderError, ScenarioError
 from ..executors import open_local_executor, run_jobs
 from ..metrics import flat_summary
-from ..plots import new_figure, plot_sweep, write_run_figures
+from ..plots import new_figure, plot_sweep, save_figure, write_run_figures
 from ..runs import check_writable, is_unsafe, load_any, load_run, summary_line, write_run
 from ..scenarios import (
     Scenario,
@@ -44,6 +45,8 @@ from ._common import (
     warn,
 )
 
+#: The files a sweep folder holds: ``sweep --force`` replaces a folder holding nothing else.
+SWEEP_FILES = ("sweep.csv", "sweep.png")
 #: Columns of ``sweep.csv`` after the grid keys (keys of :func:`safewing.metrics.flat_summary`).
 SWEEP_COLUMNS = (
     "min_separation_m",
@@ -228,6 +231,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     axes = [parse_grid(spec) for spec in args.grid]
     out = Path(args.out)
     check_writable(out, args.force)
+    check_replaceable(out, SWEEP_FILES, "safewing sweep")
     jobs = grid(args.scenario, axes, args.set, authors_delta=args.authors_delta)
     compile_notice(args.quiet)
     with open_local_executor(args.workers, len(jobs)) as executor:
@@ -237,11 +241,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     rows = [
         {**dict(zip(keys, point, strict=True)), **flat_summary(s)} for point, s in zip(points, summaries, strict=True)
     ]
-    out.mkdir(parents=True, exist_ok=True)
-    write_csv(out / "sweep.csv", rows, [*keys, *SWEEP_COLUMNS])
-    fig = new_figure(figsize=(6, 4), layout="constrained")
-    plot_sweep(fig.subplots(), keys, points, [s["min_separation_m"] for s in summaries], summaries[0]["d_safe_m"])
-    fig.savefig(out / "sweep.png", dpi=110)
+    # Built beside --out and swapped in when complete: an interrupt leaves the previous folder.
+    with staged_folder(out, SWEEP_FILES, "safewing sweep") as staging:
+        write_csv(staging / "sweep.csv", rows, [*keys, *SWEEP_COLUMNS])
+        fig = new_figure(figsize=(6, 4), layout="constrained")
+        plot_sweep(fig.subplots(), keys, points, [s["min_separation_m"] for s in summaries], summaries[0]["d_safe_m"])
+        save_figure(fig, staging / "sweep.png")
     unsafe = sum(is_unsafe(s) for s in summaries)
     print(f"{len(points)} runs, {unsafe} below d_safe; wrote {out / 'sweep.csv'}")
     return EXIT_UNSAFE if unsafe else EXIT_OK

@@ -4,6 +4,12 @@
 group, several comma separated) into scenarios; :func:`compare` flies every available method on
 every scenario through :func:`safewing.executors.run_jobs` (serially, or on any executor) and
 returns one row per method x scenario; :func:`write_comparison` writes the table and figures.
+
+The folder is written whole or not at all (:func:`safewing._atomic.staged_folder`): it is
+built beside ``out`` and replaces it when complete, and a folder holding anything but a
+comparison's own files (:data:`COMPARISON_FILES`) is refused. Printed lines and the Markdown
+table show numbers with the fixed decimals of :data:`DECIMALS` (:func:`format_value`); the CSV
+keeps every digit.
 """
 
 from __future__ import annotations
@@ -14,6 +20,7 @@ from concurrent.futures import Executor
 from pathlib import Path
 from typing import Any
 
+from .._atomic import check_replaceable, staged_folder
 from ..errors import ParameterError, ScenarioError
 from ..executors import run_jobs
 from ..methods import ARRIVAL_RADIUS, METHODS, MethodRun, get_method
@@ -24,10 +31,14 @@ from ..tables import markdown_table, write_csv
 
 __all__ = [
     "COLUMNS",
+    "COMPARISON_FILES",
+    "DECIMALS",
     "GROUPS",
     "SPEC_FOLDER",
     "Comparison",
+    "check_comparison_folder",
     "compare",
+    "format_value",
     "load_specs",
     "shipped_specs",
     "write_comparison",
@@ -59,6 +70,40 @@ COLUMNS = (
     "throughput",
     "wall_time_s",
 )
+#: The files a comparison folder holds (glob patterns): ``--force`` replaces nothing else.
+COMPARISON_FILES = ("comparison.csv", "comparison.md", "separation-*.png")
+#: Decimals of each number shown in printed lines and in ``comparison.md`` (m, s, fractions).
+DECIMALS = {
+    "min_separation_m": 3,
+    "arrival_fraction": 3,
+    "mean_delay_s": 2,
+    "max_delay_s": 2,
+    "mean_turn_accel": 4,
+    "max_command_step_omega": 4,
+    "throughput": 0,
+    "wall_time_s": 2,
+}
+
+
+def format_value(key: str, value: Any) -> str:
+    """``value`` as shown in a printed line or the Markdown table: ``"-"`` for None, a float
+    with the fixed decimals of :data:`DECIMALS` (3 for other keys), anything else as ``str``.
+
+    >>> format_value("mean_delay_s", 4.004999999999999), format_value("min_separation_m", 6.2539)
+    ('4.00', '6.254')
+    """
+    if value is None:
+        return "-"
+    if isinstance(value, float):
+        if not math.isfinite(value):
+            return str(value)
+        return f"{value:.{DECIMALS.get(key, 3)}f}"
+    return str(value)
+
+
+def check_comparison_folder(out: str | Path) -> None:
+    """Refuse, before any work, an ``out`` holding files a comparison does not write."""
+    check_replaceable(out, COMPARISON_FILES, "safewing compare")
 
 
 def shipped_specs() -> list[str]:
@@ -165,15 +210,29 @@ def _definitions(d_safe: float) -> list[str]:
 
 
 def write_comparison(comparison: Comparison, out: str | Path, command: str = "") -> list[Path]:
-    """Write ``comparison.csv``, ``comparison.md`` and one separation figure per scenario."""
+    """Write ``comparison.csv``, ``comparison.md`` and one separation figure per scenario.
+
+    The folder is built beside ``out`` and replaces it when complete: an interrupt or an error
+    leaves the previous ``out`` as it was. A folder holding other files is refused.
+
+    Raises
+    ------
+    RunFolderError
+        ``out`` holds files that are not a comparison's (:data:`COMPARISON_FILES`).
+    """
+    out = Path(out)
+    with staged_folder(out, COMPARISON_FILES, "safewing compare") as staging:
+        names = _write_comparison(comparison, staging, command)
+    return [out / name for name in names]
+
+
+def _write_comparison(comparison: Comparison, out: Path, command: str) -> list[str]:
     from matplotlib.figure import Figure
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     rows = comparison.rows
     written = [out / "comparison.csv", out / "comparison.md"]
     write_csv(written[0], rows, [*COLUMNS, "notes"])
-    display = [{key: ("-" if row.get(key) is None else row.get(key)) for key in COLUMNS} for row in rows]
+    display = [{key: format_value(key, row.get(key)) for key in COLUMNS} for row in rows]
     lines = ["# Comparison", ""]
     if command:
         lines += ["Made with:", "", "```bash", command, "```", ""]
@@ -207,6 +266,6 @@ def write_comparison(comparison: Comparison, out: str | Path, command: str = "")
         ax.set_title(scenario_name)
         ax.legend(fontsize=8)
         path = out / f"separation-{scenario_name}.png"
-        fig.savefig(path, dpi=110)
+        fig.savefig(path, dpi=110, format="png")
         written.append(path)
-    return written
+    return [path.name for path in written]
