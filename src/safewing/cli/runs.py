@@ -6,7 +6,6 @@ import argparse
 import itertools
 import json
 import math
-import os
 import re
 from collections.abc import Iterator, Sequence
 from pathlib import Path
@@ -14,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .._atomic import check_replaceable, staged_folder
+from .._atomic import check_replaceable, replace_file, staged_folder
 from ..campaign import grid, run_job
 from ..errors import RunFolderError, ScenarioError
 from ..executors import open_local_executor, run_jobs
@@ -275,8 +274,6 @@ def cmd_convert(args: argparse.Namespace) -> int:
         raise RunFolderError(f"--out: {target} exists (pass --force to replace it)")
     scenario = load_any(args.mission, (), args.authors_delta, warn=warn)
     text = to_toml(scenario)
-    partial = target.with_name(f".{target.name}.partial")
-    partial.write_text(text, encoding="utf-8")
-    os.replace(partial, target)
+    replace_file(target, lambda path: path.write_text(text, encoding="utf-8"))
     print(f"wrote {target}")
     return EXIT_OK
