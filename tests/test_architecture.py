@@ -13,7 +13,7 @@
   ``cli``) stand on the public face: the documented modules of the floors below and of the
   extension tier (``sim``, ``methods``, ``executors``, ``scenarios``), and of another
   application only its package (``safewing.campaign``, not ``safewing.campaign.driver``); never
-  a private module of another package (``_validate`` and ``_version``, the package-private
+  a private module of another package (``_validate``, ``_version`` and ``_atomic``, the package-private
   helpers every floor shares, aside);
 * no module calls another object's private method.
 """
@@ -211,7 +211,7 @@ APPLICATIONS = ("campaign", "compare", "experiments", "envs", "replay", "adapter
 
 @pytest.mark.parametrize("application", APPLICATIONS)
 def test_applications_stand_on_the_public_face(application):
-    shared = {"safewing._validate", "safewing._version"}
+    shared = {"safewing._validate", "safewing._version", "safewing._atomic"}
     wrong = set()
     for name, targets in GRAPH.items():
         if _room(name) != application:

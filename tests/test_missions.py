@@ -19,7 +19,9 @@ def test_waypoints_are_passed_in_order_and_the_goal_is_the_last():
     assert missions.arrived_at[0] == 2.0 and missions.active[0]  # loiter: stays
 
 
-@pytest.mark.parametrize(("rule", "active", "goal"), [("remove", False, [50.0, 0.0, 0.0]), ("next", True, [0.0, 0.0, 0.0])])
+@pytest.mark.parametrize(
+    ("rule", "active", "goal"), [("remove", False, [50.0, 0.0, 0.0]), ("next", True, [0.0, 0.0, 0.0])]
+)
 def test_arrival_rules(rule, active, goal):
     route = np.array([[0.0, 0.0, 0.0], [50.0, 0.0, 0.0]])
     missions = Missions([route], arrival_radius=5.0, on_arrival=rule)

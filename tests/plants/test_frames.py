@@ -46,7 +46,7 @@ def test_north_and_east_arcs_match_the_ellipsoid_radii():
 
 @pytest.mark.parametrize(("key", "value"), [("latitude_deg", 90.0), ("longitude_deg", 200.0), ("altitude_m", math.nan)])
 def test_bad_origins_are_refused(key, value):
-    values = dict(zip(("latitude_deg", "longitude_deg", "altitude_m"), ORIGINS[0]))
+    values = dict(zip(("latitude_deg", "longitude_deg", "altitude_m"), ORIGINS[0], strict=True))
     values[key] = value
     with pytest.raises(ParameterError, match=key):
         LocalFrame(**values)

@@ -111,7 +111,7 @@ def _main(argv: list[str] | None) -> int:
         return EXIT_BAD_INPUT
     except KeyboardInterrupt as exc:
         how = "terminated" if isinstance(exc, _Terminated) else "interrupted"
-        print(f"safewing: {how}; nothing was written over (run folders are replaced only when complete)",
+        print(f"safewing: {how}; nothing was written over (outputs are replaced only when complete)",
               file=sys.stderr)  # fmt: skip
         return EXIT_TERMINATED if isinstance(exc, _Terminated) else EXIT_INTERRUPTED
     except Exception as exc:

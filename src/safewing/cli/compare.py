@@ -40,8 +40,7 @@ def register(subparsers: Subparsers) -> None:
 
 def cmd_compare(args: argparse.Namespace) -> int:
     """``safewing compare``: fly safewing and its peers on the same encounters and tabulate them."""
-    from ..compare import compare, load_specs, write_comparison
-    from ..compare.harness import check_comparison_folder, format_value
+    from ..compare import check_comparison_folder, compare, format_value, load_specs, write_comparison
 
     methods = [name.strip() for name in args.methods.split(",") if name.strip()]
     scenarios = load_specs(args.spec, args.set)

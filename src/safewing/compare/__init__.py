@@ -9,7 +9,17 @@ arrival, delay, smoothness and throughput (:mod:`safewing.methods.base`).
 """
 
 from ..methods import ARRIVAL_RADIUS, EXTRA_KEYS, METHODS, Method, MethodRun, MethodUnavailable, fly, get_method
-from .harness import COLUMNS, GROUPS, Comparison, compare, load_specs, shipped_specs, write_comparison
+from .harness import (
+    COLUMNS,
+    GROUPS,
+    Comparison,
+    check_comparison_folder,
+    compare,
+    format_value,
+    load_specs,
+    shipped_specs,
+    write_comparison,
+)
 
 __all__ = [
     "ARRIVAL_RADIUS",
@@ -21,8 +31,10 @@ __all__ = [
     "Method",
     "MethodRun",
     "MethodUnavailable",
+    "check_comparison_folder",
     "compare",
     "fly",
+    "format_value",
     "get_method",
     "load_specs",
     "shipped_specs",

@@ -197,7 +197,7 @@ class Fleet:
         self._read = [[_node(m, name) for name in _READ] for m in manager]
         self._write = [
             [_node(m, name) for name in _CONTROLS] + [_node(m, f"fcs/throttle-cmd-norm[{e}]") for e in range(engines)]
-            for m, engines in zip(manager, self.throttles)
+            for m, engines in zip(manager, self.throttles, strict=True)
         ]
         self.theta = states[:, 2].copy()
         self.time_s = 0.0

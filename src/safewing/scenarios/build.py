@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
@@ -377,10 +378,10 @@ def plan(
     x = scenario.initial_states()
     count = len(x)
     model = sensor if sensor is not None else scenario.sensing.model(dt)
-    flags = np.array([craft.cooperative for craft in scenario.aircraft]) if cooperative is None else cooperative
-    mask = np.asarray(flags, dtype=bool)
-    if mask.shape != (count,):
-        raise ParameterError(f"cooperative: expected {count} flags (one per aircraft), got shape {mask.shape}")
+    if cooperative is None:
+        mask = np.array([craft.cooperative for craft in scenario.aircraft], dtype=bool)
+    else:  # booleans only: a word such as "no" is not read as True
+        mask = _validate.flags("cooperative", cooperative, count)
     lag = scenario.vehicle.autopilot_lag_s if autopilot_lag_s is None else autopilot_lag_s
     mission = scenario.mission
     own = controller is None and sensor is None and cooperative is None and autopilot_lag_s is None
