@@ -140,7 +140,7 @@ def summarize(result: SimResult) -> Summary:
 
 
 #: An aircraft is on time when it arrives within this factor of its direct flight time plus
-#: :data:`ON_TIME_SLACK_S` (the liveness issue's criterion).
+#: ``ON_TIME_SLACK_S`` (the liveness issue's criterion).
 ON_TIME_FACTOR = 1.5
 ON_TIME_SLACK_S = 60.0
 

@@ -158,10 +158,11 @@ def plot_sweep(
 
     Parameters
     ----------
-    ax : matplotlib Axes
+    ax : Axes
+        matplotlib's axes to draw on.
     keys : sequence of str
         The grid's keys (``sensing.range``, ...), the first one on the x axis.
-    points : sequence of sequences
+    points : sequence of tuple
         The grid points, one value per key, in the order of ``min_separation``.
     min_separation : sequence of float or None
         The minimum separation of each point's run, m (None: a single aircraft, not drawn).

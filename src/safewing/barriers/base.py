@@ -27,7 +27,7 @@ from ..errors import ParameterError
 class PairBarrier(abc.ABC):
     """A control barrier function of a pair of aircraft built from an evading manoeuvre.
 
-    Subclasses implement :meth:`_value_and_grad` (the kernel behind :meth:`value_and_grad` and
+    Subclasses implement ``_value_and_grad`` (the kernel behind :meth:`value_and_grad` and
     :meth:`value_and_grad_unchecked`) and :meth:`evading_inputs`; the base class validates inputs
     and derives the rest.
 

@@ -1,6 +1,6 @@
 """The numerical contract between the numpy reference and the compiled kernels.
 
-The QP kernel (:mod:`safewing.filters.qp_kernel`), its reference (:mod:`safewing.filters.qp_reference`)
+The QP kernel (``safewing.filters.qp_kernel``), its reference (:mod:`safewing.filters.qp_reference`)
 and the compiled engine read these numbers from here, so that the reference and the kernels
 decide alike (the same bits).
 """

@@ -69,7 +69,7 @@ class RunSize(NamedTuple):
 def estimate_run_size(scenario: Scenario, record_every: int = 1) -> RunSize:
     """Memory and time a run of ``scenario`` would take, before anything is allocated.
 
-    The memory model is that of :class:`safewing.sim.SimResult`: ``times`` (K,) and
+    The memory model is that of :class:`safewing.results.SimResult`: ``times`` (K,) and
     ``states`` (K, N, 4) float64, ``u_nominal`` and ``u_safe`` (K - 1, N, 3) float64,
     ``status`` (K - 1, N) int8, ``neighbours`` (K - 1, N) int16 (int32 above 32768 aircraft),
     ``min_separation`` (T + 1,) and

@@ -36,6 +36,7 @@ from . import kernels
 
 __all__ = [
     "COMPONENTS",
+    "FLIP_FRACTION",
     "CommandRecorder",
     "FilterRecorder",
     "LivenessRecorder",

@@ -1,4 +1,4 @@
-"""How a fleet advances one step: the :class:`Stepper` seam and its implementations.
+"""How a fleet advances one step: the stepper seam and its implementations.
 
 A stepper advances every aircraft of every world by one step of ``dt`` and reports what it did as
 a :class:`StepOutcome` (the safe commands, statuses, sensed pairs and barrier values, and per world
@@ -7,7 +7,7 @@ the smallest separation and barrier and the pairs closer than D_s). Three implem
 * :class:`ReferenceStepper`: the readable numpy pipeline, the oracle (the safety filter's call,
   :func:`advance`, with each world's pairs through the filter's ``pairs=`` seam); any filter, sensor
   model, non-cooperative aircraft, autopilot lag;
-* :class:`CompiledStepper`: the compiled engine (:mod:`safewing.engine`), the same bits, for the
+* :class:`CompiledStepper`: the compiled engine (``safewing.engine``), the same bits, for the
   decentralised turn barrier with an ideal sensor and cooperative aircraft;
 * :class:`ExternalStepper`: a method with its own dynamics (native ORCA, anything that maps states
   and nominal commands to next states and applied commands).
@@ -210,7 +210,7 @@ class ReferenceStepper:
     restricted to each world.
 
     A single world senses as its filter does alone; packed worlds give the filter each world's
-    pairs (:meth:`safewing.sensing.Worlds.pairs`) through its ``pairs=`` seam, or each world's
+    pairs (:meth:`safewing.sensors.Worlds.pairs`) through its ``pairs=`` seam, or each world's
     observations (a sensor model, non-cooperative aircraft), so no aircraft senses another world.
 
     Parameters
@@ -310,7 +310,7 @@ class CompiledStepper:
     Raises
     ------
     ParameterError
-        When the engine does not support the filter (:data:`safewing.engine.SUPPORTED`).
+        When the engine does not support the filter (``safewing.engine.SUPPORTED``).
     """
 
     name = "compiled"
@@ -364,8 +364,10 @@ class ExternalStepper:
 
     Parameters
     ----------
-    dynamics : callable (t, states (N, 4), u_hat (N, 3), active (N,) bool or None) -> (states, u)
-        Flies and senses only the aircraft in the airspace; the others are held here.
+    dynamics : callable
+        ``dynamics(t, states, u_hat, active) -> (next_states, u)`` with states (N, 4), nominal
+        commands (N, 3) and ``active`` the (N,) bool mask of the aircraft in the airspace (None:
+        all); it flies and senses only those, the others are held here.
     d_safe : float
         D_s, m (the close pairs the metrics count).
     name : str
