@@ -2,7 +2,7 @@
 
 :func:`write_run_figures` renders the standard set of a run folder with matplotlib's
 object-oriented API (no pyplot state, no backend switch at import). Figures are written to
-temporary files beside their target and renamed into place (:mod:`safewing._atomic`): an
+temporary files beside their target and renamed into place (``safewing._atomic``): an
 interrupt leaves the previous figures whole and no half-written file.
 """
 

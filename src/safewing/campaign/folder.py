@@ -1,6 +1,6 @@
 """A campaign's folder: create it (spec file and empty ledger) or check it, lock it, read its spec.
 
-:func:`prepare_folder` creates ``DIR/spec.toml`` (:func:`~safewing.campaign.spec.spec_to_toml`)
+:func:`prepare_folder` creates ``DIR/spec.toml`` (``safewing.campaign.spec.spec_to_toml``)
 and an empty ledger, or checks that the folder there is this campaign's (the ledger's digest).
 :func:`exclusive_lock` holds an exclusive ``flock`` on ``DIR/.campaign.lock`` while a driver runs
 (the OS releases it when the process ends, even by ``kill -9``), so a second driver on the same

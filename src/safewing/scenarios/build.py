@@ -300,7 +300,7 @@ class Plan:
     packing_key : tuple or None
         Plans with equal keys may fly packed as worlds of one fleet
         (:func:`safewing.sim.simulate_many`); None: this run flies alone.
-    plant : JSBSimConfig or None
+    plant : safewing.plants.config.JSBSimConfig or None
         The JSBSim plant that flies the safe commands (``[vehicle] model = "jsbsim"``,
         :class:`safewing.sim.jsbsim.JSBSimStepper`); None: the kinematic model.
     """
