@@ -3,7 +3,7 @@
 * no import cycle between modules of the package (function-local imports count);
 * no two packages that import each other (function-local imports count);
 * nothing outside :mod:`safewing.cli` imports it or one of its modules;
-* the core (``dynamics``, ``alpha``, ``sensing``, ``sensors``, ``missions``, ``controllers``,
+* the core (``dynamics``, ``alpha``, ``sensing``, ``missions``, ``controllers``,
   ``errors``, ``barriers``, ``filters``, ``engine``) imports nothing above it (``scenarios``,
   ``sim``, ``results``, ``metrics``, ``runs``, ``campaign``, ``experiments``, ``plots``, the
   adapters ...);
@@ -33,7 +33,6 @@ CORE = (
     "dynamics",
     "alpha",
     "sensing",
-    "sensors",
     "missions",
     "controllers",
     "barriers",

@@ -34,7 +34,8 @@ MODULES = [
     "safewing.runs",
     "safewing.scenarios",
     "safewing.sensing",
-    "safewing.sensors",
+    "safewing.sensing.models",
+    "safewing.sensing.worlds",
     "safewing.sim",
 ]
 SECTIONS = ("Parameters", "Attributes", "Other Parameters")

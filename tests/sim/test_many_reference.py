@@ -15,10 +15,10 @@ import pytest
 from test_many import assert_same
 
 import safewing as sw
+import safewing.sensing.worlds as sensing_worlds
 from safewing.filters import Unfiltered
 from safewing.scenarios import load_scenario
-from safewing.sensing import nearest_distance, sensed_pairs
-from safewing.sensors import Sensor, SensorModel, Worlds, counter_uniforms
+from safewing.sensing import Sensor, SensorModel, Worlds, counter_uniforms, nearest_distance, sensed_pairs
 from safewing.sim import simulate_many
 
 # Settings of the sensor, vehicle and aircraft; each is flown by several encounters (a group).
@@ -129,7 +129,7 @@ def random_worlds(rng, counts, spread=400.0):
 @pytest.mark.parametrize("sensing_range", [150.0, 350.0, math.inf])
 def test_world_pairs_and_distances_are_those_of_each_world_alone(sensing_range, search, monkeypatch):
     if search == "kd-tree":  # small worlds test every pair; force the KD-tree search of large ones
-        monkeypatch.setattr(sw.sensors, "BRUTE_FORCE_PAIRS_PER_AIRCRAFT", 0)
+        monkeypatch.setattr(sensing_worlds, "BRUTE_FORCE_PAIRS_PER_AIRCRAFT", 0)
     rng = np.random.default_rng(3)
     counts = [int(c) for c in rng.integers(1, 25, 40)] + [2, 2, 3]
     worlds = Worlds(counts)

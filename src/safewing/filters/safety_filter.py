@@ -254,7 +254,7 @@ class SafetyFilter:
         u_hat : array_like (N, 3)
             Nominal commands; any values (the box clips them).
         observations : Observations, optional
-            What each aircraft is told of its neighbours (:class:`safewing.sensors.Sensor`);
+            What each aircraft is told of its neighbours (:class:`safewing.sensing.models.Sensor`);
             default: the exact range sensor (every pair within range, true states).
         cooperative : array_like (N,) bool, optional
             False for aircraft that ignore the others (they fly ``u_hat`` clipped to the box). A

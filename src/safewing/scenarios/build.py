@@ -28,7 +28,7 @@ from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
 from ..errors import ParameterError, ScenarioError
 from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
 from ..plants.config import JSBSimConfig
-from ..sensors import SensorModel
+from ..sensing import SensorModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario

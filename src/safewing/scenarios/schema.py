@@ -314,7 +314,7 @@ class SensingConfig:
     ``range``: a vehicle knows another's state when their 3-D distance is ``<= range``, m;
     in ``(0, 1e7]``, or ``math.inf`` for unlimited sensing (``"inf"`` in files).
 
-    The other keys make the sensor a real one (:mod:`safewing.sensors`; all off by default,
+    The other keys make the sensor a real one (:mod:`safewing.sensing.models`; all off by default,
     docs/robustness.md): ``position_noise_m`` (std-dev per axis, m), ``heading_noise`` (std-dev,
     rad; ``heading_noise_deg`` in files), ``dropout`` (probability of a missed report per step,
     in [0, 1)), ``burst_s`` (mean length of a run of missed reports, s; 0: independent misses),
@@ -367,12 +367,12 @@ class SensingConfig:
         _set(self, "update_rate_hz", positive_or_inf("sensing.update_rate_hz", self.update_rate_hz))
 
     def model(self, dt: float):
-        """The :class:`safewing.sensors.SensorModel` of this section for a step of ``dt`` s.
+        """The :class:`safewing.sensing.models.SensorModel` of this section for a step of ``dt`` s.
 
         Times become steps: ``latency_steps = round(latency_s / dt)``, ``update_steps =
         max(1, round(1 / (update_rate_hz dt)))``, ``burst_steps = max(1, burst_s / dt)``.
         """
-        from ..sensors import SensorModel
+        from ..sensing import SensorModel
 
         updates = 1 if math.isinf(self.update_rate_hz) else max(1, int(round(1.0 / (self.update_rate_hz * dt))))
         return SensorModel(

@@ -20,7 +20,7 @@ from ..filters import SafetyFilterLike, Unfiltered
 from ..results import SimResult
 from ..scenarios import Scenario
 from ..scenarios.build import MAX_PACKED_AIRCRAFT, packed_controller, plan
-from ..sensors import SensorModel
+from ..sensing import SensorModel
 from .loop import fly
 from .recorders import Recorder
 
@@ -63,9 +63,9 @@ def simulate(
     progress : callable (step, steps), optional
         Called about a hundred times during the run.
     sensor : SensorModel, optional
-        Noise, missed detections, latency, update rate (:mod:`safewing.sensors`); default: the
+        Noise, missed detections, latency, update rate (:mod:`safewing.sensing.models`); default: the
         scenario's ``[sensing]`` keys. Its random draws are hashes of the run's seed, the step,
-        the observer and the target (:class:`safewing.sensors.Sensor`). Metrics measure the truth.
+        the observer and the target (:class:`safewing.sensing.models.Sensor`). Metrics measure the truth.
     cooperative : array_like (N,) bool, optional
         False for aircraft that fly their nominal and ignore the others; default: the
         aircraft's ``cooperative`` keys.

@@ -30,8 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from ..sensing import nearest_distance
-from ..sensors import Worlds
+from ..sensing import Worlds, nearest_distance
 
 if TYPE_CHECKING:  # the plan's and the stepper's types only
     from ..scenarios.build import Plan

@@ -22,8 +22,7 @@ from ..controllers import Controller
 from ..errors import ParameterError
 from ..missions import Missions
 from ..results import SimResult
-from ..sensing import positions
-from ..sensors import Worlds
+from ..sensing import Worlds, positions
 from .recorders import (
     Recorder,
     RecorderOutput,

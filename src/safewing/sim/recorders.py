@@ -31,7 +31,7 @@ from ..errors import ParameterError
 from ..filters import FilterStatus
 from ..missions import Missions
 from ..results import neighbour_dtype
-from ..sensors import Worlds
+from ..sensing import Worlds
 from . import kernels
 
 __all__ = [

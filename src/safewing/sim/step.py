@@ -30,8 +30,7 @@ from .. import _validate
 from ..dynamics import FirstOrderLag, step_unchecked
 from ..errors import ParameterError
 from ..filters import FilterResult, SafetyFilter, SafetyFilterLike
-from ..sensing import nearest_distance
-from ..sensors import Observations, Sensor, Worlds
+from ..sensing import Observations, Sensor, Worlds, nearest_distance
 
 if TYPE_CHECKING:  # the plan's type only; the simulator reads plans, never scenarios
     from ..scenarios.build import Plan
@@ -72,7 +71,7 @@ def advance(
     dt : float
         Step, s (the command is held constant over it).
     observations : Observations, optional
-        What each aircraft is told of the others (:class:`safewing.sensors.Sensor`); default:
+        What each aircraft is told of the others (:class:`safewing.sensing.models.Sensor`); default:
         the exact range sensor.
     cooperative : ndarray (N,) bool, optional
         False for aircraft that ignore the others (default: all cooperative).
@@ -210,7 +209,7 @@ class ReferenceStepper:
     restricted to each world.
 
     A single world senses as its filter does alone; packed worlds give the filter each world's
-    pairs (:meth:`safewing.sensors.Worlds.pairs`) through its ``pairs=`` seam, or each world's
+    pairs (:meth:`safewing.sensing.worlds.Worlds.pairs`) through its ``pairs=`` seam, or each world's
     observations (a sensor model, non-cooperative aircraft), so no aircraft senses another world.
 
     Parameters

@@ -12,7 +12,9 @@ import math
 
 import numpy as np
 
-from .dynamics import PX, PY, PZ
+from ..dynamics import PX, PY, PZ
+
+__all__ = ["nearest_distance", "positions", "sensed_pairs"]
 
 
 def positions(states: np.ndarray) -> np.ndarray:

@@ -11,7 +11,7 @@ import safewing as sw
 from safewing.dynamics import FirstOrderLag
 from safewing.errors import ParameterError
 from safewing.scenarios import load_scenario
-from safewing.sensors import Sensor, SensorModel
+from safewing.sensing import Sensor, SensorModel
 
 LIMITS = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
 
