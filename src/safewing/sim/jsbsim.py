@@ -13,7 +13,7 @@ metrics of the barrier) and replaces its integration by JSBSim:
 3. the separation (each world's smallest distance, the pairs closer than D_s) is measured at
    the plant rate: the minimum over the step's start and its substeps.
 
-Why here and not in :mod:`safewing.plants`: a stepper belongs to the simulator's seam
+Why here and not in ``safewing.plants``: a stepper belongs to the simulator's seam
 (``sim/step.py`` picks it), while the plant (aircraft, autopilot, frames) is physics that
 imports nothing of the simulator, so the two packages do not import each other. Aircraft
 outside the airspace (later spawns, removals) are not flown: JSBSim holds them where they are.
