@@ -195,8 +195,9 @@ def load_run(directory: str | Path) -> SimResult:
     Raises
     ------
     RunFolderError
-        A file is missing or damaged, or the arrays do not match the scenario (aircraft count,
-        steps, record_every).
+        A file is missing or damaged, an array holds values of the wrong kind (see
+        :meth:`SimResult.load`: headers are checked before any allocation, nothing is unpickled),
+        or the arrays do not match the scenario (aircraft count, steps, record_every).
     """
     directory = Path(directory)
     for name in ("scenario.toml", "trajectory.npz"):
@@ -209,6 +210,8 @@ def load_run(directory: str | Path) -> SimResult:
     path = directory / "trajectory.npz"
     try:
         result = SimResult.load(path, scenario)
+    except RunFolderError:
+        raise
     except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
         raise RunFolderError(f"{path}: damaged or not a safewing trajectory ({type(exc).__name__}: {exc})") from None
     _check_against_scenario(result, path)
@@ -235,4 +238,14 @@ def _check_against_scenario(result: SimResult, path: Path) -> None:
             raise RunFolderError(
                 f"{path}: {name} has shape {actual}, expected {shape} for the scenario's {count} aircraft, "
                 f"{steps} steps and record_every {every} (scenario.toml does not match the arrays)"
+            )
+    pairs = result.sensed_pairs
+    if pairs.ndim != 2 or pairs.shape[1] != 3:
+        raise RunFolderError(f"{path}: sensed_pairs has shape {pairs.shape}, expected (M, 3) rows of (step, i, j)")
+    if len(pairs):
+        if int(pairs[:, 0].max()) >= max(steps, 1):
+            raise RunFolderError(f"{path}: sensed_pairs: expected steps below {steps}, got {int(pairs[:, 0].max())}")
+        if int(pairs[:, 1:].max()) >= count:
+            raise RunFolderError(
+                f"{path}: sensed_pairs: expected aircraft indices below {count}, got {int(pairs[:, 1:].max())}"
             )

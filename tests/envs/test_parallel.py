@@ -216,7 +216,9 @@ def test_truncation_at_the_scenario_duration():
     assert steps == 7 == env.max_decisions
     assert all(truncations.values()) and not any(terminations.values())
     assert env.last_outcome.physics_steps == 20
-    assert env.step({}) == ({}, {}, {}, {}, {})
+    # Issue #32: a step after the episode ended is refused (it used to return five empty dicts).
+    with pytest.raises(ParameterError, match=r"step: expected reset\(\) after the episode ended"):
+        env.step({})
 
 
 def test_render_returns_a_frame():

@@ -49,7 +49,7 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult, FilterStatus, SafetyFilterLike
 from ..sensing import positions, sensed_pairs
-from ..sim import advance
+from ..sim import Stepper, advance
 
 __all__ = [
     "NEIGHBOUR_FEATURES",
@@ -241,8 +241,8 @@ class PartialShield:
         self.limits = safety_filter.limits
         self.sensing_range = safety_filter.sensing_range
 
-    def __call__(self, states: np.ndarray, u_hat: np.ndarray) -> FilterResult:
-        result = self.safety_filter(states, u_hat)
+    def __call__(self, states: np.ndarray, u_hat: np.ndarray, **sensing) -> FilterResult:
+        result = self.safety_filter(states, u_hat, **sensing)
         if len(self.unshielded) != len(states):
             raise ParameterError(
                 f"unshielded: expected a mask of {len(states)} aircraft, got {len(self.unshielded)} entries"
@@ -254,7 +254,9 @@ class PartialShield:
         return replace(result, u=u, status=status)
 
 
-def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fleet, StepOutcome]:
+def transition(
+    fleet: Fleet, commands: np.ndarray, rules: StepRules, stepper: Stepper | None = None
+) -> tuple[Fleet, StepOutcome]:
     """One decision step: hold ``commands`` for up to ``rules.substeps`` physics steps.
 
     Parameters
@@ -263,6 +265,12 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
     commands : ndarray (N, 3)
         Nominal commands ``[v, omega, zeta]`` (rows of departed or scripted aircraft are ignored).
     rules : StepRules
+    stepper : Stepper, optional
+        Advances the whole fleet at every physics step (departed aircraft held and unseen through
+        its ``active`` mask): a :class:`safewing.sim.ReferenceStepper` of the episode's plan flies
+        its sensor model, non-cooperative aircraft and autopilot lag exactly as
+        :func:`safewing.simulate` does. Default: :func:`safewing.sim.advance` of the flying
+        aircraft with ``rules.safety_filter`` (the paper's ideal, cooperative fleet).
 
     Returns
     -------
@@ -309,25 +317,37 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
                 t = (fleet.step + sub) * rules.dt
                 nominal = np.asarray(rules.controller(t, x, goals[index]), dtype=float)
                 u_hat = np.where(scripted[:, None], nominal, u_hat)
-        shield = rules.safety_filter
-        if rules.unshielded is not None and rules.unshielded[index].any():
-            # advance() below passes no observations/cooperative/active, so it calls shield(x, u_hat) only
-            shield = cast(SafetyFilterLike, PartialShield(shield, rules.unshielded[index]))
-        x_next, result = advance(x, u_hat, shield, rules.dt)
+        if stepper is not None:
+            # The whole fleet, departed aircraft held and unseen (the stepper's sensor and lag keep
+            # their state across steps, indexed by fleet aircraft).
+            full = commands.copy()
+            full[index] = u_hat
+            t = (fleet.step + sub) * rules.dt
+            stepped = stepper.step(fleet.step + sub, t, states, full, None if active.all() else active)
+            x_next, u, step_status = stepped.next_states[index], stepped.u[index], stepped.status[index]
+            pairs, h = _local_pairs(np.asarray(stepped.pairs), stepped.h, index, count, active)
+        else:
+            shield = rules.safety_filter
+            if rules.unshielded is not None and rules.unshielded[index].any():
+                # advance() passes no observations/cooperative/active: it calls shield(x, u_hat) only
+                shield = cast(SafetyFilterLike, PartialShield(shield, rules.unshielded[index]))
+            x_next, result = advance(x, u_hat, shield, rules.dt)
+            u, step_status, pairs, h = result.u, result.status, result.terms.pairs, result.terms.h
         taken += 1
 
-        change = np.linalg.norm((result.u - rules.limits.clip(u_hat)) / rules.scale, axis=1)
+        change = np.linalg.norm((u - rules.limits.clip(u_hat)) / rules.scale, axis=1)
         change_sum[index] += change
         change_max[index] = np.maximum(change_max[index], change)
         flown[index] += 1
-        pairs, h = result.terms.pairs, result.terms.h
         if len(pairs):
             min_barrier[index] = np.minimum(min_barrier[index], _per_aircraft_min(pairs, h, len(x)))
-        status[index] = np.maximum(status[index], result.status)
-        applied[sub, index] = result.u
+        status[index] = np.maximum(status[index], step_status)
+        applied[sub, index] = u
 
         states[index] = x_next
-        nearest = _nearest_distance(x_next, pairs if rules.reuse_pairs else None, rules.separation_range)
+        # The sensed pairs stand for the true ones only with the ideal sensor (the default path).
+        reuse = rules.reuse_pairs and stepper is None
+        nearest = _nearest_distance(x_next, pairs if reuse else None, rules.separation_range)
         min_separation[index] = np.minimum(min_separation[index], nearest)
         lost[index] |= nearest < rules.d_safe
         fleet_min[sub] = nearest.min() if nearest.size else math.inf
@@ -352,6 +372,16 @@ def transition(fleet: Fleet, commands: np.ndarray, rules: StepRules) -> tuple[Fl
         progress=progress,
     )
     return Fleet(states, goals, active, fleet.step + substeps), outcome
+
+
+def _local_pairs(pairs: np.ndarray, h: np.ndarray, index, count: int, active: np.ndarray):
+    """A fleet-wide step's sensed pairs among the flying aircraft, in their indices (and their h)."""
+    if isinstance(index, slice):
+        return pairs, h
+    local = np.full(count, -1, dtype=np.int64)
+    local[index] = np.arange(len(index))
+    keep = active[pairs].all(axis=1) if len(pairs) else np.zeros(0, dtype=bool)
+    return local[pairs[keep]].reshape(-1, 2), np.asarray(h)[keep]
 
 
 def reward(outcome: StepOutcome, weights: Rewards) -> np.ndarray:

@@ -46,7 +46,7 @@ from ..errors import ParameterError
 from ..scenarios import Scenario
 from .core import Fleet, Rewards, StepOutcome
 from .render import FrameRenderer
-from .shell import FleetShell
+from .shell import FleetShell, as_action, shown_action
 
 __all__ = ["SafewingParallelEnv"]
 
@@ -183,8 +183,9 @@ class SafewingParallelEnv(ParallelEnv):
 
     def step(self, actions: dict):
         """Hold every agent's action for one control period; returns the five PettingZoo dicts."""
-        if not self.agents:
-            return {}, {}, {}, {}, {}
+        self._shell.check_can_step()  # refuses a step before reset() and after the episode ended
+        if not isinstance(actions, dict):
+            raise ParameterError(f"actions: expected a dict of agent -> action, got {type(actions).__name__}")
         live = set(self.agents)
         unknown = [agent for agent in actions if agent not in live]
         if unknown:
@@ -237,15 +238,19 @@ class SafewingParallelEnv(ParallelEnv):
 def _commands(agents: list[str], actions: dict) -> np.ndarray:
     """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named."""
     try:
-        stacked = np.array([actions[agent] for agent in agents], dtype=float)
-    except (TypeError, ValueError):
+        stacked = np.array([actions[agent] for agent in agents])
+    except (TypeError, ValueError):  # ragged
         stacked = None
-    if stacked is not None and stacked.shape == (len(agents), 3) and np.all(np.isfinite(stacked)):
-        return stacked
+    if (
+        stacked is not None
+        and stacked.dtype.kind in "iuf"  # no strings, bools or complex values read as numbers
+        and stacked.shape == (len(agents), 3)
+        and np.all(np.isfinite(stacked))
+    ):
+        return stacked.astype(float)
     for agent in agents:
-        command = np.asarray(actions[agent])
-        if command.shape != (3,) or not np.all(np.isfinite(command.astype(float, casting="unsafe"))):
+        if as_action(actions[agent]) is None:
             raise ParameterError(
-                f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {command.tolist()!r}"
+                f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {shown_action(actions[agent])}"
             )
-    raise ParameterError(f"actions: expected 3 finite numbers per agent, got {actions!r}")  # pragma: no cover
+    raise ParameterError(f"actions: expected 3 finite numbers per agent, got {shown_action(actions)}")

@@ -18,12 +18,14 @@ import numpy as np
 
 from .. import _validate
 from ..errors import ParameterError
-from ..filters import STATUS_NAMES, Unfiltered
+from ..filters import STATUS_NAMES, SafetyFilterLike, Unfiltered
 from ..scenarios import Scenario, load_scenario
-from ..scenarios.build import build_controller, build_filter, reseed, resolve
+from ..scenarios.build import Plan, build_controller, build_filter, plan, reseed, resolve
+from ..sim import ReferenceStepper
 from .core import (
     CHANGE_TOLERANCE,
     Fleet,
+    PartialShield,
     Rewards,
     StepOutcome,
     StepRules,
@@ -34,7 +36,19 @@ from .core import (
     transition,
 )
 
-__all__ = ["INFO_KEYS", "FleetShell", "as_scenario", "substeps_for"]
+__all__ = [
+    "INFO_KEYS",
+    "MAX_NEIGHBOURS",
+    "FleetShell",
+    "as_action",
+    "as_scenario",
+    "shown_action",
+    "substeps_for",
+    "unsupported",
+]
+
+#: Most neighbour slots of an observation (an observation of 9 + 6 x 4096 = 24 585 floats).
+MAX_NEIGHBOURS = 4096
 
 #: Keys of an agent's info dict after a step (see :mod:`safewing.envs.parallel`).
 INFO_KEYS = (
@@ -61,6 +75,29 @@ def as_scenario(scenario: Scenario | str | Path, overrides=()) -> Scenario:
     if isinstance(scenario, (str, Path)):
         return resolve(load_scenario(scenario, overrides))
     raise ParameterError(f"scenario: expected a Scenario, a TOML path or a built-in name, got {scenario!r}")
+
+
+def unsupported(run: Plan) -> str | None:
+    """What of a scenario the environments cannot fly yet, as one line naming the key (None: nothing).
+
+    They start every aircraft at t = 0 and fly it straight to its goal: spawn times (including
+    the entries of a ``[[flow]]``) and waypoints are refused rather than ignored.
+    """
+    late = np.flatnonzero(run.spawn_times > 0)
+    if late.size:
+        i = int(late[0])
+        return (
+            f"aircraft[{i}].spawn_time: expected 0 (the environments start every aircraft at t = 0; "
+            f"spawn times and [[flow]] entries are not flown), got {float(run.spawn_times[i]):g} s "
+            f"({late.size} aircraft spawn later)"
+        )
+    for i, route in enumerate(run.routes):
+        if len(route) > 1:
+            return (
+                f"aircraft[{i}].waypoints: expected none (the environments fly each aircraft straight "
+                f"to its goal; waypoints are not flown), got {len(route) - 1}"
+            )
+    return None
 
 
 def substeps_for(decision_dt: float | None, dt: float) -> int:
@@ -112,11 +149,28 @@ class FleetShell:
         self.base = as_scenario(scenario, overrides)
         if not isinstance(shield, bool):
             raise ParameterError(f"shield: expected True or False, got {shield!r}")
-        if isinstance(neighbours, bool) or not isinstance(neighbours, (int, np.integer)) or neighbours < 0:
-            raise ParameterError(f"neighbours: expected an integer >= 0, got {neighbours!r}")
+        if (
+            isinstance(neighbours, bool)
+            or not isinstance(neighbours, (int, np.integer))
+            or not 0 <= neighbours <= MAX_NEIGHBOURS
+        ):
+            raise ParameterError(
+                f"neighbours: expected an integer >= 0 and <= {MAX_NEIGHBOURS}, got {_validate.show(neighbours)}"
+            )
         rewards = Rewards() if rewards is None else rewards
         if not isinstance(rewards, Rewards):
             raise ParameterError(f"rewards: expected a Rewards, got {rewards!r}")
+        # The plan says everything the scenario asks for: what cannot be flown is refused here,
+        # and a sensor model, non-cooperative aircraft or autopilot lag fly through the stepper.
+        base_plan = plan(self.base)
+        problem = unsupported(base_plan)
+        if problem is not None:
+            raise ParameterError(problem)
+        self.needs_stepper = bool(
+            (base_plan.sensing_range > 0.0 and not base_plan.sensor_model.ideal)
+            or not base_plan.cooperative.all()
+            or base_plan.autopilot_lag_s is not None
+        )
         count = self.base.count
         if ego is not None and (
             isinstance(ego, bool) or not isinstance(ego, (int, np.integer)) or not 0 <= ego < count
@@ -158,6 +212,8 @@ class FleetShell:
         self.fleet: Fleet | None = None
         self.last_outcome: StepOutcome | None = None
         self.episode_seed: int | None = None
+        self.stepper: ReferenceStepper | None = None
+        self.ended = False
 
     def observation_bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """Bounds (float32) that hold every observation of any episode of this scenario."""
@@ -184,16 +240,32 @@ class FleetShell:
         states = scenario.initial_states()
         self.fleet = Fleet(states, scenario.goals(), np.ones(len(states), dtype=bool), 0)
         self.last_outcome = None
+        self.ended = False
+        if self.needs_stepper:
+            # A fresh stepper per episode: its sensor (latency, held reports) and lag start anew,
+            # seeded by the episode's seed, as simulate's are by the run's.
+            shield: SafetyFilterLike = self.rules.safety_filter
+            if self.rules.unshielded is not None:
+                shield = cast(SafetyFilterLike, PartialShield(shield, self.rules.unshielded))
+            self.stepper = ReferenceStepper([plan(scenario, safety_filter=shield)])
         return self.observations(self.fleet.active)
 
     def step(self, commands: np.ndarray) -> tuple[np.ndarray, StepOutcome, np.ndarray, np.ndarray]:
         """Advance one decision; returns observations of the aircraft that flew, outcome, rewards, flown mask."""
-        if self.fleet is None:
-            raise ParameterError("step: expected reset() before the first step, got a step on an unreset environment")
-        flown = self.fleet.active.copy()
-        self.fleet, outcome = transition(self.fleet, commands, self.rules)
+        fleet = self.check_can_step()
+        flown = fleet.active.copy()
+        self.fleet, outcome = transition(fleet, commands, self.rules, self.stepper)
+        self.ended = self.truncated or not self.fleet.active.any()
         self.last_outcome = outcome
         return self.observations(flown), outcome, reward(outcome, self.rewards), flown
+
+    def check_can_step(self) -> Fleet:
+        """The current fleet, or a refusal: a step before ``reset()`` or after the episode ended."""
+        if self.fleet is None:
+            raise ParameterError("step: expected reset() before the first step, got a step on an unreset environment")
+        if self.ended:
+            raise ParameterError("step: expected reset() after the episode ended, got another step")
+        return self.fleet
 
     @property
     def truncated(self) -> bool:
@@ -249,3 +321,23 @@ def _extent(scenario: Scenario) -> float:
         return float(max(explicit, np.abs(formation.center).max() + formation.radius, abs(formation.altitude)))
     size = cast(float, formation.size)  # FormationConfig: a random formation has a size
     return float(max(explicit, 0.5 * size, 0.5 * formation.altitude_span))
+
+
+def as_action(value) -> np.ndarray | None:
+    """``value`` as 3 finite floats, or None (strings, bools, complex values and other shapes are not actions)."""
+    if isinstance(value, (str, bytes)):
+        return None
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError):
+        return None
+    if array.dtype.kind not in "iuf" or array.shape != (3,):
+        return None
+    array = array.astype(float)
+    return array if np.all(np.isfinite(array)) else None
+
+
+def shown_action(value) -> str:
+    """A short repr of a refused action."""
+    text = repr(value.tolist() if isinstance(value, np.ndarray) else value)
+    return text if len(text) <= 80 else text[:77] + "..."

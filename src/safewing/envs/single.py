@@ -35,7 +35,7 @@ from ..errors import ParameterError
 from ..scenarios import Scenario
 from .core import Fleet, Rewards, StepOutcome
 from .render import FrameRenderer
-from .shell import FleetShell
+from .shell import FleetShell, as_action, shown_action
 
 __all__ = ["SafewingEgoEnv"]
 
@@ -131,18 +131,16 @@ class SafewingEgoEnv(gymnasium.Env):
 
     def step(self, action):
         """Hold the ego's action for one control period."""
-        if self._shell.fleet is not None and not self._shell.fleet.active[self.ego]:
-            raise ParameterError("step: expected reset() after the ego arrived, got another step")
-        command = np.asarray(action, dtype=float)
-        if command.shape != (3,) or not np.all(np.isfinite(command)):
-            raise ParameterError(
-                f"action: expected 3 finite numbers [v, omega, zeta], got {np.asarray(action).tolist()!r}"
-            )
+        self._shell.check_can_step()  # refuses a step before reset() and after the episode ended
+        command = as_action(action)
+        if command is None:
+            raise ParameterError(f"action: expected 3 finite numbers [v, omega, zeta], got {shown_action(action)}")
         commands = np.zeros((self._shell.count, 3))
         commands[self.ego] = command
         obs, outcome, reward, _ = self._shell.step(commands)
         terminated = bool(outcome.arrived[self.ego])
         truncated = self._shell.truncated and not terminated
+        self._shell.ended = self._shell.ended or terminated or truncated
         return obs[self.ego], float(reward[self.ego]), terminated, truncated, self._shell.info(outcome, self.ego)
 
     def render(self) -> np.ndarray | None:

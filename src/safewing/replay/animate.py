@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import secrets
 from collections.abc import Callable
 from pathlib import Path
 
@@ -37,13 +39,18 @@ def animation_frames(result: SimResult, stride: int | None = None, max_frames: i
     """
     recorded = len(result.times)
     if stride is None:
-        if not isinstance(max_frames, int) or max_frames < 2:
+        if not isinstance(max_frames, int) or isinstance(max_frames, bool) or max_frames < 2:
             raise ParameterError(f"max_frames: expected an integer >= 2, got {max_frames!r}")
         stride = max(1, math.ceil((recorded - 1) / (max_frames - 1)))
-    if not isinstance(stride, int) or isinstance(stride, bool) or stride < 1:
+    if not isinstance(stride, (int, np.integer)) or isinstance(stride, bool) or stride < 1:
         raise ParameterError(f"stride: expected an integer >= 1, got {stride!r}")
-    frames = np.arange(0, recorded, stride)
+    # A stride beyond the recording keeps the first and the last state (and stays an integer).
+    frames = np.arange(0, recorded, min(int(stride), max(recorded, 1)))
     return frames if frames[-1] == recorded - 1 else np.append(frames, recorded - 1)
+
+
+#: What ``--out FILE.mp4`` needs and how to get it.
+FFMPEG_HINT = "MP4 needs the ffmpeg of imageio-ffmpeg: pip install 'safewing[replay]' (or write a .gif)"
 
 
 def _writer(path: Path, fps: int):
@@ -51,10 +58,20 @@ def _writer(path: Path, fps: int):
 
     if path.suffix.lower() == ".gif":
         return animation.PillowWriter(fps=fps), {}
-    import imageio_ffmpeg
+    try:
+        import imageio_ffmpeg
 
-    rc = {"animation.ffmpeg_path": imageio_ffmpeg.get_ffmpeg_exe()}
+        executable = imageio_ffmpeg.get_ffmpeg_exe()
+    except (ImportError, RuntimeError, OSError) as exc:
+        raise ParameterError(f"--out {path.name}: {FFMPEG_HINT} ({type(exc).__name__}: {exc})") from None
+    rc = {"animation.ffmpeg_path": executable}
     return animation.FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"]), rc
+
+
+def staging_path(path: Path) -> Path:
+    """A fresh hidden sibling of ``path`` with the same suffix (the writers choose the format by it)."""
+    token = f"{os.getpid()}.{secrets.token_hex(4)}"
+    return path.with_name(f".{path.stem}.{token}.partial{path.suffix}")
 
 
 def write_animation(
@@ -74,7 +91,9 @@ def write_animation(
     ----------
     result : SimResult
     path : path
-        ``.gif`` (Pillow) or ``.mp4`` (H.264 through ``imageio_ffmpeg.get_ffmpeg_exe()``).
+        ``.gif`` (Pillow) or ``.mp4`` (H.264 through ``imageio_ffmpeg.get_ffmpeg_exe()``). The
+        frames are written into a hidden sibling that replaces ``path`` only when complete: an
+        error or an interrupt leaves a previous file byte-identical and no partial file.
     fps : int
         Frames per second of the file.
     stride, max_frames : int
@@ -92,6 +111,7 @@ def write_animation(
     if not isinstance(fps, int) or isinstance(fps, bool) or fps < 1:
         raise ParameterError(f"fps: expected an integer >= 1, got {fps!r}")
     frames = animation_frames(result, stride, max_frames)
+    writer, rc = _writer(path, fps)  # before any drawing: a missing ffmpeg is said at once
     states, times = result.states, result.times
     count = states.shape[1]
     every = result.record_every
@@ -127,29 +147,41 @@ def write_animation(
     # Newest piece first: TRAIL_PIECES polylines per aircraft, each fainter than the last.
     fade = 0.6 * (1 - np.arange(TRAIL_PIECES) / TRAIL_PIECES)
     trail_colours = [(0.3, 0.45, 0.7, float(a)) for a in np.repeat(fade, count)]
-    writer, rc = _writer(path, fps)
     # Lay the figure out once; every frame then draws it once (no layout pass per frame).
     fig.canvas.draw()
     fig.set_layout_engine("none")
 
     from matplotlib import rc_context
 
-    with rc_context(rc):
-        with writer.saving(fig, str(path), dpi):
-            for done, frame in enumerate(frames):
-                trails.set_segments(_trail_pieces(states, frame, trail_frames))
-                trails.set_color(trail_colours)
-                now = states[frame]
-                arrows.set_offsets(now[:, :2])
-                arrows.set_UVC(np.cos(now[:, 2]), np.sin(now[:, 2]))
-                arrows.set_color([STATUS_COLOURS[s] for s in status[done]])
-                step = min(frame * every, len(loss_mask) - 1)
-                window = loss_mask[max(0, step - every) : step + every + 1]
-                rings.set_offsets(_closest_midpoint(now) if window.any() else np.empty((0, 2)))
-                clock.set_text(f"t = {times[frame]:.2f} s   min separation {result.min_separation[step]:.2f} m")
-                writer.grab_frame()
-                if progress is not None:
-                    progress(done + 1, len(frames))
+    staging = staging_path(path)
+    stopped: BaseException | None = None  # what stopped the frames (an interrupt), if anything
+    try:
+        with rc_context(rc), writer.saving(fig, str(staging), dpi):
+            try:
+                for done, frame in enumerate(frames):
+                    trails.set_segments(_trail_pieces(states, frame, trail_frames))
+                    trails.set_color(trail_colours)
+                    now = states[frame]
+                    arrows.set_offsets(now[:, :2])
+                    arrows.set_UVC(np.cos(now[:, 2]), np.sin(now[:, 2]))
+                    arrows.set_color([STATUS_COLOURS[s] for s in status[done]])
+                    step = min(frame * every, len(loss_mask) - 1)
+                    window = loss_mask[max(0, step - every) : step + every + 1]
+                    rings.set_offsets(_closest_midpoint(now) if window.any() else np.empty((0, 2)))
+                    clock.set_text(f"t = {times[frame]:.2f} s   min separation {result.min_separation[step]:.2f} m")
+                    writer.grab_frame()
+                    if progress is not None:
+                        progress(done + 1, len(frames))
+            except BaseException as exc:
+                stopped = exc
+                raise
+        os.replace(staging, path)
+    except BaseException as exc:
+        staging.unlink(missing_ok=True)
+        if stopped is not None and exc is not stopped:
+            # The writer's complaint on the way out (ffmpeg stopped by the same Ctrl-C) is not the cause.
+            raise stopped from None
+        raise
     return len(frames)
 
 

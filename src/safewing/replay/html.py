@@ -31,11 +31,13 @@ import base64
 import hashlib
 import json
 import math
+import os
 import re
+import secrets
 import zlib
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -60,11 +62,71 @@ _DTYPES = {
 
 
 def _choose_stride(frames: int, count: int, stride: int | None, max_aircraft_frames: int) -> int:
+    """The stride used: the one asked for (at most ``frames``: a larger one keeps the first and
+    last frames, as ``frames`` does), or the smallest that fits ``max_aircraft_frames``."""
     if stride is not None:
-        if not isinstance(stride, int) or isinstance(stride, bool) or stride < 1:
+        if not isinstance(stride, (int, np.integer)) or isinstance(stride, bool) or stride < 1:
             raise ParameterError(f"stride: expected an integer >= 1, got {stride!r}")
-        return stride
+        return int(min(int(stride), max(frames, 1)))
+    if not isinstance(max_aircraft_frames, int) or isinstance(max_aircraft_frames, bool) or max_aircraft_frames < 1:
+        raise ParameterError(f"max_aircraft_frames: expected an integer >= 1, got {max_aircraft_frames!r}")
     return max(1, math.ceil(frames * max(count, 1) / max_aircraft_frames))
+
+
+def _check_replay_arrays(result: SimResult) -> None:
+    """Refuse replay-recorder arrays (``result.extras["replay.*"]``) that do not fit the run.
+
+    A run folder is input: offsets must index its pairs, pair and loss indices its aircraft, so
+    that the page never reads outside an array nor allocates what the file does not hold.
+    """
+    extras, count, recorded = result.extras, result.states.shape[1], len(result.times)
+
+    def refuse(key: str, expected: str, got: object) -> NoReturn:
+        raise ParameterError(f"replay.{key} (trajectory.npz): expected {expected}, got {got}")
+
+    def array(key: str, kinds: str, shape: tuple) -> np.ndarray:
+        value = np.asarray(extras[f"replay.{key}"]) if f"replay.{key}" in extras else None
+        if value is None:
+            refuse(key, "an array (the replay recorder writes it)", "none")
+        if value.dtype.kind not in kinds:
+            refuse(key, "integers" if kinds == "iu" else "numbers", f"dtype {value.dtype}")
+        if value.ndim != len(shape) or any(want is not None and have != want for have, want in zip(value.shape, shape)):
+            shown = tuple("M" if want is None else want for want in shape)
+            refuse(key, f"shape {shown}", f"shape {value.shape}")
+        return value
+
+    offsets = array("frame_offsets", "iu", (recorded,))
+    pairs = array("pairs", "iu", (None, 2))
+    rows = len(pairs)
+    if offsets.size and (int(offsets[0]) != 0 or int(offsets[-1]) != rows or np.any(np.diff(offsets) < 0)):
+        refuse(
+            "frame_offsets",
+            f"offsets rising from 0 to the {rows} recorded pairs",
+            f"{int(offsets.min())}..{int(offsets.max())} (first {int(offsets[0])}, last {int(offsets[-1])})",
+        )
+    if rows and (int(pairs.min()) < 0 or int(pairs.max()) >= count):
+        refuse("pairs", f"aircraft indices in [0, {count - 1}]", f"{int(pairs.min())}..{int(pairs.max())}")
+    array("h", "iuf", (rows,))
+    array("active", "iu", (rows,))
+    losses = array("losses", "iuf", (None, 8))
+    if len(losses):
+        if not np.all(np.isfinite(losses)):
+            refuse("losses", "finite numbers", "a non-finite value")
+        if losses[:, [0, 1, 2]].min() < 0 or losses[:, [0, 1, 2]].max() > result.steps:
+            refuse(
+                "losses",
+                f"steps in [0, {result.steps}]",
+                f"{losses[:, [0, 1, 2]].min()!r}..{losses[:, [0, 1, 2]].max()!r}",
+            )
+        if losses[:, [3, 4]].min() < 0 or losses[:, [3, 4]].max() >= count:
+            refuse(
+                "losses",
+                f"aircraft indices in [0, {count - 1}]",
+                f"{losses[:, [3, 4]].min()!r}..{losses[:, [3, 4]].max()!r}",
+            )
+    array("closest", "iuf", (7,))
+    if "replay.airborne" in extras:
+        array("airborne", "biu", (recorded - 1, count))
 
 
 def _frame_indices(frames: int, stride: int) -> np.ndarray:
@@ -218,6 +280,8 @@ def replay_data(
         notes.append(f"showing every {stride}th of the {recorded} recorded frames")
 
     has_recorder = "replay.frame_offsets" in result.extras
+    if has_recorder:
+        _check_replay_arrays(result)
     arrays: dict[str, np.ndarray] = {
         "times": result.times[frames].astype("<f8"),
         "xy": states[frames][:, :, :2].astype("<f4"),
@@ -364,13 +428,18 @@ def write_replay(
         :class:`~safewing.replay.ReplayRecorder` among the run's recorders the page also shows
         ``h~`` and the active rows; without, the sensed pairs of the core arrays.
     path : path
-        The ``.html`` file (written through a temporary sibling, then renamed).
+        The ``.html`` file, written into a fresh hidden sibling that replaces it only when
+        complete (an error or an interrupt leaves a previous file byte-identical, no partial file).
     stride, max_aircraft_frames, chart_points
         See :func:`replay_data`.
     """
     path = Path(path)
     text = render_replay(result, stride=stride, max_aircraft_frames=max_aircraft_frames, chart_points=chart_points)
-    partial = path.with_name(f".{path.name}.partial")
-    partial.write_text(text, encoding="utf-8")
-    partial.replace(path)
+    partial = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.partial")
+    try:
+        partial.write_text(text, encoding="utf-8")
+        os.replace(partial, path)
+    except BaseException:
+        partial.unlink(missing_ok=True)
+        raise
     return path

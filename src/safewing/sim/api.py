@@ -9,22 +9,81 @@ the worlds of one fleet (no aircraft senses another world), so its results are e
 
 from __future__ import annotations
 
+import os
 from collections import defaultdict
 from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from .. import _validate
 from ..controllers import Controller
 from ..errors import ParameterError
 from ..filters import SafetyFilterLike, Unfiltered
 from ..results import SimResult
-from ..scenarios import Scenario
+from ..scenarios import Scenario, check_run_size, load_scenario
 from ..scenarios.build import MAX_PACKED_AIRCRAFT, packed_controller, plan
+from ..scenarios.schema import MAX_RUN_BYTES
 from ..sensors import SensorModel
 from .loop import fly
 from .recorders import Recorder
 
-__all__ = ["MAX_PACKED_AIRCRAFT", "simulate", "simulate_many"]
+__all__ = ["MAX_PACKED_AIRCRAFT", "memory_ceiling", "simulate", "simulate_many"]
+
+
+def memory_ceiling() -> int:
+    """The most bytes of result arrays a library run may allocate: this machine's physical memory.
+
+    ``check_run_size`` refuses a run above it before anything is allocated (the command line
+    keeps its own, smaller ceiling). Where the memory size is unknown, ``MAX_RUN_BYTES`` (4 GiB).
+    """
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, ValueError, OSError):
+        return MAX_RUN_BYTES
+
+
+def _scenario(name: str, value: Any) -> Scenario:
+    """A Scenario, or a built-in name or TOML path loaded with :func:`safewing.load_scenario`."""
+    if isinstance(value, Scenario):
+        return value
+    if isinstance(value, (str, Path)):
+        return load_scenario(value)
+    raise ParameterError(
+        f"{name}: expected a Scenario, a built-in name or a TOML path, got {type(value).__name__} {value!r}"[:200]
+    )
+
+
+def _record_every(value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ParameterError(f"record_every: expected an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _check_arguments(controller, safety_filter, progress, sensor, cooperative, autopilot_lag_s) -> None:
+    """Refuse an argument of the wrong type here, with its name, rather than deep in a run."""
+    for name, value in (("controller", controller), ("progress", progress)):
+        if value is not None and not callable(value):
+            raise ParameterError(f"{name}: expected a callable or None, got {type(value).__name__} {value!r}")
+    if safety_filter is not None and not (
+        callable(safety_filter) and hasattr(safety_filter, "limits") and hasattr(safety_filter, "sensing_range")
+    ):
+        raise ParameterError(
+            "safety_filter: expected a SafetyFilter, Unfiltered(limits) or None (the scenario's), "
+            f"got {type(safety_filter).__name__} {safety_filter!r}"
+        )
+    if sensor is not None and not isinstance(sensor, SensorModel):
+        raise ParameterError(
+            f"sensor: expected a safewing.sensors.SensorModel or None, got {type(sensor).__name__} {sensor!r}"
+        )
+    if cooperative is not None:
+        flags = np.asarray(cooperative)
+        if flags.dtype.kind != "b":
+            shown = repr(flags.tolist())[:120]
+            raise ParameterError(f"cooperative: expected one bool per aircraft (True or False), got {shown}")
+    if autopilot_lag_s is not None:
+        _validate.nonnegative("autopilot_lag_s", autopilot_lag_s)
 
 
 def simulate(
@@ -44,9 +103,10 @@ def simulate(
 
     Parameters
     ----------
-    scenario : Scenario
+    scenario : Scenario or str or Path
         Resolved here (:func:`safewing.scenarios.build.resolve`): the result records the
-        numbers flown.
+        numbers flown. A string or path is a built-in name or a TOML file, loaded with
+        :func:`safewing.load_scenario` (as the environments do).
     seed : int, optional
         Overrides ``scenario.sim.seed``. It seeds the scenario's random generators (formation
         noise, random traffic): a scenario with a formation is re-expanded with it.
@@ -73,6 +133,15 @@ def simulate(
         Time constant of a first-order autopilot between the safe command and the aircraft;
         default ``vehicle.autopilot_lag_s`` (0: none).
 
+    Raises
+    ------
+    ParameterError
+        An argument of the wrong type or value, named (``safety_filter: expected a SafetyFilter,
+        ...``).
+    ScenarioError
+        The run's arrays would exceed this machine's memory (:func:`memory_ceiling`,
+        estimated by :func:`safewing.scenarios.check_run_size` before anything is allocated).
+
     Notes
     -----
     Missions (``[mission]``, the aircraft's ``waypoints`` and ``spawn_time``) decide the goal
@@ -80,8 +149,12 @@ def simulate(
     (:class:`safewing.missions.Missions`); an aircraft enters only where every pair it would
     form with the aircraft in range has ``h >= 0`` (and distance >= D_s).
     """
-    if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
-        raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    scenario = _scenario("scenario", scenario)
+    record_every = _record_every(record_every)
+    _check_arguments(controller, safety_filter, progress, sensor, cooperative, autopilot_lag_s)
+    if isinstance(recorders, (str, bytes)) or not isinstance(recorders, Sequence):
+        raise ParameterError(f"recorders: expected a sequence of Recorder, got {type(recorders).__name__}")
+    check_run_size(scenario, record_every, max_bytes=memory_ceiling())
     for extra in recorders:
         if not isinstance(extra, Recorder):
             raise ParameterError(f"recorders: expected objects with name, start, record and finish, got {extra!r}")
@@ -113,7 +186,7 @@ def simulate_many(
 
     Parameters
     ----------
-    scenarios : sequence of Scenario
+    scenarios : sequence of Scenario (or built-in names, TOML paths)
     seeds : sequence of int or None, optional
         One per scenario (overrides its ``sim.seed``, as :func:`simulate` does).
     record_every : int
@@ -127,23 +200,30 @@ def simulate_many(
     list of SimResult
         In the order of ``scenarios``, one for each.
     """
-    scenarios = list(scenarios)
+    if isinstance(scenarios, (str, bytes, Path, Scenario)) or not isinstance(scenarios, Sequence):
+        raise ParameterError(f"scenarios: expected a sequence of Scenario, got {type(scenarios).__name__}")
+    scenarios = [_scenario(f"scenarios[{index}]", scenario) for index, scenario in enumerate(scenarios)]
     if seeds is None:
         seeds = [None] * len(scenarios)
+    if isinstance(seeds, (str, bytes)) or not isinstance(seeds, Sequence):
+        raise ParameterError(f"seeds: expected a sequence of int or None, got {type(seeds).__name__}")
     seeds = list(seeds)
     if len(seeds) != len(scenarios):
         raise ParameterError(f"seeds: expected one per scenario ({len(scenarios)}), got {len(seeds)}")
-    if not isinstance(record_every, int) or isinstance(record_every, bool) or record_every < 1:
-        raise ParameterError(f"record_every: expected an integer >= 1, got {record_every!r}")
+    record_every = _record_every(record_every)
+    total = sum(check_run_size(scenario, record_every, max_bytes=memory_ceiling()).bytes for scenario in scenarios)
+    if total > memory_ceiling():
+        raise ParameterError(
+            f"scenarios: expected runs of at most {memory_ceiling() / 1e9:.3g} GB of arrays in all "
+            f"(this machine's memory), got an estimated {total / 1e9:.3g} GB"
+        )
     flags = [filtered] * len(scenarios) if isinstance(filtered, bool) else list(filtered)
     if len(flags) != len(scenarios) or not all(isinstance(flag, (bool, np.bool_)) for flag in flags):
         raise ParameterError(
             f"filtered: expected True, False or one bool per scenario ({len(scenarios)}), got {filtered!r}"
         )
     plans = []
-    for index, (scenario, seed, flag) in enumerate(zip(scenarios, seeds, flags, strict=True)):
-        if not isinstance(scenario, Scenario):
-            raise ParameterError(f"scenarios[{index}]: expected a Scenario, got {type(scenario).__name__}")
+    for scenario, seed, flag in zip(scenarios, seeds, flags, strict=True):
         plans.append(plan(scenario, seed, safety_filter=None if flag else Unfiltered(scenario.vehicle)))
     results: list[SimResult | None] = [None] * len(plans)
     groups: dict[tuple, list[int]] = defaultdict(list)
