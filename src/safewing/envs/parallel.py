@@ -236,21 +236,20 @@ class SafewingParallelEnv(ParallelEnv):
 
 
 def _commands(agents: list[str], actions: dict) -> np.ndarray:
-    """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named."""
-    try:
-        stacked = np.array([actions[agent] for agent in agents])
-    except (TypeError, ValueError):  # ragged
-        stacked = None
-    if (
-        stacked is not None
-        and stacked.dtype.kind in "iuf"  # no strings, bools or complex values read as numbers
-        and stacked.shape == (len(agents), 3)
-        and np.all(np.isfinite(stacked))
-    ):
-        return stacked.astype(float)
-    for agent in agents:
-        if as_action(actions[agent]) is None:
+    """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named.
+
+    Strings, bools and complex values are not read as numbers (``np.array`` would turn a
+    ``[True, False, True]`` beside float arrays into ``[1.0, 0.0, 1.0]``).
+    """
+    values = [actions[agent] for agent in agents]
+    if all(isinstance(value, np.ndarray) and value.dtype.kind in "iuf" and value.shape == (3,) for value in values):
+        stacked = np.array(values, dtype=float)
+        if np.all(np.isfinite(stacked)):
+            return stacked
+    commands = [as_action(value) for value in values]
+    for agent, command in zip(agents, commands):
+        if command is None:
             raise ParameterError(
                 f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {shown_action(actions[agent])}"
             )
-    raise ParameterError(f"actions: expected 3 finite numbers per agent, got {shown_action(actions)}")
+    return np.array(commands, dtype=float)

@@ -91,8 +91,8 @@ def _check_replay_arrays(result: SimResult) -> None:
         if value.dtype.kind not in kinds:
             refuse(key, "integers" if kinds == "iu" else "numbers", f"dtype {value.dtype}")
         if value.ndim != len(shape) or any(want is not None and have != want for have, want in zip(value.shape, shape)):
-            shown = tuple("M" if want is None else want for want in shape)
-            refuse(key, f"shape {shown}", f"shape {value.shape}")
+            shown = ", ".join("M" if want is None else str(want) for want in shape)
+            refuse(key, f"shape ({shown}{',' if len(shape) == 1 else ''})", f"shape {value.shape}")
         return value
 
     offsets = array("frame_offsets", "iu", (recorded,))
