@@ -93,4 +93,4 @@ def test_bad_arguments_are_refused():
     with pytest.raises(sw.ParameterError, match="seeds"):
         simulate_many([load_scenario("head-on")], [1, 2])
     with pytest.raises(sw.ParameterError, match=r"scenarios\[0\]"):
-        simulate_many(["head-on"])
+        simulate_many([None])  # a built-in name is loaded (issue #32), None is refused
