@@ -46,7 +46,7 @@ from ..errors import ParameterError
 from ..scenarios import Scenario
 from .core import Fleet, Rewards, StepOutcome
 from .render import FrameRenderer
-from .shell import FleetShell
+from .shell import FleetShell, as_action, shown_action
 
 __all__ = ["SafewingParallelEnv"]
 
@@ -183,8 +183,9 @@ class SafewingParallelEnv(ParallelEnv):
 
     def step(self, actions: dict):
         """Hold every agent's action for one control period; returns the five PettingZoo dicts."""
-        if not self.agents:
-            return {}, {}, {}, {}, {}
+        self._shell.check_can_step()  # refuses a step before reset() and after the episode ended
+        if not isinstance(actions, dict):
+            raise ParameterError(f"actions: expected a dict of agent -> action, got {type(actions).__name__}")
         live = set(self.agents)
         unknown = [agent for agent in actions if agent not in live]
         if unknown:
@@ -235,17 +236,20 @@ class SafewingParallelEnv(ParallelEnv):
 
 
 def _commands(agents: list[str], actions: dict) -> np.ndarray:
-    """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named."""
-    try:
-        stacked = np.array([actions[agent] for agent in agents], dtype=float)
-    except (TypeError, ValueError):
-        stacked = None
-    if stacked is not None and stacked.shape == (len(agents), 3) and np.all(np.isfinite(stacked)):
-        return stacked
-    for agent in agents:
-        command = np.asarray(actions[agent])
-        if command.shape != (3,) or not np.all(np.isfinite(command.astype(float, casting="unsafe"))):
+    """The actions of ``agents`` stacked into (n, 3) floats; a malformed one is named.
+
+    Strings, bools and complex values are not read as numbers (``np.array`` would turn a
+    ``[True, False, True]`` beside float arrays into ``[1.0, 0.0, 1.0]``).
+    """
+    values = [actions[agent] for agent in agents]
+    if all(isinstance(value, np.ndarray) and value.dtype.kind in "iuf" and value.shape == (3,) for value in values):
+        stacked = np.array(values, dtype=float)
+        if np.all(np.isfinite(stacked)):
+            return stacked
+    commands = [as_action(value) for value in values]
+    for agent, command in zip(agents, commands, strict=True):
+        if command is None:
             raise ParameterError(
-                f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {command.tolist()!r}"
+                f"actions[{agent!r}]: expected 3 finite numbers [v, omega, zeta], got {shown_action(actions[agent])}"
             )
-    raise ParameterError(f"actions: expected 3 finite numbers per agent, got {actions!r}")  # pragma: no cover
+    return np.array(commands, dtype=float)
