@@ -106,8 +106,17 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels(), strict=True)):
             frame = spec.frame(point)
             method = dict(point).get("method", SCENARIO_METHOD)
+            drawn: dict[tuple, int] = {}  # the aircraft of each draw, when the seed changes nothing else
             for draw in range(spec.draws):
                 scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
+                if not _uses_seed(frame):
+                    first = drawn.setdefault(scenario.aircraft, draw)
+                    if first != draw:
+                        raise ScenarioError(
+                            f"classes.{encounter_class.name}: expected draws that differ (independent samples), "
+                            f"got draw {draw} identical to draw {first} at {label} (no parameter of the class is "
+                            "random and the sensor is exact); give a parameter a law or set draws = 1"
+                        )
                 flights = (True, False) if spec.baseline else (True,)
                 for filtered in flights:
                     text = f"{encounter_class.name} {label} draw {draw}"
@@ -124,6 +133,18 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
             )
         seen[item.key] = item
     return jobs
+
+
+def _uses_seed(frame: Any) -> bool:
+    """Whether a run's seed changes its flight beyond the aircraft drawn: a sensor that draws noise,
+    dropouts or detections at the edge of its range."""
+    sensing = frame.sensing
+    return bool(
+        sensing.position_noise_m > 0.0
+        or sensing.heading_noise > 0.0
+        or sensing.dropout > 0.0
+        or (sensing.falloff_m > 0.0 and sensing.edge_probability < 1.0)
+    )
 
 
 def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) -> int:
@@ -272,7 +293,9 @@ def run_campaign(
 
 
 def check_methods(spec: CampaignSpec) -> None:
-    """Refuse a campaign whose variants name a method whose package is not installed.
+    """Refuse a campaign whose variants name a method whose package is not installed, or that
+    cannot fly the variant's settings (a peer method and a sensor model, say:
+    :meth:`~safewing.methods.base.Method.refuses`), at every grid point of the variant.
 
     Parameters
     ----------
@@ -281,13 +304,19 @@ def check_methods(spec: CampaignSpec) -> None:
     Raises
     ------
     ScenarioError
-        ``variants.NAME.method: ...`` with the reason (the package to install).
+        ``variants.NAME.method: ...`` with the reason (the package to install, the setting).
     """
     for name, pairs in spec.variants:
         method = dict(pairs).get("method", SCENARIO_METHOD)
-        reason = get_method(method).available()
+        flyer = get_method(method)
+        reason = flyer.available()
         if reason is not None:
             raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly here: {reason}")
+        for point, label in zip(spec.points(), spec.labels(), strict=True):
+            if dict(point).get("variant") == name:
+                refused = flyer.refuses(spec.frame(point))
+                if refused is not None:
+                    raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly {label}: {refused}")
 
 
 # --------------------------------------------------------------------------- re-runs and estimates

@@ -102,6 +102,30 @@ def _positive(key, value):
     return schema.positive(key, value)
 
 
+def _distance(key, value):
+    value = schema.real(key, value)
+    if abs(value) > schema.LENGTH_MAX:
+        raise ScenarioError(
+            f"{key}: expected a number in [-{schema.LENGTH_MAX:g}, {schema.LENGTH_MAX:g}] m, got {value!r}"
+        )
+    return value
+
+
+def _length(key, value):
+    value = schema.positive(key, value)
+    return schema.at_most(key, value, schema.LENGTH_MAX, "m")
+
+
+def _spread(key, value):
+    value = schema.nonnegative(key, value)
+    return schema.at_most(key, value, schema.LENGTH_MAX, "m")
+
+
+def _seconds(key, value):
+    value = schema.positive(key, value)
+    return schema.at_most(key, value, 1e9, "s")
+
+
 def _nonnegative(key, value):
     return schema.nonnegative(key, value)
 
@@ -110,9 +134,13 @@ def _flag(key, value):
     return schema.flag(key, value)
 
 
+#: Most aircraft one job of a campaign may fly (a circle or box ``count``, a draw of flows).
+MAX_JOB_AIRCRAFT = 10_000
+
+
 def _count(minimum):
     def check(key, value):
-        return schema.integer(key, value, minimum)
+        return schema.integer(key, value, minimum, MAX_JOB_AIRCRAFT)
 
     return check
 
@@ -180,12 +208,12 @@ class PairGenerator:
 
     parameters: ClassVar[dict[str, Parameter]] = {
         "crossing_angle_deg": Parameter({"uniform": [0.0, 180.0]}, _angle, "angle between the two headings, deg"),
-        "miss_distance": Parameter(0.0, _real, "signed horizontal miss distance at the CPA, m"),
-        "vertical_offset": Parameter(0.0, _real, "altitude of aircraft 1 above aircraft 0, m"),
-        "time_to_cpa": Parameter(30.0, _positive, "time from the start to the closest point, s"),
+        "miss_distance": Parameter(0.0, _distance, "signed horizontal miss distance at the CPA, m"),
+        "vertical_offset": Parameter(0.0, _distance, "altitude of aircraft 1 above aircraft 0, m"),
+        "time_to_cpa": Parameter(30.0, _seconds, "time from the start to the closest point, s"),
         "heading_deg": Parameter(0.0, _angle, "heading of aircraft 0, deg"),
         "speed_ratio": Parameter(1.0, _positive, "speed of aircraft 1 over aircraft 0 (the faster flies the cruise)"),
-        "altitude": Parameter(0.0, _real, "altitude of aircraft 0, m"),
+        "altitude": Parameter(0.0, _distance, "altitude of aircraft 0, m"),
         "out_of_range": Parameter(True, _flag, "start out of sensing range (move the start back)"),
     }
 
@@ -236,10 +264,10 @@ class CircleGenerator:
 
     parameters: ClassVar[dict[str, Parameter]] = {
         "count": Parameter(8, _count(2), "aircraft"),
-        "radius": Parameter(600.0, _positive, "radius of the circle, m"),
-        "altitude": Parameter(0.0, _real, "altitude, m"),
-        "position_jitter": Parameter(0.0, _nonnegative, "uniform jitter of each horizontal coordinate, +- m"),
-        "altitude_jitter": Parameter(0.0, _nonnegative, "uniform jitter of the altitude, +- m"),
+        "radius": Parameter(600.0, _length, "radius of the circle, m"),
+        "altitude": Parameter(0.0, _distance, "altitude, m"),
+        "position_jitter": Parameter(0.0, _spread, "uniform jitter of each horizontal coordinate, +- m"),
+        "altitude_jitter": Parameter(0.0, _spread, "uniform jitter of the altitude, +- m"),
         "heading_jitter_deg": Parameter(0.0, _nonnegative, "uniform jitter of the heading, +- deg"),
     }
 
@@ -263,14 +291,27 @@ class CircleGenerator:
             for k in range(count)
         )
         positions = np.column_stack([starts, z])
-        gaps = np.linalg.norm(positions[:, None, :] - positions[None, :, :], axis=-1)
-        closest = float(np.min(gaps[np.triu_indices(count, 1)]))
+        closest = _closest_gap(positions)
         if closest <= frame.barrier.d_safe:
             raise ScenarioError(
                 f"radius: expected a circle on which {count} jittered aircraft start farther apart than "
                 f"barrier.d_safe = {frame.barrier.d_safe!r} m, got {radius!r} (closest start {closest:.3g} m)"
             )
         return aircraft, {"closest_start": closest}
+
+
+def _closest_gap(positions: np.ndarray, rows: int = 256) -> float:
+    """The smallest distance between two of ``positions`` (M, 3), ``rows`` rows at a time (memory
+    ``rows x M x 3``, not ``M^2 x 3``); the distances are those of the full matrix, bit for bit."""
+    count = len(positions)
+    closest = math.inf
+    for first in range(0, count - 1, rows):
+        block = positions[first : first + rows]
+        gaps = np.linalg.norm(block[:, None, :] - positions[None, :, :], axis=-1)
+        upper = np.arange(count)[None, :] > np.arange(first, first + len(block))[:, None]
+        if upper.any():
+            closest = min(closest, float(np.min(gaps[upper])))
+    return closest
 
 
 #: Draws of a box's starts before a class is refused for unsafe starts.
@@ -283,8 +324,8 @@ class BoxGenerator:
     parameters: ClassVar[dict[str, Parameter]] = {
         "count": Parameter(20, _count(1), "aircraft"),
         "density": Parameter(10.0, _positive, "aircraft per km^2"),
-        "min_spacing": Parameter(100.0, _positive, "smallest horizontal distance between two starts, m"),
-        "altitude_span": Parameter(0.0, _nonnegative, "altitudes uniform in +- span/2, m"),
+        "min_spacing": Parameter(100.0, _length, "smallest horizontal distance between two starts, m"),
+        "altitude_span": Parameter(0.0, _spread, "altitudes uniform in +- span/2, m"),
     }
 
     def check_class(self, encounter) -> None:
@@ -349,19 +390,17 @@ class FlowsGenerator:
 
     parameters: ClassVar[dict[str, Parameter]] = {
         "layout": Parameter("crossing", _layout, "'crossing' (four streams) or 'opposing' (two on one line)"),
-        "length": Parameter(4000.0, _positive, "length of every stream, origin to destination, m"),
+        "length": Parameter(4000.0, _length, "length of every stream, origin to destination, m"),
         "rate_per_hour": Parameter(0.0, _nonnegative, "entries per hour and stream (0: use spacing_m)"),
-        "spacing_m": Parameter(
-            600.0, _nonnegative, "mean distance between entries at cruise speed, m (0: use the rate)"
-        ),
+        "spacing_m": Parameter(600.0, _spread, "mean distance between entries at cruise speed, m (0: use the rate)"),
         "poisson": Parameter(False, _flag, "exponential gaps (a Poisson stream) instead of regular ones"),
         "stop_s": Parameter(STOP_DUE, _stop, "time after which no aircraft enters, s, or 'due'"),
         "heading_deg": Parameter(0.0, _angle, "direction of stream 0, deg"),
         "crossing_angle_deg": Parameter(90.0, _angle, "angle between the two lines of 'crossing', deg"),
         "angle_jitter_deg": Parameter(0.0, _nonnegative, "each stream turned about the centre by uniform +- deg"),
-        "lateral_offset": Parameter(0.0, _real, "reverse stream's line moved to the left of its partner's, m"),
-        "width": Parameter(0.0, _nonnegative, "origins and destinations uniform on segments this wide, m"),
-        "altitude": Parameter(0.0, _real, "altitude of every stream, m"),
+        "lateral_offset": Parameter(0.0, _distance, "reverse stream's line moved to the left of its partner's, m"),
+        "width": Parameter(0.0, _spread, "origins and destinations uniform on segments this wide, m"),
+        "altitude": Parameter(0.0, _distance, "altitude of every stream, m"),
     }
 
     def check_class(self, encounter) -> None:
@@ -423,12 +462,20 @@ class FlowsGenerator:
         return stop
 
     def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
-        streams = self.flows(p, frame, rng)
         speed = cruise_speed(frame)
+        gap = 3600.0 / p["rate_per_hour"] if p["rate_per_hour"] > 0.0 else p["spacing_m"] / speed
+        streams_count = 4 if p["layout"] == "crossing" else 2
+        expected = streams_count * (self.stop_time(p, frame) / gap + 1.0) if gap > 0.0 else math.inf
+        if not expected <= MAX_JOB_AIRCRAFT:  # before anything is expanded (or a Poisson stream drawn)
+            key = "rate_per_hour" if p["rate_per_hour"] > 0.0 else "spacing_m"
+            raise ScenarioError(
+                f"{key}: expected at most {MAX_JOB_AIRCRAFT} entries in a draw, got about {expected:.3g} "
+                f"({streams_count} streams, a mean gap of {gap:.3g} s)"
+            )
+        streams = self.flows(p, frame, rng)
         aircraft = expand_flows(streams, frame.sim.duration, speed, int(rng.integers(2**31)))
         if not aircraft:
             raise ScenarioError(f"stop_s: expected a time after which aircraft still enter, got {p['stop_s']!r}")
-        gap = 3600.0 / p["rate_per_hour"] if p["rate_per_hour"] > 0.0 else p["spacing_m"] / speed
         derived = {
             "streams": len(streams),
             "entries": len(aircraft),

@@ -92,6 +92,10 @@ CLASS_KEYS = ("name", "generator")
 SCENARIO_SECTIONS = tuple(SECTION_CLASSES)
 DISTRIBUTION_KINDS = ("uniform", "integers", "choice")
 BATCH_AUTO = "auto"
+#: Most jobs a campaign may expand to (each expanded job holds its resolved scenario in memory).
+MAX_JOBS = 10**6
+#: Most aircraft over all expanded jobs (about 2 kB each while the jobs are held in memory).
+MAX_EXPANDED_AIRCRAFT = 2 * 10**7
 #: Two far-apart aircraft used to validate base and grid keys before any generator runs.
 _PROBE_AIRCRAFT = [
     {"position": [0.0, 0.0, 0.0], "heading": 0.0, "goal": [1000.0, 0.0, 0.0]},
@@ -277,8 +281,8 @@ class CampaignSpec:
     digest: str = ""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name:
-            raise ScenarioError(f"name: expected a non-empty string, got {self.name!r}")
+        if not isinstance(self.name, str) or not self.name or not self.name.isprintable():
+            raise ScenarioError(f"name: expected a non-empty string without control characters, got {self.name!r}")
         for key, value, minimum in (("seed", self.seed, 0), ("draws", self.draws, 1)):
             if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
                 raise ScenarioError(f"{key}: expected an integer >= {minimum}, got {value!r}")
@@ -297,8 +301,10 @@ class CampaignSpec:
             seen.add(encounter.name)
         names = [name for name, _ in self.variants]
         for name in names:
-            if not isinstance(name, str) or not name:
-                raise ScenarioError(f"variants.name: expected a non-empty string, got {name!r}")
+            if not isinstance(name, str) or not name or not name.isprintable():
+                raise ScenarioError(
+                    f"variants.name: expected a non-empty string without control characters, got {name!r}"
+                )
         if len(set(names)) != len(names):
             raise ScenarioError(f"variants.name: expected distinct names, got {names!r}")
         for key, values in self.grid:
@@ -306,6 +312,25 @@ class CampaignSpec:
                 raise ScenarioError(f"grid.{key}: expected a non-empty list of values, got []")
             if len(set(map(repr, values))) != len(values):
                 raise ScenarioError(f"grid.{key}: expected distinct values, got {_show(values)}")
+        for prefix, pairs in (("base", self.base), *((f"variants.{n}", p) for n, p in self.variants)):
+            for key, value in pairs:
+                _check_finite(f"{prefix}.{key}", value)
+        for key, values in self.grid:
+            for value in values:
+                _check_finite(f"grid.{key}", value)
+        if self.job_count > MAX_JOBS:
+            raise ScenarioError(
+                f"draws: expected a campaign of at most {MAX_JOBS} jobs, got {self.job_count} "
+                f"({len(self.classes)} classes x {len(self.points())} grid points x {self.draws} draws"
+                f"{' x 2 (unfiltered twins)' if self.baseline else ''}); split it into several campaigns"
+            )
+        aircraft = self.job_count // len(self.classes) * sum(_max_aircraft(c) for c in self.classes)
+        if aircraft > MAX_EXPANDED_AIRCRAFT:
+            raise ScenarioError(
+                f"draws: expected at most {MAX_EXPANDED_AIRCRAFT} aircraft over all jobs, got {aircraft} "
+                f"(about {aircraft * 2048 / 2**30:.3g} GiB while the jobs are expanded); "
+                "use fewer draws, grid points or aircraft"
+            )
         if not self.digest:
             object.__setattr__(self, "digest", _digest(self.to_data()))
         self._check_scenario_keys()
@@ -401,6 +426,29 @@ class CampaignSpec:
                 for c in self.classes
             ],
         }
+
+
+def _check_finite(key: str, value: Any) -> None:
+    """Refuse NaN and infinities in a base, variant or grid value (JSON, hence the digest, has neither)."""
+    if isinstance(value, Mapping):
+        for name, item in value.items():
+            _check_finite(f"{key}.{name}", item)
+    elif isinstance(value, (list, tuple)):
+        for item in value:
+            _check_finite(key, item)
+    elif isinstance(value, float) and not math.isfinite(value):
+        raise ScenarioError(
+            f'{key}: expected a finite number (or the string "inf" where a key allows it), got {value!r}'
+        )
+
+
+def _max_aircraft(encounter_class: EncounterClass) -> int:
+    """The most aircraft a draw of the class can have (2 for a pair; flows: counted when drawn)."""
+    if encounter_class.generator == "pair":
+        return 2
+    if encounter_class.generator in ("circle", "box"):
+        return max(int(v) for v in encounter_class.law("count").support())
+    return 1
 
 
 def _label(point: Sequence[tuple[str, Any]], grid_keys: Sequence[str] | None = None) -> str:

@@ -91,11 +91,14 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
 def cmd_campaign_check(args: argparse.Namespace) -> int:
     """``safewing campaign check``: validate a campaign file, count its jobs and estimate its run time."""
-    from ..campaign.driver import batch_size, estimate, expand
+    from ..campaign.driver import batch_size, check_methods, estimate, expand
     from ..campaign.spec import load_spec
+    from ..executors import check_executor_options
 
+    check_executor_options("process", args.workers)  # what run refuses, check refuses
     spec = load_spec(args.spec)
     jobs = expand(spec)
+    check_methods(spec)
     workers = args.workers or os.cpu_count() or 1
     points = len(spec.points())
     print(

@@ -51,6 +51,7 @@ __all__ = [
     "comparison_recorders",
     "cruise_speed",
     "fly",
+    "peer_refusal",
     "plain_result",
     "record_every_for",
 ]
@@ -102,9 +103,11 @@ class Method(Protocol):
     """A collision-avoidance method the comparison and campaigns can fly.
 
     ``name`` is its key on the command line; ``available()`` says whether its package is
-    installed (a reason string when not, None when it is); ``run(scenario)`` flies the resolved
-    scenario with the scenario's nominal controller, limits, dt and duration and returns a
-    :class:`MethodRun`.
+    installed (a reason string when not, None when it is); ``refuses(scenario)`` says what of
+    the scenario it cannot fly (a reason string, None when it can fly all of it: a campaign's
+    ``check`` and ``run`` refuse such a variant before any job); ``run(scenario)`` flies the
+    resolved scenario with the scenario's nominal controller, limits, dt and duration and
+    returns a :class:`MethodRun`.
     """
 
     name: str
@@ -112,7 +115,45 @@ class Method(Protocol):
 
     def available(self) -> str | None: ...
 
+    def refuses(self, scenario: Scenario) -> str | None: ...
+
     def run(self, scenario: Scenario) -> MethodRun: ...
+
+
+def peer_refusal(scenario: Scenario, name: str, lag: bool = True) -> str | None:
+    """What a peer method (its own model of the world: exact positions of cooperative aircraft)
+    cannot fly in ``scenario``: a sensor model, non-cooperative aircraft and (``lag``: its own
+    dynamics, which have none) an autopilot lag; None when it can fly all of it.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    name : str
+        The method's name, for the message.
+    lag : bool
+        Refuse ``vehicle.autopilot_lag_s > 0`` too.
+    """
+    sensing = scenario.sensing
+    models = [
+        key
+        for key, on in (
+            ("sensing.position_noise_m", sensing.position_noise_m > 0.0),
+            ("sensing.heading_noise", sensing.heading_noise > 0.0),
+            ("sensing.dropout", sensing.dropout > 0.0),
+            ("sensing.falloff_m", sensing.falloff_m > 0.0 and sensing.edge_probability < 1.0),
+            ("sensing.latency_s", sensing.latency_s > 0.0),
+            ("sensing.update_rate_hz", math.isfinite(sensing.update_rate_hz)),
+        )
+        if on
+    ]
+    if models:
+        return f"{name} senses exact states (it has no sensor model), got {', '.join(models)}"
+    if not all(craft.cooperative for craft in scenario.aircraft):
+        return f"{name} expects a cooperative fleet (it has no model of non-cooperative aircraft)"
+    lag_s = scenario.vehicle.autopilot_lag_s
+    if lag and lag_s is not None and lag_s > 0.0:
+        return f"{name} flies its own dynamics (without autopilot lag), got vehicle.autopilot_lag_s = {lag_s!r}"
+    return None
 
 
 def record_every_for(scenario: Scenario) -> int:

@@ -39,6 +39,7 @@ import numpy as np
 
 from .. import _validate
 from ..adapters import bluesky_bridge as bridge
+from ..errors import ParameterError
 from ..scenarios import Scenario
 from ..scenarios.build import build_controller, resolve
 from .base import (
@@ -48,6 +49,7 @@ from .base import (
     cruise_speed,
     fly,
     method_run,
+    peer_refusal,
     record_every_for,
 )
 
@@ -134,11 +136,17 @@ class MvpMethod:
     def available(self) -> str | None:
         return bridge.bluesky_available()
 
+    def refuses(self, scenario: Scenario) -> str | None:
+        return peer_refusal(scenario, self.name)
+
     def run(self, scenario: Scenario) -> MethodRun:
         reason = self.available()
         if reason is not None:
             raise MethodUnavailable(reason)
         scenario = resolve(scenario)
+        refused = self.refuses(scenario)
+        if refused is not None:
+            raise ParameterError(f"method: {refused}")
         bs = bridge.start_bluesky()
         from bluesky.tools.aero import vtas2cas
 

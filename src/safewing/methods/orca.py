@@ -50,7 +50,16 @@ from ..filters import FilterResult
 from ..scenarios import Scenario
 from ..scenarios.build import build_controller, resolve
 from ..sim import simulate
-from .base import MethodRun, MethodUnavailable, comparison_recorders, fly, method_run, plain_result, record_every_for
+from .base import (
+    MethodRun,
+    MethodUnavailable,
+    comparison_recorders,
+    fly,
+    method_run,
+    peer_refusal,
+    plain_result,
+    record_every_for,
+)
 
 __all__ = [
     "OrcaFilter",
@@ -298,6 +307,12 @@ def native_stepper(scenario: Scenario, settings: OrcaSettings | None = None):
     return stepper
 
 
+def _refuse(method, scenario: Scenario) -> None:
+    reason = method.refuses(scenario)
+    if reason is not None:
+        raise ParameterError(f"method: {reason}")
+
+
 class OrcaMethod:
     """ORCA projected onto the fixed-wing limits (:class:`OrcaFilter`).
 
@@ -315,8 +330,12 @@ class OrcaMethod:
     def available(self) -> str | None:
         return orca_available()
 
+    def refuses(self, scenario: Scenario) -> str | None:
+        return peer_refusal(scenario, self.name, lag=False)  # simulate lags its commands
+
     def run(self, scenario: Scenario) -> MethodRun:
         scenario = resolve(scenario)
+        _refuse(self, scenario)
         result = simulate(
             scenario,
             safety_filter=OrcaFilter(scenario, self.settings),
@@ -340,8 +359,12 @@ class OrcaNativeMethod(OrcaMethod):
     name = "orca-native"
     description = "RVO2 ORCA (pyrvo), holonomic agents (no fixed-wing limits)"
 
+    def refuses(self, scenario: Scenario) -> str | None:
+        return peer_refusal(scenario, self.name)
+
     def run(self, scenario: Scenario) -> MethodRun:
         scenario = resolve(scenario)
+        _refuse(self, scenario)
         result = fly(
             scenario,
             native_stepper(scenario, self.settings),

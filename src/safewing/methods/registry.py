@@ -79,6 +79,9 @@ class ScenarioMethod:
     def available(self) -> str | None:
         return None
 
+    def refuses(self, scenario: Scenario) -> str | None:
+        return None
+
     def run(self, scenario: Scenario) -> MethodRun:
         flown = resolve(scenario)
         result = simulate(flown, record_every=record_every_for(flown), recorders=comparison_recorders())
@@ -104,6 +107,9 @@ class SafewingMethod:
     def available(self) -> str | None:
         return None
 
+    def refuses(self, scenario: Scenario) -> str | None:
+        return None
+
     def scenario_for(self, scenario: Scenario) -> Scenario:
         """The scenario as this method flies it."""
         return with_settings(scenario, self.eps, self.weights, self.clip_nominal, self.level)
@@ -122,6 +128,9 @@ class UnfilteredMethod:
     description = "nominal flight, no collision avoidance (safewing.Unfiltered)"
 
     def available(self) -> str | None:
+        return None
+
+    def refuses(self, scenario: Scenario) -> str | None:
         return None
 
     def run(self, scenario: Scenario) -> MethodRun:
