@@ -17,29 +17,69 @@ one you trust; use ``tls://`` and Dask's security settings (the ``distributed.co
 configuration, which ``distributed.Client`` reads) when the network is not. Tasks are
 submitted with ``pure=False`` and ``retries=2``; a worker that dies mid-task has its task re-run
 elsewhere by the scheduler.
+
+Failure is bounded and said in one line (:class:`~safewing.errors.ParameterError`): a scheduler
+address that is not ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` (``tls`` with Dask's TLS
+settings), a scheduler that does not answer the handshake within :data:`CONNECT_TIMEOUT_S`, or
+answers something else than Dask, and a cluster left without a worker for
+:data:`NO_WORKER_TIMEOUT_S` while jobs wait (:func:`run_jobs` asks the executor's
+``health()``). A process pool's workers ignore Ctrl-C (the driver stops them, so an interrupt is
+one line, not a traceback per worker) and exit when their driver dies, even by ``kill -9``, so
+that nothing is left running (holding, say, a campaign folder's lock). A local cluster's log
+goes through :mod:`logging` at ERROR (its start-up warnings are not the run's news).
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import signal
+import threading
+import time
 from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import Executor, ProcessPoolExecutor, as_completed
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from typing import Any
+from urllib.parse import urlsplit
 
 from .errors import ParameterError
 
 __all__ = [
     "EXECUTORS",
     "check_executor_options",
+    "check_scheduler_address",
     "local_executor",
     "open_executor",
     "open_local_executor",
+    "process_pool",
     "run_jobs",
 ]
 
 #: The kinds of :func:`open_executor`.
 EXECUTORS = ("serial", "process", "dask")
+#: Seconds a running scheduler has to answer the connection and the handshake.
+CONNECT_TIMEOUT_S = 30.0
+#: Seconds a Dask cluster may have no worker while jobs wait before the run is stopped.
+NO_WORKER_TIMEOUT_S = 60.0
+#: Seconds between two looks at a pool worker's parent, and at an executor's health.
+POLL_S = 0.5
+
+
+def _watch_parent(parent: int) -> None:
+    while True:
+        time.sleep(POLL_S)
+        if os.getppid() != parent:  # the driver died (its workers are re-parented): stop now
+            os._exit(1)
+
+
+def _pool_worker_start() -> None:
+    """Initializer of pool workers: ignore Ctrl-C (the driver stops them) and die with the driver."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    threading.Thread(target=_watch_parent, args=(os.getppid(),), daemon=True, name="safewing-parent").start()
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """A process pool of ``workers`` processes whose workers ignore Ctrl-C and die with this process."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_pool_worker_start)
 
 
 def run_jobs(
@@ -72,12 +112,20 @@ def run_jobs(
                 on_result(index, results[index])
         return results
     futures = {executor.submit(function, job): index for index, job in enumerate(jobs)}
+    health: Callable[[], str | None] | None = getattr(executor, "health", None)
+    pending: set[Future] = set(futures)
     try:
-        for future in as_completed(futures):
-            index = futures[future]
-            results[index] = future.result()
-            if on_result is not None:
-                on_result(index, results[index])
+        while pending:
+            done, pending = wait(pending, timeout=POLL_S if health is not None else None, return_when=FIRST_COMPLETED)
+            for future in sorted(done, key=futures.__getitem__):
+                index = futures[future]
+                results[index] = future.result()
+                if on_result is not None:
+                    on_result(index, results[index])
+            if not done and health is not None:
+                reason = health()
+                if reason is not None:
+                    raise ParameterError(f"{reason}; {len(pending)} of {len(jobs)} tasks not finished")
     except BaseException:
         for future in futures:
             future.cancel()
@@ -98,7 +146,7 @@ def local_executor(workers: int | None, jobs: int) -> ProcessPoolExecutor | None
     if workers is not None and (not isinstance(workers, int) or isinstance(workers, bool) or workers < 1):
         raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
     workers = min(workers or os.cpu_count() or 1, jobs)
-    return ProcessPoolExecutor(max_workers=workers) if workers > 1 else None
+    return process_pool(workers) if workers > 1 else None
 
 
 @contextlib.contextmanager
@@ -141,8 +189,8 @@ def check_executor_options(kind: str, workers: int | None = None, scheduler: str
         raise ParameterError(f"--workers: expected an integer >= 1, got {workers!r}")
     if scheduler is not None and kind != "dask":
         raise ParameterError(f"--scheduler: expected --executor dask with a scheduler address, got --executor {kind}")
-    if scheduler is not None and (not isinstance(scheduler, str) or "://" not in scheduler):
-        raise ParameterError(f"--scheduler: expected an address like tcp://HOST:PORT, got {scheduler!r}")
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     if kind == "dask":
         try:
             import distributed  # noqa: F401
@@ -150,6 +198,89 @@ def check_executor_options(kind: str, workers: int | None = None, scheduler: str
             raise ParameterError(
                 "--executor dask: expected the dask extra (pip install 'safewing[dask]'), distributed is not importable"
             ) from None
+
+
+def check_scheduler_address(scheduler: Any) -> None:
+    """Refuse a scheduler address that is not ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` (with TLS settings).
+
+    Raises
+    ------
+    ParameterError
+        Another scheme (``inproc://``, ``http://``, ...), no host, no port or one out of
+        ``[1, 65535]``, or ``tls://`` without Dask's ``distributed.comm.tls`` client settings.
+    """
+    expected = "an address like tcp://HOST:PORT (or tls://HOST:PORT with Dask's TLS settings)"
+    if not isinstance(scheduler, str) or not scheduler.isprintable():
+        raise ParameterError(f"--scheduler: expected {expected}, got {scheduler!r}")
+    try:
+        parts = urlsplit(scheduler)
+        port = parts.port
+    except ValueError:
+        raise ParameterError(f"--scheduler: expected {expected}, got {scheduler!r} (bad port)") from None
+    if parts.scheme not in ("tcp", "tls"):
+        raise ParameterError(f"--scheduler: expected {expected}, got the scheme {parts.scheme or 'none'!r}")
+    if not parts.hostname or port is None or not 1 <= port <= 65535 or parts.path not in ("", "/"):
+        raise ParameterError(f"--scheduler: expected {expected}, got {scheduler!r}")
+    if parts.scheme == "tls":
+        import dask
+
+        tls = dask.config.get("distributed.comm.tls", default={}) or {}
+        client = tls.get("client", {}) if isinstance(tls, dict) else {}
+        if not (isinstance(client, dict) and client.get("cert")) and not (isinstance(tls, dict) and tls.get("ca-file")):
+            raise ParameterError(
+                "--scheduler: expected Dask's TLS settings for tls:// (distributed.comm.tls.ca-file and "
+                "distributed.comm.tls.client.cert in the Dask configuration), got none"
+            )
+
+
+class _DaskExecutor(Executor):
+    """A Dask client's executor with :meth:`health`: a cluster left without workers is news."""
+
+    def __init__(self, client: Any, no_worker_timeout_s: float = NO_WORKER_TIMEOUT_S):
+        self.client = client
+        self.inner = client.get_executor(pure=False, retries=2)
+        self.no_worker_timeout_s = no_worker_timeout_s
+        self.since: float | None = None
+
+    def submit(self, fn, /, *args, **kwargs):
+        return self.inner.submit(fn, *args, **kwargs)
+
+    def shutdown(self, wait: bool = True, *, cancel_futures: bool = False) -> None:
+        self.inner.shutdown(wait=wait)
+
+    def health(self) -> str | None:
+        """None while the cluster has a worker (or lost them less than the timeout ago), else why not."""
+        try:
+            workers = len(self.client.scheduler_info().get("workers", {}))
+        except Exception as exc:  # the scheduler itself is gone: said as the run's failure
+            return f"--executor dask: the scheduler does not answer ({type(exc).__name__}: {exc})"
+        if workers:
+            self.since = None
+            return None
+        now = time.monotonic()
+        self.since = now if self.since is None else self.since
+        if now - self.since >= self.no_worker_timeout_s:
+            return f"--executor dask: no worker left for {self.no_worker_timeout_s:g} s (all lost)"
+        return None
+
+
+def _connect(scheduler: str) -> Any:
+    """A client of the scheduler at ``scheduler``, the connection and handshake bounded in time."""
+    import dask
+    from distributed import Client
+
+    timeout = f"{CONNECT_TIMEOUT_S:g}s"
+    try:
+        with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
+            return Client(scheduler, timeout=timeout)
+    except (OSError, TimeoutError) as exc:
+        raise ParameterError(
+            f"--scheduler: cannot connect to {scheduler} within {CONNECT_TIMEOUT_S:g} s ({type(exc).__name__})"
+        ) from None
+    except (MemoryError, ValueError, TypeError, EOFError) as exc:  # it answered, and not as Dask does
+        raise ParameterError(
+            f"--scheduler: expected a Dask scheduler at {scheduler}, got another answer ({type(exc).__name__})"
+        ) from None
 
 
 @contextlib.contextmanager
@@ -172,7 +303,7 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
         import multiprocessing
 
         before = set(multiprocessing.active_children())
-        pool = ProcessPoolExecutor(max_workers=workers or os.cpu_count() or 1)
+        pool = process_pool(workers or os.cpu_count() or 1)
         try:
             yield pool
         except BaseException:
@@ -186,6 +317,8 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
             raise
         pool.shutdown(wait=True)
         return
+    import logging
+
     from distributed import Client, LocalCluster
 
     cluster = None
@@ -197,15 +330,13 @@ def open_executor(kind: str, workers: int | None = None, scheduler: str | None =
             host="127.0.0.1",
             dashboard_address=None,
             worker_dashboard_address=None,
+            silence_logs=logging.ERROR,
         )
         client = Client(cluster)
     else:
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            raise ParameterError(f"--scheduler: cannot connect to {scheduler} ({exc})") from None
+        client = _connect(scheduler)
     try:
-        yield client.get_executor(pure=False, retries=2)
+        yield _DaskExecutor(client)
     finally:
         client.close()
         if cluster is not None:

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import socket
 import time
 from collections.abc import Callable, Sequence
@@ -35,9 +36,9 @@ from ..executors import check_executor_options, open_executor, run_jobs
 from ..methods import SCENARIO_METHOD, get_method
 from ..metrics import flat_summary
 from .encounters import encounter
-from .folder import exclusive_lock, load_folder_spec, prepare_folder
+from .folder import check_folder, exclusive_lock, is_campaign_folder, load_folder_spec, prepare_folder
 from .jobs import Job, run_job, run_job_batch
-from .ledger import Ledger, export, utc_now
+from .ledger import LEDGER_NAME, Ledger, export, read_rows, utc_now
 from .spec import BATCH_AUTO, CampaignSpec
 
 __all__ = [
@@ -254,42 +255,74 @@ def run_campaign(
     check_executor_options(executor, workers, scheduler)
     jobs = list(expand(spec) if jobs is None else jobs)
     check_methods(spec)
-    ledger_path = prepare_folder(directory, spec, len(jobs))
-    with exclusive_lock(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
-        finished = ledger.done_keys()
-        pending = [item for item in jobs if item.key not in finished]
-        skipped = len(jobs) - len(pending)
-        workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
-        size = batch_size(spec, pending, workers_hint)
-        tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
-        state = {"done": skipped, "failed": 0}
-        if progress is not None:
-            progress(state["done"], len(jobs), 0)
-
-        def on_result(index: int, rows: list[dict[str, Any]]) -> None:
-            task = tasks[index]
-            if len(rows) != len(task):  # a row matched to the wrong job would corrupt the ledger
-                raise RuntimeError(f"campaign batch: {len(rows)} results for {len(task)} jobs")
-            ledger.record({**item.row(), **row} for item, row in zip(task, rows, strict=True))
-            state["done"] += len(rows)
-            state["failed"] += sum(row["status"] == "failed" for row in rows)
-            if progress is not None:
-                progress(state["done"], len(jobs), state["failed"])
-
-        if tasks:
-            with open_executor(executor, workers, scheduler) as pool:
-                run_jobs(run_batch, [[item.job for item in task] for task in tasks], pool, on_result=on_result)
+    directory = Path(directory)
+    check_folder(directory, spec)  # refuse, changing nothing, before the folder and its lock are made
+    created = not directory.exists()
+    with exclusive_lock(directory):
+        try:
+            ledger_path = prepare_folder(directory, spec, len(jobs))
+            with Ledger(ledger_path, spec.digest) as ledger:
+                outcome = _run_pending(spec, ledger, jobs, executor, workers, scheduler, progress)
+        except BaseException:
+            if created and _untouched(directory):  # made by this call (under its lock), nothing recorded
+                shutil.rmtree(directory, ignore_errors=True)
+            raise
     files = tuple(export(directory))
     return CampaignOutcome(
         total=len(jobs),
-        skipped=skipped,
-        ran=len(pending),
-        failed=state["failed"],
+        skipped=outcome[0],
+        ran=outcome[1],
+        failed=outcome[2],
         wall_time_s=time.perf_counter() - start,
         executor=executor if scheduler is None else f"dask at {scheduler}",
-        batch=size,
+        batch=outcome[3],
         files=files,
     )
+
+
+def _untouched(directory: Path) -> bool:
+    """Whether a campaign folder holds no recorded job (or no ledger at all)."""
+    try:
+        _, rows = read_rows(directory / LEDGER_NAME)
+    except RunFolderError:
+        return not (directory / LEDGER_NAME).exists()
+    return not rows
+
+
+def _run_pending(
+    spec: CampaignSpec,
+    ledger: Ledger,
+    jobs: Sequence[CampaignJob],
+    executor: str,
+    workers: int | None,
+    scheduler: str | None,
+    progress: Callable[[int, int, int], None] | None,
+) -> tuple[int, int, int, int]:
+    """Run the jobs not yet done into an open ledger: (skipped, ran, failed, batch)."""
+    finished = ledger.done_keys()
+    pending = [item for item in jobs if item.key not in finished]
+    skipped = len(jobs) - len(pending)
+    workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
+    size = batch_size(spec, pending, workers_hint)
+    tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
+    state = {"done": skipped, "failed": 0}
+    if progress is not None:
+        progress(state["done"], len(jobs), 0)
+
+    def on_result(index: int, rows: list[dict[str, Any]]) -> None:
+        task = tasks[index]
+        if len(rows) != len(task):  # a row matched to the wrong job would corrupt the ledger
+            raise RuntimeError(f"campaign batch: {len(rows)} results for {len(task)} jobs")
+        ledger.record({**item.row(), **row} for item, row in zip(task, rows, strict=True))
+        state["done"] += len(rows)
+        state["failed"] += sum(row["status"] == "failed" for row in rows)
+        if progress is not None:
+            progress(state["done"], len(jobs), state["failed"])
+
+    if tasks:
+        with open_executor(executor, workers, scheduler) as pool:
+            run_jobs(run_batch, [[item.job for item in task] for task in tasks], pool, on_result=on_result)
+    return skipped, len(pending), state["failed"], size
 
 
 def check_methods(spec: CampaignSpec) -> None:
@@ -364,6 +397,10 @@ def rerun(
     from ..sim import simulate
 
     item = find_job(directory, prefix)
+    if is_campaign_folder(out):  # --force replaces a run folder, never a campaign (its ledger)
+        raise RunFolderError(
+            f"--out: {out} is a campaign folder (it holds {LEDGER_NAME}); a re-run writes a run folder, choose another"
+        )
     check_writable(Path(out), force)
     job = item.job
     if job.filtered and job.method != SCENARIO_METHOD:

@@ -4,13 +4,17 @@
 and an empty ledger, or checks that the folder there is this campaign's (the ledger's digest).
 :func:`exclusive_lock` holds an exclusive ``flock`` on ``DIR/.campaign.lock`` while a driver runs
 (the OS releases it when the process ends, even by ``kill -9``), so a second driver on the same
-folder is refused. :func:`load_folder_spec` reads the spec back, checked against the ledger.
+folder is refused; the driver takes it *before* it creates anything in the folder, and
+:func:`check_folder` refuses, changing nothing, a folder that is not (or cannot become) this
+campaign's. Temporary files have names of their own (:func:`partial_name`).
+:func:`load_folder_spec` reads the spec back, checked against the ledger.
 """
 
 from __future__ import annotations
 
 import contextlib
 import os
+import secrets
 import tomllib
 from collections.abc import Iterator
 from pathlib import Path
@@ -20,7 +24,16 @@ from ..errors import RunFolderError, ScenarioError
 from .ledger import LEDGER_NAME, check_ledger, create_ledger, utc_now
 from .spec import CampaignSpec, spec_from_dict, spec_to_toml
 
-__all__ = ["LOCK_NAME", "SPEC_NAME", "exclusive_lock", "load_folder_spec", "prepare_folder"]
+__all__ = [
+    "LOCK_NAME",
+    "SPEC_NAME",
+    "check_folder",
+    "exclusive_lock",
+    "is_campaign_folder",
+    "load_folder_spec",
+    "partial_name",
+    "prepare_folder",
+]
 
 SPEC_NAME = "spec.toml"
 LOCK_NAME = ".campaign.lock"
@@ -42,20 +55,29 @@ def load_folder_spec(directory: str | Path) -> CampaignSpec:
     return spec
 
 
+def partial_name(target: Path) -> Path:
+    """A temporary name beside ``target`` that no other process uses (pid and random digits)."""
+    return target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.partial")
+
+
 def _write_spec(directory: Path, spec: CampaignSpec) -> None:
-    partial = directory / f".{SPEC_NAME}.partial"
-    partial.write_text(spec_to_toml(spec), encoding="utf-8")
-    os.replace(partial, directory / SPEC_NAME)
+    partial = partial_name(directory / SPEC_NAME)
+    try:
+        partial.write_text(spec_to_toml(spec), encoding="utf-8")
+        os.replace(partial, directory / SPEC_NAME)
+    finally:
+        partial.unlink(missing_ok=True)
 
 
-def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
-    """Create the campaign folder (spec file, empty ledger) or check the one there; the ledger path.
+def check_folder(directory: str | Path, spec: CampaignSpec) -> bool:
+    """Check, changing nothing, that ``directory`` can be this campaign's folder; whether it holds its ledger.
 
     Raises
     ------
     RunFolderError
-        The folder holds the ledger of another campaign (nothing is changed), or files but no
-        ledger, or is a file.
+        The folder holds the ledger of another campaign, or files but no ledger (a
+        ``spec.toml`` of the user's own included: only one safewing wrote for this very spec is
+        taken), or is a file, or is not a folder name.
     """
     directory = Path(directory)
     ledger = directory / LEDGER_NAME
@@ -63,24 +85,52 @@ def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Pat
         raise RunFolderError(f"--out: expected a folder name, got {str(directory)!r}")
     if directory.exists() and not directory.is_dir():
         raise RunFolderError(f"--out: expected a folder, got the file {directory}")
-    if ledger.exists():
+    if ledger.exists() or ledger.is_symlink():
         check_ledger(ledger, spec.digest)
-        if not (directory / SPEC_NAME).exists():  # the ledger proves it is this campaign's folder
-            _write_spec(directory, spec)
-        return ledger
+        return True
     if directory.exists():
         others = [p.name for p in directory.iterdir() if p.name != SPEC_NAME and not p.name.startswith(".")]
         if others:
             raise RunFolderError(
                 f"--out: {directory} exists and holds no campaign ledger ({others[0]}, ...); choose a new folder"
             )
+        own = directory / SPEC_NAME
+        if own.exists() or own.is_symlink():
+            try:
+                ours = own.is_file() and own.read_text(encoding="utf-8") == spec_to_toml(spec)
+            except (OSError, UnicodeDecodeError):
+                ours = False
+            if not ours:
+                raise RunFolderError(
+                    f"--out: {directory} holds a {SPEC_NAME} that is not this campaign's and no ledger; "
+                    "choose a new folder (the file is left as it is)"
+                )
+    return False
+
+
+def prepare_folder(directory: str | Path, spec: CampaignSpec, total: int) -> Path:
+    """Create the campaign folder (empty ledger, then spec file) or check the one there; the ledger path.
+
+    Call it holding :func:`exclusive_lock` (the folder is checked again under the lock).
+
+    Raises
+    ------
+    RunFolderError
+        As :func:`check_folder` (nothing is changed).
+    """
+    directory = Path(directory)
+    ledger = directory / LEDGER_NAME
+    if check_folder(directory, spec):
+        if not (directory / SPEC_NAME).exists():  # the ledger proves it is this campaign's folder
+            _write_spec(directory, spec)
+        return ledger
     directory.mkdir(parents=True, exist_ok=True)
-    _write_spec(directory, spec)
     create_ledger(
         ledger,
         {"campaign": spec.name, "digest": spec.digest, "engine": f"safewing {__version__}", "jobs": str(total),
          "created_at": utc_now()},
     )  # fmt: skip
+    _write_spec(directory, spec)
     return ledger
 
 
@@ -92,6 +142,7 @@ def exclusive_lock(directory: Path) -> Iterator[None]:
     except ImportError:  # not POSIX: no lock, the ledger's primary key still keeps rows unique
         yield
         return
+    directory.mkdir(parents=True, exist_ok=True)
     handle = open(directory / LOCK_NAME, "a+")
     try:
         try:
@@ -101,3 +152,9 @@ def exclusive_lock(directory: Path) -> Iterator[None]:
         yield
     finally:
         handle.close()
+
+
+def is_campaign_folder(directory: str | Path) -> bool:
+    """Whether ``directory`` holds a campaign ledger (a campaign's folder, never replaced by a run folder)."""
+    directory = Path(directory)
+    return (directory / LEDGER_NAME).exists() or (directory / LOCK_NAME).exists()

@@ -19,12 +19,15 @@ digest) is refused by :func:`check_ledger` before anything is written.
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import math
 import os
+import secrets
 import sqlite3
-from collections.abc import Iterable, Mapping, Sequence
+import stat
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -110,6 +113,42 @@ def utc_now() -> str:
     return datetime.now(UTC).isoformat(timespec="milliseconds")
 
 
+#: Seconds a writer waits for another one's lock on the ledger before giving up (one line).
+BUSY_TIMEOUT_S = 10.0
+#: The SQLite types each column may hold (NULL aside: where NULL is allowed, the table says).
+_COLUMN_TYPES: dict[str, tuple[str, ...]] = {
+    "key": ("text",),
+    "class": ("text",),
+    "point": ("integer",),
+    "point_label": ("text",),
+    "draw": ("integer",),
+    "seed": ("integer",),
+    "filtered": ("integer",),
+    "parameters": ("text",),
+    "status": ("text",),
+    "error": ("text", "null"),
+    **{
+        name: ("integer", "null") if kind == "INTEGER" else ("real", "integer", "null")
+        for name, kind in METRIC_COLUMNS.items()
+    },
+    "metrics": ("text", "null"),
+    "wall_time_s": ("real", "integer", "null"),
+    "started_at": ("text", "null"),
+    "finished_at": ("text", "null"),
+    "worker": ("text", "null"),
+}
+
+
+def _check_regular(path: Path) -> None:
+    """Refuse, without opening it, a ledger path that is not a regular file (a FIFO, a device, a folder)."""
+    try:
+        mode = path.stat().st_mode
+    except OSError as exc:
+        raise RunFolderError(f"{path}: cannot read the campaign ledger ({exc.strerror or exc})") from None
+    if not stat.S_ISREG(mode):
+        raise RunFolderError(f"{path}: expected a campaign ledger (a regular file), got another kind of file")
+
+
 def _connect(path: Path, read_only: bool = False, immutable: bool = False) -> sqlite3.Connection:
     if immutable:
         uri = f"{path.absolute().as_uri()}?immutable=1"
@@ -118,12 +157,13 @@ def _connect(path: Path, read_only: bool = False, immutable: bool = False) -> sq
     else:
         uri = f"{path.absolute().as_uri()}?mode=rw"
     try:
-        return sqlite3.connect(uri, uri=True, timeout=30.0, isolation_level=None)
+        return sqlite3.connect(uri, uri=True, timeout=BUSY_TIMEOUT_S, isolation_level=None)
     except sqlite3.Error as exc:
         raise RunFolderError(f"{path}: cannot open the campaign ledger ({exc})") from None
 
 
 def _check_header(path: Path) -> None:
+    _check_regular(path)
     try:
         with open(path, "rb") as handle:
             head = handle.read(len(_SQLITE_HEADER))
@@ -147,13 +187,41 @@ def _check_schema(connection: sqlite3.Connection, path: Path) -> dict[str, str]:
             "SELECT count(*) FROM jobs WHERE "
             + " OR ".join(f"typeof(\"{c}\") = 'blob'" for c in COLUMNS)
         ).fetchone()[0]  # fmt: skip
+        wrong = connection.execute(
+            "SELECT count(*) FROM jobs WHERE "
+            + " OR ".join(
+                f'typeof("{c}") NOT IN ({", ".join(repr(t) for t in kinds)})' for c, kinds in _COLUMN_TYPES.items()
+            )
+        ).fetchone()[0]
+        negative = connection.execute("SELECT count(*) FROM jobs WHERE point < 0 OR draw < 0 OR seed < 0").fetchone()[0]
     except sqlite3.Error as exc:
-        raise RunFolderError(f"{path}: damaged campaign ledger ({exc})") from None
+        raise RunFolderError(f"{path}: damaged campaign ledger ({_first_line(exc)})") from None
     if meta.get("schema") != SCHEMA_VERSION:
         raise RunFolderError(f"{path}: expected campaign ledger schema {SCHEMA_VERSION}, got {meta.get('schema')!r}")
     if blobs:
         raise RunFolderError(f"{path}: expected text and numbers only, got {blobs} rows holding binary data")
+    if wrong:
+        raise RunFolderError(f"{path}: damaged campaign ledger ({wrong} rows hold a value of the wrong type)")
+    if negative:
+        raise RunFolderError(f"{path}: damaged campaign ledger ({negative} rows with a negative point, draw or seed)")
+    _check_meta(meta, path)
     return meta
+
+
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).splitlines()
+    return text[0] if text else type(exc).__name__
+
+
+def _check_meta(meta: Mapping[str, str], path: Path) -> None:
+    """Refuse meta values that are not what :func:`create_ledger` writes."""
+    digest, jobs, name = meta.get("digest"), meta.get("jobs"), meta.get("campaign")
+    if not isinstance(digest, str) or len(digest) != 64 or any(c not in "0123456789abcdef" for c in digest):
+        raise RunFolderError(f"{path}: damaged campaign ledger (meta digest: expected 64 hex digits, got {digest!r})")
+    if jobs is not None and not (isinstance(jobs, str) and jobs.isdigit() and len(jobs) <= 12):
+        raise RunFolderError(f"{path}: damaged campaign ledger (meta jobs: expected a job count, got {jobs!r})")
+    if not isinstance(name, str):
+        raise RunFolderError(f"{path}: damaged campaign ledger (meta campaign: expected a name, got {name!r})")
 
 
 def check_ledger(path: str | Path, digest: str | None = None) -> dict[str, str]:
@@ -192,24 +260,26 @@ def create_ledger(path: str | Path, meta: Mapping[str, str]) -> None:
     ``meta`` holds at least ``campaign`` and ``digest``; ``schema`` is added.
     """
     path = Path(path)
-    partial = path.with_name(f".{path.name}.partial")
-    for leftover in (partial, Path(f"{partial}-wal"), Path(f"{partial}-shm"), Path(f"{partial}-journal")):
-        leftover.unlink(missing_ok=True)
-    connection = sqlite3.connect(partial, isolation_level=None)
+    partial = path.with_name(f".{path.name}.{os.getpid()}.{secrets.token_hex(4)}.partial")
     try:
-        connection.execute("PRAGMA journal_mode = WAL")
-        connection.execute("BEGIN")
-        connection.execute(_META_SQL)
-        connection.execute(_JOBS_SQL)
-        connection.executemany(
-            "INSERT INTO meta (name, value) VALUES (?, ?)",
-            [("schema", SCHEMA_VERSION), *((str(k), str(v)) for k, v in meta.items())],
-        )
-        connection.execute("COMMIT")
-        connection.execute("PRAGMA wal_checkpoint(TRUNCATE)")
+        connection = sqlite3.connect(partial, isolation_level=None)
+        try:
+            connection.execute("BEGIN")
+            connection.execute(_META_SQL)
+            connection.execute(_JOBS_SQL)
+            connection.executemany(
+                "INSERT INTO meta (name, value) VALUES (?, ?)",
+                [("schema", SCHEMA_VERSION), *((str(k), str(v)) for k, v in meta.items())],
+            )
+            connection.execute("COMMIT")
+        finally:
+            connection.close()
+        os.replace(partial, path)  # complete (rollback journal, no WAL beside it) before it is renamed
+    except sqlite3.Error as exc:
+        raise RunFolderError(f"{path}: cannot create the campaign ledger ({exc})") from None
     finally:
-        connection.close()
-    os.replace(partial, path)
+        for leftover in (partial, Path(f"{partial}-journal")):
+            leftover.unlink(missing_ok=True)
 
 
 def _encode(value: Any) -> Any:
@@ -233,6 +303,22 @@ def _json(value: Any) -> str:
     return json.dumps(_plain(value), sort_keys=True, allow_nan=False)
 
 
+@contextlib.contextmanager
+def _said(path: Path) -> Iterator[None]:
+    """SQLite's errors as one line naming the ledger (locked by another writer, read-only, full disk)."""
+    try:
+        yield
+    except sqlite3.OperationalError as exc:
+        text = _first_line(exc)
+        if "locked" in text or "busy" in text:
+            text = f"locked by another writer for more than {BUSY_TIMEOUT_S:g} s"
+        elif "readonly" in text or "read-only" in text:
+            text = "read-only (the file or its folder): a ledger is written beside it (WAL)"
+        raise RunFolderError(f"{path}: cannot write the campaign ledger ({text})") from None
+    except sqlite3.Error as exc:
+        raise RunFolderError(f"{path}: damaged campaign ledger ({_first_line(exc)})") from None
+
+
 class Ledger:
     """An open ledger (checked on opening) that records finished jobs.
 
@@ -248,9 +334,16 @@ class Ledger:
         self.path = Path(path)
         self.meta = check_ledger(self.path, digest)
         self.connection = _connect(self.path)
-        self.connection.execute("PRAGMA journal_mode = WAL")
-        self.connection.execute("PRAGMA synchronous = FULL")
-        _check_schema(self.connection, self.path)
+        try:
+            with _said(self.path):
+                self.connection.execute("PRAGMA journal_mode = WAL")
+                self.connection.execute("PRAGMA synchronous = FULL")
+                self.connection.execute("BEGIN IMMEDIATE")  # can it be written? (read-only file or folder, locked)
+                self.connection.execute("ROLLBACK")
+            _check_schema(self.connection, self.path)
+        except BaseException:
+            self.connection.close()
+            raise
 
     def __enter__(self) -> Ledger:
         return self
@@ -264,11 +357,13 @@ class Ledger:
 
     def done_keys(self) -> set[str]:
         """Keys of the jobs that finished (``done``); failed ones are tried again."""
-        return {row[0] for row in self.connection.execute("SELECT key FROM jobs WHERE status = 'done'")}
+        with _said(self.path):
+            return {row[0] for row in self.connection.execute("SELECT key FROM jobs WHERE status = 'done'")}
 
     def counts(self) -> dict[str, int]:
         """Rows by status."""
-        return dict(self.connection.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall())
+        with _said(self.path):
+            return dict(self.connection.execute("SELECT status, count(*) FROM jobs GROUP BY status").fetchall())
 
     def record(self, rows: Iterable[Mapping[str, Any]]) -> None:
         """Commit finished jobs in one transaction (a ``done`` row already there is kept).
@@ -294,7 +389,7 @@ class Ledger:
             if not isinstance(record["parameters"], str):
                 record["parameters"] = _json(record["parameters"])
             values.append(tuple(record[c] for c in COLUMNS))
-        with self.connection:
+        with _said(self.path), self.connection:
             self.connection.execute("BEGIN IMMEDIATE")
             self.connection.executemany(_UPSERT_SQL, values)
 
@@ -305,7 +400,7 @@ def read_rows(path: str | Path) -> tuple[dict[str, str], list[dict[str, Any]]]:
     ``parameters`` and ``metrics`` are decoded from JSON (never unpickled).
     """
     path = Path(path)
-    if not path.is_file():
+    if not path.exists() and not path.is_symlink():
         raise RunFolderError(f"{path}: expected a campaign ledger, there is no such file")
     _check_header(path)
     connection = _connect(path, read_only=True)
@@ -346,33 +441,41 @@ def _table_rows(rows: Sequence[Mapping[str, Any]]) -> tuple[list[str], list[dict
     return columns, flat
 
 
-def export(directory: str | Path) -> list[Path]:
+def export(directory: str | Path, into: str | Path | None = None) -> list[Path]:
     """Write ``results.csv`` (always) and ``results.parquet`` (when pyarrow imports) from the ledger.
 
     One row per job; generator parameters as ``param_NAME`` columns, every flat metric as a
-    column. Files are written to a temporary name and renamed into place.
+    column. Files are written to a temporary name of their own and renamed into place (into
+    ``into`` instead of ``directory`` when given: a report stages its files).
     """
     directory = Path(directory)
+    target_dir = directory if into is None else Path(into)
     _, rows = read_rows(directory / LEDGER_NAME)
     columns, flat = _table_rows(rows)
     written = []
-    target = directory / "results.csv"
-    partial = directory / ".results.csv.partial"
-    with open(partial, "w", newline="", encoding="utf-8") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns)
-        writer.writeheader()
-        writer.writerows(flat)
-    os.replace(partial, target)
+    target = target_dir / "results.csv"
+    partial = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.partial")
+    try:
+        with open(partial, "w", newline="", encoding="utf-8") as handle:
+            writer = csv.DictWriter(handle, fieldnames=columns)
+            writer.writeheader()
+            writer.writerows(flat)
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)
     written.append(target)
     try:
         import pyarrow as pa
         import pyarrow.parquet as pq
     except ImportError:
         return written
-    target = directory / "results.parquet"
-    partial = directory / ".results.parquet.partial"
+    target = target_dir / "results.parquet"
+    partial = target.with_name(f".{target.name}.{os.getpid()}.{secrets.token_hex(4)}.partial")
     table = pa.Table.from_pylist(flat) if flat else pa.table({c: [] for c in columns})
-    pq.write_table(table, partial)
-    os.replace(partial, target)
+    try:
+        pq.write_table(table, partial)
+        os.replace(partial, target)
+    finally:
+        partial.unlink(missing_ok=True)
     written.append(target)
     return written

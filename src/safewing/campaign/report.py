@@ -33,6 +33,8 @@ groups (for the jobs of the scenario's own filter; another method's job is re-ru
 from __future__ import annotations
 
 import math
+import os
+import shutil
 import statistics
 from collections import defaultdict
 from collections.abc import Sequence
@@ -45,7 +47,8 @@ from ..methods import SCENARIO_METHOD
 from ..plots import new_figure
 from ..scenarios import to_toml
 from ..tables import markdown_table
-from .folder import load_folder_spec
+from .folder import load_folder_spec, partial_name
+from .jobs import ENGINE_VERSION
 from .ledger import LEDGER_NAME, export, read_rows
 from .stats import risk_ratio, wilson_interval
 
@@ -211,7 +214,7 @@ def _cdf_figure(path: Path, encounter_class: str, cells: list[tuple[str, dict[st
     fig.savefig(path, dpi=110)
 
 
-def _late_draws(directory: Path, rows, labels, worst: int, by_key) -> list[str]:
+def _late_draws(directory: Path, rows, labels, worst: int, by_key, staging: Path | None = None) -> list[str]:
     """The table of the latest filtered draws (see the module docstring); writes ``late/KEY.toml``.
 
     ``by_key()`` returns the campaign's jobs by key (expanded once for the whole report).
@@ -232,14 +235,15 @@ def _late_draws(directory: Path, rows, labels, worst: int, by_key) -> list[str]:
     late.sort(key=lambda r: (*lateness(r), r["key"]))
     chosen = late[:worst]
     jobs = by_key()
-    (directory / "late").mkdir(exist_ok=True)
+    staging = directory if staging is None else staging
+    (staging / "late").mkdir(exist_ok=True)
     table = []
     for row in chosen:
         short = row["key"][:12]
         item = jobs.get(row["key"])
         m = row["metrics"]
         if item is not None:
-            (directory / "late" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
+            (staging / "late" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
         if item is None:  # a ledger row this version's expansion of the spec does not make
             command = "n/a (not a job of this spec with this safewing version)"
         elif item.job.method != SCENARIO_METHOD:
@@ -278,17 +282,44 @@ def _fmt(value: Any, digits: int = 4) -> str:
 
 
 def write_report(directory: str | Path, worst: int = WORST) -> Path:
-    """Write ``report.md``, ``cdf_CLASS.png``, ``worst/KEY.toml`` and the exports; the report's path."""
-    from .driver import expand
+    """Write ``report.md``, ``cdf_CLASS.png``, ``worst/KEY.toml`` and the exports; the report's path.
 
+    Everything is written into a temporary folder first and moved in at the end, each file
+    replacing its previous version by a rename, so that an interrupted report leaves the
+    previous one whole (and no half-written file).
+    """
     directory = Path(directory)
     meta, rows = read_rows(directory / LEDGER_NAME)
     spec = load_folder_spec(directory)
+    staging = partial_name(directory / "report")
+    staging.mkdir()
+    try:
+        path = _write_report(directory, staging, meta, rows, spec, worst)
+        _commit(staging, directory)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+    return path
+
+
+def _write_report(directory: Path, staging: Path, meta, rows, spec, worst: int) -> Path:
+    """The report's files, written into ``staging`` (named as they will be in ``directory``)."""
+    from .driver import expand
+
     labels = spec.labels()
+    jobs: dict[str, Any] = {item.key: item for item in expand(spec)}
+    # Only the rows of this spec's jobs count, each key once (the ledger's primary key), placed
+    # where the spec puts the job: a row of another safewing version (its keys differ) or
+    # written by hand is left out, and the report says so.
+    foreign = [row for row in rows if row["key"] not in jobs]
+    rows = [
+        {**row, "class": item.encounter_class, "point": item.point, "draw": item.draw, "filtered": item.job.filtered}
+        for row in rows
+        if (item := jobs.get(row["key"])) is not None
+    ]
     groups: dict[tuple[str, int], list[dict[str, Any]]] = defaultdict(list)
     for row in rows:
         groups[(row["class"], row["point"])].append(row)
-    total = int(meta.get("jobs", len(rows)))
+    total = len(jobs)
     done = sum(r["status"] == "done" for r in rows)
     failed = sum(r["status"] == "failed" for r in rows)
     lines = [
@@ -298,6 +329,14 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
         f"{spec.draws} draws per class and grid point, seed {spec.seed}, "
         f"{'with' if spec.baseline else 'without'} unfiltered twins.",
         "",
+    ]
+    if foreign:
+        lines += [
+            f"{len(foreign)} rows of the ledger are no job of this spec with {ENGINE_VERSION} (rows of another "
+            "version, or not written by safewing): left out of every number here.",
+            "",
+        ]
+    lines += [
         "LoS = a run whose minimum separation is below d_safe. Rates are `events/runs = rate [95% Wilson interval]`;",
         "the risk ratio (filtered / unfiltered twins) has a 95% Katz log interval, with 0.5 added to every cell",
         "when a count is zero (marked *), and treats the paired twins as independent groups.",
@@ -358,29 +397,26 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             lines.append("- arrival / delay: none in these summaries")
         d_safe = next((r["d_safe_m"] for r in rows if r["class"] == name and r["d_safe_m"]), 5.0)
         figure = directory / f"cdf_{name}.png"
-        _cdf_figure(figure, name, cells, d_safe)
+        _cdf_figure(staging / figure.name, name, cells, d_safe)
         figures.append(figure)
         lines += ["", f"![minimum separation CDF]({figure.name})", ""]
 
     filtered = [r for r in rows if r["status"] == "done" and r["filtered"] and r["min_separation_m"] is not None]
     filtered.sort(key=lambda r: (r["min_separation_m"], r["key"]))
     chosen = filtered[:worst]
-    jobs: dict[str, Any] = {}  # the spec's jobs by key, expanded once when a table needs them
 
     def by_key() -> dict[str, Any]:
-        if not jobs:
-            jobs.update((item.key, item) for item in expand(spec))
         return jobs
 
     if chosen:
-        (directory / "worst").mkdir(exist_ok=True)
+        (staging / "worst").mkdir(exist_ok=True)
         lines += [f"## The {len(chosen)} worst filtered draws", ""]
         table = []
         for row in chosen:
             short = row["key"][:12]
             item = by_key().get(row["key"])
             if item is not None:
-                (directory / "worst" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
+                (staging / "worst" / f"{short}.toml").write_text(to_toml(item.job.scenario), encoding="utf-8")
             table.append(
                 {
                     "key": short,
@@ -396,14 +432,34 @@ def write_report(directory: str | Path, worst: int = WORST) -> Path:
             "",
             f"Each draw's resolved scenario is also in `{directory / 'worst'}/KEY.toml` (`safewing run` flies it).",
         ]
-    lines += _late_draws(directory, rows, labels, worst, by_key)
+    lines += _late_draws(directory, rows, labels, worst, by_key, staging)
     failures = [r for r in rows if r["status"] == "failed"]
     if failures:
         lines += ["", "## Failed jobs", ""]
         lines += [f"- {r['key'][:12]} {r['class']} draw {r['draw']}: {r['error']}" for r in failures[:20]]
-    export(directory)
-    path = directory / "report.md"
-    partial = directory / ".report.md.partial"
-    partial.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    partial.replace(path)
-    return path
+    export(directory, into=staging)
+    (staging / "report.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return directory / "report.md"
+
+
+def _commit(staging: Path, directory: Path) -> None:
+    """Move every staged output into the folder, each replacing the previous one by a rename (a
+    folder: renamed aside, then removed), with Ctrl-C and SIGTERM held until the last is in."""
+    import signal
+    import threading
+
+    held = threading.current_thread() is threading.main_thread() and hasattr(signal, "pthread_sigmask")
+    if held:
+        previous = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT, signal.SIGTERM})
+    try:
+        for name in ("worst", "late"):
+            old = directory / name
+            if old.is_dir() and not old.is_symlink():
+                aside = partial_name(old)
+                old.rename(aside)
+                shutil.rmtree(aside, ignore_errors=True)
+        for item in sorted(staging.iterdir(), key=lambda p: p.name == "report.md"):  # the report last
+            os.replace(item, directory / item.name)
+    finally:
+        if held:
+            signal.pthread_sigmask(signal.SIG_SETMASK, previous)

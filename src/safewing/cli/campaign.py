@@ -77,7 +77,8 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
         jobs=jobs,
     )
     _, rows = read_rows(Path(args.out) / LEDGER_NAME)
-    los = sum(1 for r in rows if r["filtered"] and r["status"] == "done" and is_unsafe(r))
+    keys = {item.key for item in jobs}  # the rows of this spec's jobs only (not another version's)
+    los = sum(1 for r in rows if r["key"] in keys and r["filtered"] and r["status"] == "done" and is_unsafe(r))
     print(
         f"{outcome.total} jobs: {outcome.skipped} already done, {outcome.ran} run on {outcome.executor} "
         f"({outcome.batch} per task) in {outcome.wall_time_s:.1f} s ({outcome.jobs_per_second:.2f} jobs/s), "
