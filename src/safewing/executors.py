@@ -68,7 +68,7 @@ def _watch_parent(parent: int) -> None:
     while True:
         time.sleep(POLL_S)
         if os.getppid() != parent:  # the driver died (its workers are re-parented): stop now
-            os._exit(1)
+            os.kill(os.getpid(), signal.SIGKILL)
 
 
 def _pool_worker_start() -> None:

@@ -277,10 +277,10 @@ def test_an_interrupted_report_leaves_the_previous_one_whole(tiny_campaign, tmp_
         process.wait(timeout=120)
         after = _tree(directory)
         assert not [name for name in after if "partial" in name], sorted(after)
-        if process.returncode == 130:
-            assert after == before
-        else:
-            assert process.returncode == 0 and sorted(after) == sorted(before)
+        if process.returncode == 0:  # finished before the signal: a whole new report
+            assert sorted(after) == sorted(before)
+        else:  # 130, or -2 when Ctrl-C comes while Python starts: the previous report whole
+            assert after == before, process.returncode
 
 
 def _pool_children(pid: int) -> set[int]:
