@@ -9,7 +9,7 @@ into a campaign folder (:mod:`~safewing.campaign.folder`) with a resumable SQLit
 (:mod:`~safewing.campaign.stats`, :mod:`~safewing.campaign.report`). See docs/campaigns.md.
 """
 
-from .driver import batch_size, estimate, expand, rerun, run_campaign
+from .driver import batch_size, check_methods, estimate, expand, rerun, run_campaign
 from .jobs import Job, grid, run_job
 from .ledger import LEDGER_NAME, read_rows
 from .report import write_report
@@ -19,6 +19,7 @@ __all__ = [
     "LEDGER_NAME",
     "Job",
     "batch_size",
+    "check_methods",
     "estimate",
     "expand",
     "grid",

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import os
+import shutil
 import socket
 import time
 from collections.abc import Callable, Sequence
@@ -35,9 +36,9 @@ from ..executors import check_executor_options, open_executor, run_jobs
 from ..methods import SCENARIO_METHOD, get_method
 from ..metrics import flat_summary
 from .encounters import encounter
-from .folder import exclusive_lock, load_folder_spec, prepare_folder
+from .folder import check_folder, exclusive_lock, is_campaign_folder, load_folder_spec, prepare_folder
 from .jobs import Job, run_job, run_job_batch
-from .ledger import Ledger, export, utc_now
+from .ledger import LEDGER_NAME, Ledger, export, read_rows, utc_now
 from .spec import BATCH_AUTO, CampaignSpec
 
 __all__ = [
@@ -106,8 +107,17 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels(), strict=True)):
             frame = spec.frame(point)
             method = dict(point).get("method", SCENARIO_METHOD)
+            drawn: dict[tuple, int] = {}  # the aircraft of each draw, when the seed changes nothing else
             for draw in range(spec.draws):
                 scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
+                if not _uses_seed(frame):
+                    first = drawn.setdefault(scenario.aircraft, draw)
+                    if first != draw:
+                        raise ScenarioError(
+                            f"classes.{encounter_class.name}: expected draws that differ (independent samples), "
+                            f"got draw {draw} identical to draw {first} at {label} (no parameter of the class is "
+                            "random and the sensor is exact); give a parameter a law or set draws = 1"
+                        )
                 flights = (True, False) if spec.baseline else (True,)
                 for filtered in flights:
                     text = f"{encounter_class.name} {label} draw {draw}"
@@ -124,6 +134,18 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
             )
         seen[item.key] = item
     return jobs
+
+
+def _uses_seed(frame: Any) -> bool:
+    """Whether a run's seed changes its flight beyond the aircraft drawn: a sensor that draws noise,
+    dropouts or detections at the edge of its range."""
+    sensing = frame.sensing
+    return bool(
+        sensing.position_noise_m > 0.0
+        or sensing.heading_noise > 0.0
+        or sensing.dropout > 0.0
+        or (sensing.falloff_m > 0.0 and sensing.edge_probability < 1.0)
+    )
 
 
 def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) -> int:
@@ -233,46 +255,80 @@ def run_campaign(
     check_executor_options(executor, workers, scheduler)
     jobs = list(expand(spec) if jobs is None else jobs)
     check_methods(spec)
-    ledger_path = prepare_folder(directory, spec, len(jobs))
-    with exclusive_lock(Path(directory)), Ledger(ledger_path, spec.digest) as ledger:
-        finished = ledger.done_keys()
-        pending = [item for item in jobs if item.key not in finished]
-        skipped = len(jobs) - len(pending)
-        workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
-        size = batch_size(spec, pending, workers_hint)
-        tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
-        state = {"done": skipped, "failed": 0}
-        if progress is not None:
-            progress(state["done"], len(jobs), 0)
-
-        def on_result(index: int, rows: list[dict[str, Any]]) -> None:
-            task = tasks[index]
-            if len(rows) != len(task):  # a row matched to the wrong job would corrupt the ledger
-                raise RuntimeError(f"campaign batch: {len(rows)} results for {len(task)} jobs")
-            ledger.record({**item.row(), **row} for item, row in zip(task, rows, strict=True))
-            state["done"] += len(rows)
-            state["failed"] += sum(row["status"] == "failed" for row in rows)
-            if progress is not None:
-                progress(state["done"], len(jobs), state["failed"])
-
-        if tasks:
-            with open_executor(executor, workers, scheduler) as pool:
-                run_jobs(run_batch, [[item.job for item in task] for task in tasks], pool, on_result=on_result)
+    directory = Path(directory)
+    check_folder(directory, spec)  # refuse, changing nothing, before the folder and its lock are made
+    created = not directory.exists()
+    with exclusive_lock(directory):
+        try:
+            ledger_path = prepare_folder(directory, spec, len(jobs))
+            with Ledger(ledger_path, spec.digest) as ledger:
+                outcome = _run_pending(spec, ledger, jobs, executor, workers, scheduler, progress)
+        except BaseException:
+            if created and _untouched(directory):  # made by this call (under its lock), nothing recorded
+                shutil.rmtree(directory, ignore_errors=True)
+            raise
     files = tuple(export(directory))
     return CampaignOutcome(
         total=len(jobs),
-        skipped=skipped,
-        ran=len(pending),
-        failed=state["failed"],
+        skipped=outcome[0],
+        ran=outcome[1],
+        failed=outcome[2],
         wall_time_s=time.perf_counter() - start,
         executor=executor if scheduler is None else f"dask at {scheduler}",
-        batch=size,
+        batch=outcome[3],
         files=files,
     )
 
 
+def _untouched(directory: Path) -> bool:
+    """Whether a campaign folder holds no recorded job (or no ledger at all)."""
+    try:
+        _, rows = read_rows(directory / LEDGER_NAME)
+    except RunFolderError:
+        return not (directory / LEDGER_NAME).exists()
+    return not rows
+
+
+def _run_pending(
+    spec: CampaignSpec,
+    ledger: Ledger,
+    jobs: Sequence[CampaignJob],
+    executor: str,
+    workers: int | None,
+    scheduler: str | None,
+    progress: Callable[[int, int, int], None] | None,
+) -> tuple[int, int, int, int]:
+    """Run the jobs not yet done into an open ledger: (skipped, ran, failed, batch)."""
+    finished = ledger.done_keys()
+    pending = [item for item in jobs if item.key not in finished]
+    skipped = len(jobs) - len(pending)
+    workers_hint = 1 if executor == "serial" else (workers or os.cpu_count() or 1)
+    size = batch_size(spec, pending, workers_hint)
+    tasks = [pending[i : i + size] for i in range(0, len(pending), size)]
+    state = {"done": skipped, "failed": 0}
+    if progress is not None:
+        progress(state["done"], len(jobs), 0)
+
+    def on_result(index: int, rows: list[dict[str, Any]]) -> None:
+        task = tasks[index]
+        if len(rows) != len(task):  # a row matched to the wrong job would corrupt the ledger
+            raise RuntimeError(f"campaign batch: {len(rows)} results for {len(task)} jobs")
+        ledger.record({**item.row(), **row} for item, row in zip(task, rows, strict=True))
+        state["done"] += len(rows)
+        state["failed"] += sum(row["status"] == "failed" for row in rows)
+        if progress is not None:
+            progress(state["done"], len(jobs), state["failed"])
+
+    if tasks:
+        with open_executor(executor, workers, scheduler) as pool:
+            run_jobs(run_batch, [[item.job for item in task] for task in tasks], pool, on_result=on_result)
+    return skipped, len(pending), state["failed"], size
+
+
 def check_methods(spec: CampaignSpec) -> None:
-    """Refuse a campaign whose variants name a method whose package is not installed.
+    """Refuse a campaign whose variants name a method whose package is not installed, or that
+    cannot fly the variant's settings (a peer method and a sensor model, say:
+    :meth:`~safewing.methods.base.Method.refuses`), at every grid point of the variant.
 
     Parameters
     ----------
@@ -281,13 +337,19 @@ def check_methods(spec: CampaignSpec) -> None:
     Raises
     ------
     ScenarioError
-        ``variants.NAME.method: ...`` with the reason (the package to install).
+        ``variants.NAME.method: ...`` with the reason (the package to install, the setting).
     """
     for name, pairs in spec.variants:
         method = dict(pairs).get("method", SCENARIO_METHOD)
-        reason = get_method(method).available()
+        flyer = get_method(method)
+        reason = flyer.available()
         if reason is not None:
             raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly here: {reason}")
+        for point, label in zip(spec.points(), spec.labels(), strict=True):
+            if dict(point).get("variant") == name:
+                refused = flyer.refuses(spec.frame(point))
+                if refused is not None:
+                    raise ScenarioError(f"variants.{name}.method: {method!r} cannot fly {label}: {refused}")
 
 
 # --------------------------------------------------------------------------- re-runs and estimates
@@ -335,6 +397,10 @@ def rerun(
     from ..sim import simulate
 
     item = find_job(directory, prefix)
+    if is_campaign_folder(out):  # --force replaces a run folder, never a campaign (its ledger)
+        raise RunFolderError(
+            f"--out: {out} is a campaign folder (it holds {LEDGER_NAME}); a re-run writes a run folder, choose another"
+        )
     check_writable(Path(out), force)
     job = item.job
     if job.filtered and job.method != SCENARIO_METHOD:

@@ -75,7 +75,8 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
         jobs=jobs,
     )
     _, rows = read_rows(Path(args.out) / LEDGER_NAME)
-    los = sum(1 for r in rows if r["filtered"] and r["status"] == "done" and is_unsafe(r))
+    keys = {item.key for item in jobs}  # the rows of this spec's jobs only (not another version's)
+    los = sum(1 for r in rows if r["key"] in keys and r["filtered"] and r["status"] == "done" and is_unsafe(r))
     print(
         f"{outcome.total} jobs: {outcome.skipped} already done, {outcome.ran} run on {outcome.executor} "
         f"({outcome.batch} per task) in {outcome.wall_time_s:.1f} s ({outcome.jobs_per_second:.2f} jobs/s), "
@@ -89,10 +90,13 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
 def cmd_campaign_check(args: argparse.Namespace) -> int:
     """``safewing campaign check``: validate a campaign file, count its jobs and estimate its run time."""
-    from ..campaign import batch_size, estimate, expand, load_spec
+    from ..campaign import batch_size, check_methods, estimate, expand, load_spec
+    from ..executors import check_executor_options
 
+    check_executor_options("process", args.workers)  # what run refuses, check refuses
     spec = load_spec(args.spec)
     jobs = expand(spec)
+    check_methods(spec)
     workers = args.workers or os.cpu_count() or 1
     points = len(spec.points())
     print(
