@@ -246,3 +246,32 @@ def test_plot_sent_sigterm_mid_figure_keeps_every_previous_figure(run_folder, tm
     assert err.strip().splitlines() == [err.strip()] and err.startswith("safewing: terminated")
     assert snapshot(folder) == before
     assert leftovers(folder) == []
+
+
+def test_diagnose_force_interrupted_keeps_the_previous_diagnosis(scenario_file, tmp_path, monkeypatch, capsys):
+    from safewing import experiments
+
+    out = tmp_path / "diag"
+    assert main(["diagnose", str(scenario_file), "--out", str(out)]) in (0, 1)
+    before = snapshot(out)
+    real = experiments.diagnose_run
+
+    def interrupted(source, overrides, folder, *rest):
+        real(source, overrides, folder, *rest)  # every file written into the staging folder ...
+        raise KeyboardInterrupt  # ... then Ctrl-C before the swap
+
+    monkeypatch.setattr(experiments, "diagnose_run", interrupted)
+    capsys.readouterr()
+    assert main(["diagnose", str(scenario_file), "--out", str(out), "--force"]) == 130
+    assert snapshot(out) == before and leftovers(tmp_path) == []
+
+
+def test_stress_and_reproduce_refuse_a_folder_they_did_not_make(tmp_path, capsys):
+    out = tmp_path / "mine"
+    out.mkdir()
+    (out / "notes.txt").write_text("mine")
+    for command in (["stress", "--quick"], ["reproduce", "examples"]):
+        assert main([*command, "--out", str(out), "--force"]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and "notes.txt" in err
+    assert (out / "notes.txt").read_text() == "mine"

@@ -991,3 +991,17 @@ def test_fallback_outside_the_box_is_clipped_and_judged_by_the_command_flown(mod
             violated[out.pairs[pair_margins(out.terms, out.u) < -1e-7].ravel()] = True
         np.testing.assert_array_equal(out.status[failed] == INFEASIBLE, violated[failed])
     assert outside > 10  # the case this test is about did occur
+
+
+def test_a_filter_call_refuses_what_it_cannot_fly():
+    # Round 3: an observation dict and positions 1e300 apart were tracebacks deep inside.
+    limits = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
+    filt = sw.SafetyFilter(sw.TurnBarrier(limits), alpha=sw.Cubic(0.1), limits=limits)
+    states = np.array([[0.0, 0.0, 0.0, 0.0], [60.0, 0.0, math.pi, 0.0]])
+    u_hat = np.full((2, 3), 20.0)
+    with pytest.raises(ParameterError, match="observations: expected safewing.sensing.Observations"):
+        filt(states, u_hat, observations={"observer": [0]})
+    far = states.copy()
+    far[1, 0] = 1e300
+    with pytest.raises(ParameterError, match="states: expected positions and headings within"):
+        filt(far, u_hat)

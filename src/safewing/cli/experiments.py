@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from .. import experiments
+from .._atomic import staged_folder
 from ..errors import ScenarioError
 from ..runs import check_writable, is_unsafe
 from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
@@ -55,24 +56,42 @@ def register(subparsers: Subparsers) -> None:
     p.set_defaults(func=cmd_diagnose)
 
 
+#: What each experiment command writes into its ``--out`` (the folder is staged beside it and
+#: replaced whole at the end; a folder holding anything else is not replaced, even with --force).
+REPRODUCE_FILES = (
+    "report.md",
+    "sensing_sweep.csv",
+    "sensing_sweep.png",
+    "sensing_sweep_unlimited.json",
+    "twenty",
+    "twenty-unlimited",
+    "twenty.png",
+    "examples.json",
+    "example1.png",
+    "example2.png",
+)
+STRESS_FILES = ("stress.md", "stress.csv")
+DIAGNOSE_FILES = ("diagnosis.csv", "diagnosis.json", "diagnosis.png", "stuck.csv", "stuck.json", "stuck.png")
+
+
 def cmd_reproduce(args: argparse.Namespace) -> int:
     """``safewing reproduce``: rerun the paper's experiments and write report.md."""
     out = Path(args.out)
     check_writable(out, args.force)
-    out.mkdir(parents=True, exist_ok=True)
     compile_notice(args.quiet)
     start = time.perf_counter()
     which = args.experiment
-    with executor_for(args, 64) as executor:
-        sweep = experiments.sensing_sweep(out, executor=executor) if which in ("sensing-sweep", "all") else None
-        twenty = experiments.twenty(out, executor=executor) if which in ("twenty", "all") else None
-    example_numbers = experiments.examples(out) if which in ("examples", "all") else None
-    path = experiments.write_report(out, sweep, twenty, example_numbers, time.perf_counter() - start)
-    print(f"wrote {path}")
+    with staged_folder(out, REPRODUCE_FILES, "safewing reproduce") as staging:
+        with executor_for(args, 64) as executor:
+            sweep = experiments.sensing_sweep(staging, executor=executor) if which in ("sensing-sweep", "all") else None
+            twenty = experiments.twenty(staging, executor=executor) if which in ("twenty", "all") else None
+        example_numbers = experiments.examples(staging) if which in ("examples", "all") else None
+        experiments.write_report(staging, sweep, twenty, example_numbers, time.perf_counter() - start)
+        unlimited = json.loads((staging / "sensing_sweep_unlimited.json").read_text()) if sweep else None
+    print(f"wrote {out / 'report.md'}")
     unsafe = False
-    if sweep:
+    if sweep and unlimited is not None:
         # The sweep's rows carry no D_s: every range flies one encounter, whose unlimited run's summary has it.
-        unlimited = json.loads((out / "sensing_sweep_unlimited.json").read_text())
         unsafe |= any(r["min_separation_m"] < unlimited["d_safe_m"] for r in sweep)
     if twenty:
         unsafe |= is_unsafe(twenty["limited"])
@@ -84,9 +103,11 @@ def cmd_stress(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out, args.force)
     compile_notice(args.quiet)
-    with executor_for(args, 16) as executor:
-        rows = experiments.stress(out, quick=args.quick, overrides=args.set, executor=executor)
-    print((out / "stress.md").read_text(), end="")
+    with staged_folder(out, STRESS_FILES, "safewing stress") as staging:
+        with executor_for(args, 16) as executor:
+            rows = experiments.stress(staging, quick=args.quick, overrides=args.set, executor=executor)
+        table = (staging / "stress.md").read_text()
+    print(table, end="")
     return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
 
 
@@ -102,9 +123,10 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
         raise ScenarioError(f"--coupling-time: expected a number of seconds >= 0, got {args.coupling_time!r}")
     out = Path(args.out)
     check_writable(out, args.force)
-    found = experiments.diagnose_run(
-        args.scenario, args.set, out, args.window, args.coupling_distance, args.coupling_time
-    )
+    with staged_folder(out, DIAGNOSE_FILES, "safewing diagnose") as staging:
+        found = experiments.diagnose_run(
+            args.scenario, args.set, staging, args.window, args.coupling_distance, args.coupling_time
+        )
     summary = found.summary
     print(json.dumps(summary, indent=2))
     stuck = found.stuck

@@ -45,7 +45,7 @@ from ..barriers.sensor_compatible import SensorCompatible
 from ..barriers.straight import StraightBarrier
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
-from ..sensing import sensed_pairs
+from ..sensing import Observations, sensed_pairs
 from . import qp
 from .rows import PairTerms, SplitRows, pair_terms, split_rows
 from .status import FilterStatus
@@ -57,6 +57,10 @@ WEIGHTS = ("identity", "range")
 
 # Rows are checked at gamma with this tolerance (in units of a_ij . u, m/s).
 _ROW_TOL = 1e-7
+
+#: Largest coordinate a filter call takes, m (positions) and rad (headings): far beyond any
+#: airspace, and small enough that squared distances cannot overflow.
+MAX_COORDINATE = 1e12
 
 
 @dataclass(frozen=True)
@@ -284,6 +288,16 @@ class SafetyFilter:
         if states.ndim != 2 or u_hat.shape != (states.shape[0], 3):
             raise ParameterError(
                 f"states, u_hat: expected shapes (N, 4) and (N, 3), got {states.shape} and {u_hat.shape}"
+            )
+        if states.size and not float(np.abs(states).max()) <= MAX_COORDINATE:
+            raise ParameterError(
+                f"states: expected positions and headings within +-{MAX_COORDINATE:g} (m, rad), "
+                f"got {float(np.abs(states).max()):g}"
+            )
+        if observations is not None and not isinstance(observations, Observations):
+            raise ParameterError(
+                f"observations: expected safewing.sensing.Observations (a Sensor's reports) or None, "
+                f"got {type(observations).__name__}"
             )
         if self.clip_nominal:
             u_hat = np.clip(u_hat, self._lower, self._upper)
