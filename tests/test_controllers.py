@@ -72,6 +72,7 @@ def _closest_approach(result, scenario) -> np.ndarray:
     return distance.min(axis=0)
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_circling_pair_locks_in_level_flight_and_arrives_on_layers():
     # Two aircraft from a 60-aircraft random box (product defaults, R = 350 m): in level flight
     # (the paper's nominal) they lock into mutual circling 1.2-1.6 km from their goals for the

@@ -101,7 +101,7 @@ def with_value(array, index, value):
             np.array([0.1, 0.1, 0.1]),
             "dt: expected a shape that broadcasts against the states' leading axes (2,), got (3,)",
         ),
-        ("north", U2, 0.1, "states: expected an array of numbers of shape (..., 4), got 'north'"),
+        ("north", U2, 0.1, "states: expected an array of numbers of shape (..., 4), got str 'north'"),
     ],
     ids=[
         "nan-state",

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import dataclasses
 
+import pytest
+
 from safewing.campaign.jobs import Job, run_job, run_job_batch
 from safewing.scenarios import load_scenario
 from safewing.scenarios.build import resolve
@@ -34,6 +36,7 @@ def without_time(summary):
     return {key: value for key, value in summary.items() if key != "wall_time_s"}
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_packed_batch_gives_the_summaries_of_single_jobs():
     batch = jobs()
     packed = run_job_batch(batch)

@@ -265,6 +265,7 @@ def test_two_runs_at_once_on_a_new_folder(tmp_path):
     assert len(read_rows(out / LEDGER_NAME)[1]) == 80
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_an_interrupted_report_leaves_the_previous_one_whole(tiny_campaign, tmp_path):
     directory = _copy(tiny_campaign, tmp_path / "c")
     assert cli("campaign", "report", str(directory)).returncode == 0

@@ -219,9 +219,15 @@ def test_shipped_example_spec_is_valid():
 
 
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.toml"))
+#: Files whose full expansion takes 10-60 s (thousands of boxes checked for safe starts): CI's slow step.
+LONG_TO_EXPAND = ("robustness-dense.toml", "robustness.toml")
 
 
-@pytest.mark.parametrize("path", SHIPPED, ids=[p.name for p in SHIPPED])
+@pytest.mark.parametrize(
+    "path",
+    [pytest.param(p, marks=pytest.mark.slow) if p.name in LONG_TO_EXPAND else p for p in SHIPPED],
+    ids=[p.name for p in SHIPPED],
+)
 def test_every_shipped_campaign_file_is_valid(path):
     spec = load_spec(path)
     assert spec.job_count == len(expand(spec)) > 0

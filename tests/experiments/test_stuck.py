@@ -198,6 +198,7 @@ def _pair_among_bystanders(tmp_path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_diagnose_shows_the_circling_pair_in_level_flight(tmp_path, capsys):
     scenario_file = _pair_among_bystanders(tmp_path)
     out = tmp_path / "level"

@@ -72,6 +72,7 @@ def mixed(per_setting: int = 3):
     return batch, seeds
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_twenty_four_mixed_scenarios_packed_equal_each_alone():
     batch, seeds = mixed()
     assert len(batch) >= 24

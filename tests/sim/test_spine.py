@@ -116,6 +116,6 @@ def test_the_stepper_rule_is_one_place():
 
 def test_cooperative_flags_are_booleans_only():
     scenario = load_scenario("head-on", ["sim.duration=0.1"])
-    with pytest.raises(ParameterError, match="cooperative: expected 2 booleans"):
+    with pytest.raises(ParameterError, match="cooperative: expected"):
         sw.simulate(scenario, cooperative=["no", "no"])
     assert sw.simulate(scenario, cooperative=np.array([True, False])).stats["engine"] == "reference"

@@ -77,11 +77,7 @@ def _check_arguments(controller, safety_filter, progress, sensor, cooperative, a
         raise ParameterError(
             f"sensor: expected a safewing.sensing.SensorModel or None, got {type(sensor).__name__} {sensor!r}"
         )
-    if cooperative is not None:
-        flags = np.asarray(cooperative)
-        if flags.dtype.kind != "b":
-            shown = repr(flags.tolist())[:120]
-            raise ParameterError(f"cooperative: expected one bool per aircraft (True or False), got {shown}")
+    # cooperative flags are checked by plan() (booleans only, one per aircraft)
     if autopilot_lag_s is not None:
         _validate.nonnegative("autopilot_lag_s", autopilot_lag_s)
 
