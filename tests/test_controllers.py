@@ -149,6 +149,7 @@ def test_go_around_zeroes_the_turn_exactly_when_the_goal_is_inside_the_turning_c
     assert u[0, 0] == speed and u[0, 2] == 0.7
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_go_around_ends_the_goal_orbit_and_leaves_reachable_goals_alone():
     orbit = load_scenario("tests/data/goal-orbit.toml")
     before = simulate(orbit)

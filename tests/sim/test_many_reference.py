@@ -86,6 +86,7 @@ def test_twenty_four_mixed_scenarios_packed_equal_each_alone():
     assert close >= len(batch) // 2  # the encounters do interact
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_unfiltered_twins_packed_equal_each_alone_and_mix_with_filtered_ones():
     batch, seeds = mixed(2)
     flags = [n % 2 == 0 for n in range(len(batch))]
