@@ -20,13 +20,13 @@ elsewhere by the scheduler.
 
 Failure is bounded and said in one line (:class:`~safewing.errors.ParameterError`): a scheduler
 address that is not ``tcp://HOST:PORT`` or ``tls://HOST:PORT`` (``tls`` with Dask's TLS
-settings), a scheduler that does not answer the handshake within :data:`CONNECT_TIMEOUT_S`, or
+settings), a scheduler that does not answer the handshake within ``CONNECT_TIMEOUT_S``, or
 answers something else than Dask, and a cluster left without a worker for
-:data:`NO_WORKER_TIMEOUT_S` while jobs wait (:func:`run_jobs` asks the executor's
+``NO_WORKER_TIMEOUT_S`` while jobs wait (:func:`run_jobs` asks the executor's
 ``health()``). A process pool's workers ignore Ctrl-C (the driver stops them, so an interrupt is
 one line, not a traceback per worker) and exit when their driver dies, even by ``kill -9``, so
 that nothing is left running (holding, say, a campaign folder's lock). A local cluster's log
-goes through :mod:`logging` at ERROR (its start-up warnings are not the run's news).
+goes through ``logging`` at ERROR (its start-up warnings are not the run's news).
 """
 
 from __future__ import annotations

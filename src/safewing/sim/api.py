@@ -182,7 +182,8 @@ def simulate_many(
 
     Parameters
     ----------
-    scenarios : sequence of Scenario (or built-in names, TOML paths)
+    scenarios : sequence of Scenario or str
+        Scenarios, or built-in names and TOML paths (loaded as :func:`simulate` loads them).
     seeds : sequence of int or None, optional
         One per scenario (overrides its ``sim.seed``, as :func:`simulate` does).
     record_every : int
