@@ -167,6 +167,7 @@ def product_path(states: np.ndarray, goals: np.ndarray, seconds: float, folder: 
     with open(path, "w", encoding="utf-8") as handle:
         handle.write(fleet_toml(states, goals, steps * DT))
     scenario = sw.load_scenario(path)
+    sw.simulate(sw.load_scenario("head-on", ["sim.duration=0.05"]))  # the recorders' kernels (cache load)
     start = time.perf_counter()
     sw.simulate(scenario, record_every=100)
     simulate_rate = steps * count / (time.perf_counter() - start)
