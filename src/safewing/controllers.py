@@ -12,7 +12,7 @@ filter's QP clips it (as in the authors' code).
 * :class:`AltitudeLayers` — wraps any controller: cruise on an altitude layer chosen by the
   bearing to the goal (a semicircular-rule generalisation), the goal altitude near the goal.
   Aircraft bound in different sectors fly ``spacing`` apart vertically, so the shared turning
-  manoeuvre no longer locks crossing pairs into mutual circling (issue 18). Only the nominal
+  manoeuvre no longer locks crossing pairs into mutual circling. Only the nominal
   changes: every barrier row of the safety filter, hence the guarantee, is untouched.
 * :class:`CruiseSpeeds` — wraps any controller: each aircraft's own cruise speed (a faster
   aircraft overtaking a slower one), set or used as a cap on the speed command.

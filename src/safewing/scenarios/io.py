@@ -159,7 +159,7 @@ def builtin_descriptions() -> dict[str, str]:
     return descriptions
 
 
-# --------------------------------------------------------------------------- plant (issue #26)
+# --------------------------------------------------------------------------- plant: the 6-DOF JSBSim model
 # ``[vehicle] model`` and the ``[vehicle.jsbsim]`` table are read into Scenario.plant (a
 # PlantConfig), not into the [vehicle] dataclass; a kinematic default writes neither, so every
 # file reads and writes as before.

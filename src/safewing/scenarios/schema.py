@@ -820,7 +820,7 @@ class FormationConfig:
                 )
 
 
-# --------------------------------------------------------------------------- plant (issue #26)
+# --------------------------------------------------------------------------- plant: the 6-DOF JSBSim model
 # ``[vehicle] model`` and the ``[vehicle.jsbsim]`` table: which plant flies the safe commands.
 # (io.py reads and writes them in its own "plant" block; build.plan puts them in the Plan.)
 
