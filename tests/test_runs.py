@@ -64,6 +64,7 @@ def test_a_failure_while_writing_leaves_the_previous_folder(tmp_path, short_resu
     assert [p.name for p in tmp_path.iterdir()] == ["run"]  # no staging folder left behind
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_sigint_while_writing_leaves_the_previous_folder_byte_identical(tmp_path):
     out = tmp_path / "run"
     base = ["run", "circle-20", "--out", str(out), "--quiet", "--set", "sim.duration=30"]

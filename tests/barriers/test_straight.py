@@ -6,7 +6,7 @@ from conftest import finite_difference, random_pairs
 from safewing.barriers import straight_reference
 
 
-@pytest.mark.parametrize("zetas", [(0.0, 0.0), (1.0, -0.5)])
+@pytest.mark.parametrize("zetas", [(0.0, 0.0), pytest.param((1.0, -0.5), marks=pytest.mark.slow)])
 def test_closed_form_matches_numerical_infimum(zetas):
     barrier = sw.StraightBarrier(d_safe=5.0, v1=16.0, v2=16.16, zeta1=zetas[0], zeta2=zetas[1])
     x1, x2 = random_pairs(seed=4, count=1500)

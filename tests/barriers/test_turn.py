@@ -22,9 +22,10 @@ def test_min_sensing_range_is_the_papers():
     "kwargs",
     [
         {},
-        {"sigma": 0.6},
-        {"direction": -1},
-        {"delta": 1.0, "margin": 0.3},
+        # The other parameter sets take about 5 s each: CI's slow step.
+        pytest.param({"sigma": 0.6}, marks=pytest.mark.slow),
+        pytest.param({"direction": -1}, marks=pytest.mark.slow),
+        pytest.param({"delta": 1.0, "margin": 0.3}, marks=pytest.mark.slow),
         {"sigma": 0.8, "direction": -1, "d_safe": 12.0},
     ],
 )

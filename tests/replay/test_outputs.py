@@ -122,7 +122,9 @@ def test_an_interrupted_replay_page_leaves_the_previous_file_byte_identical(circ
     assert sorted(p.name for p in tmp_path.iterdir()) == ["page.html"]
 
 
-@pytest.mark.parametrize(("signal_number", "code"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+@pytest.mark.parametrize(
+    ("signal_number", "code"), [(signal.SIGINT, 130), pytest.param(signal.SIGTERM, 143, marks=pytest.mark.slow)]
+)
 def test_animate_force_killed_by_a_signal_keeps_the_previous_gif(circle_run, tmp_path, signal_number, code):
     out = tmp_path / "film.gif"
     out.write_bytes(b"the previous film")

@@ -96,6 +96,7 @@ def test_unfiltered_twins_packed_equal_each_alone_and_mix_with_filtered_ones():
         assert_same(result, sw.simulate(scenario, seed, safety_filter=chosen, record_every=9))
 
 
+@pytest.mark.slow  # long; CI's slow step runs it
 def test_a_world_does_not_see_the_others_even_when_they_overlap():
     # Every world is the same head-on encounter at the same place: packed, each must still see
     # only its own partner (else the neighbour counts and the commands change).
