@@ -65,3 +65,11 @@ def test_ctrl_c_while_the_commands_load_is_one_line(monkeypatch, capsys):
     assert cli.main(["list"]) == 130
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "interrupted" in err and "Traceback" not in err
+
+
+def test_version_prints_the_package_version(capsys):
+    import safewing
+    from safewing.cli import main
+
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.strip() == f"safewing {safewing.__version__}"

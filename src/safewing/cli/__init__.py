@@ -20,6 +20,7 @@ import tempfile
 import traceback
 from types import FrameType
 
+from .._version import __version__
 from ..errors import SafewingError
 from ._common import (
     EXIT_BAD_INPUT,
@@ -65,6 +66,7 @@ def build_parser() -> argparse.ArgumentParser:
         "(control barrier functions, Squires et al. ICRA 2021).",
     )
     parser.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
+    parser.add_argument("--version", action="version", version=f"safewing {__version__}")
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name in GROUPS:
         importlib.import_module(f".{name}", __name__).register(subparsers)
