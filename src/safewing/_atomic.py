@@ -34,7 +34,7 @@ from pathlib import Path
 
 from .errors import RunFolderError
 
-__all__ = ["check_replaceable", "replace_file", "replace_files", "staged_folder"]
+__all__ = ["check_replaceable", "replace_file", "replace_files", "staged_folder", "swap_into_place"]
 
 
 def _temporary(path: Path, suffix: str = "") -> Path:
@@ -122,17 +122,19 @@ def staged_folder(directory: str | Path, owned: Sequence[str], command: str) -> 
     try:
         staging.mkdir()
         yield staging
-        _swap(staging, directory)
+        swap_into_place(staging, directory)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
 
 
-def _swap(staging: Path, directory: Path) -> None:
+def swap_into_place(staging: Path, directory: Path) -> None:
+    """Rename ``staging`` to ``directory``; an existing one is moved aside first, then removed
+    (an interrupt during the swap puts it back)."""
     if not directory.exists():
         os.replace(staging, directory)
         return
-    aside = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".old", dir=directory.parent))
+    aside = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".old", dir=directory.absolute().parent))
     os.rmdir(aside)
     os.replace(directory, aside)
     try:

@@ -14,11 +14,11 @@ import json
 import os
 import secrets
 import shutil
-import tempfile
 import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 
+from ._atomic import swap_into_place
 from .errors import RunFolderError, ScenarioError
 from .metrics import Summary, summarize
 from .results import SimResult
@@ -161,27 +161,11 @@ def write_run(
             replay(result, staging)
         summary = summarize(result)
         (staging / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
-        _swap_into_place(staging, directory)
+        swap_into_place(staging, directory)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
         raise
     return summary
-
-
-def _swap_into_place(staging: Path, directory: Path) -> None:
-    """Rename ``staging`` to ``directory``; an existing one is moved aside first, then removed."""
-    if not directory.exists():
-        os.replace(staging, directory)
-        return
-    aside = Path(tempfile.mkdtemp(prefix=f".{directory.name}.", suffix=".old", dir=directory.absolute().parent))
-    os.rmdir(aside)
-    os.replace(directory, aside)
-    try:
-        os.replace(staging, directory)
-    except BaseException:
-        os.replace(aside, directory)
-        raise
-    shutil.rmtree(aside, ignore_errors=True)
 
 
 def load_run(directory: str | Path) -> SimResult:

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 from .. import _validate
 from ..errors import ParameterError
+from .frames import LocalFrame
 
 __all__ = ["DEFAULT_AIRCRAFT", "JSBSimConfig"]
 
@@ -53,15 +54,12 @@ class JSBSimConfig:
         _validate.finite("load_factor_max", self.load_factor_max)
         if not self.load_factor_max > 1.0:
             raise ParameterError(f"load_factor_max: expected a number > 1, got {self.load_factor_max!r}")
-        _validate.finite("latitude_deg", self.latitude_deg)
-        _validate.finite("longitude_deg", self.longitude_deg)
-        _validate.finite("altitude_m", self.altitude_m)
-        if not -89.0 <= self.latitude_deg <= 89.0:
-            raise ParameterError(f"latitude_deg: expected a latitude in [-89, 89] degrees, got {self.latitude_deg!r}")
-        if not -180.0 <= self.longitude_deg <= 180.0:
-            raise ParameterError(
-                f"longitude_deg: expected a longitude in [-180, 180] degrees, got {self.longitude_deg!r}"
-            )
+        LocalFrame(self.latitude_deg, self.longitude_deg, self.altitude_m)  # checks the origin
+
+    @property
+    def frame(self) -> LocalFrame:
+        """The local metric frame at the origin (its latitude, longitude and altitude are checked there)."""
+        return LocalFrame(self.latitude_deg, self.longitude_deg, self.altitude_m)
 
     @property
     def bank_limit(self) -> float:

@@ -29,7 +29,6 @@ import numpy as np
 from ..errors import ParameterError
 from .autopilot import Autopilot, AutopilotGains, Measured, TrimTable
 from .config import DEFAULT_AIRCRAFT, JSBSimConfig
-from .frames import LocalFrame
 
 __all__ = ["Fleet", "aircraft_location", "open_fdm", "trim_table"]
 
@@ -162,7 +161,7 @@ class Fleet:
         gains: AutopilotGains | None = None,
     ):
         self.config = config
-        self.frame = LocalFrame(config.latitude_deg, config.longitude_deg, config.altitude_m)
+        self.frame = config.frame
         low, high = envelope
         grid = tuple(float(v) for v in np.linspace(low, high, 5)) if high > low else (float(low),)
         self.trim = trim_table(config.aircraft, grid, config.altitude_m)
