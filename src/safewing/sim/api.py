@@ -151,9 +151,6 @@ def simulate(
     if isinstance(recorders, (str, bytes)) or not isinstance(recorders, Sequence):
         raise ParameterError(f"recorders: expected a sequence of Recorder, got {type(recorders).__name__}")
     check_run_size(scenario, record_every, max_bytes=memory_ceiling())
-    for extra in recorders:
-        if not isinstance(extra, Recorder):
-            raise ParameterError(f"recorders: expected objects with name, start, record and finish, got {extra!r}")
     run = plan(
         scenario,
         seed,
