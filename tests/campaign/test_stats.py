@@ -98,3 +98,22 @@ def test_docstring_examples():
 
     result = doctest.testmod(stats, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
     assert result.attempted > 0 and result.failed == 0
+
+
+def _wilson_by_hand(events, total, z=1.959963984540054):
+    p = events / total
+    denominator = 1.0 + z * z / total
+    centre = (p + z * z / (2.0 * total)) / denominator
+    half = z * math.sqrt(p * (1.0 - p) / total + z * z / (4.0 * total * total)) / denominator
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+@given(st.integers(1, 10**6).flatmap(lambda n: st.tuples(st.integers(0, n), st.just(n))))
+def test_wilson_through_scipy_equals_the_closed_form(counts):
+    events, total = counts
+    assert wilson_interval(events, total) == pytest.approx(_wilson_by_hand(events, total), rel=1e-9, abs=1e-12)
+
+
+def test_a_bad_quantile_is_refused():
+    with pytest.raises(ParameterError, match="z: expected a normal quantile > 0, got -1"):
+        wilson_interval(1, 2, z=-1)

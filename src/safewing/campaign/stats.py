@@ -17,6 +17,11 @@ correction), so ``n1`` and ``n2`` grow by 1; with no event in either group the r
 undefined (None). The interval treats the two groups as independent; a campaign's twins are
 paired (same draws), for which it is conservative when the outcomes of twins are positively
 correlated.
+
+Both are scipy's (:func:`scipy.stats.binomtest`'s ``proportion_ci(method="wilson")`` and
+:func:`scipy.stats.contingency.relative_risk`); this module adds the campaign's conventions
+around them: the vacuous interval of an empty group, the zero-count correction (scipy's interval
+is then 0 or infinite) and one-line errors for bad counts.
 """
 
 from __future__ import annotations
@@ -60,16 +65,22 @@ def wilson_interval(events: int, total: int, z: float = Z95) -> tuple[float, flo
     >>> [round(v, 4) for v in wilson_interval(81, 263)]   # Newcombe (1998), Table I
     [0.2553, 0.3662]
     """
+    from scipy.stats import binomtest
+
     events, total = _counts("wilson", events, total)
     if total == 0:
         return 0.0, 1.0
-    p = events / total
-    denominator = 1.0 + z * z / total
-    centre = (p + z * z / (2.0 * total)) / denominator
-    half = z * math.sqrt(p * (1.0 - p) / total + z * z / (4.0 * total * total)) / denominator
-    low = 0.0 if events == 0 else max(0.0, centre - half)
-    high = 1.0 if events == total else min(1.0, centre + half)
+    interval = binomtest(events, total).proportion_ci(confidence_level=_confidence(z), method="wilson")
+    low = 0.0 if events == 0 else max(0.0, float(interval.low))
+    high = 1.0 if events == total else min(1.0, float(interval.high))
     return low, high
+
+
+def _confidence(z: float) -> float:
+    """The two-sided confidence level of the normal quantile ``z`` (0.95 for :data:`Z95`)."""
+    if not (isinstance(z, (int, float)) and math.isfinite(z) and z > 0):
+        raise ParameterError(f"z: expected a normal quantile > 0, got {z!r}")
+    return math.erf(z / math.sqrt(2.0))
 
 
 @dataclass(frozen=True)
@@ -95,9 +106,15 @@ def risk_ratio(a: int, n1: int, c: int, n2: int, z: float = Z95) -> RiskRatio:
     c, n2 = _counts("risk ratio group 2", c, n2)
     if n1 == 0 or n2 == 0 or (a == 0 and c == 0):
         return RiskRatio(None, None, None, False)
-    corrected = a == 0 or c == 0
-    fa, fn1, fc, fn2 = (a + 0.5, n1 + 1.0, c + 0.5, n2 + 1.0) if corrected else (a, n1, c, n2)
+    if a and c:
+        from scipy.stats.contingency import relative_risk
+
+        result = relative_risk(a, n1, c, n2)
+        interval = result.confidence_interval(confidence_level=_confidence(z))
+        return RiskRatio(float(result.relative_risk), float(interval.low), float(interval.high), False)
+    # A zero count: scipy's interval is 0 or infinite; Katz's formula on the corrected cells.
+    fa, fn1, fc, fn2 = a + 0.5, n1 + 1.0, c + 0.5, n2 + 1.0
     ratio = (fa / fn1) / (fc / fn2)
     spread = z * math.sqrt(1.0 / fa - 1.0 / fn1 + 1.0 / fc - 1.0 / fn2)
     log_ratio = math.log(ratio)
-    return RiskRatio(ratio, math.exp(log_ratio - spread), math.exp(log_ratio + spread), corrected)
+    return RiskRatio(ratio, math.exp(log_ratio - spread), math.exp(log_ratio + spread), True)
