@@ -315,3 +315,41 @@ def test_box_starts_are_safe_for_the_barrier_flown_margin_included():
         ScenarioError, match=r"classes.b draw 0: min_spacing: expected a spacing at which random starts"
     ):
         expand(spec_from_dict(tomllib.loads(too_tight)))
+
+
+def test_draws_and_set_make_a_smaller_campaign(small_spec):
+    from safewing.campaign.spec import override_spec
+
+    small = override_spec(small_spec, draws=3, overrides=["sim.duration=0.25", 'nominal.kind="heading"'])
+    assert small.draws == 3 and small.job_count == 3 * 2
+    assert dict(small.base)["sim.duration"] == 0.25 and dict(small.base)["nominal.kind"] == "heading"
+    assert small.digest != small_spec.digest
+    fewer = override_spec(small_spec, draws=3)
+    assert [job.key for job in expand(fewer)] == [job.key for job in expand(small_spec)[: len(expand(fewer))]]
+    assert override_spec(small_spec) == small_spec
+
+
+@pytest.mark.parametrize(
+    ("draws", "overrides", "message"),
+    [
+        (0, (), "draws: expected an integer >= 1, got 0"),
+        (None, ("sim.duration",), "--set: expected 'dotted.key=value', got 'sim.duration'"),
+        (None, ("bogus.key=1",), "bogus.key: unknown key"),
+        (None, ("sim.dt=-1",), "sim.dt"),
+    ],
+)
+def test_draws_and_set_refuse_bad_values_in_one_line(small_spec, draws, overrides, message):
+    from safewing.campaign.spec import override_spec
+
+    with pytest.raises(ScenarioError) as info:
+        override_spec(small_spec, draws=draws, overrides=overrides)
+    assert message in str(info.value) and "\n" not in str(info.value)
+
+
+def test_set_refuses_a_key_the_grid_varies(tmp_path, capsys):
+    path = tmp_path / "grid.toml"
+    path.write_text(SMALL_SPEC.replace("[base]", '[grid]\n"sim.dt" = [0.05, 0.025]\n\n[base]'), encoding="utf-8")
+    code, out, err = main_in_process(capsys, "campaign", "check", str(path), "--set", "sim.dt=0.01", "--no-calibrate")
+    assert code == 2 and err.count("\n") == 1 and "--set sim.dt: the campaign's [grid]" in err
+    code, out, err = main_in_process(capsys, "campaign", "check", str(path), "--draws", "2", "--no-calibrate")
+    assert code == 0 and "x 2 draws" in out

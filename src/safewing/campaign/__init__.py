@@ -13,7 +13,7 @@ from .driver import batch_size, check_methods, estimate, expand, rerun, run_camp
 from .jobs import Job, grid, run_job
 from .ledger import LEDGER_NAME, read_rows
 from .report import write_report
-from .spec import load_spec
+from .spec import load_spec, override_spec
 
 __all__ = [
     "LEDGER_NAME",
@@ -24,6 +24,7 @@ __all__ = [
     "expand",
     "grid",
     "load_spec",
+    "override_spec",
     "read_rows",
     "rerun",
     "run_campaign",

@@ -70,7 +70,7 @@ import numpy as np
 from ..errors import ScenarioError
 from ..methods import METHODS, SCENARIO_METHOD
 from ..scenarios import Scenario, scenario_from_dict
-from ..scenarios.io import SECTION_CLASSES, toml_value
+from ..scenarios.io import SECTION_CLASSES, override_value, toml_value
 from ..scenarios.schema import is_number
 
 __all__ = [
@@ -567,6 +567,39 @@ def load_spec(source: str | Path) -> CampaignSpec:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{path}: invalid TOML: {exc}") from None
+    return spec_from_dict(data)
+
+
+def override_spec(spec: CampaignSpec, draws: int | None = None, overrides: Sequence[str] = ()) -> CampaignSpec:
+    """The campaign with another number of draws and ``"dotted.key=value"`` scenario keys in ``[base]``.
+
+    What ``safewing campaign run|check --draws N --set KEY=VALUE`` flies, so that any shipped
+    spec can be tried small (``--draws 2 --set sim.duration=30``). The result is another
+    campaign (its own digest): its jobs keep the keys of the same draws of the file's campaign
+    only when no key is set. A value is read as a TOML value (``30``, ``"auto"``, ``[1, 2]``),
+    else as a string, as ``safewing run --set`` reads it.
+
+    Raises
+    ------
+    ScenarioError
+        A malformed override, a key the grid or a variant sets (it would be shadowed there),
+        an invalid key or value, or ``draws < 1``.
+    """
+    data = spec.to_data()
+    if draws is not None:
+        data["draws"] = draws
+    shadowed = {key for key, _ in spec.grid} | {key for _, pairs in spec.variants for key, _ in pairs}
+    for override in overrides:
+        if not isinstance(override, str) or "=" not in override:
+            raise ScenarioError(f"--set: expected 'dotted.key=value', got {override!r}")
+        key, _, text = override.partition("=")
+        key = key.strip()
+        if key in shadowed:
+            raise ScenarioError(
+                f"--set {key}: the campaign's [grid] or [[variants]] sets this key for every job; "
+                "expected a key outside them (edit the file to change a grid)"
+            )
+        data["base"][key] = override_value(text.strip())
     return spec_from_dict(data)
 
 

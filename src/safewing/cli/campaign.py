@@ -37,9 +37,11 @@ def register(subparsers: Subparsers) -> None:
                    help="a running Dask scheduler tcp://HOST:PORT (trusted only; tls:// + Dask security)")  # fmt: skip
     q.add_argument("--workers", type=int, default=None, help="processes (default: all cores)")
     q.add_argument("--quiet", action="store_true", help="no progress display")
+    _small(q)
     q.set_defaults(func=cmd_campaign_run)
     q = campaign.add_parser("check", help="validate a campaign file; job count and a run-time estimate")
     q.add_argument("spec")
+    _small(q)
     q.add_argument("--workers", type=int, default=None, help="workers the estimate assumes (default: all cores)")
     q.add_argument("--no-calibrate", action="store_true", help="only validate and count (no timing runs)")
     q.add_argument("--quick", action="store_true", help="calibrate on 200 steps instead of all of draw 0")
@@ -57,11 +59,29 @@ def register(subparsers: Subparsers) -> None:
     q.set_defaults(func=cmd_campaign_rerun)
 
 
-def cmd_campaign_run(args: argparse.Namespace) -> int:
-    """``safewing campaign run``: run or resume a campaign into its folder's ledger."""
-    from ..campaign import LEDGER_NAME, expand, load_spec, read_rows, run_campaign
+def _small(parser: Parser) -> None:
+    """``--draws`` and ``--set``: fly a campaign file smaller or changed, without editing it."""
+    parser.add_argument(
+        "--draws", type=int, default=None, metavar="N", help="draws per class and grid point instead of the file's"
+    )
+    parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                        help="a scenario key for every job (into [base]; repeatable): sim.duration=30")  # fmt: skip
+
+
+def _spec(args: argparse.Namespace):
+    from ..campaign import load_spec, override_spec
 
     spec = load_spec(args.spec)
+    if args.draws is None and not args.overrides:
+        return spec
+    return override_spec(spec, draws=args.draws, overrides=args.overrides)
+
+
+def cmd_campaign_run(args: argparse.Namespace) -> int:
+    """``safewing campaign run``: run or resume a campaign into its folder's ledger."""
+    from ..campaign import LEDGER_NAME, expand, read_rows, run_campaign
+
+    spec = _spec(args)
     jobs = expand(spec)
     executor = "dask" if args.scheduler is not None and args.executor is None else (args.executor or "process")
     compile_notice(args.quiet)
@@ -90,11 +110,11 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
 
 def cmd_campaign_check(args: argparse.Namespace) -> int:
     """``safewing campaign check``: validate a campaign file, count its jobs and estimate its run time."""
-    from ..campaign import batch_size, check_methods, estimate, expand, load_spec
+    from ..campaign import batch_size, check_methods, estimate, expand
     from ..executors import check_executor_options
 
     check_executor_options("process", args.workers)  # what run refuses, check refuses
-    spec = load_spec(args.spec)
+    spec = _spec(args)
     jobs = expand(spec)
     check_methods(spec)
     workers = args.workers or os.cpu_count() or 1

@@ -49,6 +49,7 @@ __all__ = [
     "builtin_descriptions",
     "builtin_names",
     "load_scenario",
+    "override_value",
     "scenario_from_dict",
     "scenario_to_dict",
     "to_toml",
@@ -270,7 +271,8 @@ def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
     return data
 
 
-def _parse_value(text: str) -> Any:
+def override_value(text: str) -> Any:
+    """The value of a ``key=value`` override: ``text`` read as a TOML value, else the string itself."""
     try:
         parsed = tomllib.loads(f"value = {text}")
     except tomllib.TOMLDecodeError:
@@ -282,7 +284,7 @@ def _apply_override(data: dict, override: str) -> None:
     if not isinstance(override, str) or "=" not in override:
         raise ScenarioError(f"override: expected 'dotted.key=value', got {override!r}")
     key, _, text = override.partition("=")
-    key, value = key.strip(), _parse_value(text.strip())
+    key, value = key.strip(), override_value(text.strip())
     if key == "name":
         data["name"] = value
         return
