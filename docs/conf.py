@@ -16,6 +16,7 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 # Build against the source tree (a checkout need not be installed to build its docs).
 sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(HERE / "_ext"))  # safewing_docs: the scenario-key reference, offline MathJax
 # Figures without a display; the gallery's examples use matplotlib's object-oriented API.
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -35,7 +36,12 @@ extensions = [
     "numpydoc",
     "myst_parser",
     "sphinx_gallery.gen_gallery",
+    "sphinxarg.ext",  # the command-line reference (cli.md), generated from the parser
+    "safewing_docs",
 ]
+
+# --- maths offline: MathJax 3 from the docs extra, copied by safewing_docs ------------------
+mathjax_path = "mathjax/tex-chtml.js"  # relative to _static: no CDN
 
 source_suffix = {".rst": "restructuredtext", ".md": "markdown"}
 root_doc = "index"
@@ -69,6 +75,8 @@ nitpick_ignore_regex = [
         "py:(class|obj|mod)",
         r"abc\.ABC|tomllib|concurrent\.futures\..*|Executor|enum\..*|IntEnum|argparse\..*|sqlite3\..*",
     ),
+    # the frameworks the applications plug into (optional extras; no intersphinx)
+    ("py:(class|obj)", r"(gymnasium|pettingzoo|bluesky)\..*"),
     # shape letters numpydoc's type parser reads as names ("ndarray (C, 2)", "(K_i, 3)").
     ("py:obj", r"[A-Z](_\w+)?"),
 ]
@@ -127,6 +135,38 @@ numpydoc_xref_ignore = {
     "index",
     "path",
     "folder",
+    # words of the type lines of the application modules (campaign, envs, engine, replay)
+    "value",
+    "values",
+    "done",
+    "total",
+    "failed",
+    "world",
+    "with",
+    "unordered",
+    "u",
+    "status",
+    "scenario",
+    "rows",
+    "rows_a",
+    "rows_b",
+    "qp_a",
+    "pair",
+    "pairs",
+    "name",
+    "listed",
+    "inside",
+    "in",
+    "h",
+    "gain",
+    "first",
+    "every",
+    "distance",
+    "degree",
+    "beta",
+    "are",
+    "xi",
+    "float32",
 }
 # numpydoc's default aliases point builtins at intersphinx targets (``python:float``); without
 # intersphinx they are plain names, which Sphinx resolves as builtins.

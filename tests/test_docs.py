@@ -131,3 +131,93 @@ def test_the_checker_catches_a_missing_section():
 
     assert takes_arguments(undocumented) and not has_section(inspect.getdoc(undocumented))
     assert has_section(inspect.getdoc(documented))
+
+
+# --------------------------------------------------------------------------- generated references
+
+
+def public_modules() -> list[str]:
+    """Every module of the package whose dotted path has no private part, without the CLI's."""
+    import pkgutil
+
+    names = []
+    for info in pkgutil.walk_packages(safewing.__path__, "safewing."):
+        parts = info.name.split(".")[1:]
+        if any(part.startswith("_") for part in parts) or parts[0] == "cli":
+            continue  # private modules; the command line is documented by docs/cli.md
+        names.append(".".join(parts))
+    return names
+
+
+def test_the_module_walk_sees_the_package():
+    modules = public_modules()
+    assert {"sim.loop", "campaign.report", "envs.single", "adapters.bluesky_plugin"} <= set(modules)
+    assert not any(name.startswith(("cli", "_")) or "._" in name for name in modules)
+
+
+@pytest.mark.parametrize("module", public_modules())
+def test_every_public_module_has_an_api_page(module):
+    text = API_PAGE.read_text(encoding="utf-8")
+    assert re.search(rf"^   {re.escape(module)}$", text, re.MULTILINE), f"safewing.{module}: missing from docs/api.rst"
+
+
+def test_every_scenario_key_is_described():
+    from safewing.scenarios.io import AIRCRAFT_KEYS, FLOW_KEYS, JSBSIM_KEYS, SECTION_KEYS
+    from safewing.scenarios.keys import scenario_keys
+
+    rows = scenario_keys()
+    listed = {(row.table, row.key) for row in rows}
+    expected = {(section, key) for section, keys in SECTION_KEYS.items() for key in keys}
+    expected |= {("aircraft", key) for key in AIRCRAFT_KEYS} | {("flow", key) for key in FLOW_KEYS}
+    expected |= {("vehicle.jsbsim", key) for key in JSBSIM_KEYS} | {("vehicle", "model"), ("", "name")}
+    assert expected <= listed, f"keys the reference misses: {sorted(expected - listed)}"
+    for row in rows:
+        where = f"{row.table}.{row.key}".lstrip(".")
+        assert row.type, f"{where}: no type line in its class's docstring"
+        assert len(row.description.split()) >= 4, f"{where}: describe it (unit, bounds), got {row.description!r}"
+
+
+def test_the_key_reader_splits_grouped_entries():
+    from safewing.scenarios.keys import field_descriptions
+
+    class Documented:
+        """Something.
+
+        Parameters
+        ----------
+        a, b : float
+            Both lengths, m.
+        c : {"x", "y"}
+            A choice
+            over two lines.
+
+        Notes
+        -----
+        d : int
+            Not a field.
+        """
+
+    found = field_descriptions(Documented)
+    assert found == {
+        "a": ("float", "Both lengths, m."),
+        "b": ("float", "Both lengths, m."),
+        "c": ('{"x", "y"}', "A choice over two lines."),
+    }
+
+
+def test_the_docs_typeset_maths_offline():
+    pytest.importorskip("sphinx")
+    import sys
+
+    sys.path.insert(0, str(ROOT / "docs" / "_ext"))
+    try:
+        import safewing_docs
+    finally:
+        sys.path.remove(str(ROOT / "docs" / "_ext"))
+    source = safewing_docs.mathjax_source()
+    for part in safewing_docs.MATHJAX_PARTS:
+        assert (source / part).exists(), part
+    conf = (ROOT / "docs" / "conf.py").read_text(encoding="utf-8")
+    match = re.search(r'^mathjax_path = "([^"]+)"', conf, re.MULTILINE)
+    assert match and not match[1].startswith(("http:", "https:", "//")), "mathjax_path must be local"
+    assert match[1] == f"{safewing_docs.MATHJAX_TARGET}/tex-chtml.js"

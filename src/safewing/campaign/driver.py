@@ -152,7 +152,7 @@ def batch_size(spec: CampaignSpec, jobs: Sequence[CampaignJob], workers: int) ->
     """Jobs per task: the spec's ``batch``, or "auto".
 
     "auto": as many jobs as pack :data:`TARGET_TASK_AIRCRAFT` aircraft into a task, with at
-    most :data:`TARGET_TASK_WORK` aircraft-steps of flying and :data:`MAX_BATCH` jobs (judged
+    most ``TARGET_TASK_WORK`` aircraft-steps of flying and ``MAX_BATCH`` jobs (judged
     by the largest and longest job), and at least four tasks per worker when there are enough
     jobs. One-minute pair encounters go 512 to a task; a 200-aircraft circle goes alone.
     """

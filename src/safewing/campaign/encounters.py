@@ -524,8 +524,8 @@ def encounter(
 
     Parameters
     ----------
-    spec : CampaignSpec
-    encounter_class : EncounterClass
+    spec : safewing.campaign.spec.CampaignSpec
+    encounter_class : safewing.campaign.spec.EncounterClass
     point : tuple of (str, value)
         A grid point of ``spec``.
     draw : int

@@ -1,13 +1,13 @@
 r"""The campaign ledger: ``DIR/campaign.sqlite``, one row per job, committed as each finishes.
 
-SQLite (the standard library's :mod:`sqlite3`) in WAL mode with ``synchronous = FULL``: a
+SQLite (the standard library's ``sqlite3``) in WAL mode with ``synchronous = FULL``: a
 committed row survives a ``kill -9`` of the driver (and a power cut), and readers never block
-the writer. Table ``jobs`` has one row per finished job keyed by :attr:`Job.key` (the primary
+the writer. Table ``jobs`` has one row per finished job keyed by :attr:`~safewing.campaign.jobs.Job.key` (the primary
 key: a job can never be recorded twice), with its parameters (class, grid point, draw, seed,
 filtered, the drawn generator parameters as JSON), its status (``done`` or ``failed`` with the
 error), the main summary metrics as columns, every metric of
 :func:`safewing.metrics.flat_summary` as JSON text, and timestamps (UTC, ISO 8601). Table
-``meta`` records the schema version, the campaign's name and :attr:`CampaignSpec.digest`, the
+``meta`` records the schema version, the campaign's name and :attr:`~safewing.campaign.spec.CampaignSpec.digest`, the
 engine version and the job count. A ``done`` row is never replaced; a ``failed`` one is replaced
 when the job is tried again on a resumed run.
 
@@ -232,7 +232,7 @@ def check_ledger(path: str | Path, digest: str | None = None) -> dict[str, str]:
     path : path
         ``DIR/campaign.sqlite``.
     digest : str, optional
-        The campaign's :attr:`CampaignSpec.digest`; a ledger of another campaign is refused.
+        The campaign's :attr:`~safewing.campaign.spec.CampaignSpec.digest`; a ledger of another campaign is refused.
 
     Raises
     ------

@@ -5,7 +5,7 @@ group, several comma separated) into scenarios; :func:`compare` flies every avai
 every scenario through :func:`safewing.executors.run_jobs` (serially, or on any executor) and
 returns one row per method x scenario; :func:`write_comparison` writes the table and figures.
 
-The folder is written whole or not at all (:func:`safewing._atomic.staged_folder`): it is
+The folder is written whole or not at all (``safewing._atomic.staged_folder``): it is
 built beside ``out`` and replaces it when complete, and a folder holding anything but a
 comparison's own files (:data:`COMPARISON_FILES`) is refused. Printed lines and the Markdown
 table show numbers with the fixed decimals of :data:`DECIMALS` (:func:`format_value`); the CSV

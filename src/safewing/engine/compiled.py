@@ -70,7 +70,7 @@ class EngineStep:
     u : ndarray (N, 3)
         Safe commands ``[v, omega, zeta]`` that were applied.
     status : ndarray (N,) int8
-        Codes of :data:`safewing.filters.STATUS_NAMES`.
+        Codes of :data:`safewing.filters.qp.STATUS_NAMES`.
     neighbours : ndarray (N,) int64
         How many aircraft each one senses.
     pairs : ndarray (P, 2) int64

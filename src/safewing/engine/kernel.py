@@ -14,7 +14,7 @@ The kernel reproduces, operation for operation, the reference pipeline of
    (:mod:`safewing.barriers.sensor_compatible`), the Lie derivatives ``a_ij``, ``a_ji``,
    ``alpha(h)`` and the two split rows ``a . u >= a . gamma - s / 2``
    (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order;
-4. the batched QP through :func:`safewing.filters.qp_kernel._solve_batch_kernel` (scaled inputs for
+4. the batched QP through ``safewing.filters.qp_kernel._solve_batch_kernel`` (scaled inputs for
    ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` and the row check
    at ``gamma`` (tolerance 1e-7);
 5. exact zero-order-hold integration;
@@ -327,8 +327,8 @@ def advance(
     Returns
     -------
     code : int
-        :data:`OK`, :data:`NEIGHBOUR_OVERFLOW` / :data:`CLOSE_OVERFLOW` (``needed`` is the size
-        a chunk needed: call again with at least ``chunks * needed``) or :data:`GAMMA_MISMATCH`
+        ``OK``, ``NEIGHBOUR_OVERFLOW`` / ``CLOSE_OVERFLOW`` (``needed`` is the size
+        a chunk needed: call again with at least ``chunks * needed``) or ``GAMMA_MISMATCH``
         (``needed`` is the aircraft whose manoeuvre differs between its pairs, as the reference
         filter reports it).
     needed : int

@@ -1,4 +1,6 @@
-"""Experiments: the paper's (:mod:`.paper`, :mod:`.report`), the stress suite and the diagnosis.
+"""Experiments: the paper's, the stress suite and the diagnosis.
+
+The paper's are :mod:`~safewing.experiments.paper` and :mod:`~safewing.experiments.report`.
 
 The diagnosis (``safewing diagnose``) is the closest pair before a violation
 (:mod:`.closest_pair`) and the groups of aircraft stuck together (:mod:`.stuck`).

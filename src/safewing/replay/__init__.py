@@ -1,4 +1,7 @@
-"""Watch a run: a self-contained HTML replay (:func:`write_replay`) and animations (:func:`write_animation`).
+"""Watch a run: a self-contained HTML replay and animations.
+
+The replay is :func:`~safewing.replay.html.write_replay`, the animations
+:func:`~safewing.replay.animate.write_animation`.
 
 Both read a :class:`~safewing.results.SimResult` only (a fresh one or a run folder's, see
 :func:`safewing.runs.load_run`). A run made with :class:`ReplayRecorder` among its recorders also

@@ -22,7 +22,7 @@ summed over them:
 ``losses`` (L, 8) float64
     One row per interval of consecutive steps during which a sensed pair was closer than D_s:
     ``start_step, end_step, step_of_minimum, i, j, minimum_distance_m, x_m, y_m`` (x, y: the
-    pair's midpoint at its minimum). At most :attr:`ReplayRecorder.max_losses` intervals are
+    pair's midpoint at its minimum). At most ``max_losses`` intervals are
     kept (the statistic ``replay.loss_intervals`` counts all).
 ``airborne`` (F, N) bool, only when some aircraft was out of the airspace
     Which aircraft were in the airspace at the recorded step (from ``StepData.active`` where the

@@ -295,8 +295,9 @@ class AlphaConfig:
     Attributes
     ----------
     kind : {"cubic", "linear"}
+        ``"cubic"``: ``alpha(h) = gain h^3`` (the paper's); ``"linear"``: ``alpha(h) = gain h``.
     gain : float
-        1/(s m^2) for cubic, 1/s for linear.
+        1/(s m^2) for cubic, 1/s for linear; in ``(0, 1e6]``.
     """
 
     kind: str = "cubic"
@@ -325,7 +326,25 @@ class SensingConfig:
     Attributes
     ----------
     range : float
-        m.
+        A vehicle knows another's state when their 3-D distance is ``<= range``, m; in
+        ``(0, 1e7]``, or ``"inf"`` (unlimited sensing).
+    position_noise_m : float
+        Standard deviation of the position error per axis, m, ``>= 0``.
+    heading_noise : float
+        Standard deviation of the heading error, rad, ``>= 0``.
+    dropout : float
+        Probability of a missed report per step, in ``[0, 1)``.
+    burst_s : float
+        Mean length of a run of missed reports, s, ``>= 0`` (0: independent misses).
+    falloff_m : float
+        Detection probability falls linearly from 1 at ``range - falloff_m`` to
+        ``edge_probability`` at ``range``; m, ``>= 0``.
+    edge_probability : float
+        Detection probability at the edge of the range, in ``[0, 1]``.
+    latency_s : float
+        Age of every report, s, ``>= 0``.
+    update_rate_hz : float
+        Reports per second, held in between, Hz, > 0; ``"inf"``: a report every step.
     """
 
     range: float = math.inf
@@ -407,8 +426,13 @@ class FilterConfig:
     Attributes
     ----------
     mode : {"decentralized", "centralized"}
+        One QP per vehicle (the pair slack split in half), or one QP over all inputs.
     weights : {"range", "identity"}
+        The QP metric: each input in units of its actuator range (safewing's), or SI units
+        (the paper's).
     clip_nominal : bool
+        Clip the nominal command into the input box before the QP (safewing's; the authors'
+        code does not).
     """
 
     mode: str = "decentralized"
@@ -448,7 +472,8 @@ class NominalConfig:
     layer_sectors : int
         Number of bearing sectors (>= 1, default 4).
     layer_handover : float
-        m (default 400).
+        Distance to the goal within which the nominal flies to the goal's altitude, m
+        (default 400).
     go_around : bool
         :class:`safewing.controllers.GoAround`: fly straight while the goal lies inside the
         turning circle instead of orbiting it (default false: the measured campaigns and the
@@ -499,10 +524,14 @@ class SimConfig:
     Attributes
     ----------
     dt : float
-        s.
+        The step, s, > 0 and ``<= duration``.
     duration : float
-        s.
+        Length of the run, s, > 0, at most ``MAX_STEPS`` steps of ``dt``.
     seed : int
+        The run's seed, in ``[0, 2^63 - 1]``.
+    engine : {"auto", "compiled", "reference"}
+        The compiled engine whenever the run allows it, the compiled engine or a refusal, or
+        the readable reference pipeline (same numbers).
     """
 
     dt: float = 0.005
@@ -547,11 +576,20 @@ class AircraftConfig:
     Attributes
     ----------
     position : tuple of float
-        ``(x, y, z)``, m.
+        Initial position ``(x, y, z)``, m, each within ``+-1e7``.
     heading : float
-        rad.
+        Initial heading, rad, from +x toward +y.
     goal : tuple of float
-        ``(x, y, z)``, m.
+        The final waypoint ``(x, y, z)``, m (a file may give a list of points: the last is the
+        goal, the others the waypoints).
+    waypoints : tuple of tuple of float
+        Points ``(x, y, z)``, m, flown in order before ``goal``.
+    spawn_time : float
+        When the aircraft wants to enter the airspace, s, ``>= 0`` (it enters where that is safe).
+    cooperative : bool
+        ``false``: the aircraft flies its nominal command and ignores the others.
+    speed : float or None
+        This aircraft's cruise speed, m/s, within the vehicle's limits (not set: the nominal's).
     """
 
     position: tuple[float, float, float]
@@ -718,7 +756,8 @@ class RobustnessConfig:
     Attributes
     ----------
     margin : float or "auto"
-        m.
+        The buffer added to D_s inside the barrier, m, ``>= 0``, or ``"auto"`` (the declared
+        bounds' effects, docs/robustness.md).
     noise_sigmas : float
         How many standard deviations of noise the margin covers (default 3).
     """
@@ -754,20 +793,22 @@ class FormationConfig:
     Attributes
     ----------
     kind : {"circle", "random"}
+        Aircraft on a circle flying to the opposite point, or a random box.
     count : int
-        Number of aircraft.
+        Number of aircraft, in ``[2, MAX_AIRCRAFT]`` for a circle, ``[1, MAX_AIRCRAFT]`` for a box.
     radius : float or None
         Circle radius, m.
     altitude : float
         Circle altitude, m.
     heading_offset, heading_noise : float
-        rad.
+        Offset from the heading to the centre, and the standard deviation of a Gaussian heading
+        error drawn with the scenario seed (at most ``2 pi``), rad.
     center : tuple of float
         ``(x, y)``, m.
     size : float or None
         Side of the random box, m.
     altitude_span : float
-        m.
+        Height of the random box, m, in ``[0, 1e7]``.
     min_spacing : float or None
         Smallest start distance of random traffic, m.
     """
