@@ -88,6 +88,7 @@ def run_jobs(
     executor: Executor | None = None,
     *,
     on_result: Callable[[int, Any], None] | None = None,
+    progress: Callable[[int, int], None] | None = None,
 ) -> list[Any]:
     """Run ``function`` on every job; results in job order.
 
@@ -101,15 +102,28 @@ def run_jobs(
     executor : concurrent.futures.Executor, optional
         None runs serially here (for debugging and for one job).
     on_result : callable (index, result), optional
-        Called in this process as each job finishes (in completion order): progress, ledgers.
+        Called in this process as each job finishes (in completion order): ledgers.
+    progress : callable (done, total), optional
+        Called with ``(0, total)`` first, then as each job finishes (a progress display).
     """
     jobs = list(jobs)
     results: list[Any] = [None] * len(jobs)
+    finished = 0
+    if progress is not None:
+        progress(0, len(jobs))
+
+    def collect(index: int, result: Any) -> None:
+        nonlocal finished
+        results[index] = result
+        finished += 1
+        if on_result is not None:
+            on_result(index, result)
+        if progress is not None:
+            progress(finished, len(jobs))
+
     if executor is None:
         for index, job in enumerate(jobs):
-            results[index] = function(job)
-            if on_result is not None:
-                on_result(index, results[index])
+            collect(index, function(job))
         return results
     futures = {executor.submit(function, job): index for index, job in enumerate(jobs)}
     health: Callable[[], str | None] | None = getattr(executor, "health", None)
@@ -118,10 +132,7 @@ def run_jobs(
         while pending:
             done, pending = wait(pending, timeout=POLL_S if health is not None else None, return_when=FIRST_COMPLETED)
             for future in sorted(done, key=futures.__getitem__):
-                index = futures[future]
-                results[index] = future.result()
-                if on_result is not None:
-                    on_result(index, results[index])
+                collect(futures[future], future.result())
             if not done and health is not None:
                 reason = health()
                 if reason is not None:

@@ -89,11 +89,15 @@ def test_run_prints_plain_progress_and_refuses_bad_executor_options(tmp_path, ca
     spec = tmp_path / "tiny.toml"
     spec.write_text(SMALL_SPEC.replace("draws = 100", "draws = 5"), encoding="utf-8")
     out = str(tmp_path / "c")
-    code, stdout, err = main_in_process(capsys, "campaign", "run", str(spec), "--out", out, "--executor", "serial")
+    argv = ("campaign", "run", str(spec), "--out", out, "--executor", "serial")
+    code, stdout, err = main_in_process(capsys, "-v", *argv)
     assert code in (0, 1), err
-    lines = err.splitlines()
-    assert lines[0].startswith("campaign: 0/10 jobs (0%), 0 failed")
-    assert lines[-1].startswith("campaign: 10/10 jobs (100%), 0 failed")
+    lines = [line for line in err.splitlines() if line.startswith("safewing: campaign: ")]
+    assert lines[0].startswith("safewing: campaign: 0/10 jobs (0%), 0 failed")
+    assert lines[-1].startswith("safewing: campaign: 10/10 jobs (100%), 0 failed")
+    assert "jobs/s, ETA 0m00s" in lines[-1]
+    code, _, err = main_in_process(capsys, *argv)  # off a terminal, unasked: no progress lines
+    assert code in (0, 1) and "campaign: " not in err
     assert stdout.startswith("10 jobs: 0 already done, 10 run on serial")
     for argv, message in (
         (["--executor", "serial", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler: expected --executor dask"),

@@ -13,12 +13,12 @@ def fake_experiments(monkeypatch):
     """``reproduce`` over stand-in experiments whose runs report a chosen D_s and minimum separation."""
     flown = {}
 
-    def sensing_sweep(out, executor=None):
+    def sensing_sweep(out, executor=None, progress=None):
         unlimited = {"min_separation_m": 10.0, "d_safe_m": flown["d_safe"]}
         (out / "sensing_sweep_unlimited.json").write_text(json.dumps(unlimited))
         return [{"min_separation_m": 10.0}, {"min_separation_m": flown["separation"]}]
 
-    def twenty(out, executor=None):
+    def twenty(out, executor=None, progress=None):
         limited = {"min_separation_m": flown["separation"], "d_safe_m": flown["d_safe"]}
         return {"limited": limited, "unlimited": {"min_separation_m": 10.0, "d_safe_m": flown["d_safe"]}}
 

@@ -31,6 +31,7 @@ from ._common import (
     EXIT_UNSAFE,
     Parser,
     UsageError,
+    configure_logging,
 )
 
 __all__ = [
@@ -67,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--debug", action="store_true", help="print the traceback of an internal error")
     parser.add_argument("--version", action="version", version=f"safewing {__version__}")
+    talk = parser.add_mutually_exclusive_group()
+    talk.add_argument("-q", "--quiet", dest="log_quiet", action="store_true",
+                      help="warnings and errors only: no notices, no progress display")  # fmt: skip
+    talk.add_argument("-v", "--verbose", dest="log_verbose", action="store_true",
+                      help="debug messages too, and progress lines when stderr is not a terminal")  # fmt: skip
     subparsers = parser.add_subparsers(dest="command", required=True, parser_class=Parser)
     for name in GROUPS:
         importlib.import_module(f".{name}", __name__).register(subparsers)
@@ -102,6 +108,7 @@ def _main(argv: list[str] | None) -> int:
     debug = "--debug" in (sys.argv[1:] if argv is None else argv)
     try:
         args = build_parser().parse_args(argv)
+        configure_logging(-1 if args.log_quiet else 1 if args.log_verbose else 0)
         return args.func(args)
     except SystemExit as exc:  # --help and --version
         return int(exc.code or 0)

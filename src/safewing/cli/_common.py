@@ -1,5 +1,5 @@
 """What the command groups share: the exit codes, the parser class, the common options, the
-progress displays, the compile notice and the replay and executor hooks.
+progress display, the command line's logging, the compile notice and the replay and executor hooks.
 
 A private module: its names carry no underscore because they only travel inside ``safewing.cli``.
 """
@@ -7,8 +7,10 @@ A private module: its names carry no underscore because they only travel inside 
 from __future__ import annotations
 
 import argparse
+import logging
 import math
 import sys
+import threading
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
@@ -38,9 +40,37 @@ class Parser(argparse.ArgumentParser):
 Subparsers = argparse._SubParsersAction
 
 
+#: The command line's messages (warnings, notices, progress lines off a terminal); a library
+#: user routes or silences them as any other logger's (``logging.getLogger("safewing")``).
+LOG = logging.getLogger("safewing.cli")
+
+
 def warn(text: str) -> None:
-    """One warning line on stderr."""
-    print(f"safewing: warning: {text}", file=sys.stderr)
+    """One warning line on stderr (``safewing: warning: ...``), through :data:`LOG`."""
+    LOG.warning(text)
+
+
+class _Format(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        level = "" if record.levelno < logging.WARNING else f"{record.levelname.lower()}: "
+        return f"safewing: {level}{record.getMessage()}"
+
+
+def configure_logging(verbosity: int) -> None:
+    """Send the ``safewing`` logger to stderr: ``-1`` warnings only (``-q``), ``0`` notices too, ``1`` debug (``-v``).
+
+    The handler writes to the ``sys.stderr`` of the moment (a test's capture included); it
+    replaces the one an earlier call added, so calling again (every ``main``) never doubles a line.
+    """
+    root = logging.getLogger("safewing")
+    for handler in [h for h in root.handlers if getattr(h, "safewing_cli", False)]:
+        root.removeHandler(handler)
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_Format())
+    handler.safewing_cli = True  # type: ignore[attr-defined]
+    root.addHandler(handler)
+    root.setLevel({-1: logging.WARNING, 0: logging.INFO}.get(verbosity, logging.DEBUG))
+    root.propagate = False
 
 
 def add_scenario_args(p: argparse.ArgumentParser) -> None:
@@ -66,37 +96,88 @@ def add_output_args(p: argparse.ArgumentParser, required: bool = True) -> None:
 
 
 class Progress:
-    """A bar on a terminal; elsewhere a plain line every few seconds; nothing with --quiet."""
+    """The one progress display of every long command.
 
-    def __init__(self, label: str, quiet: bool, every_s: float = 5.0):
-        self.label, self.quiet, self.every_s = label, quiet, every_s
+    On a terminal: a live line with a bar, the count, the rate and the ETA, and a spinner while
+    nothing has finished yet (the one-time compile, the first job). Off a terminal: a plain
+    line every few seconds only when asked (``-v``), as a ``safewing`` log record; nothing with
+    ``--quiet``. Called as ``progress(done, total)`` (steps, frames) or ``progress(done, total,
+    failed)`` (a campaign's jobs).
+
+    Parameters
+    ----------
+    label : str
+        What is progressing (the scenario's name, ``"campaign"``).
+    quiet : bool
+        No display at all.
+    unit : str
+        What ``done`` counts (``"steps"``, ``"jobs"``, ``"runs"``, ``"frames"``).
+    every_s : float
+        Seconds between two plain lines off a terminal.
+    """
+
+    SPIN = "|/-\\"
+
+    def __init__(self, label: str, quiet: bool, unit: str = "steps", every_s: float = 5.0):
+        self.label, self.unit, self.every_s = label, unit, every_s
+        self.quiet = quiet or not LOG.isEnabledFor(logging.INFO)
         self.tty = sys.stderr.isatty()
-        self.last = time.monotonic()
+        self.start = self.last = time.monotonic()
+        self.first: int | None = None
+        self.waiting: threading.Event | None = None
+        self.spinner: threading.Thread | None = None
 
-    def __call__(self, done: int, total: int) -> None:
+    def spin(self, text: str) -> None:
+        """Turn a spinner after ``text`` on a terminal until the first call (a pause would be silent)."""
+        if self.quiet or not self.tty or self.spinner is not None:
+            return
+        self.waiting = waiting = threading.Event()
+
+        def turn() -> None:
+            index = 0
+            while not waiting.wait(0.1):
+                sys.stderr.write(f"\r{self.label}: {text} {self.SPIN[index % 4]}")
+                sys.stderr.flush()
+                index += 1
+
+        self.spinner = threading.Thread(target=turn, name="safewing-spinner", daemon=True)
+        self.spinner.start()
+
+    def _stop_spinner(self) -> None:
+        if self.waiting is not None and self.spinner is not None:
+            self.waiting.set()
+            self.spinner.join()
+            sys.stderr.write("\r\033[K")
+            self.waiting = self.spinner = None
+
+    def __call__(self, done: int, total: int, failed: int | None = None) -> None:
         if self.quiet:
             return
+        now = time.monotonic()
+        if self.first is None:
+            self.first = done
+            if done == 0 and total > 0:
+                self.spin("starting (a cold start compiles the solver once)")
+        elif done > self.first:
+            self._stop_spinner()
+        ran, elapsed = done - self.first, now - self.start
+        rate = ran / elapsed if ran and elapsed > 0 else math.nan
+        eta = (total - done) / rate if ran and rate > 0 else math.inf
+        share = 100 * done // max(1, total)
+        failures = "" if failed is None else f", {failed} failed"
+        pace = f", {rate:.3g} {self.unit}/s" if math.isfinite(rate) else ""
+        tail = f"{done}/{total} {self.unit} ({share}%){failures}{pace}, ETA {duration(eta)}"
         if self.tty:
-            width = 40
-            filled = int(width * done / total)
-            sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {100 * done // total:3d}%")
-            if done == total:
-                sys.stderr.write("\n")
+            if self.spinner is not None:
+                return  # the spinner turns until something has finished
+            width = 30
+            filled = width * done // max(1, total)
+            line = f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {tail}\033[K"
+            sys.stderr.write(line + ("\n" if done == total else ""))
             sys.stderr.flush()
-        elif time.monotonic() - self.last >= self.every_s or done == total:
-            self.last = time.monotonic()
-            print(f"{self.label}: {done}/{total} steps ({100 * done // total}%)", file=sys.stderr, flush=True)
-
-
-class FrameProgress(Progress):
-    """The progress display of ``safewing animate`` (frames, not steps)."""
-
-    def __call__(self, done: int, total: int) -> None:
-        if self.tty or self.quiet:
-            return super().__call__(done, total)
-        if time.monotonic() - self.last >= self.every_s or done == total:
-            self.last = time.monotonic()
-            print(f"{self.label}: {done}/{total} frames ({100 * done // total}%)", file=sys.stderr, flush=True)
+        elif now - self.last >= self.every_s or done == total or ran == 0:
+            self.last = now
+            LOG.debug("%s: %s", self.label, tail)
 
 
 def duration(seconds: float) -> str:
@@ -108,39 +189,13 @@ def duration(seconds: float) -> str:
     return f"{hours}h{rest // 60:02d}m{rest % 60:02d}s" if hours else f"{rest // 60}m{rest % 60:02d}s"
 
 
-class CampaignProgress:
-    """Jobs done/total, failures and ETA: a live line on a terminal, a plain line every few seconds elsewhere."""
-
-    def __init__(self, quiet: bool, every_s: float = 5.0):
-        self.quiet, self.every_s = quiet, every_s
-        self.tty = sys.stderr.isatty()
-        self.start = self.last = time.monotonic()
-        self.first: int | None = None
-
-    def __call__(self, done: int, total: int, failed: int) -> None:
-        if self.quiet:
-            return
-        now = time.monotonic()
-        if self.first is None:
-            self.first = done
-        ran, elapsed = done - self.first, now - self.start
-        eta = (total - done) * elapsed / ran if ran else math.inf
-        text = f"campaign: {done}/{total} jobs ({100 * done // max(1, total)}%), {failed} failed, ETA {duration(eta)}"
-        if self.tty:
-            sys.stderr.write("\r" + text + ("\n" if done == total else ""))
-            sys.stderr.flush()
-        elif now - self.last >= self.every_s or done == total or ran == 0:
-            self.last = now
-            print(text, file=sys.stderr, flush=True)
-
-
 def compile_notice(quiet: bool) -> None:
     """Say once that numba compiles the solver when its cache is cold (a silent pause otherwise)."""
     from ..filters import qp_kernel
 
     cache = Path(qp_kernel.__file__).parent / "__pycache__"
     if not quiet and not any(cache.glob("qp_kernel._solve_batch_kernel*.nbi")):
-        print("safewing: compiling the solver once (about 10 s; cached afterwards)", file=sys.stderr, flush=True)
+        LOG.info("compiling the solver once (about 10 s; cached afterwards)")
 
 
 def executor_for(args: argparse.Namespace, jobs: int) -> AbstractContextManager[Executor | None]:

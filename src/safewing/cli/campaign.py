@@ -12,8 +12,8 @@ from ._common import (
     EXIT_INTERNAL,
     EXIT_OK,
     EXIT_UNSAFE,
-    CampaignProgress,
     Parser,
+    Progress,
     Subparsers,
     compile_notice,
     duration,
@@ -91,7 +91,7 @@ def cmd_campaign_run(args: argparse.Namespace) -> int:
         executor=executor,
         workers=args.workers,
         scheduler=args.scheduler,
-        progress=CampaignProgress(args.quiet),
+        progress=Progress("campaign", args.quiet, unit="jobs"),
         jobs=jobs,
     )
     _, rows = read_rows(Path(args.out) / LEDGER_NAME)

@@ -12,7 +12,7 @@ from .. import experiments
 from .._atomic import staged_folder
 from ..errors import ScenarioError
 from ..runs import check_writable, is_unsafe
-from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
+from ._common import EXIT_OK, EXIT_UNSAFE, Progress, Subparsers, add_output_args, compile_notice, executor_for
 
 
 def register(subparsers: Subparsers) -> None:
@@ -83,8 +83,14 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     which = args.experiment
     with staged_folder(out, REPRODUCE_FILES, "safewing reproduce") as staging:
         with executor_for(args, 64) as executor:
-            sweep = experiments.sensing_sweep(staging, executor=executor) if which in ("sensing-sweep", "all") else None
-            twenty = experiments.twenty(staging, executor=executor) if which in ("twenty", "all") else None
+            sweep = twenty = None
+            if which in ("sensing-sweep", "all"):
+                progress = Progress("sensing sweep", args.quiet, unit="runs")
+                sweep = experiments.sensing_sweep(staging, executor=executor, progress=progress)
+            if which in ("twenty", "all"):
+                twenty = experiments.twenty(
+                    staging, executor=executor, progress=Progress("twenty", args.quiet, unit="runs")
+                )
         example_numbers = experiments.examples(staging) if which in ("examples", "all") else None
         experiments.write_report(staging, sweep, twenty, example_numbers, time.perf_counter() - start)
         unlimited = json.loads((staging / "sensing_sweep_unlimited.json").read_text()) if sweep else None
@@ -105,7 +111,10 @@ def cmd_stress(args: argparse.Namespace) -> int:
     compile_notice(args.quiet)
     with staged_folder(out, STRESS_FILES, "safewing stress") as staging:
         with executor_for(args, 16) as executor:
-            rows = experiments.stress(staging, quick=args.quick, overrides=args.set, executor=executor)
+            progress = Progress("stress", args.quiet, unit="runs")
+            rows = experiments.stress(
+                staging, quick=args.quick, overrides=args.set, executor=executor, progress=progress
+            )
         table = (staging / "stress.md").read_text()
     print(table, end="")
     return EXIT_UNSAFE if any(row["pairs_below_d_safe"] for row in rows) else EXIT_OK
@@ -124,8 +133,9 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_writable(out, args.force)
     with staged_folder(out, DIAGNOSE_FILES, "safewing diagnose") as staging:
+        progress = Progress("diagnose", args.quiet)
         found = experiments.diagnose_run(
-            args.scenario, args.set, staging, args.window, args.coupling_distance, args.coupling_time
+            args.scenario, args.set, staging, args.window, args.coupling_distance, args.coupling_time, progress
         )
     summary = found.summary
     print(json.dumps(summary, indent=2))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from ..errors import RunFolderError
 from ..runs import load_run
-from ._common import EXIT_OK, FrameProgress, Subparsers, warn
+from ._common import EXIT_OK, Progress, Subparsers, warn
 
 
 def register(subparsers: Subparsers) -> None:
@@ -64,7 +64,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
     result = load_run(Path(args.run_dir))
     frames = write_animation(
         result, out, fps=args.fps, stride=args.stride, max_frames=args.max_frames,
-        progress=FrameProgress(f"animate {out.name}", args.quiet),
+        progress=Progress(f"animate {out.name}", args.quiet, unit="frames"),
     )  # fmt: skip
     print(f"wrote {out} ({frames} frames, {out.stat().st_size / 1e6:.2f} MB)")
     return EXIT_OK

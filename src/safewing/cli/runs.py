@@ -144,6 +144,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     compile_notice(args.quiet)
     recorders, replay = replay_hooks(args.replay)
     progress = Progress(scenario.name, args.quiet)
+    progress(0, scenario.steps)
     result = simulate(scenario, record_every=args.record_every, recorders=recorders, progress=progress)
     summary = write_run(result, out, figures=not args.no_plots, force=args.force, replay=replay)
     print(summary_line(summary))
@@ -234,7 +235,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     jobs = grid(args.scenario, axes, args.set, authors_delta=args.authors_delta)
     compile_notice(args.quiet)
     with open_local_executor(args.workers, len(jobs)) as executor:
-        summaries = run_jobs(run_job, jobs, executor)
+        summaries = run_jobs(run_job, jobs, executor, progress=Progress("sweep", args.quiet, unit="runs"))
     keys = [key for key, _ in axes]
     points = list(_points(axes))
     rows = [

@@ -14,6 +14,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -108,6 +109,7 @@ def diagnose_run(
     window_s: float = 3.0,
     coupling_distance_m: float | None = None,
     coupling_min_s: float = 10.0,
+    progress: Callable[[int, int], None] | None = None,
 ) -> Diagnosis:
     """Run a scenario once, recording every step; write the separation diagnosis and the stuck groups.
 
@@ -130,6 +132,8 @@ def diagnose_run(
         Distance below which a sensed pair counts as coupled, m > 0 (default ``2 v_max / omega_max``).
     coupling_min_s : float
         Coupled time that makes two aircraft partners, s >= 0.
+    progress : callable (step, steps), optional
+        Called as the run advances (:func:`safewing.simulate`'s ``progress``).
 
     Returns
     -------
@@ -139,7 +143,7 @@ def diagnose_run(
         raise ParameterError(f"window_s: expected a number of seconds > 0, got {window_s!r}")
     check_coupling(coupling_distance_m, coupling_min_s)
     scenario = load_any(source, overrides)
-    result = simulate(scenario, recorders=[LivenessRecorder(trace=True)])
+    result = simulate(scenario, recorders=[LivenessRecorder(trace=True)], progress=progress)
     out = Path(out)
     summary = _separation(result, out, window_s)
     stuck = stuck_groups(result, coupling_distance_m, coupling_min_s)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
 from concurrent.futures import Executor
 from dataclasses import replace
 from pathlib import Path
@@ -73,7 +74,12 @@ SENSING_SWEEP_COLUMNS = (
 )
 
 
-def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, executor: Executor | None = None) -> list[dict]:
+def sensing_sweep(
+    out: Path,
+    ranges=PAPER_SWEEP_RANGES,
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
     """Fig. 4: the head-on encounter at each sensing range, h~ and plain h_turn; plus unlimited."""
     axis = [("sensing.range", [float(r) for r in ranges])]
     jobs = [
@@ -81,7 +87,7 @@ def sensing_sweep(out: Path, ranges=PAPER_SWEEP_RANGES, executor: Executor | Non
         *grid("head-on", axis, ["barrier.sensor_compatible=false"]),
         Job(load_scenario("head-on", ['sensing.range="inf"'])),
     ]
-    summaries = run_jobs(run_job, jobs, executor)
+    summaries = run_jobs(run_job, jobs, executor, progress=progress)
     compatible, plain, unlimited = summaries[: len(ranges)], summaries[len(ranges) : -1], summaries[-1]
     paper = dict(zip(PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, strict=True))
     rows = []
@@ -128,7 +134,9 @@ def _fly_and_write(task: tuple[Job, str, bool]) -> Summary:
     return write_run(simulate(job.scenario, record_every=job.record_every), directory, figures=figures, force=True)
 
 
-def twenty(out: Path, executor: Executor | None = None, overrides=()) -> dict:
+def twenty(
+    out: Path, executor: Executor | None = None, overrides=(), progress: Callable[[int, int], None] | None = None
+) -> dict:
     """Twenty aircraft on the 1500 m circle, R = 350 m and unlimited, 120 s."""
     tasks = [
         (Job(load_scenario("circle-20", list(overrides)), record_every=1), str(out / "twenty"), True),
@@ -138,7 +146,7 @@ def twenty(out: Path, executor: Executor | None = None, overrides=()) -> dict:
             False,
         ),
     ]
-    limited, unlimited = run_jobs(_fly_and_write, tasks, executor)
+    limited, unlimited = run_jobs(_fly_and_write, tasks, executor, progress=progress)
     runs = {"limited": load_run(out / "twenty"), "unlimited": load_run(out / "twenty-unlimited")}
     fig = new_figure(figsize=(11, 4.5), layout="constrained")
     left, right = fig.subplots(1, 2)

@@ -6,6 +6,7 @@ through :func:`safewing.executors.run_jobs` and writes ``stress.csv`` and ``stre
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from concurrent.futures import Executor
 from pathlib import Path
 
@@ -104,7 +105,13 @@ STRESS_COLUMNS = (
 )
 
 
-def stress(out: Path, quick: bool = False, overrides=(), executor: Executor | None = None) -> list[dict]:
+def stress(
+    out: Path,
+    quick: bool = False,
+    overrides=(),
+    executor: Executor | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
     """Run the stress suite; write ``stress.csv`` and ``stress.md``; return the rows."""
     cases = STRESS_CASES["quick" if quick else "full"]
     # Every case is loaded (and validated) here: bad overrides fail before anything runs.
@@ -112,7 +119,7 @@ def stress(out: Path, quick: bool = False, overrides=(), executor: Executor | No
         Job(load_scenario(source, [*case_overrides, *overrides]), label=label)
         for label, source, case_overrides in cases
     ]
-    summaries = run_jobs(run_job, jobs, executor)
+    summaries = run_jobs(run_job, jobs, executor, progress=progress)
     rows = [{"case": label, **flat_summary(summary)} for (label, _, _), summary in zip(cases, summaries, strict=True)]
     out.mkdir(parents=True, exist_ok=True)
     write_csv(out / "stress.csv", rows, STRESS_COLUMNS)
