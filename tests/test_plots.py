@@ -31,3 +31,36 @@ def test_a_two_key_sweep_is_one_line_per_value_of_the_second_key():
         assert np.array_equal(line.get_ydata(), separations)
     (d_safe,) = [line for line in ax.lines if line.get_label() == "D_s"]
     assert np.array_equal(d_safe.get_ydata(), [3.0, 3.0])
+
+
+def _fleet_result(count):
+    import safewing as sw
+
+    scenario = sw.load_scenario("circle-20", [f"formation.count={count}", "sim.duration=0.5", "sim.dt=0.05"])
+    return sw.simulate(scenario)
+
+
+def test_a_small_fleet_names_every_aircraft_in_the_legend():
+    from safewing.plots import plot_paths
+
+    ax = new_figure().subplots()
+    plot_paths(ax, _fleet_result(4))
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert labels[:4] == [f"aircraft {n}" for n in range(4)] and "goal" in labels and "start" in labels
+    assert ax.get_xlabel() == "x [m]" and ax.get_ylabel() == "y [m]"
+
+
+def test_a_large_fleet_takes_distinct_colours_from_a_colour_map():
+    from matplotlib.colors import to_rgba
+
+    from safewing.plots import plot_paths
+
+    fig = new_figure()
+    ax = fig.subplots()
+    plot_paths(ax, _fleet_result(24))
+    paths = [line for line in ax.lines if line.get_linestyle() == "-"]
+    assert len(paths) == 24
+    assert len({to_rgba(line.get_color()) for line in paths}) == 24  # no colour repeats after ten
+    (bar_axes,) = [other for other in fig.axes if other is not ax]
+    assert bar_axes.get_ylabel() == "aircraft index"
+    assert sorted(int(text.get_text()) for text in ax.texts) == list(range(24))

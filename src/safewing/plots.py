@@ -29,19 +29,48 @@ def new_figure(**kwargs):
     return Figure(**kwargs)
 
 
+#: Up to this many aircraft a paths figure names each one in its legend (matplotlib's ten
+#: distinct colours); beyond it every aircraft takes its colour from :data:`FLEET_COLORMAP`
+#: by index, shown on a colour bar, and the starts carry the index up to :data:`LABELLED_STARTS`.
+LEGEND_AIRCRAFT = 10
+FLEET_COLORMAP = "turbo"
+LABELLED_STARTS = 40
+
+
 def plot_paths(ax, result: SimResult) -> None:
-    """Paths of every aircraft in the plane, start marked with a dot, goal with a cross."""
+    """Paths of every aircraft in the plane, start marked with a dot, goal with a cross.
+
+    Ten aircraft or fewer: one colour and legend entry each. More: colours from a colour map
+    by aircraft index with a colour bar (so no two aircraft share a colour by accident), and the
+    index written at each start for fleets of up to 40.
+    """
+    from matplotlib import colormaps
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import Normalize
+
     states = result.states
-    for n in range(states.shape[1]):
-        (line,) = ax.plot(states[:, n, 0], states[:, n, 1], lw=0.8, label="path" if n == 0 else None)
-        ax.plot(states[0, n, 0], states[0, n, 1], "o", ms=3, color=line.get_color(), label="start" if n == 0 else None)
+    count = states.shape[1]
+    many = count > LEGEND_AIRCRAFT
+    scale = Normalize(vmin=0, vmax=max(1, count - 1))
+    cmap = colormaps[FLEET_COLORMAP]
+    for n in range(count):
+        colour = cmap(scale(n)) if many else f"C{n}"
+        label = None if many else f"aircraft {n}"
+        ax.plot(states[:, n, 0], states[:, n, 1], lw=0.8 if count <= 50 else 0.5, color=colour, label=label)
+        ax.plot(states[0, n, 0], states[0, n, 1], "o", ms=3, color=colour)
+        if many and count <= LABELLED_STARTS:
+            ax.annotate(str(n), states[0, n, :2], fontsize=5, xytext=(2, 2), textcoords="offset points")
     goals = result.scenario.goals()
     ax.plot(goals[:, 0], goals[:, 1], "x", color="0.4", ms=4, label="goal")
+    ax.plot([], [], "o", ms=3, color="0.4", label="start")
+    if many:
+        bar = ax.figure.colorbar(ScalarMappable(norm=scale, cmap=cmap), ax=ax, fraction=0.046, pad=0.02)
+        bar.set_label("aircraft index")
     ax.set_aspect("equal", adjustable="datalim")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title("paths")
-    ax.legend(loc="best", fontsize=7)
+    ax.set_title(f"paths of {count} aircraft")
+    ax.legend(loc="best", fontsize=6 if not many else 7, ncol=2 if 5 < count <= LEGEND_AIRCRAFT else 1)
 
 
 def closest_approach(result: SimResult) -> tuple[int, int, int] | None:

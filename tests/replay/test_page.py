@@ -247,3 +247,17 @@ def test_aircraft_out_of_the_airspace_are_not_drawn_nor_selectable(circle_run, o
     page.page.mouse.click(x, y)
     assert page.eval("safewingReplay.selected") != 7
     assert page.errors == []
+
+
+def test_the_legend_never_rounds_the_colour_scale_to_zero_and_the_header_shows_the_name(hostile_run, open_page):
+    page = open_page(hostile_run / "replay.html")
+    scale = page.eval("safewingReplay.meta ? safewingReplay.meta.hScale : null")
+    legend = page.eval("document.getElementById('legend').textContent")
+    assert "(>= 0 m)" not in legend and "green (>= " in legend
+    if scale is not None:
+        assert f"green (>= {float(f'{scale:.2g}'):g} m)" in legend
+    header = page.eval(
+        "(() => { const h = document.querySelector('header'); return [h.scrollWidth, h.clientWidth]; })()"
+    )
+    assert header[0] <= header[1]  # nothing of the header cut off: it wraps instead
+    assert page.eval("document.getElementById('title').title") == HOSTILE_NAME

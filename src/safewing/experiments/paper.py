@@ -22,7 +22,7 @@ from ..controllers import HeadingController
 from ..executors import run_jobs
 from ..filters import SafetyFilter, Unfiltered
 from ..metrics import Summary
-from ..plots import new_figure
+from ..plots import new_figure, plot_paths
 from ..runs import load_run, write_run
 from ..scenarios import AircraftConfig, load_scenario
 from ..scenarios.build import build_alpha, build_barrier
@@ -158,11 +158,8 @@ def twenty(
     left.set_xlabel("t [s]")
     left.set_ylabel("minimum separation [m]")
     left.legend()
-    states = runs["limited"].states
-    for n in range(states.shape[1]):
-        right.plot(states[:, n, 0], states[:, n, 1], lw=0.7)
-    right.set_aspect("equal")
-    right.set_title("paths, R = 350 m")
+    plot_paths(right, runs["limited"])
+    right.set_title(f"paths, R = {runs['limited'].scenario.sensing.range:g} m")
     fig.savefig(out / "twenty.png", dpi=120)
     return {"limited": limited, "unlimited": unlimited}
 
@@ -321,12 +318,15 @@ def _example_figure(path: Path, results: dict, title: str, commands: bool = Fals
                 np.arange(len(result.min_separation)) * result.scenario.sim.dt, result.min_separation, label=label
             )
     axes[0].set_aspect("equal", adjustable="datalim")
+    axes[0].set_xlabel("x [m]")
+    axes[0].set_ylabel("y [m]")
     axes[0].legend(fontsize=7)
     axes[0].set_title(title)
     axes[1].set_xlabel("t [s]")
     axes[1].set_ylabel("omega [rad/s]" if commands else "separation [m]")
     if not commands:
-        axes[1].axhline(5.0, color="red", ls="--", lw=0.8)
+        d_safe = next(iter(results.values())).scenario.barrier.d_safe
+        axes[1].axhline(d_safe, color="red", ls="--", lw=0.8, label="D_s")
         axes[1].set_yscale("log")
     axes[1].legend(fontsize=7)
     fig.savefig(path, dpi=120)

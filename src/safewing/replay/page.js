@@ -93,6 +93,11 @@
     if (a !== 0 && (a < 1e-3 || a >= 1e6)) return value.toExponential(2);
     return value.toFixed(digits === undefined ? 2 : digits);
   }
+  function significant(value) {
+    // two significant digits, never rounded to 0 (a colour scale of 0.3 m reads ">= 0.3 m")
+    if (value === null || value === undefined || !isFinite(value)) return "n/a";
+    return Number(value.toPrecision(2)).toString();
+  }
   function hColour(h) {
     if (!isFinite(h)) return "#8894a0";
     if (h <= 0) return "#ff2020";
@@ -805,6 +810,7 @@
   function describe() {
     document.title = "safewing replay: " + meta.name;
     $("title").textContent = meta.name;
+    $("title").title = meta.name;  // the whole name on hover when the header shortens it
     const range = meta.sensingRange === null ? "unlimited" : meta.sensingRange + " m";
     $("info").textContent =
       N + " aircraft, " + fmt(meta.steps * meta.dt, 1) + " s, dt " + meta.dt + " s, R " + range + ", D_s " +
@@ -821,7 +827,7 @@
       key.appendChild(el("span", label));
       legend.appendChild(key);
     });
-    legend.appendChild(el("div", "lines: h~ red (unsafe, <= 0) to green (>= " + fmt(meta.hScale, 0) + " m); thick = own row active"));
+    legend.appendChild(el("div", "lines: h~ red (unsafe, <= 0) to green (>= " + significant(meta.hScale) + " m); thick = own row active"));
   }
 
   Object.assign(state, {
