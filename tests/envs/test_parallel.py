@@ -239,7 +239,7 @@ def test_bad_arguments_are_refused():
     with pytest.raises(ParameterError, match="neighbours: expected an integer >= 0"):
         SafewingParallelEnv(small_circle, neighbours=-1)
     with pytest.raises(ParameterError, match="render_mode"):
-        SafewingParallelEnv(small_circle, render_mode="human")
+        SafewingParallelEnv(small_circle, render_mode="ansi")
     with pytest.raises(ParameterError, match="rewards.arrival: expected a number >= 0"):
         Rewards(arrival=-1.0)
     env = SafewingParallelEnv(small_circle)

@@ -6,12 +6,18 @@
 * :mod:`safewing.envs.core` — the pure functions under both (fleet state, one decision step,
   observations, rewards); they need numpy and scipy only.
 
-Both are built on :func:`safewing.sim.advance`, seeded through ``reset(seed=...)`` and render
-``rgb_array`` frames.
+Both are built on :func:`safewing.sim.advance`, seeded through ``reset(seed=...)`` (the info
+of a reset names the scenario and the episode's seed) and render ``rgb_array`` frames or a
+``human`` window.
+
+Importing this package registers the ego environment with Gymnasium as :data:`EGO_ID`
+(``gymnasium.make("safewing/Ego-v0", scenario="head-on")``, or without the import
+``gymnasium.make("safewing.envs:safewing/Ego-v0")``); :func:`parallel_env` is the PettingZoo-style
+constructor, and :func:`normalize` rescales the ego environment's spaces to ``[-1, 1]``.
 """
 
 try:
-    import gymnasium  # noqa: F401
+    import gymnasium
     import pettingzoo  # noqa: F401
 except ImportError as exc:  # pragma: no cover - exercised in a subprocess by the tests
     raise ImportError(
@@ -22,5 +28,24 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
 from .core import Rewards, StepOutcome
 from .parallel import SafewingParallelEnv
 from .single import SafewingEgoEnv
+from .wrappers import normalize
 
-__all__ = ["Rewards", "SafewingEgoEnv", "SafewingParallelEnv", "StepOutcome"]
+__all__ = ["EGO_ID", "Rewards", "SafewingEgoEnv", "SafewingParallelEnv", "StepOutcome", "normalize", "parallel_env"]
+
+#: The Gymnasium id of :class:`SafewingEgoEnv` (its default scenario: the built-in ``circle-20``).
+EGO_ID = "safewing/Ego-v0"
+if EGO_ID not in gymnasium.registry:
+    gymnasium.register(id=EGO_ID, entry_point="safewing.envs.single:SafewingEgoEnv", kwargs={"scenario": "circle-20"})
+
+
+def parallel_env(scenario="circle-20", **options) -> SafewingParallelEnv:
+    """PettingZoo's constructor convention: ``safewing.envs.parallel_env(scenario, **options)``.
+
+    Parameters
+    ----------
+    scenario : Scenario or str or Path
+        A scenario object, a TOML file or a built-in name (default ``circle-20``).
+    **options
+        The keywords of :class:`SafewingParallelEnv`.
+    """
+    return SafewingParallelEnv(scenario, **options)

@@ -45,7 +45,7 @@ from pettingzoo import ParallelEnv
 from ..errors import ParameterError
 from ..scenarios import Scenario
 from .core import Fleet, Rewards, StepOutcome
-from .render import FrameRenderer
+from .render import FrameRenderer, HumanWindow
 from .shell import FleetShell, as_action, shown_action
 
 __all__ = ["SafewingParallelEnv"]
@@ -72,10 +72,16 @@ class SafewingParallelEnv(ParallelEnv):
         Distance to the goal at which an aircraft arrives and leaves, m.
     rewards : Rewards, optional
         Reward weights (default :class:`~safewing.envs.core.Rewards`).
-    render_mode : {None, "rgb_array"}
+    render_mode : {None, "rgb_array", "human"}
+        ``"rgb_array"``: :meth:`render` returns frames; ``"human"``: a matplotlib window shows them
+        at every reset and step.
     """
 
-    metadata: ClassVar[dict] = {"name": "safewing_parallel_v0", "render_modes": ["rgb_array"], "render_fps": 10}
+    metadata: ClassVar[dict] = {
+        "name": "safewing_parallel_v0",
+        "render_modes": ["rgb_array", "human"],
+        "render_fps": 10,
+    }
 
     def __init__(
         self,
@@ -90,7 +96,7 @@ class SafewingParallelEnv(ParallelEnv):
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ParameterError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+            raise ParameterError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
         self._shell = FleetShell(
             scenario,
             overrides=overrides,
@@ -113,6 +119,7 @@ class SafewingParallelEnv(ParallelEnv):
         self._observation_spaces = {agent: spaces.Box(low, high, dtype=np.float32) for agent in self.possible_agents}
         self._generator: np.random.Generator | None = None
         self._renderer: FrameRenderer | None = None
+        self._window: HumanWindow | None = None
 
     # ------------------------------------------------------------------ spaces and properties
 
@@ -179,7 +186,10 @@ class SafewingParallelEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.start(cast(Fleet, self._shell.fleet))  # set by reset() above
         observations = {agent: obs[i] for i, agent in enumerate(self.possible_agents)}
-        return observations, {agent: {} for agent in self.agents}
+        if self.render_mode == "human":
+            self.render()
+        info = {"scenario": self._shell.scenario.name, "seed": episode_seed}
+        return observations, {agent: dict(info) for agent in self.agents}
 
     def step(self, actions: dict):
         """Hold every agent's action for one control period; returns the five PettingZoo dicts."""
@@ -206,21 +216,32 @@ class SafewingParallelEnv(ParallelEnv):
         truncations = dict(zip(agents, [truncated and not done for done in arrived], strict=True))
         infos = dict(zip(agents, self._shell.infos(outcome, rows), strict=True))
         self.agents = [agent for agent, done in zip(agents, arrived, strict=True) if not (done or truncated)]
+        if self.render_mode == "human":
+            self.render()
         return observations, rewards, terminations, truncations, infos
 
     def render(self) -> np.ndarray | None:
-        """An (H, W, 3) uint8 frame with ``render_mode="rgb_array"``, else None."""
-        if self.render_mode != "rgb_array" or self._shell.fleet is None:
+        """An (H, W, 3) uint8 frame with ``render_mode="rgb_array"``; the window with ``"human"``; else None."""
+        if self.render_mode is None or self._shell.fleet is None:
             return None
         if self._renderer is None:
             self._renderer = FrameRenderer()
             self._renderer.start(self._shell.fleet)
         fleet = self._shell.fleet
-        return self._renderer.frame(fleet, fleet.step * self._shell.rules.dt, self._shell.scenario.name)
+        frame = self._renderer.frame(fleet, fleet.step * self._shell.rules.dt, self._shell.scenario.name)
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow(self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
 
     def close(self) -> None:
-        """Release the figure."""
+        """Release the figure (and close the window of ``render_mode="human"``)."""
         self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def state(self) -> np.ndarray:
         """Global state: every aircraft's ``[px, py, theta, pz, flying]``, float32, shape (N, 5)."""

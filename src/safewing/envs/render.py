@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -10,7 +10,7 @@ from matplotlib.figure import Figure
 
 from .core import Fleet
 
-__all__ = ["FrameRenderer"]
+__all__ = ["FrameRenderer", "HumanWindow"]
 
 
 class FrameRenderer:
@@ -69,3 +69,41 @@ class FrameRenderer:
         ax.set_title(f"{title}  t = {time:.1f} s".strip(), fontsize=9)
         self.canvas.draw()
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
+
+
+class HumanWindow:
+    """``render_mode = "human"``: the frames shown in a matplotlib window as the episode runs.
+
+    The window is pyplot's (imported only in this mode); with a non-interactive backend
+    (``MPLBACKEND=Agg``, a machine without a display) the frames are drawn and nothing is shown.
+
+    Parameters
+    ----------
+    fps : float
+        Frames per second the window aims at (``metadata["render_fps"]``).
+    """
+
+    def __init__(self, fps: float):
+        import matplotlib.pyplot as plt
+
+        self.plt, self.pause = plt, 1.0 / fps
+        self.figure = plt.figure("safewing")
+        self.image: Any = None  # the AxesImage, once the first frame is shown
+
+    def show(self, frame: np.ndarray) -> None:
+        """Put a frame (H, W, 3) uint8 in the window."""
+        if self.image is None:
+            ax = self.figure.add_axes((0, 0, 1, 1))
+            ax.set_axis_off()
+            self.image = ax.imshow(frame)
+        else:
+            self.image.set_data(frame)
+        self.figure.canvas.draw_idle()
+        if self.figure.canvas.manager is not None and self.plt.isinteractive():
+            self.plt.pause(self.pause)
+        else:
+            self.figure.canvas.flush_events()
+
+    def close(self) -> None:
+        """Close the window."""
+        self.plt.close(self.figure)

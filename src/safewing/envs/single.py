@@ -34,7 +34,7 @@ from gymnasium import spaces
 from ..errors import ParameterError
 from ..scenarios import Scenario
 from .core import Fleet, Rewards, StepOutcome
-from .render import FrameRenderer
+from .render import FrameRenderer, HumanWindow
 from .shell import FleetShell, as_action, shown_action
 
 __all__ = ["SafewingEgoEnv"]
@@ -58,7 +58,7 @@ class SafewingEgoEnv(gymnasium.Env):
     """
 
     # gymnasium.Env declares metadata as an instance attribute, so no ClassVar here
-    metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 10}  # noqa: RUF012
+    metadata: dict[str, Any] = {"render_modes": ["rgb_array", "human"], "render_fps": 10}  # noqa: RUF012
 
     def __init__(
         self,
@@ -74,7 +74,7 @@ class SafewingEgoEnv(gymnasium.Env):
         render_mode: str | None = None,
     ):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ParameterError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+            raise ParameterError(f"render_mode: expected None, 'rgb_array' or 'human', got {render_mode!r}")
         self._shell = FleetShell(
             scenario,
             overrides=overrides,
@@ -94,6 +94,7 @@ class SafewingEgoEnv(gymnasium.Env):
         low, high = self._shell.observation_bounds()
         self.observation_space = spaces.Box(low, high, dtype=np.float32)
         self._renderer: FrameRenderer | None = None
+        self._window: HumanWindow | None = None
 
     @property
     def scenario(self) -> Scenario:
@@ -127,7 +128,9 @@ class SafewingEgoEnv(gymnasium.Env):
         obs = self._shell.reset(episode_seed)
         if self._renderer is not None:
             self._renderer.start(cast(Fleet, self._shell.fleet))  # set by reset() above
-        return obs[self.ego], {}
+        if self.render_mode == "human":
+            self.render()
+        return obs[self.ego], {"scenario": self._shell.scenario.name, "seed": episode_seed}
 
     def step(self, action):
         """Hold the ego's action for one control period."""
@@ -141,20 +144,31 @@ class SafewingEgoEnv(gymnasium.Env):
         terminated = bool(outcome.arrived[self.ego])
         truncated = self._shell.truncated and not terminated
         self._shell.ended = self._shell.ended or terminated or truncated
+        if self.render_mode == "human":
+            self.render()
         return obs[self.ego], float(reward[self.ego]), terminated, truncated, self._shell.info(outcome, self.ego)
 
     def render(self) -> np.ndarray | None:
-        """An (H, W, 3) uint8 frame with ``render_mode="rgb_array"``, else None."""
-        if self.render_mode != "rgb_array" or self._shell.fleet is None:
+        """An (H, W, 3) uint8 frame with ``render_mode="rgb_array"``; the window with ``"human"``; else None."""
+        if self.render_mode is None or self._shell.fleet is None:
             return None
         if self._renderer is None:
             self._renderer = FrameRenderer()
             self._renderer.start(self._shell.fleet)
         fleet = self._shell.fleet
-        return self._renderer.frame(
+        frame = self._renderer.frame(
             fleet, fleet.step * self._shell.rules.dt, f"{self._shell.scenario.name} ego {self.ego}"
         )
+        if self.render_mode == "rgb_array":
+            return frame
+        if self._window is None:
+            self._window = HumanWindow(self.metadata["render_fps"])
+        self._window.show(frame)
+        return None
 
     def close(self) -> None:
-        """Release the figure."""
+        """Release the figure (and close the window of ``render_mode="human"``)."""
         self._renderer = None
+        if self._window is not None:
+            self._window.close()
+            self._window = None
