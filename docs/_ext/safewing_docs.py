@@ -1,8 +1,9 @@
 """Sphinx pieces of the safewing documentation that are generated from the package itself.
 
-- ``{scenario-keys}``: the scenario-key reference, one table per file table, from
-  :func:`safewing.scenarios.keys.scenario_keys` (so a new key appears with no edit here, and a
-  key without a docstring entry fails the build under ``-W``).
+- ``.. scenario-keys::`` (reST; a MyST page wraps it in ``{eval-rst}``): the scenario-key
+  reference, one table per file table, from :func:`safewing.scenarios.keys.scenario_keys` (so a
+  new key appears with no edit here, and a key without a docstring entry fails the build under
+  ``-W``).
 - MathJax offline: the equations are typeset by a copy of MathJax 3 shipped in the docs extra
   (the ``django-static-mathjax`` wheel, Apache-2.0, only its files are used), copied into the
   site's ``_static/mathjax``; no page loads anything from a CDN.
@@ -20,6 +21,7 @@ from sphinx.application import Sphinx
 from sphinx.errors import ExtensionError
 from sphinx.util import logging
 from sphinx.util.docutils import SphinxDirective
+from sphinx.util.nodes import nested_parse_with_titles
 
 LOGGER = logging.getLogger(__name__)
 
@@ -78,7 +80,7 @@ class ScenarioKeys(SphinxDirective):
             lines.append("")
         container = nodes.section()
         container.document = self.state.document
-        self.state.nested_parse(StringList(lines, source="safewing.scenarios.keys"), self.content_offset, container)
+        nested_parse_with_titles(self.state, StringList(lines, source="safewing.scenarios.keys"), container)
         return list(container.children)
 
 

@@ -18,8 +18,8 @@ undefined (None). The interval treats the two groups as independent; a campaign'
 paired (same draws), for which it is conservative when the outcomes of twins are positively
 correlated.
 
-Both are scipy's (:func:`scipy.stats.binomtest`'s ``proportion_ci(method="wilson")`` and
-:func:`scipy.stats.contingency.relative_risk`); this module adds the campaign's conventions
+Both are scipy's (``scipy.stats.binomtest``'s ``proportion_ci(method="wilson")`` and
+``scipy.stats.contingency.relative_risk``); this module adds the campaign's conventions
 around them: the vacuous interval of an empty group, the zero-count correction (scipy's interval
 is then 0 or infinite) and one-line errors for bad counts.
 """
