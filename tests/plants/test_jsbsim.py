@@ -1,5 +1,6 @@
-"""The JSBSim plant: the package's UAV trims, its autopilot's step responses, frames,
-determinism, other aircraft, and a head-on encounter in the loop (docs/real-aircraft.md)."""
+"""The JSBSim plant: the package's UAV trims, its autopilot's step responses (in JSBSim's flight
+controls and in Python, which agree), frames, determinism, other aircraft, and a head-on
+encounter in the loop (docs/real-aircraft.md)."""
 
 from __future__ import annotations
 
@@ -14,15 +15,18 @@ jsbsim = pytest.importorskip("jsbsim", reason="the JSBSim plant needs the extra 
 import safewing  # noqa: E402
 from safewing.plants import JSBSimConfig  # noqa: E402
 from safewing.plants.jsbsim import Fleet, aircraft_location, trim_table  # noqa: E402
+from safewing.results import SimResult  # noqa: E402
 from safewing.scenarios import scenario_from_dict  # noqa: E402
 
 RATE = 120.0
 ONE = np.arange(1)
+# the one autopilot, run in JSBSim's flight controls (the package's UAV attaches it) or in Python
+AUTOPILOTS = ["jsbsim", "python"]
 
 
-def fleet(speed=20.0, config=None, envelope=(15.0, 25.0), heading=0.0):
+def fleet(speed=20.0, config=None, envelope=(15.0, 25.0), heading=0.0, autopilot="auto"):
     config = config if config is not None else JSBSimConfig()
-    return Fleet(config, np.array([[0.0, 0.0, heading, 0.0]]), np.array([speed]), envelope)
+    return Fleet(config, np.array([[0.0, 0.0, heading, 0.0]]), np.array([speed]), envelope, autopilot=autopilot)
 
 
 def fly(plant, command, seconds):
@@ -41,17 +45,19 @@ def first_time(times, values, level):
     return times[above[0]] if len(above) else math.inf
 
 
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
 @pytest.mark.parametrize("speed", [15.0, 20.0, 25.0])
-def test_the_uav_trims_and_holds_level_flight(speed):
+def test_the_uav_trims_and_holds_level_flight(speed, autopilot):
     trim = trim_table("safewing_uav", (speed,), 1000.0)
     assert 0.0 < trim.throttle[0] < 0.8 and abs(trim.elevator[0]) < 0.3
     assert -0.05 < trim.alpha[0] < 0.1  # below the stall (about 0.24 rad)
-    trace = fly(fleet(speed), [speed, 0.0, 0.0], 3.0)
+    trace = fly(fleet(speed, autopilot=autopilot), [speed, 0.0, 0.0], 3.0)
     assert abs(trace[-1][2] - speed) < 0.1 and abs(trace[-1][3]) < 0.05
 
 
-def test_a_sustained_13_deg_per_s_turn_at_20_m_per_s_within_45_deg_of_bank():
-    trace = fly(fleet(20.0), [20.0, math.radians(13.0), 0.0], 12.0)
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
+def test_a_sustained_13_deg_per_s_turn_at_20_m_per_s_within_45_deg_of_bank(autopilot):
+    trace = fly(fleet(20.0, autopilot=autopilot), [20.0, math.radians(13.0), 0.0], 12.0)
     times = np.array([t for t, *_ in trace])
     theta = np.array([s[2] for _, s, *_ in trace])
     rate = np.gradient(theta, times)
@@ -67,16 +73,59 @@ def test_a_sustained_13_deg_per_s_turn_at_20_m_per_s_within_45_deg_of_bank():
     assert np.degrees(rate).max() < 1.25 * 13.0
 
 
-def test_an_airspeed_step_and_a_climb_rate_step():
-    trace = fly(fleet(20.0), [23.0, 0.0, 0.0], 10.0)
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
+def test_an_airspeed_step_and_a_climb_rate_step(autopilot):
+    trace = fly(fleet(20.0, autopilot=autopilot), [23.0, 0.0, 0.0], 10.0)
     times = np.array([t for t, *_ in trace])
     speed = np.array([v for _, _, v, _, _ in trace])
     assert first_time(times, speed - 20.0, 0.63 * 3.0) < 3.0
     assert abs(speed[-1] - 23.0) < 0.2 and speed.max() < 23.6
-    trace = fly(fleet(20.0), [20.0, 0.0, 2.0], 6.0)
+    trace = fly(fleet(20.0, autopilot=autopilot), [20.0, 0.0, 2.0], 6.0)
     climb = np.array([c for _, _, _, c, _ in trace])
     assert first_time(times[: len(climb)], climb, 0.63 * 2.0) < 1.5
     assert abs(climb[-1] - 2.0) < 0.15 and climb.max() < 2.8
+
+
+def test_the_autopilot_in_jsbsim_and_in_python_fly_the_same_responses():
+    # JSBSim runs its flight controls after its integration step, Python between two steps:
+    # the same loops one plant step apart in what they read (a turn, then a descending
+    # slow-down in the other direction)
+    for command, seconds in (([20.0, math.radians(13.0), 0.0], 12.0), ([17.0, -math.radians(13.0), -1.5], 10.0)):
+        xml, python = (
+            np.array([state for _, state, *_ in fly(fleet(20.0, autopilot=a), command, seconds)]) for a in AUTOPILOTS
+        )
+        assert np.max(np.hypot(*(xml[:, :2] - python[:, :2]).T)) < 1.0
+        assert np.max(np.abs(xml[:, 3] - python[:, 3])) < 0.1
+        assert np.max(np.abs(xml[:, 2] - python[:, 2])) < math.radians(1.0)
+
+
+def test_the_autopilot_runs_in_jsbsim_where_the_aircraft_attaches_it():
+    assert fleet(20.0).in_jsbsim and fleet(20.0).autopilot is None
+    assert not fleet(20.0, autopilot="python").in_jsbsim
+    cub = JSBSimConfig(aircraft="J3Cub", bank_max_deg=30.0)
+    assert not fleet(30.0, cub, envelope=(25.0, 35.0)).in_jsbsim  # no safewing_autopilot.xml: Python
+    with pytest.raises(safewing.errors.ParameterError, match="autopilot: expected an aircraft that attaches"):
+        fleet(30.0, cub, envelope=(25.0, 35.0), autopilot="jsbsim")
+    with pytest.raises(safewing.errors.ParameterError, match="autopilot: expected one of"):
+        fleet(20.0, autopilot="numpy")
+
+
+@pytest.mark.parametrize("autopilot", AUTOPILOTS)
+def test_flying_a_filter_step_is_its_plant_steps_one_by_one(autopilot):
+    # Fleet.fly runs each aircraft's plant steps in a row (JSBSim) or the fleet step by step
+    # (Python): the same bits as run() then positions() at every plant step, a subset flown
+    start = np.array([[0.0, 0.0, 0.0, 0.0], [300.0, 50.0, 2.0, 10.0], [-200.0, 400.0, -1.0, -5.0]])
+    speeds = np.array([18.0, 20.0, 23.0])
+    one, other = (Fleet(JSBSimConfig(), start, speeds, (15.0, 25.0), autopilot=autopilot) for _ in range(2))
+    ids = np.array([0, 2])
+    for k in range(4):
+        command = np.array([[20.0, 0.1 * (-1) ** k, 0.5], [19.0, -0.2, -1.0]])
+        flown = one.fly(command, ids, 6)
+        for s in range(6):
+            other.run(command, ids)
+            np.testing.assert_array_equal(flown[s], other.positions(ids))
+        np.testing.assert_array_equal(one.states(np.arange(3)), other.states(np.arange(3)))
+    np.testing.assert_allclose(one.states(ONE + 1), start[1:2], atol=1e-6)  # not flown: held where it started
 
 
 def test_the_plant_starts_where_the_plan_says_and_moves_along_its_heading():
@@ -124,11 +173,43 @@ def test_a_head_on_encounter_flies_on_jsbsim_deterministically():
     scenario = head_on()
     first, second = safewing.simulate(scenario), safewing.simulate(scenario)
     assert first.stats["engine"] == "jsbsim"
-    np.testing.assert_array_equal(first.states, second.states)
-    np.testing.assert_array_equal(first.min_separation, second.min_separation)
-    # Measured, not guaranteed (docs/real-aircraft.md): 7.91 m with the product defaults
-    # (the kinematic model keeps 23.5 m); the barrier's proof is for the kinematic model.
-    assert first.min_separation.min() == pytest.approx(7.91, abs=0.05)
+    for name in SimResult.ARRAYS:  # same scenario, same bits
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name), err_msg=name)
+    assert first.stats.keys() == second.stats.keys()
+    for key, value in first.stats.items():
+        np.testing.assert_array_equal(value, second.stats[key], err_msg=key)
+    # Measured, not guaranteed (docs/real-aircraft.md): 4.86 m with the product defaults and the
+    # autopilot in JSBSim's flight controls (7.91 m when it ran in Python, one plant step behind;
+    # the kinematic model keeps 23.5 m); the barrier's proof is for the kinematic model.
+    assert first.min_separation.min() == pytest.approx(4.86, abs=0.05)
     # separation at the plant rate is never above the filter-rate distance of the recorded states
     recorded = np.linalg.norm(first.states[:, 0, [0, 1, 3]] - first.states[:, 1, [0, 1, 3]], axis=1)
     assert first.min_separation.min() <= recorded.min() + 1e-9
+
+
+def test_worlds_flown_together_on_jsbsim_are_each_flown_alone():
+    # simulate_many packs the runs as worlds of one fleet: the separation at the plant rate per world
+    scenarios = [head_on(0.0, 12.0), head_on(20.0, 12.0)]
+    for scenario, packed in zip(scenarios, safewing.simulate_many(scenarios), strict=True):
+        alone = safewing.simulate(scenario)
+        for name in SimResult.ARRAYS:
+            np.testing.assert_array_equal(getattr(packed, name), getattr(alone, name), err_msg=name)
+
+
+def test_a_circle_of_40_flies_on_jsbsim_deterministically():
+    # more than 32 aircraft: the plant-rate separation searches the pairs that can close in
+    scenario = scenario_from_dict(
+        {
+            "vehicle": {"model": "jsbsim"},
+            "sim": {"dt": 0.05, "duration": 3.0},
+            "formation": {"kind": "circle", "count": 40, "radius": 300.0, "altitude": 0.0},
+        },
+        "circle-40-jsbsim",
+    )
+    first, second = safewing.simulate(scenario), safewing.simulate(scenario)
+    for name in SimResult.ARRAYS:
+        np.testing.assert_array_equal(getattr(first, name), getattr(second, name), err_msg=name)
+    positions = first.states[:, :, [0, 1, 3]]
+    gaps = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=3)
+    gaps[:, np.arange(40), np.arange(40)] = np.inf
+    assert first.min_separation.min() <= gaps.min() + 1e-9

@@ -22,9 +22,15 @@ in [0, 1]; the conventions of JSBSim's aircraft) at the plant rate, for every ai
 The trim values ``alpha_trim``, ``e_trim``, ``t_trim`` are the :class:`TrimTable` the package
 makes by trimming the aircraft in JSBSim at the speeds of the envelope
 (:func:`safewing.plants.jsbsim.trim_table`). The default gains are tuned on the package's UAV
-(``safewing_uav``): tests/plants/test_autopilot.py checks its step responses (a turn-rate
+(``safewing_uav``): tests/plants/test_jsbsim.py checks its step responses (a turn-rate
 step reaches 63 % within 1.0 s, an airspeed step of 3 m/s within 3 s and a climb-rate step
 within 1.5 s, none diverging). Another aircraft may need other gains (:class:`AutopilotGains`).
+
+The same loops, operation for operation, are JSBSim flight controls in
+``plants/aircraft/safewing_uav/Systems/safewing_autopilot.xml``: an aircraft that attaches that
+system flies them in C++ in every plant step (the inputs per filter step), any other aircraft
+flies :class:`Autopilot` (:class:`safewing.plants.jsbsim.Fleet` picks; the two agree within
+the plant step between what they read, tests/plants/test_jsbsim.py).
 """
 
 from __future__ import annotations

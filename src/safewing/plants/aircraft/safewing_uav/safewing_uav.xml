@@ -89,6 +89,10 @@
     </engine>
   </propulsion>
 
+  <!-- safewing's autopilot (Systems/safewing_autopilot.xml): it runs before the flight controls
+       below in every frame and drives their commands while safewing/autopilot/engaged = 1. -->
+  <system file="safewing_autopilot"/>
+
   <flight_control name="safewing_uav FCS">
     <channel name="Pitch">
       <summer name="fcs/pitch-sum">
