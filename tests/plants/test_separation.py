@@ -22,7 +22,7 @@ def flown(rng, count, spread, steps=6):
     return np.stack([start + velocity * (s + 1) / 120.0 for s in range(steps)])
 
 
-@pytest.mark.parametrize("brute_force_pairs", [0, 10**9])  # the KD-tree's candidates, every pair
+@pytest.mark.parametrize("brute_force_pairs", [0, 10**9])  # the candidates of a sweep, every pair
 def test_one_world_is_nearest_distance_at_every_plant_step(brute_force_pairs):
     rng = np.random.default_rng(7)
     for trial in range(150):

@@ -126,8 +126,11 @@ class LocalFrame:
     def to_local(self, latitude_rad, longitude_rad, height_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """East, north, up (m) of geodetic points (rad, rad, m above the ellipsoid), arrays (N,)."""
         xyz = _ecef(np.asarray(latitude_rad, float), np.asarray(longitude_rad, float), np.asarray(height_m, float))
-        enu = (xyz - self._origin) @ self._rotation.T
-        return enu[..., 0], enu[..., 1], enu[..., 2]
+        d = xyz - self._origin
+        # the rotation written out: each point's bits do not depend on how many are converted at once
+        (e, n, u) = self._rotation.tolist()
+        x, y, z = d[..., 0], d[..., 1], d[..., 2]
+        return e[0] * x + e[1] * y + e[2] * z, n[0] * x + n[1] * y + n[2] * z, u[0] * x + u[1] * y + u[2] * z
 
     def to_geodetic(self, east_m, north_m, up_m) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Latitude, longitude (rad) and height above the ellipsoid (m) of local points (N,)."""

@@ -309,14 +309,19 @@ class Fleet:
 
     def states(self, ids: np.ndarray) -> np.ndarray:
         """States ``[px, py, theta, pz]`` of aircraft ``ids``, (len(ids), 4) (theta unwrapped)."""
-        get_position, get_track = self._get_position, self._get_track
-        raw = np.array([[read() for read in get_position[i] + get_track[i]] for i in ids]).reshape(-1, 5)
-        east, north, up = self.frame.to_local(raw[:, 0], raw[:, 1], raw[:, 2])
-        track = np.arctan2(raw[:, 4], raw[:, 3])
+        east, north, up = self.positions(ids).T
+        return np.stack([east, north, self.headings(ids), up], axis=1)
+
+    def headings(self, ids: np.ndarray) -> np.ndarray:
+        """``theta`` of aircraft ``ids`` (len(ids),), rad: the direction of the ground velocity
+        from east towards north, unwrapped (continuous from the previous call's)."""
+        get = self._get_track
+        raw = np.array([[read() for read in get[i]] for i in ids]).reshape(-1, 2)
+        track = np.arctan2(raw[:, 1], raw[:, 0])
         previous = self.theta[ids]
         theta = previous + (track - previous + math.pi) % (2.0 * math.pi) - math.pi
         self.theta[ids] = theta
-        return np.stack([east, north, theta, up], axis=1)
+        return theta
 
     def _hold(self, command: np.ndarray, ids: np.ndarray) -> None:
         """Write commands ``[v, omega, zeta]`` (len(ids), 3) and the trim at ``v`` to the

@@ -84,8 +84,9 @@ class JSBSimStepper:
             pairs = ids[local]
         separation = np.minimum(np.array(outcome.world_min_separation, dtype=float), distance)
         pairs = np.unique(np.concatenate([outcome.close_pairs, pairs]).astype(np.int64).reshape(-1, 2), axis=0)
-        next_states = states.copy()
-        next_states[ids] = self.fleet.states(ids)
+        next_states = states.copy()  # the last plant step's positions, the heading read after it
+        next_states[ids[:, None], [0, 1, 3]] = flown[-1]
+        next_states[ids, 2] = self.fleet.headings(ids)
         return dataclasses.replace(outcome, next_states=next_states, world_min_separation=separation, close_pairs=pairs)
 
     def final(self, states: np.ndarray, active: np.ndarray | None) -> tuple[float, np.ndarray]:
@@ -93,7 +94,7 @@ class JSBSimStepper:
 
 
 #: :func:`plant_rate_separation` tests every pair of a single world up to this many pairs (32
-#: aircraft); beyond, only the pairs that can come that close within the step (a KD-tree search).
+#: aircraft); beyond, only the pairs that can come that close within the step (a sweep along x).
 BRUTE_FORCE_PAIRS = 500
 
 
@@ -167,19 +168,22 @@ def _squared(flown: np.ndarray, pairs: np.ndarray) -> np.ndarray:
 
 def _candidates(flown: np.ndarray, closer_than: float) -> np.ndarray:
     """The pairs of one world that can be its nearest or closer than ``closer_than`` at some
-    plant step (see :func:`plant_rate_separation`), (C, 2) int64."""
-    from scipy.spatial import cKDTree
-
+    plant step (see :func:`plant_rate_separation`), (C, 2) int64: a sweep along x at the first
+    plant step, then the bound on the distance."""
     first = flown[0]
+    count = len(first)
     moved = np.sqrt(np.max(np.sum((flown - first) ** 2, axis=2), axis=0))  # (N,) largest displacement
-    tree = cKDTree(first)
-    gap, nearest = tree.query(first, k=2)
-    a = int(np.argmin(gap[:, 1]))
-    b = int(nearest[a, 1] if nearest[a, 1] != a else nearest[a, 0])  # a twin position may come first
-    anchor = np.array([[min(a, b), max(a, b)]], dtype=np.int64)
+    order = np.argsort(first[:, 0], kind="stable")
+    # the anchor: the nearest at the first plant step of the pairs up to four apart along x
+    near = np.sort(np.concatenate([np.column_stack([order[:-k], order[k:]]) for k in range(1, min(5, count))]), axis=1)
+    anchor = near[np.argmin(_squared(flown[:1], near)[0])][None]
     reach = max(closer_than, float(np.sqrt(_squared(flown, anchor).max())))
-    # the anchor is among them: its first distance is at most reach
-    found = tree.query_pairs((reach + 2.0 * float(moved.max())) * (1.0 + 1e-9) + 1e-6, output_type="ndarray")
-    pairs = np.sort(found.astype(np.int64).reshape(-1, 2), axis=1)
+    # every pair within reach + 2 max(moved) along x (the anchor among them), kept by the bound
+    x = first[order, 0]
+    radius = (reach + 2.0 * float(moved.max())) * (1.0 + 1e-9) + 1e-6
+    after = np.searchsorted(x, x + radius, side="right") - np.arange(count) - 1
+    low = np.repeat(np.arange(count), after)
+    high = low + 1 + np.arange(len(low)) - np.repeat(np.cumsum(after) - after, after)
+    pairs = np.sort(np.column_stack([order[low], order[high]]), axis=1).astype(np.int64)
     start = np.sqrt(_squared(flown[:1], pairs)[0])
     return pairs[start - moved[pairs[:, 0]] - moved[pairs[:, 1]] <= reach * (1.0 + 1e-9) + 1e-6]
