@@ -33,7 +33,6 @@ def circle_scenario_file(path, count=8, radius=400.0, speed=15.0):
     """A BlueSky scenario: ``count`` M600s on a circle, all heading through its centre, with safewing."""
     lines = [
         "00:00:00.00>DT 0.05",
-        "00:00:00.00>DT ASAS 0.05",
         f"00:00:00.00>ZONER {D_SAFE / bridge.NAUTICAL_MILE:.10f}",
         f"00:00:00.00>ZONEDH {D_SAFE / bridge.FOOT:.6f}",
         "00:00:00.00>PLUGINS LOAD SAFEWING",

@@ -1,6 +1,6 @@
 r"""safewing as a BlueSky conflict-resolution method: sensor-compatible control barrier functions.
 
-Every conflict-resolution update, this method builds the fleet's states from BlueSky's traffic
+Every base step of BlueSky's clock, this method builds the fleet's states from BlueSky's traffic
 arrays (positions in a local plane around the fleet, track, altitude), takes each aircraft's
 autopilot command as the nominal command, runs safewing's decentralised safety filter (each
 aircraft knows only the aircraft within the sensing range) and hands the safe commands back to
@@ -10,43 +10,68 @@ BlueSky as track, speed, vertical speed and altitude. A BlueSky user types::
     RESO SAFEWING
     SAFEWINGRANGE 350            ; sensing range, m (default 350)
     SAFEWINGLIMITS 12 18 13 3    ; optional: v_min v_max (m/s), turn rate (deg/s), climb rate (m/s)
-    SAFEWING                     ; status: limits, D_s, range, filter statuses so far
+    SAFEWING                     ; status: limits, D_s, step, eps, range, min barrier, statuses
 
-Safe distance D_s is BlueSky's protected-zone radius (``ZONER``, in NM). The limits are the
-fleet's performance envelope when it is usable (the largest minimum speed, the smallest maximum
-speed and climb rate over the fleet, TAS; the turn rate ``g tan(bank) / v_max`` of the smallest
-bank), otherwise (a rotorcraft envelope with ``v_min <= 0``, or after ``SAFEWINGLIMITS``) the
-configured ones, by default the paper's 15-25 m/s, 13 deg/s, 3.9 m/s. The barrier is ``h~`` around
-``h_turn`` with safewing's product defaults (``eps`` for the resolution interval and range, range
-weights, clipped nominal). The guarantee assumes commands updated often: set the resolution
-interval short (``DT ASAS 0.05``; BlueSky's default is 1 s).
+Safe distance D_s is BlueSky's protected-zone radius (``ZONER``, in NM; the largest one when
+aircraft have their own). The limits are the fleet's performance envelope when it is usable (the
+largest minimum speed, the smallest maximum speed and climb rate over the fleet, TAS; the turn
+rate ``g tan(bank) / v_max`` of the smallest bank), otherwise (a rotorcraft envelope with
+``v_min <= 0``, or after ``SAFEWINGLIMITS``) the configured ones, by default the paper's 15-25 m/s,
+13 deg/s, 3.9 m/s. The barrier is ``h~`` around ``h_turn`` with safewing's product defaults
+(``eps`` for the filter step and range, range weights, clipped nominal).
+
+The resolution interval. BlueSky calls a resolution method every ``asas_dt`` (1 s by default;
+``settings.cfg`` sets it, ``DT ASAS ...`` does not: BlueSky 1.1.1 upper-cases the timer name and
+answers "Timer ASAS not found"). A command held for 1 s is far too long for the guarantee (head-on,
+the barrier falls to -5 m). So the filter does not run at that interval: it runs at every base
+step of BlueSky's clock (``DT``, 0.05 s by default), from a pre-update hook, whatever the resolution
+interval is (sub-stepping inside the interval), and ``eps`` follows the rule of
+docs/discrete-time.md for that step, :func:`safewing.recommended_eps`. A base step longer than
+:func:`longest_step` is refused (one line in BlueSky's console naming the fix, ``DT ...``): there
+the rule's ``eps`` no longer fits the sensing range, or one step carries a pair across the level
+where the barrier condition starts to act. (The paper's 15-25 m/s aircraft at R = 350 m need
+``DT 0.02`` or shorter; 12-18 m/s ones accept BlueSky's default 0.05 s.)
+
+When the method cannot run (the step refused, or a protected zone too large for the sensing
+range: BlueSky's default ``ZONER`` of 5 NM needs R_min of about 9.5 km; note that ``ASAS ON``
+after ``ZONER`` starts a new detection method with the default zone), it says why in one console
+line (once per setting) and falls back to no resolution: every aircraft follows its autopilot
+(``active`` false), and ``SAFEWING`` reports the reason and the aircraft-steps left unresolved. It
+never raises out of BlueSky's ``sim.step``.
 
 Nominal command from BlueSky's autopilot (``ap.tas``, ``ap.trk``, ``ap.alt``, ``ap.vs``): speed
-``ap.tas``; turn rate toward ``ap.trk`` that reaches it within one interval, capped at the turn
-rate; climb rate toward ``ap.alt`` at ``ap.vs``, capped likewise. Safe command back to BlueSky:
-track ``trk + omega dt``, speed ``v``, vertical speed ``|zeta|`` toward ``alt + zeta dt`` (over one
-interval ``dt``).
+``ap.tas``; turn rate toward ``ap.trk`` that reaches it within one step, capped at the turn rate;
+climb rate toward ``ap.alt`` at ``ap.vs``, capped likewise. Safe command back to BlueSky: track
+``trk + omega dt``, speed ``v``, vertical speed ``|zeta|`` toward ``alt + zeta dt`` (over one step
+``dt``); BlueSky reaches such a track within the step when its bank allows the turn rate.
 
 Make this file findable: copy or link it into the ``plugins`` folder of BlueSky's work folder
 (``ln -s "$(safewing bluesky-plugin-path)" ~/bluesky/plugins/safewing_plugin.py``), or start BlueSky
 from Python with :func:`safewing.adapters.bluesky_bridge.start_bluesky`, which adds this folder.
+BlueSky's console shows the method's lines; a headless, detached BlueSky sends them nowhere, so
+``SAFEWING`` repeats the last one.
 """
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 from bluesky import stack
-from bluesky.tools.aero import g0
+from bluesky.core import timed_function
+from bluesky.tools.aero import g0, nm
 from bluesky.traffic.asas import ConflictResolution
 
 import safewing as sw
 from safewing.adapters import bluesky_bridge as bridge
+from safewing.barriers.turn import EPS_RULE_FACTOR
 from safewing.errors import SafewingError
 
 
 def init_plugin():
-    """BlueSky's plugin entry point: create the method (its stack commands) and describe it."""
-    Safewing()
+    """BlueSky's plugin entry point: create the method (its stack commands), hook the filter step."""
+    method = Safewing()
+    # Every base step (a timer of interval 0 fires at each step), before the traffic moves.
+    timed_function(method.substep, name="SAFEWING.substep", dt=0, hook="preupdate")
     config = {"plugin_name": "SAFEWING", "plugin_type": "sim"}
     return config
 
@@ -72,6 +97,88 @@ def envelope_limits(traffic) -> sw.FixedWingLimits | None:
     return sw.FixedWingLimits(v_min=low, v_max=high, omega_max=g0 * math.tan(bank) / high, zeta_max=climb)
 
 
+#: The class-K function of the plugin's filter, ``alpha(h) = 0.1 h^3``.
+ALPHA_GAIN = 0.1
+
+
+def longest_step(barrier: sw.TurnBarrier, sensing_range: float, alpha_gain: float = ALPHA_GAIN) -> float:
+    """The longest filter step (s) the plugin accepts for a barrier and a sensing range.
+
+    The smaller of two steps:
+
+    * where ``eps`` stops fitting the range: the rule ``eps = 50 * 4 |r| D_s omega_max dt``
+      (:func:`safewing.recommended_eps`) grows with the step, the range admits at most
+      ``((R - 4r)^2 - 4 delta - D_s^2) / 2``; beyond it the rule would be capped;
+    * where one step closes a pair by more than the barrier level at which the condition starts
+      to act: with ``alpha(h) = k h^3`` the condition binds the fastest closure (``2 v_max``)
+      from ``h* = (2 v_max / k)^(1/3)`` on, and a pair must not cross that in one step,
+      ``2 v_max dt <= h*``. Measured in BlueSky (head-on, 12-18 m/s, 13 deg/s, D_s 5 m, R 350 m):
+      0.2 s keeps min barrier 2.24 m, 0.35 s falls to -5 m in one step.
+    """
+    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
+    bound = max(reach**2 - 4.0 * barrier.delta - barrier.d_safe**2, 0.0) / 2.0 if reach > 0 else 0.0
+    per_second = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max
+    closing = 2.0 * barrier.limits.v_max
+    binding_level = (closing / alpha_gain) ** (1.0 / 3.0)
+    return min(bound / per_second, binding_level / closing)
+
+
+def largest_zone(barrier: sw.TurnBarrier, sensing_range: float) -> float:
+    """The largest D_s (m, strict) for which the sensing range is above R_min with capped eps."""
+    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
+    return math.sqrt(max(reach**2 - 4.0 * barrier.delta, 0.0)) if reach > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the method does at one setting: a filter, or why not (the console line)."""
+
+    limits: sw.FixedWingLimits
+    d_safe: float
+    sensing_range: float
+    step: float
+    eps: float = math.nan
+    safety_filter: sw.SafetyFilter | None = None
+    refusal: str = ""
+
+
+def plan(limits: sw.FixedWingLimits, d_safe: float, sensing_range: float, step: float) -> Plan:
+    """The filter for a setting (limits, D_s in m, range in m, filter step in s), or a refusal."""
+    try:
+        plain = sw.TurnBarrier(limits, d_safe=d_safe)
+    except SafewingError as exc:
+        return Plan(limits, d_safe, sensing_range, step, refusal=f"SAFEWING: resolution off: {exc}")
+    zone = largest_zone(plain, sensing_range)
+    if d_safe >= zone:
+        minimum = sw.TurnBarrier(limits, d_safe=d_safe, eps=0.0).min_sensing_range()
+        return Plan(limits, d_safe, sensing_range, step, refusal=(
+            f"SAFEWING: resolution off: protected zone {d_safe:.1f} m (ZONER {d_safe / nm:.4g} NM) needs a "
+            f"sensing range above R_min {minimum:.1f} m, range is {sensing_range:g} m: set ZONER below "
+            f"{zone / nm:.4g} NM (after ASAS ON) or SAFEWINGRANGE above {minimum:.1f}"
+        ))  # fmt: skip
+    longest = longest_step(plain, sensing_range)
+    if step > longest:
+        return Plan(limits, d_safe, sensing_range, step, refusal=(
+            f"SAFEWING: resolution off: base step {step:g} s is longer than {longest:.3g} s, the longest that "
+            f"keeps the guarantee at range {sensing_range:g} m, D_s {d_safe:.4g} m, v_max {limits.v_max:g} m/s: "
+            f"set DT {_shorter(longest):g}"
+        ))  # fmt: skip
+    eps = sw.recommended_eps(plain, step, sensing_range)
+    barrier = sw.SensorCompatible(sw.TurnBarrier(limits, d_safe=d_safe, eps=eps), sensing_range)
+    safety_filter = sw.SafetyFilter(
+        barrier, alpha=sw.Cubic(ALPHA_GAIN), limits=limits, weights="range", clip_nominal=True
+    )
+    return Plan(limits, d_safe, sensing_range, step, eps=eps, safety_filter=safety_filter)
+
+
+def _shorter(longest: float) -> float:
+    """A round step at most ``longest``: 0.05, 0.02, 0.01, 0.005, ... s."""
+    for candidate in (0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001):
+        if candidate <= longest:
+            return candidate
+    return longest
+
+
 class Safewing(ConflictResolution):
     """The safewing conflict-resolution method (``RESO SAFEWING``)."""
 
@@ -79,41 +186,64 @@ class Safewing(ConflictResolution):
         super().__init__()
         self.sensing_range = 350.0
         self.configured: sw.FixedWingLimits | None = None
-        self._key = None
-        self._filter = None
-        self.limits: sw.FixedWingLimits | None = None
+        self.plan: Plan | None = None
         self.status_counts = np.zeros(len(sw.FilterStatus), dtype=np.int64)
+        self.unresolved = 0
         self.min_barrier = math.inf
+        self.notice = ""
+
+    @property
+    def limits(self) -> sw.FixedWingLimits | None:
+        """The limits of the current setting (None before the first step)."""
+        return self.plan.limits if self.plan else None
 
     def reset(self):
+        """BlueSky's reset (``IC``, ``RESET``): default range and limits, counts cleared."""
         super().reset()
-        self._key, self._filter = None, None
+        self.sensing_range = 350.0
+        self.configured = None
+        self.plan = None
         self.status_counts[:] = 0
+        self.unresolved = 0
         self.min_barrier = math.inf
+        self.notice = ""
 
-    def _safety_filter(self, traffic, conf, interval: float):
+    def _current_plan(self, traffic, conf, step: float) -> Plan:
         limits = self.configured or envelope_limits(traffic) or DEFAULT_LIMITS
-        d_safe = float(conf.rpz_def)
-        key = (limits, d_safe, self.sensing_range, interval)
-        if key != self._key:
-            plain = sw.TurnBarrier(limits, d_safe=d_safe)
-            eps = sw.recommended_eps(plain, interval, self.sensing_range)
-            barrier = sw.SensorCompatible(sw.TurnBarrier(limits, d_safe=d_safe, eps=eps), self.sensing_range)
-            self._filter = sw.SafetyFilter(
-                barrier, alpha=sw.Cubic(0.1), limits=limits, weights="range", clip_nominal=True
-            )
-            self._key, self.limits = key, limits
-        return self._filter
+        zones = np.asarray(conf.rpz, dtype=float)
+        d_safe = float(zones.max()) if zones.size == traffic.ntraf and zones.size else float(conf.rpz_def)
+        current = self.plan
+        if current is None or (current.limits, current.d_safe, current.sensing_range, current.step) != (
+            limits, d_safe, self.sensing_range, step
+        ):  # fmt: skip
+            current = self.plan = plan(limits, d_safe, self.sensing_range, step)
+            if current.refusal:
+                self.notice = current.refusal
+                stack.echo(current.refusal)
+        return current
 
     def update(self, conf, ownship, intruder):
-        """Every resolution update: filter every aircraft's autopilot command."""
+        """At BlueSky's resolution interval: nothing beyond the base steps (:meth:`substep`)."""
+
+    def substep(self, dt: float):
+        """Every base step ``dt`` (s): filter every aircraft's autopilot command (or follow the autopilot).
+
+        BlueSky's timer passes ``dt``: the step about to be flown (``bs.sim.simdt`` is still the
+        previous one in a pre-update hook).
+        """
         import bluesky as bs
 
+        ownship = bs.traf
         if ConflictResolution.selected() is not Safewing or ownship.ntraf == 0:
             return
-        interval = float(bs.traf.asastimer.dt_act)
-        safety_filter = self._safety_filter(ownship, conf, interval)
-        limits = safety_filter.limits  # the filter's own box (set with it)
+        step = float(dt)
+        current = self._current_plan(ownship, bs.traf.cd, step)
+        if current.safety_filter is None:
+            self.active[:] = False
+            self.unresolved += ownship.ntraf
+            return
+        safety_filter = current.safety_filter
+        limits = current.limits
         reference = (float(np.mean(ownship.lat)), float(np.mean(ownship.lon)))
         states = bridge.traffic_states(ownship, reference)
         ap = ownship.ap
@@ -122,18 +252,18 @@ class Safewing(ConflictResolution):
         u_hat = np.column_stack(
             [
                 np.asarray(ap.tas, dtype=float),
-                -np.clip(turn_needed / interval, -limits.omega_max, limits.omega_max),  # clockwise hdg
-                np.sign(climb_needed) * np.minimum(np.abs(climb_needed) / interval, np.abs(ap.vs)),
+                -np.clip(turn_needed / step, -limits.omega_max, limits.omega_max),  # clockwise hdg
+                np.sign(climb_needed) * np.minimum(np.abs(climb_needed) / step, np.abs(ap.vs)),
             ]
         )
         out = safety_filter(states, u_hat)
         self.status_counts += np.bincount(out.status, minlength=len(self.status_counts))
         self.min_barrier = min(self.min_barrier, out.min_barrier)
         u = out.u
-        self.trk = np.mod(np.asarray(ownship.trk) - np.degrees(u[:, 1] * interval), 360.0)
+        self.trk = np.mod(np.asarray(ownship.trk) - np.degrees(u[:, 1] * step), 360.0)
         self.tas = u[:, 0]
         self.vs = np.abs(u[:, 2])
-        self.alt = np.asarray(ownship.alt) + u[:, 2] * interval
+        self.alt = np.asarray(ownship.alt) + u[:, 2] * step
         self.active[:] = True
 
     @stack.command(name="SAFEWINGRANGE")
@@ -144,7 +274,6 @@ class Safewing(ConflictResolution):
         if not math.isfinite(metres) or metres <= 0:
             return False, f"SAFEWINGRANGE: expected a range > 0 m, got {metres!r}"
         self.sensing_range = float(metres)
-        self._key = None
         return True, f"safewing sensing range set to {metres:g} m"
 
     @stack.command(name="SAFEWINGLIMITS")
@@ -158,17 +287,19 @@ class Safewing(ConflictResolution):
             self.configured = sw.FixedWingLimits(v_min, v_max, math.radians(turn_rate_deg), climb_rate)
         except SafewingError as exc:
             return False, f"SAFEWINGLIMITS: {exc}"
-        self._key = None
         return True, f"safewing limits set to {self.configured}"
 
     @stack.command(name="SAFEWING")
     def status(self):
-        """SAFEWING: the method's limits, D_s, range and the filter statuses counted so far."""
+        """SAFEWING: the method's setting, min barrier, statuses so far, and its last notice."""
         counts = ", ".join(
             f"{name} {int(n)}" for name, n in zip(sw.FilterStatus.names(), self.status_counts, strict=True)
         )
-        d_safe = self._key[1] if self._key else float("nan")
-        return True, (
-            f"safewing: limits {self.limits}, D_s {d_safe:.4g} m, range {self.sensing_range:g} m, "
-            f"min barrier {self.min_barrier:.4g}; aircraft-updates: {counts}"
+        current = self.plan
+        d_safe, step, eps = (current.d_safe, current.step, current.eps) if current else (math.nan,) * 3
+        text = (
+            f"safewing: limits {self.limits}, D_s {d_safe:.4g} m, step {step:.4g} s, eps {eps:.4g} m^2, "
+            f"range {self.sensing_range:g} m, min barrier {self.min_barrier:.4g}; aircraft-updates: {counts}, "
+            f"unresolved {self.unresolved}"
         )
+        return True, text + (f"; {self.notice}" if self.notice else "")
