@@ -109,7 +109,7 @@ CLI_CASES = [
     (["plot", "{tmp}/damaged"], "damaged"),
     (["plot", "{tmp}/mismatched"], "does not match"),
     # missions
-    (["convert", "{tmp}/syntax.toml", "--out", "{tmp}/x.toml"], "MISSION"),
+    (["convert", "{tmp}/syntax.toml", "--out", "{tmp}/x.toml"], "SOURCE"),
     (["convert", "{tmp}/tiny.xml", "--out", "{tmp}/tiny.xml"], "is the mission itself"),
     (["convert", "{tmp}/tiny.xml", "--out", "{tmp}/syntax.toml"], "exists"),
     (["convert", "{tmp}/broken.xml", "--out", "{tmp}/new.toml"], "broken.xml"),

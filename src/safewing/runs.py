@@ -22,7 +22,15 @@ from ._atomic import swap_into_place
 from .errors import RunFolderError, ScenarioError
 from .metrics import Summary, summarize
 from .results import SimResult
-from .scenarios import Scenario, load_mission, load_scenario, scenario_from_dict, scenario_to_dict, to_toml
+from .scenarios import (
+    Scenario,
+    load_bluesky_scenario,
+    load_mission,
+    load_scenario,
+    scenario_from_dict,
+    scenario_to_dict,
+    to_toml,
+)
 from .scenarios.build import resolve
 from .scenarios.io import apply_overrides
 
@@ -40,8 +48,10 @@ __all__ = [
 RUN_FILES = ("scenario.toml", "trajectory.npz", "summary.json")
 
 
-def load_any(source: str, overrides: Sequence[str] = (), authors_delta: bool = False, warn=None) -> Scenario:
-    """A scenario from a TOML file, a built-in name or a SCRIMMAGE mission (``.xml``).
+def load_any(
+    source: str, overrides: Sequence[str] = (), authors_delta: bool = False, warn=None, origin=None
+) -> Scenario:
+    """A scenario from a TOML file, a built-in name, a SCRIMMAGE mission (``.xml``) or a BlueSky ``.scn``.
 
     Parameters
     ----------
@@ -52,7 +62,9 @@ def load_any(source: str, overrides: Sequence[str] = (), authors_delta: bool = F
     authors_delta : bool
         For missions: the authors' ``radians(delta)`` (see :func:`~safewing.scenarios.load_mission`).
     warn : callable (str), optional
-        Receives the list of ignored mission tags (default: nothing is said).
+        Receives the list of ignored mission tags or BlueSky commands (default: nothing is said).
+    origin : (float, float, float), optional
+        For ``.scn`` files: the plane's origin (see :func:`~safewing.scenarios.load_bluesky_scenario`).
     """
     if str(source).lower().endswith(".xml"):
         scenario, ignored = load_mission(source, authors_delta=authors_delta)
@@ -61,6 +73,11 @@ def load_any(source: str, overrides: Sequence[str] = (), authors_delta: bool = F
         if overrides:
             data = apply_overrides(scenario_to_dict(scenario), overrides)
             scenario = scenario_from_dict(data, name=scenario.name)
+        return scenario
+    if str(source).lower().endswith(".scn"):
+        scenario, ignored = load_bluesky_scenario(source, overrides, origin)
+        if ignored and warn is not None:
+            warn(f"ignored BlueSky commands: {', '.join(ignored)}")
         return scenario
     return load_scenario(source, overrides)
 

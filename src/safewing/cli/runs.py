@@ -26,9 +26,11 @@ from ..scenarios import (
     builtin_descriptions,
     check_run_size,
     scenario_to_dict,
+    to_scn,
     to_toml,
     unsafe_start_pairs,
 )
+from ..scenarios.bluesky_scn import with_origin
 from ..scenarios.build import build_barrier, resolve
 from ..sim import simulate
 from ..tables import write_csv
@@ -102,11 +104,20 @@ def register(subparsers: Subparsers) -> None:
     p = subparsers.add_parser("list", help="list the built-in scenarios")
     p.set_defaults(func=cmd_list)
 
-    p = subparsers.add_parser("convert", help="convert a SCRIMMAGE mission to a scenario TOML")
-    p.add_argument("mission")
-    p.add_argument("--out", required=True)
+    p = subparsers.add_parser(
+        "convert",
+        help="convert a SCRIMMAGE mission (.xml) or a BlueSky scenario (.scn) to TOML, or a scenario to .scn",
+    )
+    p.add_argument("source", help="a .xml mission, a .scn BlueSky scenario, a .toml scenario or a built-in")
+    p.add_argument("--out", required=True, help="FILE.toml, or FILE.scn for BlueSky")
     p.add_argument("--force", action="store_true", help="replace an existing file")
     p.add_argument("--authors-delta", action="store_true")
+    p.add_argument(
+        "--origin",
+        metavar="LAT,LON[,ALT]",
+        help="the geodetic origin of the plane (degrees, degrees, m above the ellipsoid, default 0): for a .scn "
+        "output (default the scenario's [vehicle.jsbsim] origin) or a .scn source (default its aircraft's centre)",
+    )
     p.set_defaults(func=cmd_convert)
 
 
@@ -264,16 +275,44 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
-    """``safewing convert``: write a SCRIMMAGE mission as a scenario TOML."""
-    if not args.mission.lower().endswith(".xml"):
-        raise ScenarioError(f"MISSION: expected a SCRIMMAGE mission .xml file, got {args.mission!r}")
-    source, target = Path(args.mission), Path(args.out)
+    """``safewing convert``: a mission or BlueSky scenario as TOML, or a scenario as BlueSky ``.scn``."""
+    source, target = Path(args.source), Path(args.out)
     if target.exists() and source.exists() and target.resolve() == source.resolve():
-        raise RunFolderError(f"--out: {target} is the mission itself; choose another file")
+        raise RunFolderError(f"--out: {target} is the mission itself (the source); choose another file")
+    to_bluesky = target.suffix.lower() == ".scn"
+    if target.suffix.lower() not in (".toml", ".scn"):
+        raise ScenarioError(f"--out: expected a .toml or .scn file, got {args.out!r}")
+    if not to_bluesky and source.suffix.lower() not in (".xml", ".scn"):
+        raise ScenarioError(
+            f"SOURCE: expected a SCRIMMAGE mission .xml or a BlueSky .scn file for a .toml output, got {args.source!r}"
+        )
+    from_bluesky = source.suffix.lower() == ".scn"
+    if args.origin is not None and not (to_bluesky or from_bluesky):
+        raise ScenarioError(f"--origin: expected a .scn source or output, got {args.source!r} and {args.out!r}")
+    origin = _origin(args.origin) if args.origin is not None else None
     if target.exists() and not args.force:
         raise RunFolderError(f"--out: {target} exists (pass --force to replace it)")
-    scenario = load_any(args.mission, (), args.authors_delta, warn=warn)
-    text = to_toml(scenario)
+    scenario = load_any(args.source, (), args.authors_delta, warn=warn, origin=origin if from_bluesky else None)
+    if to_bluesky:
+        if origin is not None:
+            scenario = with_origin(scenario, *origin)
+        text = to_scn(scenario)
+    else:
+        text = to_toml(scenario)
     replace_file(target, lambda path: path.write_text(text, encoding="utf-8"))
     print(f"wrote {target}")
     return EXIT_OK
+
+
+def _origin(text: str) -> tuple[float, float, float]:
+    """``--origin LAT,LON[,ALT]``: degrees, degrees, metres."""
+    parts = text.split(",")
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        values = []
+    if len(values) not in (2, 3) or not all(math.isfinite(v) for v in values):
+        raise ScenarioError(f"--origin: expected LAT,LON[,ALT] (degrees, degrees, metres), got {text!r}")
+    if not (-89.0 <= values[0] <= 89.0 and -180.0 <= values[1] <= 180.0):
+        raise ScenarioError(f"--origin: expected a latitude in [-89, 89] and a longitude in [-180, 180], got {text!r}")
+    return values[0], values[1], values[2] if len(values) == 3 else 0.0

@@ -30,6 +30,7 @@ True
 from __future__ import annotations
 
 import dataclasses
+import logging
 import math
 import tomllib
 import typing
@@ -42,12 +43,14 @@ from typing import Any
 from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
 from ..plants.config import JSBSimConfig
+from . import bluesky_scn
 from .generators import expand_flows, expand_formation
 from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
     "builtin_names",
+    "load_bluesky_scenario",
     "load_scenario",
     "scenario_from_dict",
     "scenario_to_dict",
@@ -221,7 +224,9 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
     Parameters
     ----------
     source : str or Path
-        A path to a ``.toml`` file, or the name of a built-in (see :func:`builtin_names`).
+        A path to a ``.toml`` file, a BlueSky scenario ``.scn`` file
+        (:mod:`safewing.scenarios.bluesky_scn`; the commands it ignores are logged as one
+        warning), or the name of a built-in (see :func:`builtin_names`).
         A ``str`` that names a built-in is the built-in.
     overrides : sequence of str
         ``"dotted.key=value"`` strings applied to the file's data before validation, in order.
@@ -240,6 +245,11 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
         Unknown built-in or missing file (the message lists the built-ins), a TOML syntax error
         (file and line), a bad override, or any invalid value.
     """
+    if str(source).lower().endswith(".scn") and not (isinstance(source, str) and source in builtin_names()):
+        scenario, ignored = load_bluesky_scenario(source, overrides)
+        if ignored:
+            logging.getLogger(__name__).warning("%s: ignored BlueSky commands: %s", source, ", ".join(ignored))
+        return scenario
     if isinstance(source, str) and source in builtin_names():
         label, default_name = f"built-in scenario {source!r}", source
         text = _builtin_dir().joinpath(f"{source}.toml").read_text(encoding="utf-8")
@@ -261,6 +271,43 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
         raise ScenarioError(f"{label}: invalid TOML: {exc}") from exc
     apply_overrides(data, overrides)
     return scenario_from_dict(data, name=default_name)
+
+
+def load_bluesky_scenario(
+    path: str | Path, overrides: Sequence[str] = (), origin: tuple[float, float, float] | None = None
+) -> tuple[Scenario, list[str]]:
+    """A BlueSky ``.scn`` file as a validated scenario, and the ignored commands.
+
+    Parameters
+    ----------
+    path : str or Path
+        The ``.scn`` file (syntax: :mod:`safewing.scenarios.bluesky_scn`).
+    overrides : sequence of str
+        ``"dotted.key=value"`` strings (as ``--set``) applied to the data before validation.
+    origin : (float, float, float), optional
+        The plane's origin (degrees, degrees, m); default the centre of the aircraft at t = 0
+        (see :func:`safewing.scenarios.bluesky_scn.read_scn_text`).
+
+    Returns
+    -------
+    scenario : Scenario
+        Named after the file's stem.
+    ignored : list of str
+        ``"line N: CMD"`` of every command that was not used.
+
+    Raises
+    ------
+    ScenarioError
+        One line naming the file, the line number, the command and what was expected.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ScenarioError(f"{path}: cannot read the BlueSky scenario file: {exc}") from exc
+    data, ignored = bluesky_scn.read_scn_text(text, str(path), origin)
+    apply_overrides(data, overrides)
+    return scenario_from_dict(data, name=str(data.pop("name"))), ignored
 
 
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
