@@ -18,10 +18,8 @@ import safewing as sw
 from safewing.adapters import bluesky_bridge as bridge
 from safewing.sensing import nearest_distance
 
-pytestmark = [
-    pytest.mark.skipif(bridge.bluesky_available() is not None, reason="bluesky-simulator not installed"),
-    pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning"),  # BlueSky's own code
-]
+pytestmark = pytest.mark.filterwarnings("ignore:the matrix subclass:PendingDeprecationWarning")  # BlueSky's own
+needs_bluesky = pytest.mark.skipif(bridge.bluesky_available() is not None, reason="bluesky-simulator not installed")
 
 D_SAFE = 5.0
 SPEED = 15.0  # m/s CAS
@@ -97,6 +95,7 @@ def fly(bs, tmp_path, text, seconds, interval=None):
 
 
 @pytest.mark.slow
+@needs_bluesky
 @pytest.mark.parametrize("geometry, seconds", [(head_on, 30.0), (circle, 60.0)], ids=["head-on", "circle-20"])
 def test_guarantee_holds_at_the_default_interval_and_at_0_05_s(bluesky, tmp_path, geometry, seconds, console):
     outcomes = []
@@ -117,6 +116,7 @@ def test_guarantee_holds_at_the_default_interval_and_at_0_05_s(bluesky, tmp_path
 
 
 @pytest.mark.slow
+@needs_bluesky
 def test_a_step_too_long_is_refused_in_one_console_line(bluesky, tmp_path, console):
     # The paper's 15-25 m/s aircraft at R = 350 m need a base step of 0.037 s or less.
     fly(bluesky, tmp_path, scenario_lines(head_on(), base_step=0.05, limits="15 25 13 3.9"), 2.0)
@@ -134,6 +134,7 @@ def test_a_step_too_long_is_refused_in_one_console_line(bluesky, tmp_path, conso
 
 
 @pytest.mark.slow
+@needs_bluesky
 def test_default_protected_zone_gives_a_console_line_not_an_exception(bluesky, tmp_path, console):
     # No ZONER: BlueSky's 5 NM zone, R_min 9506.8 m against a 350 m sensor.
     fly(bluesky, tmp_path, scenario_lines(head_on(), zone=False), 3.0)  # sim.step() must not raise
@@ -150,23 +151,20 @@ def test_default_protected_zone_gives_a_console_line_not_an_exception(bluesky, t
 
 
 def test_longest_step_bounds():
-    pytest.importorskip("bluesky")
-    bridge.start_bluesky()
-    from bluesky.core.plugin import Plugin
-
-    Plugin.load("SAFEWING")
-    plugin = sys.modules["bluesky.plugins.bluesky_plugin"]
     slow = sw.TurnBarrier(sw.FixedWingLimits(12.0, 18.0, math.radians(13.0), 3.0), d_safe=D_SAFE)
     paper = sw.TurnBarrier(sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9), d_safe=D_SAFE)
     # 12-18 m/s: the closing bound, h* = (36 / 0.1)^(1/3) over 36 m/s.
-    assert plugin.longest_step(slow, 350.0) == pytest.approx(360.0 ** (1 / 3) / 36.0)
+    assert bridge.longest_step(slow, 350.0) == pytest.approx(360.0 ** (1 / 3) / 36.0)
     # 15-25 m/s: the eps bound, where the rule meets its cap (recommended_eps stops growing).
-    longest = plugin.longest_step(paper, 350.0)
+    longest = bridge.longest_step(paper, 350.0)
     assert longest == pytest.approx(0.03694, abs=1e-5)
     rule = sw.recommended_eps(paper, longest)  # uncapped
     assert sw.recommended_eps(paper, longest, 350.0) == pytest.approx(rule)
     assert sw.recommended_eps(paper, 1.01 * longest, 350.0) < sw.recommended_eps(paper, 1.01 * longest)
-    plan = plugin.plan(paper.limits, D_SAFE, 350.0, 0.02)
+    plan = bridge.plan(paper.limits, D_SAFE, 350.0, 0.02)
     assert plan.safety_filter is not None and plan.eps == pytest.approx(sw.recommended_eps(paper, 0.02, 350.0))
-    assert "set DT 0.02" in plugin.plan(paper.limits, D_SAFE, 350.0, 0.05).refusal
-    assert "R_min" in plugin.plan(paper.limits, 200.0, 350.0, 0.02).refusal
+    assert "set DT 0.02" in bridge.plan(paper.limits, D_SAFE, 350.0, 0.05).refusal
+    # The largest zone a range certifies: just below it a filter, at it the R_min line.
+    zone = bridge.largest_zone(paper, 350.0)
+    assert bridge.plan(paper.limits, zone, 350.0, 1e-5).refusal.count("R_min") == 1
+    assert bridge.plan(paper.limits, zone - 1e-3, 350.0, 1e-7).safety_filter is not None

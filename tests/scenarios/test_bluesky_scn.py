@@ -132,6 +132,7 @@ def test_round_trip_toml_scn_toml_keeps_every_aircraft(tmp_path_factory, fleet, 
     assert back.vehicle == scenario.vehicle and back.sim.dt == scenario.sim.dt
 
 
+@pytest.mark.slow  # a BlueSky start
 def test_hand_written_file_gives_bluesky_and_safewing_the_same_initial_states():
     bridge = pytest.importorskip("safewing.adapters.bluesky_bridge")
     if bridge.bluesky_available() is not None:
@@ -155,3 +156,28 @@ def test_hand_written_file_gives_bluesky_and_safewing_the_same_initial_states():
         )
         assert float(bs.traf.tas[k]) == pytest.approx(craft.speed, rel=1e-9)
     assert cas_to_tas(29 * KNOT, 1000 * 0.3048) == pytest.approx(scenario.aircraft[0].speed)
+
+
+@pytest.mark.slow  # a BlueSky start
+def test_a_written_file_gives_bluesky_the_scenario_s_initial_states(tmp_path):
+    bridge = pytest.importorskip("safewing.adapters.bluesky_bridge")
+    if bridge.bluesky_available() is not None:
+        pytest.skip("bluesky-simulator not installed")
+    bs = bridge.start_bluesky()
+    scenario = load_scenario(
+        "circle-20", overrides=["vehicle.jsbsim.latitude_deg=52.0", "vehicle.jsbsim.altitude_m=300"]
+    )
+    path = tmp_path / "circle.scn"
+    path.write_text(to_scn(scenario))
+    bridge.command(f"IC {path}")
+    bs.stack.process()
+    assert bs.traf.ntraf == 20
+    origin = scenario.plant.jsbsim
+    x, y = bridge.latlon_to_xy(bs.traf.lat, bs.traf.lon, (origin.latitude_deg, origin.longitude_deg))
+    for k, craft in enumerate(scenario.aircraft):
+        # 1500 m from the origin: BlueSky's sphere against WGS84, within 0.6 % (9 m).
+        assert [x[k], y[k]] == pytest.approx(craft.position[:2], abs=0.006 * 1500.0)
+        assert float(bs.traf.alt[k]) == pytest.approx(300.0 + craft.position[2], abs=1e-6)
+        assert math.cos(math.radians(90.0 - float(bs.traf.hdg[k])) - craft.heading) == pytest.approx(1.0)
+        assert float(bs.traf.tas[k]) == pytest.approx(25.0, rel=1e-9)  # the point nominal's cruise: v_max
+    assert float(bs.traf.cd.rpz_def) == pytest.approx(5.0)

@@ -19,6 +19,11 @@ Frames and units (safewing is SI with headings from +x toward +y; BlueSky is geo
 ``detached=True``: no network, no GUI), in a work folder of its own, with safewing's plugin
 folder on BlueSky's plugin search path. BlueSky is a set of process-wide singletons: one
 session per process, :func:`reset` between runs.
+
+The plugin's discrete-time settings (pure functions, no BlueSky needed): :func:`plan` builds the
+filter for a setting (limits, D_s, range, base step) or the one-line refusal, with
+:func:`longest_step` (the longest base step that keeps the guarantee) and :func:`largest_zone`
+(the largest D_s the range certifies).
 """
 
 from __future__ import annotations
@@ -28,11 +33,14 @@ import io
 import math
 import os
 import tempfile
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from ..errors import ParameterError
+from .. import Cubic, FixedWingLimits, SafetyFilter, SensorCompatible, TurnBarrier, recommended_eps
+from ..barriers.turn import EPS_RULE_FACTOR
+from ..errors import ParameterError, SafewingError
 
 __all__ = [
     "ALTITUDE_OFFSET",
@@ -41,11 +49,15 @@ __all__ = [
     "KNOT",
     "NAUTICAL_MILE",
     "REFERENCE",
+    "Plan",
     "bank_for_turn_rate",
     "bluesky_available",
     "command",
     "heading_to_theta",
+    "largest_zone",
     "latlon_to_xy",
+    "longest_step",
+    "plan",
     "reset",
     "start_bluesky",
     "theta_to_heading",
@@ -183,3 +195,86 @@ def bank_for_turn_rate(turn_rate: float, speed: float, gravity: float = 9.80665)
     BlueSky turns at ``g tan(bank) / V``, so a fixed bank turns faster at lower speeds.
     """
     return math.degrees(math.atan(turn_rate * speed / gravity))
+
+
+# ------------------------------------------------- the plugin's discrete-time settings
+
+
+#: The class-K function of the plugin's filter, ``alpha(h) = 0.1 h^3``.
+ALPHA_GAIN = 0.1
+
+
+def longest_step(barrier: TurnBarrier, sensing_range: float, alpha_gain: float = ALPHA_GAIN) -> float:
+    """The longest filter step (s) the plugin accepts for a barrier and a sensing range.
+
+    The smaller of two steps:
+
+    * where ``eps`` stops fitting the range: the rule ``eps = 50 * 4 |r| D_s omega_max dt``
+      (:func:`safewing.recommended_eps`) grows with the step, the range admits at most
+      ``((R - 4r)^2 - 4 delta - D_s^2) / 2``; beyond it the rule would be capped;
+    * where one step closes a pair by more than the barrier level at which the condition starts
+      to act: with ``alpha(h) = k h^3`` the condition binds the fastest closure (``2 v_max``)
+      from ``h* = (2 v_max / k)^(1/3)`` on, and a pair must not cross that in one step,
+      ``2 v_max dt <= h*``. Measured in BlueSky (head-on, 12-18 m/s, 13 deg/s, D_s 5 m, R 350 m):
+      0.2 s keeps min barrier 2.24 m, 0.35 s falls to -5 m in one step.
+    """
+    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
+    bound = max(reach**2 - 4.0 * barrier.delta - barrier.d_safe**2, 0.0) / 2.0 if reach > 0 else 0.0
+    per_second = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max
+    closing = 2.0 * barrier.limits.v_max
+    binding_level = (closing / alpha_gain) ** (1.0 / 3.0)
+    return min(bound / per_second, binding_level / closing)
+
+
+def largest_zone(barrier: TurnBarrier, sensing_range: float) -> float:
+    """The largest D_s (m, strict) for which the sensing range is above R_min with capped eps."""
+    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
+    return math.sqrt(max(reach**2 - 4.0 * barrier.delta, 0.0)) if reach > 0 else 0.0
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What the method does at one setting: a filter, or why not (the console line)."""
+
+    limits: FixedWingLimits
+    d_safe: float
+    sensing_range: float
+    step: float
+    eps: float = math.nan
+    safety_filter: SafetyFilter | None = None
+    refusal: str = ""
+
+
+def plan(limits: FixedWingLimits, d_safe: float, sensing_range: float, step: float) -> Plan:
+    """The filter for a setting (limits, D_s in m, range in m, filter step in s), or a refusal."""
+    try:
+        plain = TurnBarrier(limits, d_safe=d_safe)
+    except SafewingError as exc:
+        return Plan(limits, d_safe, sensing_range, step, refusal=f"SAFEWING: resolution off: {exc}")
+    zone = largest_zone(plain, sensing_range)
+    if d_safe >= zone:
+        minimum = TurnBarrier(limits, d_safe=d_safe, eps=0.0).min_sensing_range()
+        return Plan(limits, d_safe, sensing_range, step, refusal=(
+            f"SAFEWING: resolution off: protected zone {d_safe:.1f} m (ZONER {d_safe / NAUTICAL_MILE:.4g} NM) needs a "
+            f"sensing range above R_min {minimum:.1f} m, range is {sensing_range:g} m: set ZONER below "
+            f"{zone / NAUTICAL_MILE:.4g} NM (after ASAS ON) or SAFEWINGRANGE above {minimum:.1f}"
+        ))  # fmt: skip
+    longest = longest_step(plain, sensing_range)
+    if step > longest:
+        return Plan(limits, d_safe, sensing_range, step, refusal=(
+            f"SAFEWING: resolution off: base step {step:g} s is longer than {longest:.3g} s, the longest that "
+            f"keeps the guarantee at range {sensing_range:g} m, D_s {d_safe:.4g} m, v_max {limits.v_max:g} m/s: "
+            f"set DT {_shorter(longest):g}"
+        ))  # fmt: skip
+    eps = recommended_eps(plain, step, sensing_range)
+    barrier = SensorCompatible(TurnBarrier(limits, d_safe=d_safe, eps=eps), sensing_range)
+    safety_filter = SafetyFilter(barrier, alpha=Cubic(ALPHA_GAIN), limits=limits, weights="range", clip_nominal=True)
+    return Plan(limits, d_safe, sensing_range, step, eps=eps, safety_filter=safety_filter)
+
+
+def _shorter(longest: float) -> float:
+    """A round step at most ``longest``: 0.05, 0.02, 0.01, 0.005, ... s."""
+    for candidate in (0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001):
+        if candidate <= longest:
+            return candidate
+    return longest

@@ -27,10 +27,11 @@ the barrier falls to -5 m). So the filter does not run at that interval: it runs
 step of BlueSky's clock (``DT``, 0.05 s by default), from a pre-update hook, whatever the resolution
 interval is (sub-stepping inside the interval), and ``eps`` follows the rule of
 docs/discrete-time.md for that step, :func:`safewing.recommended_eps`. A base step longer than
-:func:`longest_step` is refused (one line in BlueSky's console naming the fix, ``DT ...``): there
-the rule's ``eps`` no longer fits the sensing range, or one step carries a pair across the level
-where the barrier condition starts to act. (The paper's 15-25 m/s aircraft at R = 350 m need
-``DT 0.02`` or shorter; 12-18 m/s ones accept BlueSky's default 0.05 s.)
+:func:`safewing.adapters.bluesky_bridge.longest_step` is refused (one line in BlueSky's console
+naming the fix, ``DT ...``): there the rule's ``eps`` no longer fits the sensing range, or one
+step carries a pair across the level where the barrier condition starts to act. (The paper's
+15-25 m/s aircraft at R = 350 m need ``DT 0.02`` or shorter; 12-18 m/s ones accept BlueSky's
+default 0.05 s.)
 
 When the method cannot run (the step refused, or a protected zone too large for the sensing
 range: BlueSky's default ``ZONER`` of 5 NM needs R_min of about 9.5 km; note that ``ASAS ON``
@@ -53,17 +54,15 @@ BlueSky's console shows the method's lines; a headless, detached BlueSky sends t
 """
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 from bluesky import stack
 from bluesky.core import timed_function
-from bluesky.tools.aero import g0, nm
+from bluesky.tools.aero import g0
 from bluesky.traffic.asas import ConflictResolution
 
 import safewing as sw
 from safewing.adapters import bluesky_bridge as bridge
-from safewing.barriers.turn import EPS_RULE_FACTOR
 from safewing.errors import SafewingError
 
 
@@ -97,88 +96,6 @@ def envelope_limits(traffic) -> sw.FixedWingLimits | None:
     return sw.FixedWingLimits(v_min=low, v_max=high, omega_max=g0 * math.tan(bank) / high, zeta_max=climb)
 
 
-#: The class-K function of the plugin's filter, ``alpha(h) = 0.1 h^3``.
-ALPHA_GAIN = 0.1
-
-
-def longest_step(barrier: sw.TurnBarrier, sensing_range: float, alpha_gain: float = ALPHA_GAIN) -> float:
-    """The longest filter step (s) the plugin accepts for a barrier and a sensing range.
-
-    The smaller of two steps:
-
-    * where ``eps`` stops fitting the range: the rule ``eps = 50 * 4 |r| D_s omega_max dt``
-      (:func:`safewing.recommended_eps`) grows with the step, the range admits at most
-      ``((R - 4r)^2 - 4 delta - D_s^2) / 2``; beyond it the rule would be capped;
-    * where one step closes a pair by more than the barrier level at which the condition starts
-      to act: with ``alpha(h) = k h^3`` the condition binds the fastest closure (``2 v_max``)
-      from ``h* = (2 v_max / k)^(1/3)`` on, and a pair must not cross that in one step,
-      ``2 v_max dt <= h*``. Measured in BlueSky (head-on, 12-18 m/s, 13 deg/s, D_s 5 m, R 350 m):
-      0.2 s keeps min barrier 2.24 m, 0.35 s falls to -5 m in one step.
-    """
-    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
-    bound = max(reach**2 - 4.0 * barrier.delta - barrier.d_safe**2, 0.0) / 2.0 if reach > 0 else 0.0
-    per_second = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max
-    closing = 2.0 * barrier.limits.v_max
-    binding_level = (closing / alpha_gain) ** (1.0 / 3.0)
-    return min(bound / per_second, binding_level / closing)
-
-
-def largest_zone(barrier: sw.TurnBarrier, sensing_range: float) -> float:
-    """The largest D_s (m, strict) for which the sensing range is above R_min with capped eps."""
-    reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
-    return math.sqrt(max(reach**2 - 4.0 * barrier.delta, 0.0)) if reach > 0 else 0.0
-
-
-@dataclass(frozen=True)
-class Plan:
-    """What the method does at one setting: a filter, or why not (the console line)."""
-
-    limits: sw.FixedWingLimits
-    d_safe: float
-    sensing_range: float
-    step: float
-    eps: float = math.nan
-    safety_filter: sw.SafetyFilter | None = None
-    refusal: str = ""
-
-
-def plan(limits: sw.FixedWingLimits, d_safe: float, sensing_range: float, step: float) -> Plan:
-    """The filter for a setting (limits, D_s in m, range in m, filter step in s), or a refusal."""
-    try:
-        plain = sw.TurnBarrier(limits, d_safe=d_safe)
-    except SafewingError as exc:
-        return Plan(limits, d_safe, sensing_range, step, refusal=f"SAFEWING: resolution off: {exc}")
-    zone = largest_zone(plain, sensing_range)
-    if d_safe >= zone:
-        minimum = sw.TurnBarrier(limits, d_safe=d_safe, eps=0.0).min_sensing_range()
-        return Plan(limits, d_safe, sensing_range, step, refusal=(
-            f"SAFEWING: resolution off: protected zone {d_safe:.1f} m (ZONER {d_safe / nm:.4g} NM) needs a "
-            f"sensing range above R_min {minimum:.1f} m, range is {sensing_range:g} m: set ZONER below "
-            f"{zone / nm:.4g} NM (after ASAS ON) or SAFEWINGRANGE above {minimum:.1f}"
-        ))  # fmt: skip
-    longest = longest_step(plain, sensing_range)
-    if step > longest:
-        return Plan(limits, d_safe, sensing_range, step, refusal=(
-            f"SAFEWING: resolution off: base step {step:g} s is longer than {longest:.3g} s, the longest that "
-            f"keeps the guarantee at range {sensing_range:g} m, D_s {d_safe:.4g} m, v_max {limits.v_max:g} m/s: "
-            f"set DT {_shorter(longest):g}"
-        ))  # fmt: skip
-    eps = sw.recommended_eps(plain, step, sensing_range)
-    barrier = sw.SensorCompatible(sw.TurnBarrier(limits, d_safe=d_safe, eps=eps), sensing_range)
-    safety_filter = sw.SafetyFilter(
-        barrier, alpha=sw.Cubic(ALPHA_GAIN), limits=limits, weights="range", clip_nominal=True
-    )
-    return Plan(limits, d_safe, sensing_range, step, eps=eps, safety_filter=safety_filter)
-
-
-def _shorter(longest: float) -> float:
-    """A round step at most ``longest``: 0.05, 0.02, 0.01, 0.005, ... s."""
-    for candidate in (0.1, 0.05, 0.02, 0.01, 0.005, 0.002, 0.001):
-        if candidate <= longest:
-            return candidate
-    return longest
-
-
 class Safewing(ConflictResolution):
     """The safewing conflict-resolution method (``RESO SAFEWING``)."""
 
@@ -186,7 +103,7 @@ class Safewing(ConflictResolution):
         super().__init__()
         self.sensing_range = 350.0
         self.configured: sw.FixedWingLimits | None = None
-        self.plan: Plan | None = None
+        self.plan: bridge.Plan | None = None
         self.status_counts = np.zeros(len(sw.FilterStatus), dtype=np.int64)
         self.unresolved = 0
         self.min_barrier = math.inf
@@ -208,7 +125,7 @@ class Safewing(ConflictResolution):
         self.min_barrier = math.inf
         self.notice = ""
 
-    def _current_plan(self, traffic, conf, step: float) -> Plan:
+    def _current_plan(self, traffic, conf, step: float) -> bridge.Plan:
         limits = self.configured or envelope_limits(traffic) or DEFAULT_LIMITS
         zones = np.asarray(conf.rpz, dtype=float)
         d_safe = float(zones.max()) if zones.size == traffic.ntraf and zones.size else float(conf.rpz_def)
@@ -216,7 +133,7 @@ class Safewing(ConflictResolution):
         if current is None or (current.limits, current.d_safe, current.sensing_range, current.step) != (
             limits, d_safe, self.sensing_range, step
         ):  # fmt: skip
-            current = self.plan = plan(limits, d_safe, self.sensing_range, step)
+            current = self.plan = bridge.plan(limits, d_safe, self.sensing_range, step)
             if current.refusal:
                 self.notice = current.refusal
                 stack.echo(current.refusal)
