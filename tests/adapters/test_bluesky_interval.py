@@ -168,3 +168,16 @@ def test_longest_step_bounds():
     zone = bridge.largest_zone(paper, 350.0)
     assert bridge.plan(paper.limits, zone, 350.0, 1e-5).refusal.count("R_min") == 1
     assert bridge.plan(paper.limits, zone - 1e-3, 350.0, 1e-7).safety_filter is not None
+
+
+@pytest.mark.slow
+@needs_bluesky
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # BlueSky's own arithmetic on the NaN
+def test_a_filter_error_in_a_step_is_one_console_line_not_an_exception(bluesky, tmp_path, console):
+    fly(bluesky, tmp_path, scenario_lines(head_on()), 1.0)
+    bluesky.traf.lat[0] = math.nan  # a broken traffic state: the filter refuses non-finite input
+    for _ in range(3):
+        bluesky.sim.step()  # must not raise
+    notices = [line for line in console if line.startswith("SAFEWING")]
+    assert len(notices) == 1 and "\n" not in notices[0] and "resolution off at t = " in notices[0]
+    assert not bluesky.traf.cr.active.any() and method().unresolved == 6

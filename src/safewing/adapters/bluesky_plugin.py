@@ -37,8 +37,9 @@ When the method cannot run (the step refused, or a protected zone too large for 
 range: BlueSky's default ``ZONER`` of 5 NM needs R_min of about 9.5 km; note that ``ASAS ON``
 after ``ZONER`` starts a new detection method with the default zone), it says why in one console
 line (once per setting) and falls back to no resolution: every aircraft follows its autopilot
-(``active`` false), and ``SAFEWING`` reports the reason and the aircraft-steps left unresolved. It
-never raises out of BlueSky's ``sim.step``.
+(``active`` false), and ``SAFEWING`` reports the reason and the aircraft-steps left unresolved.
+A safewing error during a step (non-finite traffic states, say) does the same for that step. It
+never raises a safewing error out of BlueSky's ``sim.step``.
 
 Nominal command from BlueSky's autopilot (``ap.tas``, ``ap.trk``, ``ap.alt``, ``ap.vs``): speed
 ``ap.tas``; turn rate toward ``ap.trk`` that reaches it within one step, capped at the turn rate;
@@ -108,6 +109,7 @@ class Safewing(ConflictResolution):
         self.unresolved = 0
         self.min_barrier = math.inf
         self.notice = ""
+        self._failure = ""
 
     @property
     def limits(self) -> sw.FixedWingLimits | None:
@@ -124,6 +126,7 @@ class Safewing(ConflictResolution):
         self.unresolved = 0
         self.min_barrier = math.inf
         self.notice = ""
+        self._failure = ""
 
     def _current_plan(self, traffic, conf, step: float) -> bridge.Plan:
         limits = self.configured or envelope_limits(traffic) or DEFAULT_LIMITS
@@ -173,7 +176,16 @@ class Safewing(ConflictResolution):
                 np.sign(climb_needed) * np.minimum(np.abs(climb_needed) / step, np.abs(ap.vs)),
             ]
         )
-        out = safety_filter(states, u_hat)
+        try:
+            out = safety_filter(states, u_hat)
+        except SafewingError as exc:  # e.g. non-finite traffic states: say so, follow the autopilot
+            if str(exc) != self._failure:  # one console line per distinct failure
+                self._failure = str(exc)
+                self.notice = f"SAFEWING: resolution off at t = {bs.sim.simt:g} s: {exc}"
+                stack.echo(self.notice)
+            self.active[:] = False
+            self.unresolved += ownship.ntraf
+            return
         self.status_counts += np.bincount(out.status, minlength=len(self.status_counts))
         self.min_barrier = min(self.min_barrier, out.min_barrier)
         u = out.u
