@@ -1,0 +1,80 @@
+"""The encounters that lose separation or deadlock on the JSBSim plant with the cubic class-K
+function and the paper's fallback, flown with the product defaults: the class-K function the
+plant's lag selects (alpha = 0.5 h / tau) and the recovery (docs/real-aircraft.md).
+
+Each failed on the main branch before the rule and the recovery (numbers in the comments)."""
+
+from __future__ import annotations
+
+import pytest
+
+pytest.importorskip("jsbsim", reason="the JSBSim plant needs the extra safewing[jsbsim]")
+
+import safewing  # noqa: E402
+from safewing.metrics import summarize  # noqa: E402
+from safewing.scenarios import scenario_from_dict  # noqa: E402
+from safewing.scenarios.build import resolve  # noqa: E402
+
+pytestmark = pytest.mark.slow
+
+
+def circle(count: int, radius: float, extra: dict | None = None, duration: float = 80.0):
+    """A converging circle on JSBSim, R = 350 m, a 20 Hz filter, product defaults otherwise."""
+    data: dict = {
+        "vehicle": {"model": "jsbsim"},
+        "sensing": {"range": 350.0},
+        "sim": {"dt": 0.05, "duration": duration},
+        "formation": {"kind": "circle", "count": count, "radius": radius},
+    }
+    for section, values in (extra or {}).items():
+        data.setdefault(section, {}).update(values)
+    return scenario_from_dict(data, f"circle-{count}-jsbsim")
+
+
+def test_the_product_defaults_on_jsbsim_pick_the_linear_class_k_function():
+    alpha = resolve(circle(8, 500.0)).alpha
+    assert (alpha.kind, alpha.gain) == ("linear", pytest.approx(0.5 / 0.7))
+
+
+@pytest.mark.parametrize(
+    ("count", "radius"),
+    [
+        (8, 500.0),  # main (cubic 0.1 h^3, hold): 4.33 m, 20 infeasible aircraft-steps
+        (8, 400.0),  # main: 3.14 m, 13 infeasible aircraft-steps
+        (10, 400.0),  # main: 3.01 m
+    ],
+)
+def test_converging_circles_keep_separation(count, radius):
+    summary = summarize(safewing.simulate(circle(count, radius)))
+    assert summary["min_separation_m"] >= 5.0
+    assert summary["infeasible_steps"] == 0
+    assert summary["arrived_fraction"] == 1.0
+
+
+def head_on_lagged():
+    """Head-on at 1200 m, R = 500 m, with vehicle.autopilot_lag_s = 0.7 and the "auto" margin."""
+    return scenario_from_dict(
+        {
+            "alpha": {"kind": "cubic", "gain": 0.1},
+            "vehicle": {"model": "jsbsim", "autopilot_lag_s": 0.7},
+            "robustness": {"margin": "auto"},
+            "sensing": {"range": 500.0},
+            "sim": {"dt": 0.05, "duration": 90.0},
+            "aircraft": [
+                {"position": [-600.0, 0.0, 0.0], "heading_deg": 0.0, "goal": [600.0, 0.0, 0.0]},
+                {"position": [600.0, 0.0, 0.0], "heading_deg": 180.0, "goal": [-600.0, 0.0, 0.0]},
+            ],
+        },
+        "head-on-jsbsim-lagged",
+    )
+
+
+def test_the_lag_margin_no_longer_deadlocks_on_jsbsim():
+    # main: the 116.6 m margin's barrier was crossed, the fallback held h below it: 2806
+    # infeasible aircraft-steps, no aircraft arrived (closest 79.1 m). The recovery raises h back.
+    scenario = head_on_lagged()
+    assert resolve(scenario).robustness.margin == pytest.approx(116.583, abs=1e-3)
+    summary = summarize(safewing.simulate(scenario))
+    assert summary["arrived_fraction"] == 1.0
+    assert summary["min_separation_m"] >= 5.0
+    assert summary["infeasible_steps"] == 0 and summary["recovery_steps"] > 0
