@@ -39,6 +39,7 @@ class Summary(TypedDict):
     actuator_violations: int
     fallback_steps: int
     infeasible_steps: int
+    recovery_steps: int
     constrained_steps: int
     max_command_step: dict[str, float]
     bound_flips: dict[str, int]
@@ -74,7 +75,8 @@ def summarize(result: SimResult) -> Summary:
     Keys: ``min_separation_m``, ``min_barrier``, ``separation_violations`` (states with a pair
     closer than d_safe), ``pairs_below_d_safe`` (distinct pairs that ever were),
     ``actuator_violations`` (aircraft-steps outside the box), ``fallback_steps`` /
-    ``infeasible_steps`` / ``constrained_steps`` (aircraft-steps with that filter status),
+    ``infeasible_steps`` / ``recovery_steps`` / ``constrained_steps`` (aircraft-steps with that filter
+    status; ``recovery``: the QP was infeasible and the aircraft flew the recovery command),
     ``max_command_step`` (largest per-step change of each command), ``bound_flips`` and
     ``longest_flip_streak`` (bound-to-bound command flips on consecutive steps),
     ``filter_bound_flips`` and ``longest_filter_flip_streak`` (those at steps where the clipped
@@ -126,6 +128,8 @@ def summarize(result: SimResult) -> Summary:
         actuator_violations=int(stats["actuator_violations"]),
         fallback_steps=int(stats["fallback_steps"]),
         infeasible_steps=int(stats["infeasible_steps"]),
+        # 0 for a run recorded before the recovery existed.
+        recovery_steps=int(stats.get("recovery_steps", 0)),
         constrained_steps=int(stats["constrained_steps"]),
         max_command_step=per_component(stats["max_command_step"]),
         bound_flips=per_component(stats["bound_flips"], int),

@@ -88,7 +88,8 @@ def summary_line(summary: Summary | dict) -> str:
         f"{summary['scenario']}: {summary['aircraft']} aircraft, {summary['steps']} steps, "
         f"min separation {shown} (d_safe {summary['d_safe_m']}), "
         f"fallback {summary['fallback_steps']}, infeasible {summary['infeasible_steps']}, "
-        f"{summary['wall_time_s']:.1f} s"
+        + (f"recovery {summary['recovery_steps']}, " if summary.get("recovery_steps") else "")
+        + f"{summary['wall_time_s']:.1f} s"
     )
 
 

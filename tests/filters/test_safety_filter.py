@@ -621,7 +621,7 @@ def test_status_unconstrained_when_nobody_is_sensed(mode):
     assert np.all(out.status == UNCONSTRAINED)
     assert np.array_equal(out.u, np.clip(u_hat, LO, HI))
     assert np.all(np.isnan(out.gamma))
-    assert out.counts() == {"unconstrained": 6, "optimal": 0, "fallback": 0, "infeasible": 0}
+    assert out.counts() == {"unconstrained": 6, "optimal": 0, "fallback": 0, "infeasible": 0, "recovery": 0}
 
 
 @pytest.mark.parametrize("mode", ["decentralized", "centralized"])

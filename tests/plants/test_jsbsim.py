@@ -126,9 +126,11 @@ def test_a_head_on_encounter_flies_on_jsbsim_deterministically():
     assert first.stats["engine"] == "jsbsim"
     np.testing.assert_array_equal(first.states, second.states)
     np.testing.assert_array_equal(first.min_separation, second.min_separation)
-    # Measured, not guaranteed (docs/real-aircraft.md): 7.91 m with the product defaults
-    # (the kinematic model keeps 23.5 m); the barrier's proof is for the kinematic model.
-    assert first.min_separation.min() == pytest.approx(7.91, abs=0.05)
+    # Measured, not guaranteed (docs/real-aircraft.md): 10.59 m with the product defaults (the
+    # class-K function of the plant's lag, 0.5 h / 0.7 s; 7.91 m with the paper's 0.1 h^3, the
+    # kinematic model 23.5 m); the barrier's proof is for the kinematic model.
+    assert first.scenario.alpha.kind == "linear"
+    assert first.min_separation.min() == pytest.approx(10.59, abs=0.05)
     # separation at the plant rate is never above the filter-rate distance of the recorded states
     recorded = np.linalg.norm(first.states[:, 0, [0, 1, 3]] - first.states[:, 1, [0, 1, 3]], axis=1)
     assert first.min_separation.min() <= recorded.min() + 1e-9

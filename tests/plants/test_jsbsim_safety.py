@@ -10,10 +10,10 @@ import pytest
 
 pytest.importorskip("jsbsim", reason="the JSBSim plant needs the extra safewing[jsbsim]")
 
-import safewing  # noqa: E402
-from safewing.metrics import summarize  # noqa: E402
-from safewing.scenarios import scenario_from_dict  # noqa: E402
-from safewing.scenarios.build import resolve  # noqa: E402
+import safewing
+from safewing.metrics import summarize
+from safewing.scenarios import scenario_from_dict
+from safewing.scenarios.build import resolve
 
 pytestmark = pytest.mark.slow
 

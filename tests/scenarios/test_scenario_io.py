@@ -97,7 +97,7 @@ def test_head_on_builtin_is_the_example_file(example_file):
     paper_example = dataclasses.replace(
         example,
         barrier=dataclasses.replace(example.barrier, eps=0.0),
-        filter=dataclasses.replace(example.filter, weights="identity", clip_nominal=False),
+        filter=dataclasses.replace(example.filter, weights="identity", clip_nominal=False, fallback="hold"),
         nominal=dataclasses.replace(example.nominal, layer_spacing=0.0),
     )
     assert example.nominal.layer_spacing == 15.0 and builtin.nominal.layer_spacing == 0.0

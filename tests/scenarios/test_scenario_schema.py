@@ -22,6 +22,7 @@ from safewing.scenarios import (
     check_sensing_range,
     scenario_from_dict,
 )
+from safewing.scenarios.build import resolve
 
 
 def head_on() -> dict:
@@ -274,7 +275,9 @@ def test_defaults_are_the_paper_values_but_eps():
     assert scenario.vehicle == FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
     # eps: safewing's discrete-time default ("auto"); the paper's exact barrier is eps = 0.
     assert scenario.barrier == BarrierConfig("turn", 5.0, 0.01, 0.1, 1.0, True, 0.5, "auto", 0.01)
-    assert scenario.alpha == AlphaConfig("cubic", 0.1)
+    # alpha: "auto", the paper's 0.1 h^3 without a lag (docs/real-aircraft.md)
+    assert scenario.alpha == AlphaConfig("auto", "auto")
+    assert resolve(scenario).alpha == AlphaConfig("cubic", 0.1)
     assert scenario.sensing.range == math.inf and scenario.sensing.unlimited
     assert scenario.filter == FilterConfig("decentralized")
     assert scenario.nominal == NominalConfig("point", 0.1, 1.0, None)

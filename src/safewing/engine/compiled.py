@@ -55,7 +55,7 @@ CHUNK_SIZE = 512
 
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
-    "alpha sw.Linear or sw.Cubic, any weights and clip_nominal"
+    "alpha sw.Linear or sw.Cubic, any weights, clip_nominal and fallback"
 )
 
 
@@ -171,7 +171,7 @@ class CompiledEngine:
             float(turn.speed),
             float(turn.turn_rate),
         )
-        self._flags = (filt.weights == "range", bool(filt.clip_nominal))
+        self._flags = (filt.weights == "range", bool(filt.clip_nominal), filt.fallback == "recover")
         self._neighbours = np.empty(0, dtype=np.int64)
         self._rows_a = np.empty((0, 3))
         self._rows_b = np.empty(0)

@@ -15,8 +15,9 @@ The kernel reproduces, operation for operation, the reference pipeline of
    ``alpha(h)`` and the two split rows ``a . u >= a . gamma - s / 2``
    (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order;
 4. the batched QP through :func:`safewing.filters.qp_kernel._solve_batch_kernel` (scaled inputs for
-   ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` and the row check
-   at ``gamma`` (tolerance 1e-7);
+   ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` (or, with
+   ``recover``, :func:`safewing.filters.recovery.recover_one`) and the row check at the command
+   flown (tolerance 1e-7);
 5. exact zero-order-hold integration;
 6. metrics: the smallest 3-D distance of every world (exact: from the pairs the cell list
    finds, and, for a world where no pair is within reach, by brute force or a ring search of
@@ -50,7 +51,8 @@ from ..filters.qp import INFEASIBLE as QP_INFEASIBLE
 from ..filters.qp import MAXITER as QP_MAXITER
 from ..filters.qp import UNCONSTRAINED as QP_UNCONSTRAINED
 from ..filters.qp_kernel import _solve_batch_kernel
-from ..filters.safety_filter import _ROW_TOL, FALLBACK, INFEASIBLE, OPTIMAL, UNCONSTRAINED
+from ..filters.recovery import recover_one
+from ..filters.safety_filter import _ROW_TOL, FALLBACK, INFEASIBLE, OPTIMAL, RECOVERY, UNCONSTRAINED
 
 #: Kernel return codes.
 OK = 0
@@ -287,7 +289,7 @@ def advance(
     states, u_hat, dt, world, n_worlds,
     sensing_range, close_distance,
     r, sigma, delta, eps, d_safe, compatible, xi, beta,
-    cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal,
+    cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal, recover,
     chunks, neighbours, rows_a, rows_b, qp_a, close_buffer,
 ):  # fmt: skip
     """Advance every aircraft one step (see the module docstring).
@@ -314,6 +316,9 @@ def advance(
     scaled : bool
         ``weights = "range"`` (the QP in units of the box's span).
     clip_nominal : bool
+    recover : bool
+        ``fallback = "recover"``: an aircraft whose QP is infeasible flies
+        :func:`safewing.filters.recovery.recover_one` (status ``RECOVERY``) instead of ``gamma``.
     chunks : int
         The aircraft (in the layout order) are cut into this many chunks, each searched and
         solved on its own (the loops are ``prange`` loops: compiled with ``parallel=True`` they
@@ -654,13 +659,25 @@ def advance(
             u_l[k, 0] = gamma1_v if is_first[k] else speed
             u_l[k, 1] = turn_rate
             u_l[k, 2] = 0.0
+            lam = -1.0
+            if recover:
+                # The reference recovers from gamma clipped into the box (the manoeuvre it flies).
+                flown_gamma = np.empty(3)
+                recovered = np.empty(3)
+                for c in range(3):
+                    flown_gamma[c] = min(max(u_l[k, c], lo[c]), hi[c])
+                lam = recover_one(nominal[k], lo, hi, scale, scaled, rows_a[row_begin[k]:row_end[k]],
+                                  rows_b[row_begin[k]:row_end[k]], flown_gamma, recovered)  # fmt: skip
+                if lam >= 0.0:
+                    for c in range(3):
+                        u_l[k, c] = recovered[c]
             violated = False
             for row in range(row_begin[k], row_end[k]):
                 margin = (rows_a[row, 0] * u_l[k, 0] + rows_a[row, 1] * u_l[k, 1] + rows_a[row, 2] * u_l[k, 2]
                           - rows_b[row])  # fmt: skip
                 if margin < -_ROW_TOL:
                     violated = True
-            code = INFEASIBLE if violated else FALLBACK
+            code = RECOVERY if lam >= 0.0 else (INFEASIBLE if violated else FALLBACK)
         elif scaled and qs == QP_UNCONSTRAINED:
             for c in range(3):
                 u_l[k, c] = nominal[k, c]

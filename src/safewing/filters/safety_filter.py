@@ -23,6 +23,10 @@ Every call returns a :class:`FilterResult`. Status per aircraft:
 * ``infeasible``: the QP was infeasible and even that command violates a row (a pair already
   has ``h < 0``, outside the theory, or ``gamma`` lies outside the box and its clip does not
   hold the rows); the aircraft still flies it. Counted, never hidden.
+* ``recovery`` (``fallback="recover"``, decentralised mode): the QP was infeasible; instead of
+  ``gamma`` (along which ``h`` stays constant, so a pair below its barrier stays there) the
+  aircraft flies the recovery command of :mod:`safewing.filters.recovery`, which raises ``h``
+  back towards the safe set and hands back to the QP once it is feasible again.
 
 The command is inside the actuator box on every status. ``gamma`` of a turn barrier with
 ``sigma = 1`` and of a straight barrier whose speeds the constructor checked lies in the box;
@@ -50,10 +54,11 @@ from . import qp
 from .rows import PairTerms, SplitRows, pair_terms, split_rows
 from .status import FilterStatus
 
-UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = FilterStatus
+UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE, RECOVERY = FilterStatus
 STATUS_NAMES = FilterStatus.names()
 MODES = ("decentralized", "centralized")
 WEIGHTS = ("identity", "range")
+FALLBACKS = ("hold", "recover")
 
 # Rows are checked at gamma with this tolerance (in units of a_ij . u, m/s).
 _ROW_TOL = 1e-7
@@ -168,6 +173,12 @@ class SafetyFilter:
         The box of inputs a non-cooperative aircraft is assumed to fly (``lo``, ``hi``); its
         row uses the worst case over it. Default: straight flight at any speed in
         ``[v_min, v_max]`` (``omega = zeta = 0``).
+    fallback : {"hold", "recover"}
+        What an aircraft whose QP is infeasible flies: ``"hold"`` (the paper's, the default here)
+        its evading manoeuvre ``gamma``, which holds ``h`` constant; ``"recover"`` (scenario
+        files' default) the recovery command, which raises ``h`` (status ``recovery``;
+        :mod:`safewing.filters.recovery`). Decentralised mode only. Steps whose QP is feasible
+        are the same bits with either.
 
     Notes
     -----
@@ -200,6 +211,7 @@ class SafetyFilter:
         weights: str = "identity",
         clip_nominal: bool = False,
         intruder_inputs: tuple[np.ndarray, np.ndarray] | None = None,
+        fallback: str = "hold",
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
@@ -221,6 +233,13 @@ class SafetyFilter:
             )
         if weights not in WEIGHTS:
             raise ParameterError(f"weights: expected one of {', '.join(WEIGHTS)}, got {weights!r}")
+        if fallback not in FALLBACKS:
+            raise ParameterError(f"fallback: expected one of {', '.join(FALLBACKS)}, got {fallback!r}")
+        if fallback == "recover" and mode != "decentralized":
+            raise ParameterError(
+                f"fallback: expected 'hold' in mode {mode!r} (the recovery is the decentralised QP's), got 'recover'"
+            )
+        self.fallback = fallback
         if not isinstance(clip_nominal, bool):
             raise ParameterError(f"clip_nominal: expected True or False, got {clip_nominal!r}")
         self.weights = weights
@@ -245,7 +264,8 @@ class SafetyFilter:
     def __repr__(self) -> str:
         return (
             f"SafetyFilter(barrier={self.barrier!r}, alpha={self.alpha!r}, mode={self.mode!r}, "
-            f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r})"
+            f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r}"
+            + (f", fallback={self.fallback!r})" if self.fallback != "hold" else ")")
         )
 
     def __call__(self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None) -> FilterResult:
@@ -347,10 +367,20 @@ class SafetyFilter:
         row_active = sol.active.copy()
         if failed.size:
             u[failed] = np.clip(gamma[failed], self._lower, self._upper)
+            lam = np.full(len(u), -1.0)
+            if self.fallback == "recover":
+                from .recovery import recover_batch  # numba, as the QP
+
+                flown_gamma = np.clip(gamma, self._lower, self._upper)
+                recover_batch(
+                    u_hat, self._lower, self._upper, self._scale, self.weights == "range", rows.A, rows.b,
+                    rows.row_start, flown_gamma, failed, u, lam,
+                )  # fmt: skip
             margin = np.einsum("rk,rk->r", rows.A, u[rows.owner]) - rows.b
             violated = np.zeros(len(u), dtype=bool)
             np.logical_or.at(violated, rows.owner, margin < -_ROW_TOL)
-            status[failed] = np.where(violated[failed], INFEASIBLE, FALLBACK)
+            held = np.where(violated[failed], INFEASIBLE, FALLBACK)
+            status[failed] = np.where(lam[failed] >= 0.0, RECOVERY, held)
             row_active[np.isin(rows.owner, failed)] = False
         return FilterResult(u, status, gamma, terms, rows, row_active, observer)
 

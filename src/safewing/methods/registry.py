@@ -4,9 +4,11 @@
 ``scenario``        the scenario's own filter, as the file sets it (a campaign's default: exactly
                     what :func:`safewing.simulate` of the scenario flies)
 ``safewing``        the product defaults: ``barrier.eps = "auto"``, ``filter.weights = "range"``,
-                    ``filter.clip_nominal = true`` (whatever the scenario file says)
+                    ``filter.clip_nominal = true``, ``filter.fallback`` the mode's default
+                    (whatever the scenario file says)
 ``safewing-paper``  the paper's settings: ``barrier.eps = 0``, ``filter.weights = "identity"``,
-                    ``filter.clip_nominal = false``, ``nominal.layer_spacing = 0``
+                    ``filter.clip_nominal = false``, ``filter.fallback = "hold"``,
+                    ``nominal.layer_spacing = 0``
 ``unfiltered``      the nominal commands clipped to the box (:class:`safewing.Unfiltered`)
 ``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`safewing.methods.orca`)
 ``orca-native``     holonomic ORCA, the peer as it is (:mod:`safewing.methods.orca`)
@@ -48,7 +50,9 @@ __all__ = [
 SCENARIO_METHOD = "scenario"
 
 
-def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False) -> Scenario:
+def with_settings(
+    scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False, fallback: str | None = None
+) -> Scenario:
     """The scenario with the barrier smoothing and filter settings replaced (and, ``level``, the
     altitude layers of the nominal off), resolved.
 
@@ -63,9 +67,13 @@ def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, lev
         ``filter.clip_nominal``.
     level : bool
         True: ``nominal.layer_spacing = 0`` (level flight).
+    fallback : str, optional
+        ``filter.fallback``; None: the scenario's; ``"default"``: the mode's default.
     """
     barrier = replace(scenario.barrier, eps=eps)
     config = replace(scenario.filter, weights=weights, clip_nominal=clip_nominal)
+    if fallback is not None:
+        config = replace(config, fallback=None if fallback == "default" else fallback)
     nominal = replace(scenario.nominal, layer_spacing=0.0) if level else scenario.nominal
     return resolve(replace(scenario, barrier=barrier, filter=config, nominal=nominal))
 
@@ -96,13 +104,23 @@ class SafewingMethod:
     Parameters
     ----------
     name, description : str
-    eps, weights, clip_nominal, level
+    eps, weights, clip_nominal, level, fallback
         As for :func:`with_settings`.
     """
 
-    def __init__(self, name: str, description: str, eps, weights: str, clip_nominal: bool, level: bool = False):
+    def __init__(
+        self,
+        name: str,
+        description: str,
+        eps,
+        weights: str,
+        clip_nominal: bool,
+        level: bool = False,
+        fallback: str | None = None,
+    ):
         self.name, self.description = name, description
         self.eps, self.weights, self.clip_nominal, self.level = eps, weights, clip_nominal, level
+        self.fallback = fallback
 
     def available(self) -> str | None:
         return None
@@ -112,7 +130,7 @@ class SafewingMethod:
 
     def scenario_for(self, scenario: Scenario) -> Scenario:
         """The scenario as this method flies it."""
-        return with_settings(scenario, self.eps, self.weights, self.clip_nominal, self.level)
+        return with_settings(scenario, self.eps, self.weights, self.clip_nominal, self.level, self.fallback)
 
     def run(self, scenario: Scenario) -> MethodRun:
         flown = self.scenario_for(scenario)
@@ -154,15 +172,21 @@ def _mvp() -> Method:
 METHODS: dict[str, Callable[[], Method]] = {
     SCENARIO_METHOD: ScenarioMethod,
     "safewing": lambda: SafewingMethod(
-        "safewing", "safewing, product defaults (eps auto, range weights, clipped nominal)", "auto", "range", True
+        "safewing",
+        "safewing, product defaults (eps auto, range weights, clipped nominal, recovery)",
+        "auto",
+        "range",
+        True,
+        fallback="default",
     ),
     "safewing-paper": lambda: SafewingMethod(
         "safewing-paper",
-        "safewing, the paper's settings (eps 0, identity weights, unclipped nominal, level flight)",
+        "safewing, the paper's settings (eps 0, identity weights, unclipped nominal, hold, level flight)",
         0.0,
         "identity",
         False,
         True,
+        fallback="hold",
     ),
     "unfiltered": UnfilteredMethod,
     "orca": OrcaMethod,

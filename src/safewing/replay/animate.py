@@ -24,7 +24,7 @@ from .html import STATUS_LABELS
 
 __all__ = ["animation_frames", "write_animation"]
 
-STATUS_COLOURS = ("#1f77b4", "#ff7f0e", "#9467bd", "#d62728")
+STATUS_COLOURS = ("#1f77b4", "#ff7f0e", "#9467bd", "#d62728", "#2ca02c")
 _FORMATS = (".gif", ".mp4")
 #: Each aircraft's trail is drawn as this many polylines of decreasing opacity.
 TRAIL_PIECES = 6

@@ -48,7 +48,7 @@ from ..results import SimResult
 __all__ = ["replay_data", "write_replay"]
 
 #: Status labels shown in the page, by :class:`~safewing.filters.FilterStatus` code.
-STATUS_LABELS = ("unconstrained", "constrained", "fallback", "infeasible")
+STATUS_LABELS = ("unconstrained", "constrained", "fallback", "infeasible", "recovery")
 
 _DTYPES = {
     np.dtype("<f8"): "f8",

@@ -5,7 +5,7 @@
   const meta = JSON.parse(document.getElementById("safewing-meta").textContent);
   const N = meta.count;
   const F = meta.frameCount;
-  const STATUS_COLOURS = ["#4ea1ff", "#ffb020", "#c77dff", "#ff3b3b"];
+  const STATUS_COLOURS = ["#4ea1ff", "#ffb020", "#c77dff", "#ff3b3b", "#3ddc97"];
   const SPEEDS = [0.1, 0.25, 0.5, 1, 2, 4, 8, 16, 32, 64];
   const state = {
     ready: false,

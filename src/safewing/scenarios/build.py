@@ -39,6 +39,8 @@ __all__ = [
     "PAPER_SETTINGS",
     "Plan",
     "aircraft_speeds",
+    "alpha_lag",
+    "auto_alpha",
     "build_alpha",
     "build_barrier",
     "build_controller",
@@ -55,8 +57,14 @@ __all__ = [
 
 #: The overrides that turn a scenario's product defaults into the paper's exact settings
 #: (docs/discrete-time.md, docs/liveness.md): the continuous-time barrier, the SI metric, the
-#: unclipped nominal, level flight.
-PAPER_SETTINGS = ("barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false", "nominal.layer_spacing=0")
+#: unclipped nominal, the fallback that holds ``h`` (docs/real-aircraft.md), level flight.
+PAPER_SETTINGS = (
+    "barrier.eps=0",
+    "filter.weights=identity",
+    "filter.clip_nominal=false",
+    "filter.fallback=hold",
+    "nominal.layer_spacing=0",
+)
 
 
 def resolve(scenario: Scenario) -> Scenario:
@@ -65,7 +73,9 @@ def resolve(scenario: Scenario) -> Scenario:
     * ``barrier.eps = "auto"`` becomes ``recommended_eps`` of the turn barrier at ``sim.dt`` and
       the sensing range (unlimited when the barrier is not sensor compatible), and 0 for barrier
       kinds other than ``"turn"`` (no amplitude to smooth);
-    * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds.
+    * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds;
+    * ``alpha.kind`` / ``alpha.gain = "auto"`` become the class-K function :func:`auto_alpha`
+      chooses for the declared lag.
 
     A resolved scenario is returned unchanged (the same object).
 
@@ -80,6 +90,9 @@ def resolve(scenario: Scenario) -> Scenario:
     """
     if scenario.robustness.margin == "auto":
         scenario = replace(scenario, robustness=replace(scenario.robustness, margin=robust_margin(scenario)))
+    if scenario.alpha.kind == "auto" or scenario.alpha.gain == "auto":
+        kind, gain = auto_alpha(scenario)
+        scenario = replace(scenario, alpha=replace(scenario.alpha, kind=kind, gain=gain))
     config = scenario.barrier
     if config.eps != "auto":
         return scenario
@@ -88,6 +101,46 @@ def resolve(scenario: Scenario) -> Scenario:
     plain = BARRIERS.build("turn", replace(scenario, barrier=replace(config, eps=0.0)))
     sensing = scenario.sensing.range if config.sensor_compatible else math.inf
     return replace(scenario, barrier=replace(config, eps=recommended_eps(plain, scenario.sim.dt, sensing)))
+
+
+#: The turn lag the class-K rule assumes on the JSBSim plant when ``[vehicle]`` declares none, s
+#: (the package's UAV behind its autopilot: a 13 deg/s turn-rate step reaches 63 % in 0.6-1.0 s;
+#: docs/real-aircraft.md). ``safewing identify`` measures an aircraft's own.
+JSBSIM_TURN_LAG_S = 0.7
+
+#: The linear class-K gain for a turn lag ``tau`` is ``LAG_GAIN / tau`` (1/s; docs/real-aircraft.md).
+LAG_GAIN = 0.5
+
+
+def alpha_lag(scenario: Scenario) -> float:
+    """The turn lag the class-K rule is chosen for, s: ``vehicle.autopilot_lag_s``, or
+    :data:`JSBSIM_TURN_LAG_S` on the JSBSim plant when none is declared (0: the kinematic model)."""
+    tau = float(scenario.vehicle.autopilot_lag_s)
+    if tau == 0.0 and scenario.plant.model == "jsbsim":
+        return JSBSIM_TURN_LAG_S
+    return tau
+
+
+def auto_alpha(scenario: Scenario) -> tuple[str, float]:
+    """``(alpha.kind, alpha.gain)`` for ``"auto"`` (docs/real-aircraft.md, "The class-K function").
+
+    With no lag (:func:`alpha_lag` = 0) the paper's cubic ``0.1 h^3``. With a lag ``tau > 0``,
+    ``kind = "auto"`` and ``gain = "auto"``: the linear ``alpha(h) = (0.5 / tau) h``, whose slope
+    stays below the rate ``1 / tau`` at which the aircraft follows its command (the cubic's
+    slope ``0.3 h^2`` is 7-25 1/s where it engages, at h = 5-9 m). A given kind keeps it (gain
+    ``"auto"``: 0.1 for the cubic, ``0.5 / tau`` for the linear, 1 without a lag); a given gain
+    with ``kind = "auto"`` is the cubic's (what such a file meant before the rule).
+    """
+    config = scenario.alpha
+    tau = alpha_lag(scenario)
+    kind = config.kind
+    if kind == "auto":
+        kind = "linear" if tau > 0.0 and config.gain == "auto" else "cubic"
+    if config.gain != "auto":
+        return kind, float(config.gain)
+    if kind == "cubic":
+        return kind, 0.1
+    return kind, (LAG_GAIN / tau if tau > 0.0 else 1.0)
 
 
 def robust_margin(scenario: Scenario) -> float:
@@ -174,8 +227,10 @@ def certain_range(scenario: Scenario) -> float:
 
 
 def build_alpha(scenario: Scenario):
-    """The class-K function of a scenario (``[alpha] kind`` and ``gain``)."""
-    return ALPHAS.build(scenario.alpha.kind, scenario.alpha.gain)
+    """The class-K function of a scenario (``[alpha] kind`` and ``gain``; ``"auto"``:
+    :func:`auto_alpha`)."""
+    kind, gain = auto_alpha(scenario)
+    return ALPHAS.build(kind, gain)
 
 
 def build_filter(scenario: Scenario) -> SafetyFilter:
@@ -205,6 +260,7 @@ def _filter(scenario: Scenario) -> SafetyFilter:
         sensing_range=scenario.sensing.range,
         weights=scenario.filter.weights,
         clip_nominal=scenario.filter.clip_nominal,
+        fallback=str(scenario.filter.fallback),
     )
 
 

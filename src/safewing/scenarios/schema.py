@@ -65,6 +65,7 @@ __all__ = [
 ]
 
 FILTER_MODES = ("decentralized", "centralized")
+FALLBACKS = ("recover", "hold")
 ENGINES = ("auto", "compiled", "reference")
 FORMATION_KINDS = ("circle", "random")
 
@@ -290,21 +291,27 @@ class AlphaConfig:
     """The extended class-K function of the barrier condition (file section ``[alpha]``).
 
     ``kind = "cubic"``: ``alpha(h) = gain h^3`` (the paper's, gain 0.1); ``"linear"``:
-    ``alpha(h) = gain h``. ``gain`` in ``(0, 1e6]``.
+    ``alpha(h) = gain h``. ``gain`` in ``(0, 1e6]``. Both default to ``"auto"``, the rule for
+    lagged aircraft (docs/real-aircraft.md, :func:`safewing.scenarios.build.auto_alpha`): with no
+    declared lag, the paper's ``0.1 h^3``; with a turn lag ``tau > 0`` and no gain given,
+    ``alpha(h) = 0.5 h / tau``. A given gain with ``kind = "auto"`` is the cubic's.
 
     Attributes
     ----------
-    kind : {"cubic", "linear"}
-    gain : float
+    kind : {"auto", "cubic", "linear"}
+    gain : float or "auto"
         1/(s m^2) for cubic, 1/s for linear.
     """
 
-    kind: str = "cubic"
-    gain: float = 0.1
+    kind: str = "auto"
+    gain: float | str = "auto"
 
     def __post_init__(self) -> None:
-        _set(self, "kind", choice("alpha.kind", self.kind, registry.ALPHAS.names()))
-        _set(self, "gain", at_most("alpha.gain", positive("alpha.gain", self.gain), GAIN_MAX))
+        _set(self, "kind", choice("alpha.kind", self.kind, ("auto", *registry.ALPHAS.names())))
+        if self.gain != "auto":
+            if isinstance(self.gain, str):
+                raise ScenarioError(f'alpha.gain: expected a number > 0 or "auto", got {self.gain!r}')
+            _set(self, "gain", at_most("alpha.gain", positive("alpha.gain", self.gain), GAIN_MAX))
 
 
 @dataclass(frozen=True)
@@ -402,23 +409,37 @@ class FilterConfig:
     actuator range) or ``"identity"`` (the paper's, SI units). ``clip_nominal``: clip the nominal
     command into the box before the QP (safewing's default true; the authors' code does not).
     Both defaults were chosen on the stress suite (docs/discrete-time.md); the paper's
-    built-ins and imported missions set the paper's values.
+    built-ins and imported missions set the paper's values. ``fallback``: what an aircraft whose
+    QP is infeasible flies, ``"recover"`` (safewing's default in decentralised mode: the recovery
+    command, which raises ``h``; :mod:`safewing.filters.recovery`) or ``"hold"`` (the paper's:
+    the evading manoeuvre, which holds ``h`` constant; the default, and the only choice, in
+    centralised mode).
 
     Attributes
     ----------
     mode : {"decentralized", "centralized"}
     weights : {"range", "identity"}
     clip_nominal : bool
+    fallback : {"recover", "hold"}
     """
 
     mode: str = "decentralized"
     weights: str = "range"
     clip_nominal: bool = True
+    fallback: str | None = None
 
     def __post_init__(self) -> None:
         _set(self, "mode", choice("filter.mode", self.mode, FILTER_MODES))
         _set(self, "weights", choice("filter.weights", self.weights, ("identity", "range")))
         _set(self, "clip_nominal", flag("filter.clip_nominal", self.clip_nominal))
+        if self.fallback is None:
+            _set(self, "fallback", "recover" if self.mode == "decentralized" else "hold")
+        _set(self, "fallback", choice("filter.fallback", self.fallback, FALLBACKS))
+        if self.fallback == "recover" and self.mode != "decentralized":
+            raise ScenarioError(
+                f'filter.fallback: expected "hold" with filter.mode = {self.mode!r} (the recovery is the '
+                f"decentralised QP's), got 'recover'"
+            )
 
 
 @dataclass(frozen=True)

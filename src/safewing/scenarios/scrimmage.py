@@ -353,6 +353,7 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             "mode": "centralized" if centralized else "decentralized",
             "weights": "identity",  # the authors' QP: unweighted, nominal unclipped
             "clip_nominal": False,
+            "fallback": "hold",  # the authors' fallback: the evading manoeuvre
         },
         "nominal": {"kind": "point", "layer_spacing": 0.0, **nominal},  # level flight, as the authors
         "sim": sim,

@@ -386,7 +386,7 @@ class SeparationRecorder(_WorldsBase):
 class FilterRecorder(_WorldsBase):
     """The smallest barrier at every step; statuses and neighbour counts at the recorded steps.
 
-    The status counts of the summary (fallback, infeasible, constrained aircraft-steps) are
+    The status counts of the summary (fallback, infeasible, recovery, constrained aircraft-steps) are
     summed over every step as the run goes, so memory does not grow with ``N x T`` unless
     ``record_every = 1``.
     """
@@ -432,6 +432,7 @@ class FilterRecorder(_WorldsBase):
             stats = {
                 "fallback_steps": int(counts[FilterStatus.FALLBACK]),
                 "infeasible_steps": int(counts[FilterStatus.INFEASIBLE]),
+                "recovery_steps": int(counts[FilterStatus.RECOVERY]),
                 "constrained_steps": int(counts[FilterStatus.OPTIMAL]),
             }
             arrays: dict[str, np.ndarray] = {
