@@ -14,8 +14,8 @@ Infos (per agent, after a step): ``shield_changed`` (bool), ``shield_change`` an
 ``shield_change_max`` (mean and largest norm of the change over the step's physics steps, in
 units of the actuator range of each input), ``min_barrier`` (smallest ``h~`` over its sensed
 pairs during the step, m; ``inf`` when it sensed nobody or without shield), ``status`` (worst
-filter status during the step: ``"unconstrained"``, ``"optimal"``, ``"fallback"`` or
-``"infeasible"``), ``min_separation`` (m), ``lost_separation`` and ``arrived`` (bools).
+filter status during the step: ``"unconstrained"``, ``"optimal"``, ``"fallback"``,
+``"infeasible"`` or ``"recovery"``), ``min_separation`` (m), ``lost_separation`` and ``arrived`` (bools).
 The fleet-level record of the last step (the commands flown at every physics step, the smallest
 separation after each) is :attr:`SafewingParallelEnv.last_outcome`.
 
