@@ -86,7 +86,7 @@ CASES = [
     ("u-safe-strings", _put("u_safe", lambda a: a.astype(str)), "'u_safe': expected real numbers"),
     ("u-nominal-inf", _put("u_nominal", _poke(np.inf)), "'u_nominal': expected finite numbers"),
     ("status-floats", _put("status", lambda a: a + 0.5), "'status': expected integers, got dtype float64"),
-    ("status-code", _put("status", lambda a: a + 9), "'status': expected filter status codes 0..3, got 9"),
+    ("status-code", _put("status", lambda a: a + 9), "'status': expected filter status codes 0..4, got 9"),
     ("neighbours-complex", _put("neighbours", lambda a: a.astype(complex)), "'neighbours': expected integers"),
     ("min-separation-nan", _put("min_separation", _poke(np.nan)), "'min_separation': expected numbers (inf"),
     ("min-barrier-bools", _put("min_barrier", lambda a: a > 0), "'min_barrier': expected real numbers"),

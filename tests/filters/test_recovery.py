@@ -154,6 +154,7 @@ def lagged(geometry: str, engine: str = "auto", fallback: str | None = None, cub
     return scenario_from_dict(data, f"lagged-{geometry}")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("geometry", ["head-on", "circle-8"])
 def test_the_lag_margin_no_longer_deadlocks(geometry):
     # On today's main the fallback held h below the inflated barrier: no aircraft arrived
@@ -182,6 +183,7 @@ def test_the_lag_rule_for_alpha_keeps_the_margin_feasible(geometry):
     assert summary["recovery_steps"] <= 0.001 * summary["aircraft"] * summary["steps"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("geometry", ["head-on", "circle-8"])
 def test_the_recovery_flies_the_same_bits_on_both_pipelines(geometry):
     compiled = sw.simulate(lagged(geometry, "compiled"))
