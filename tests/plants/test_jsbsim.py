@@ -178,10 +178,12 @@ def test_a_head_on_encounter_flies_on_jsbsim_deterministically():
     assert first.stats.keys() == second.stats.keys()
     for key, value in first.stats.items():
         np.testing.assert_array_equal(value, second.stats[key], err_msg=key)
-    # Measured, not guaranteed (docs/real-aircraft.md): 4.86 m with the product defaults and the
-    # autopilot in JSBSim's flight controls (7.91 m when it ran in Python, one plant step behind;
-    # the kinematic model keeps 23.5 m); the barrier's proof is for the kinematic model.
-    assert first.min_separation.min() == pytest.approx(4.86, abs=0.05)
+    # Measured, not guaranteed (docs/real-aircraft.md): 7.12 m with the product defaults (the
+    # class-K function of the plant's lag, 0.5 h / 0.7 s, and the autopilot in JSBSim's flight
+    # controls; 4.86 m with the paper's 0.1 h^3, 7.91 m when the autopilot ran in Python, the
+    # kinematic model 23.5 m); the barrier's proof is for the kinematic model.
+    assert first.scenario.alpha.kind == "linear"
+    assert first.min_separation.min() == pytest.approx(7.12, abs=0.05)
     # separation at the plant rate is never above the filter-rate distance of the recorded states
     recorded = np.linalg.norm(first.states[:, 0, [0, 1, 3]] - first.states[:, 1, [0, 1, 3]], axis=1)
     assert first.min_separation.min() <= recorded.min() + 1e-9
