@@ -232,3 +232,56 @@ class GoAround:
         u_hat = np.array(self.inner(t, states, goals), dtype=float)
         u_hat[self.inside(states, goals, u_hat[:, 0]), 1] = 0.0
         return u_hat
+
+
+@dataclass(frozen=True, eq=False)
+class WindCorrection:
+    r"""Steer the ground track through a uniform wind: the wrapped controller's heading plus the crab.
+
+    States hold the *air* heading ``theta`` (the direction of the velocity relative to the air);
+    the goal is on the ground. To make good the course ``chi`` (the bearing to the goal) through
+    a wind ``W`` at airspeed ``V``, an aircraft flies the air heading ``chi + c`` with the crab
+    angle ``c = asin(-W_left / V)``, ``W_left = -W_e sin chi + W_n cos chi`` the wind's
+    component to the left of the course: then its air velocity cancels ``W_left`` and its
+    ground velocity points along ``chi`` at ``V cos c + W_along > 0`` whenever ``|W| < V``
+    (the scenario refuses ``|W| >= v_min``). The wrapped controller is handed the states with
+    ``theta - c``: whatever drives its heading to the bearing drives the air heading to
+    ``chi + c``. Speed and climb commands are the wrapped controller's. Only the nominal
+    changes: every barrier row of the safety filter is untouched.
+
+    Parameters
+    ----------
+    inner : callable (t, states, goals) -> u_hat
+        The nominal controller to wrap.
+    wind : array_like (2,) or (3,)
+        The air mass's velocity ``[east, north(, up)]``, m/s (up is not used).
+    speeds : float or array_like (N,)
+        The airspeed ``V`` the crab is computed for, m/s (> 0): each aircraft's cruise speed.
+    """
+
+    inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    wind: np.ndarray
+    speeds: np.ndarray | float
+
+    def __post_init__(self) -> None:
+        if not callable(self.inner):
+            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        wind = np.asarray(self.wind, dtype=float).ravel()
+        if wind.shape not in ((2,), (3,)) or not np.all(np.isfinite(wind)):
+            raise ParameterError(f"wind: expected [east, north] or [east, north, up] in m/s, got {self.wind!r}")
+        object.__setattr__(self, "wind", wind[:2].copy())
+        speeds = np.asarray(self.speeds, dtype=float)
+        if speeds.ndim > 1 or not np.all(np.isfinite(speeds)) or not np.all(speeds > 0.0):
+            raise ParameterError(f"speeds: expected finite speeds > 0 m/s, got {self.speeds!r}")
+        object.__setattr__(self, "speeds", speeds)
+
+    def crab(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The crab angle ``c`` of each aircraft toward its goal, rad, (N,)."""
+        chi = np.arctan2(goals[:, 1] - states[:, 1], goals[:, 0] - states[:, 0])
+        left = -self.wind[0] * np.sin(chi) + self.wind[1] * np.cos(chi)
+        return np.arcsin(np.clip(-left / self.speeds, -1.0, 1.0))
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        shown = np.array(states, dtype=float, copy=True)
+        shown[:, 2] -= self.crab(states, goals)
+        return self.inner(t, shown, goals)

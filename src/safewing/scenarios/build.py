@@ -24,10 +24,11 @@ import numpy as np
 from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
-from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
+from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround, WindCorrection
 from ..errors import ParameterError, ScenarioError
 from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
 from ..plants.config import JSBSimConfig
+from ..plants.wind import Wind, gust_bound, wind_velocity
 from ..sensing import SensorModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
@@ -45,6 +46,7 @@ __all__ = [
     "build_filter",
     "certain_range",
     "cruise_speed",
+    "gust_margin",
     "packed_controller",
     "plan",
     "reseed",
@@ -100,7 +102,8 @@ def robust_margin(scenario: Scenario) -> float:
 
     ``k = robustness.noise_sigmas``, ``s_p``/``s_th`` the sensor's noise, ``a = latency_s +
     1 / update_rate_hz`` the largest age of a report, ``dt`` the held step and ``tau`` the
-    autopilot lag (counted for both aircraft of a pair).
+    autopilot lag (counted for both aircraft of a pair); plus :func:`gust_margin` with
+    turbulence (``wind.turbulence``; a uniform wind needs none).
     """
     limits, sensing, sim = scenario.vehicle, scenario.sensing, scenario.sim
     k = scenario.robustness.noise_sigmas
@@ -111,7 +114,36 @@ def robust_margin(scenario: Scenario) -> float:
     heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau
     speed = evading_speed(limits, scenario.barrier.margin)
     radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
-    return position + 2.0 * radius * heading
+    return position + 2.0 * radius * heading + gust_margin(scenario)
+
+
+def gust_margin(scenario: Scenario) -> float:
+    """The margin (m) that covers the scenario's gusts: ``alpha^-1(2 G)``, 0 without turbulence.
+
+    ``G`` is one aircraft's gust bound at ``robustness.noise_sigmas`` standard deviations per
+    axis (:func:`safewing.plants.wind.gust_bound`), so two aircraft's gusts differ by at most
+    ``2 G``; the barrier is 1-Lipschitz in the relative position, so the gusts change it by at
+    most ``2 G`` per second, and ``h >= -alpha^-1(2 G)`` holds while the filter's condition
+    does (input-to-state safety, docs/robustness.md). ``alpha`` is the scenario's class-K
+    function, inverted by bisection.
+    """
+    wind = scenario.wind
+    if wind.turbulence == "none":
+        return 0.0
+    rate = 2.0 * gust_bound(wind.turbulence, wind.height_m, scenario.robustness.noise_sigmas)
+    alpha = build_alpha(scenario)
+    low, high = 0.0, 1.0
+    while float(alpha(high)) < rate:
+        high *= 2.0
+    for _ in range(200):
+        middle = 0.5 * (low + high)
+        if float(alpha(middle)) < rate:
+            low = middle
+        else:
+            high = middle
+        if high - low <= 1e-12 * high:
+            break
+    return high
 
 
 def reseed(scenario: Scenario, seed: int) -> Scenario:
@@ -246,7 +278,19 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
         controller = GoAround(controller, scenario.vehicle)
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
+    if scenario.wind.speed_mps > 0.0:  # steer the ground track: the crab into the wind
+        own = aircraft_speeds(scenario) if speeds is None else speeds
+        crab_speeds = np.clip(own, scenario.vehicle.v_min, scenario.vehicle.v_max)
+        if speeds is None and not any(craft.speed is not None for craft in scenario.aircraft):
+            crab_speeds = float(crab_speeds[0])  # one speed: the controller flies any fleet (packed worlds)
+        controller = WindCorrection(controller, _wind(scenario).velocity, crab_speeds)
     return controller
+
+
+def _wind(scenario: Scenario) -> Wind:
+    """The :class:`~safewing.plants.wind.Wind` of a scenario's ``[wind]`` section."""
+    wind = scenario.wind
+    return Wind(wind_velocity(wind.speed_mps, wind.direction_from), wind.turbulence, wind.height_m)
 
 
 #: Runs larger than this fly alone (the packed metrics look at every pair of a world).
@@ -303,6 +347,9 @@ class Plan:
     plant : safewing.plants.config.JSBSimConfig or None
         The JSBSim plant that flies the safe commands (``[vehicle] model = "jsbsim"``,
         :class:`safewing.sim.jsbsim.JSBSimStepper`); None: the kinematic model.
+    wind : safewing.plants.wind.Wind or None
+        The wind and gusts the aircraft fly in (``[wind]``; :class:`safewing.sim.WindStepper`
+        on the kinematic plant, JSBSim's atmosphere on the JSBSim plant); None: calm air.
     """
 
     scenario: Scenario
@@ -327,6 +374,7 @@ class Plan:
     spawn_barrier: PairBarrier | None
     packing_key: tuple | None
     plant: JSBSimConfig | None = None
+    wind: Wind | None = None
 
     @property
     def count(self) -> int:
@@ -413,6 +461,7 @@ def plan(
         spawn_barrier=getattr(filt, "barrier", None) if isinstance(filt, SafetyFilter) else None,
         packing_key=key,
         plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
+        wind=None if scenario.wind.calm else _wind(scenario),
     )
 
 
@@ -444,7 +493,7 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
             dt,
             scenario.mission,
             own_speeds,
-        )
+        ) + (() if scenario.wind.calm else (scenario.wind,))
     if scenario.filter.mode != "decentralized":
         return None
     return (
@@ -461,7 +510,7 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
         scenario.robustness,
         own_speeds,
         all(craft.cooperative for craft in scenario.aircraft),
-    )
+    ) + (() if scenario.wind.calm else (scenario.wind,))
 
 
 def packed_controller(plans: Sequence[Plan]) -> Controller:

@@ -43,7 +43,7 @@ from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
 from ..plants.config import JSBSimConfig
 from .generators import expand_flows, expand_formation
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
+from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, WindConfig, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
@@ -98,6 +98,7 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
+    ("wind", "direction_from"): Spelling("from_deg", degrees=True),
 }
 
 
@@ -529,6 +530,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """
     data: dict[str, Any] = {"name": scenario.name}
     for section in SECTION_CLASSES:
+        if section == "wind" and scenario.wind == WindConfig():
+            continue  # a calm scenario's file reads as before the section existed
         data[section] = _write(getattr(scenario, section), section)
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every

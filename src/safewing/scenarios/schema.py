@@ -39,6 +39,7 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
 from ..missions import ON_ARRIVAL
 from ..plants.config import JSBSimConfig
+from ..plants.wind import HEIGHT_RANGE_M, TURBULENCE
 from . import registry
 
 __all__ = [
@@ -60,6 +61,7 @@ __all__ = [
     "Scenario",
     "SensingConfig",
     "SimConfig",
+    "WindConfig",
     "check_sensing_range",
     "cruise_speed",
 ]
@@ -852,6 +854,53 @@ class PlantConfig:
             raise ScenarioError(f"vehicle.jsbsim: expected a JSBSimConfig, got {self.jsbsim!r}")
 
 
+# --------------------------------------------------------------------------- wind
+
+
+@dataclass(frozen=True)
+class WindConfig:
+    """A uniform wind and turbulence (file section ``[wind]``; docs/real-aircraft.md).
+
+    Parameters
+    ----------
+    speed_mps : float
+        The air mass's speed, m/s, in ``[0, 1e4]``, below ``vehicle.v_min`` (checked by the
+        scenario: an aircraft slower than the wind cannot hold a course against it). 0 (the
+        default) and ``turbulence = "none"``: no wind, every result as without the section.
+    direction_from : float
+        Where the wind blows *from*, rad clockwise from north (meteorological; file key
+        ``from_deg`` in degrees: 270 is a west wind, blowing towards the east).
+    turbulence : {"none", "light", "moderate", "severe"}
+        Gusts on top of the mean wind: Dryden gusts (:mod:`safewing.plants.wind`) on the
+        kinematic plant, JSBSim's own MIL-F-8785C model on the JSBSim plant.
+    height_m : float
+        Height above ground of the kinematic plant's Dryden intensities and scale lengths, m,
+        in ``[3.048, 304.8]`` (10 to 1000 ft, the spectra's low-altitude form); default 100.
+    """
+
+    speed_mps: float = 0.0
+    direction_from: float = 0.0
+    turbulence: str = "none"
+    height_m: float = 100.0
+
+    def __post_init__(self) -> None:
+        speed = nonnegative("wind.speed_mps", self.speed_mps)
+        _set(self, "speed_mps", at_most("wind.speed_mps", speed, SPEED_MAX, "m/s"))
+        _set(self, "direction_from", heading("wind.direction_from", self.direction_from))
+        _set(self, "turbulence", choice("wind.turbulence", self.turbulence, TURBULENCE))
+        low, high = HEIGHT_RANGE_M
+        _set(
+            self,
+            "height_m",
+            interval("wind.height_m", self.height_m, low, high, closed_low=True, closed_high=True),
+        )
+
+    @property
+    def calm(self) -> bool:
+        """No wind and no turbulence (the section changes nothing)."""
+        return self.speed_mps == 0.0 and self.turbulence == "none"
+
+
 # --------------------------------------------------------------------------- scenario
 
 
@@ -883,6 +932,8 @@ class Scenario:
     plant : PlantConfig
         Which plant flies the safe commands (file: ``[vehicle] model``, ``[vehicle.jsbsim]``);
         default the kinematic model.
+    wind : WindConfig
+        A uniform wind and turbulence (file section ``[wind]``); default calm.
     """
 
     name: str
@@ -899,6 +950,7 @@ class Scenario:
     robustness: RobustnessConfig = field(default_factory=RobustnessConfig)
     flows: tuple[FlowConfig, ...] = field(default=(), compare=False)
     plant: PlantConfig = field(default_factory=PlantConfig)
+    wind: WindConfig = field(default_factory=WindConfig)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -911,6 +963,7 @@ class Scenario:
             ("filter", FilterConfig),
             ("nominal", NominalConfig),
             ("sim", SimConfig),
+            ("wind", WindConfig),
         ):
             if not isinstance(getattr(self, key), kind):
                 raise ScenarioError(f"{key}: expected a {kind.__name__}, got {getattr(self, key)!r}")
@@ -954,6 +1007,11 @@ class Scenario:
                     f"aircraft[{index}].speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
                     f"[{limits.v_min!r}, {limits.v_max!r}], got {craft.speed!r}"
                 )
+        if self.wind.speed_mps > 0.0 and not self.wind.speed_mps < limits.v_min:
+            raise ScenarioError(
+                f"wind.speed_mps: expected a wind below vehicle.v_min = {limits.v_min!r} m/s (an aircraft "
+                f"slower than the wind cannot hold a course or reach a goal upwind), got {self.wind.speed_mps!r}"
+            )
         if self.barrier.kind == "turn" and limits.v_min <= 0.0:
             raise ScenarioError(
                 "vehicle.v_min: expected a number > 0 with barrier.kind = 'turn' (its evading circle "

@@ -6,7 +6,8 @@
 * :func:`fly` (:mod:`.loop`), the one loop over W worlds;
 * :class:`Stepper` and its implementations (:mod:`.step`): :class:`ReferenceStepper` (the numpy
   pipeline, :func:`advance`), :class:`CompiledStepper` (the compiled engine), :class:`ExternalStepper`
-  (a method with its own dynamics); :func:`stepper_for` is the one rule choosing between them;
+  (a method with its own dynamics), :class:`WindStepper` (either of the first two in a moving
+  air mass); :func:`stepper_for` is the one rule choosing between them;
 * the recorders (:mod:`.recorders`): what a run measures, written once for one world or many.
 
 ``simulate(scenario, seed)`` is a pure function of its arguments: the same scenario and seed
@@ -41,7 +42,16 @@ from .recorders import (
     WorldsRecorder,
     default_recorders,
 )
-from .step import CompiledStepper, ExternalStepper, ReferenceStepper, StepOutcome, Stepper, advance, stepper_for
+from .step import (
+    CompiledStepper,
+    ExternalStepper,
+    ReferenceStepper,
+    StepOutcome,
+    Stepper,
+    WindStepper,
+    advance,
+    stepper_for,
+)
 
 __all__ = [
     "COMPONENTS",
@@ -62,6 +72,7 @@ __all__ = [
     "StepResult",
     "Stepper",
     "TrajectoryRecorder",
+    "WindStepper",
     "WorldsRecorder",
     "advance",
     "default_recorders",

@@ -10,7 +10,9 @@ the smallest separation and barrier and the pairs closer than D_s). Three implem
 * :class:`CompiledStepper`: the compiled engine (``safewing.engine``), the same bits, for the
   decentralised turn barrier with an ideal sensor and cooperative aircraft;
 * :class:`ExternalStepper`: a method with its own dynamics (native ORCA, anything that maps states
-  and nominal commands to next states and applied commands).
+  and nominal commands to next states and applied commands);
+* :class:`WindStepper`: either of the first two in a moving air mass (``[wind]``): the filter
+  and the integration in the air, the drift of the wind and the gusts added on the ground.
 
 :func:`stepper_for` is the one rule that says which of the first two flies a run: a new compiled
 path is one stepper here plus one line there.
@@ -41,6 +43,7 @@ __all__ = [
     "ReferenceStepper",
     "StepOutcome",
     "Stepper",
+    "WindStepper",
     "advance",
     "stepper_for",
 ]
@@ -414,8 +417,11 @@ def stepper_for(plans: Sequence[Plan], wants_internals: bool = False) -> Stepper
         A recorder reads the filter's rows (only the reference pipeline has them).
     """
     first = plans[0]
-    if first.plant is not None:  # JSBSim flies the safe commands of the kinematic stepper's filter
-        return _jsbsim(plans, stepper_for([dataclasses.replace(p, plant=None) for p in plans], wants_internals))
+    if first.plant is not None:  # JSBSim flies the safe commands of the kinematic stepper's filter (and its wind)
+        calm = [dataclasses.replace(p, plant=None, wind=None) for p in plans]
+        return _jsbsim(plans, stepper_for(calm, wants_internals))
+    if first.wind is not None:  # the filter and the integration in the air, the drift on the ground
+        return WindStepper(plans, stepper_for([dataclasses.replace(p, wind=None) for p in plans], wants_internals))
     choice = first.engine
     if choice == "reference":
         return ReferenceStepper(plans)
@@ -435,6 +441,61 @@ def stepper_for(plans: Sequence[Plan], wants_internals: bool = False) -> Stepper
     if choice == "compiled":
         raise ParameterError(f"sim.engine: expected a run the compiled engine supports, got one with {problem}")
     return ReferenceStepper(plans)
+
+
+class WindStepper:
+    """A kinematic stepper in a moving air mass: ``W`` uniform, plus each aircraft's gusts.
+
+    The states hold ground positions and air headings. The inner stepper (reference or compiled,
+    the same bits) filters and integrates the commands in the air; this one adds the drift of
+    the step, ``(W + g_i) dt`` with the gust ``g_i`` of :class:`safewing.plants.wind.DrydenGusts`
+    held over the step, to every aircraft in the airspace. A uniform ``W`` moves every aircraft
+    alike, so relative positions, headings and barrier values are those of calm air: the
+    barrier is exact in the air-mass frame, while goals and arrivals stay on the ground
+    (docs/real-aircraft.md). Gusts differ between aircraft; ``robustness.margin = "auto"`` covers
+    them (:func:`safewing.scenarios.build.gust_margin`).
+
+    Parameters
+    ----------
+    plans : sequence of Plan
+        One per world (equal packing keys, so one wind), with ``wind`` set.
+    inner : Stepper
+        The stepper of the same plans in calm air.
+    """
+
+    def __init__(self, plans: Sequence[Plan], inner: Stepper):
+        from ..plants.wind import DrydenGusts
+
+        first = plans[0]
+        if first.wind is None:
+            raise ParameterError("plans: expected plans with a wind, got calm ones")
+        self.inner = inner
+        self.name = inner.name
+        self.dt = first.dt
+        self.velocity = np.asarray(first.wind.velocity, dtype=float)
+        self.gusts = None
+        if first.wind.gusty:
+            speeds = np.clip(np.concatenate([p.cruise_speeds for p in plans]), first.limits.v_min, first.limits.v_max)
+            speeds = np.maximum(speeds, 1e-3)  # v_min = 0 (straight barrier): the spectra need V > 0
+            seeds = [p.seed for p in plans]
+            self.gusts = DrydenGusts(
+                first.wind.turbulence, first.wind.height_m, speeds, first.dt, seeds, [p.count for p in plans]
+            )
+
+    def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
+        outcome = self.inner.step(k, t, states, u_hat, active)
+        drift = np.broadcast_to(self.velocity, (len(states), 3))
+        if self.gusts is not None:
+            drift = drift + self.gusts.velocity(states[:, 2])
+            self.gusts.advance()
+        moved = outcome.next_states.copy()
+        moved[:, [0, 1, 3]] += drift * self.dt
+        if active is not None:
+            moved[~active] = states[~active]
+        return dataclasses.replace(outcome, next_states=moved)
+
+    def final(self, states: np.ndarray, active: np.ndarray | None) -> tuple[float, np.ndarray]:
+        return self.inner.final(states, active)
 
 
 def _jsbsim(plans: Sequence[Plan], inner: Stepper) -> Stepper:
