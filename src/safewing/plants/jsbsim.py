@@ -29,6 +29,7 @@ import numpy as np
 from ..errors import ParameterError
 from .autopilot import Autopilot, AutopilotGains, Measured, TrimTable
 from .config import DEFAULT_AIRCRAFT, JSBSimConfig
+from .wind import TURBULENCE_W20_MPS, WIND_STREAM, Wind
 
 __all__ = ["Fleet", "aircraft_location", "open_fdm", "trim_table"]
 
@@ -50,6 +51,8 @@ _READ = (
     "velocities/h-dot-fps",
 )
 _CONTROLS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
+#: ``atmosphere/turbulence/milspec/severity`` of each intensity (JSBSim: 3 light, 4 moderate, 6 severe).
+_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 
 
 def aircraft_location(aircraft: str) -> tuple[str, str]:
@@ -137,6 +140,19 @@ def trim_table(aircraft: str, speeds: tuple[float, ...], altitude_m: float) -> T
     return TrimTable(np.array(speeds), np.array(alpha), np.array(elevator), np.array(throttle))
 
 
+def _set_wind(fdm: jsbsim.FGFDMExec, wind: Wind, airspeed: float, theta: float, seeds: np.random.SeedSequence):
+    """The initial condition's wind (JSBSim's ``ic/vw-dir-deg`` is where it blows *to*, from
+    north clockwise) and ground velocity (level flight at ``airspeed`` along the air heading
+    ``theta`` plus the wind), and the turbulence's seed."""
+    east, north = float(wind.velocity[0]), float(wind.velocity[1])
+    fdm["ic/vw-mag-fps"] = math.hypot(east, north) / _FT
+    fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(east, north))
+    fdm["ic/vn-fps"] = (airspeed * math.sin(theta) + north) / _FT
+    fdm["ic/ve-fps"] = (airspeed * math.cos(theta) + east) / _FT
+    fdm["ic/vd-fps"] = 0.0
+    fdm["atmosphere/randomseed"] = int(seeds.generate_state(1)[0] % 2**31)
+
+
 class Fleet:
     """N aircraft in JSBSim (see the module docstring).
 
@@ -150,6 +166,15 @@ class Fleet:
     envelope : tuple of float
         ``(v_min, v_max)``, m/s: the trim table spans them.
     gains : AutopilotGains, optional
+    wind : Wind, optional
+        The air mass's velocity (JSBSim's ``atmosphere/wind-*``, set through the initial
+        condition) and turbulence (JSBSim's MIL-F-8785C Dryden model, ``atmosphere/turb-type =
+        3``, ``windspeed_at_20ft_AGL-fps`` and ``severity`` of the intensity); each aircraft
+        starts at its airspeed relative to the air and its ``theta`` is its *air* heading
+        (the ground velocity minus the mean wind). None: calm air (the properties untouched).
+    seed : int
+        With turbulence: aircraft ``i`` seeds JSBSim's generator (``atmosphere/randomseed``)
+        from ``SeedSequence([seed, WIND_STREAM, i])``.
     """
 
     def __init__(
@@ -159,6 +184,8 @@ class Fleet:
         speeds: np.ndarray,
         envelope: tuple[float, float],
         gains: AutopilotGains | None = None,
+        wind: Wind | None = None,
+        seed: int = 0,
     ):
         self.config = config
         self.frame = config.frame
@@ -188,9 +215,17 @@ class Fleet:
                 fdm[f"fcs/throttle-cmd-norm[{e}]"] = float(throttle[i])
             fdm["fcs/elevator-cmd-norm"] = float(elevator[i])
             fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+            if wind is not None:
+                _set_wind(fdm, wind, v, float(states[i, 2]), np.random.SeedSequence([seed, WIND_STREAM, i]))
             if not fdm.run_ic():
                 raise ParameterError(f"aircraft: JSBSim refused the initial state of aircraft {i}")
             fdm["propulsion/set-running"] = -1
+            if wind is not None and wind.gusty:
+                fdm["atmosphere/turb-type"] = 3
+                fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
+                    TURBULENCE_W20_MPS[wind.turbulence] / _FT
+                )
+                fdm["atmosphere/turbulence/milspec/severity"] = _SEVERITY[wind.turbulence]
             self.throttles.append(engines)
         manager = [fdm.get_property_manager() for fdm in self.fdms]
         self._read = [[_node(m, name) for name in _READ] for m in manager]
@@ -200,6 +235,8 @@ class Fleet:
         ]
         self.theta = states[:, 2].copy()
         self.time_s = 0.0
+        # The mean wind, ft/s east and north: theta is read relative to the air mass.
+        self.wind_fps = (0.0, 0.0) if wind is None else (float(wind.velocity[0]) / _FT, float(wind.velocity[1]) / _FT)
 
     @property
     def count(self) -> int:
@@ -220,7 +257,7 @@ class Fleet:
         """States ``[px, py, theta, pz]`` of aircraft ``ids``, (len(ids), 4) (theta unwrapped)."""
         raw = self._measure(ids)
         east, north, up = self.frame.to_local(raw[:, 0], raw[:, 1], raw[:, 2])
-        track = np.arctan2(raw[:, 4], raw[:, 3])
+        track = np.arctan2(raw[:, 4] - self.wind_fps[1], raw[:, 3] - self.wind_fps[0])
         previous = self.theta[ids]
         theta = previous + (track - previous + math.pi) % (2.0 * math.pi) - math.pi
         self.theta[ids] = theta

@@ -18,7 +18,9 @@ Why here and not in ``safewing.plants``: a stepper belongs to the simulator's se
 imports nothing of the simulator, so the two packages do not import each other. Aircraft
 outside the airspace (later spawns, removals) are not flown: JSBSim holds them where they are.
 ``vehicle.autopilot_lag_s`` does not act here (the autopilot and the airframe are the lag);
-it only enters ``robustness.margin = "auto"``. Nothing is guaranteed on this plant: the
+it only enters ``robustness.margin = "auto"``. A ``[wind]`` blows in JSBSim's atmosphere (its
+own turbulence model; ``theta`` read as the air heading), not through the kinematic drift.
+Nothing is guaranteed on this plant: the
 barrier's proof is for the kinematic model (docs/real-aircraft.md).
 """
 
@@ -67,7 +69,7 @@ class JSBSimStepper:
         states = np.concatenate([p.initial_states for p in plans])
         speeds = np.clip(np.concatenate([p.cruise_speeds for p in plans]), limits.v_min, limits.v_max)
         plant = dataclasses.replace(config, rate_hz=self.substeps / first.dt)
-        self.fleet = Fleet(plant, states, speeds, (limits.v_min, limits.v_max))
+        self.fleet = Fleet(plant, states, speeds, (limits.v_min, limits.v_max), wind=first.wind, seed=first.seed)
 
     def _separation(self, states: np.ndarray, ids: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         if len(self.worlds) > 1:
