@@ -246,8 +246,10 @@ class WindCorrection:
     ground velocity points along ``chi`` at ``V cos c + W_along > 0`` whenever ``|W| < V``
     (the scenario refuses ``|W| >= v_min``). The wrapped controller is handed the states with
     ``theta - c``: whatever drives its heading to the bearing drives the air heading to
-    ``chi + c``. Speed and climb commands are the wrapped controller's. Only the nominal
-    changes: every barrier row of the safety filter is untouched.
+    ``chi + c``. ``V`` is the speed the aircraft will fly: the wrapped controller's speed
+    command (asked once with the crab at the cruise speed) clipped into ``[v_min, speeds]``.
+    Speed and climb commands are the wrapped controller's. Only the nominal changes: every
+    barrier row of the safety filter is untouched.
 
     Parameters
     ----------
@@ -256,12 +258,15 @@ class WindCorrection:
     wind : array_like (2,) or (3,)
         The air mass's velocity ``[east, north(, up)]``, m/s (up is not used).
     speeds : float or array_like (N,)
-        The airspeed ``V`` the crab is computed for, m/s (> 0): each aircraft's cruise speed.
+        Each aircraft's cruise speed, m/s (> 0): the most ``V`` may be.
+    v_min : float
+        The least ``V`` may be, m/s (the vehicle's ``v_min``; default 0).
     """
 
     inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     wind: np.ndarray
     speeds: np.ndarray | float
+    v_min: float = 0.0
 
     def __post_init__(self) -> None:
         if not callable(self.inner):
@@ -274,14 +279,20 @@ class WindCorrection:
         if speeds.ndim > 1 or not np.all(np.isfinite(speeds)) or not np.all(speeds > 0.0):
             raise ParameterError(f"speeds: expected finite speeds > 0 m/s, got {self.speeds!r}")
         object.__setattr__(self, "speeds", speeds)
+        object.__setattr__(self, "v_min", _validate.nonnegative("v_min", self.v_min))
 
-    def crab(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        """The crab angle ``c`` of each aircraft toward its goal, rad, (N,)."""
+    def crab(self, states: np.ndarray, goals: np.ndarray, speed: np.ndarray | float | None = None) -> np.ndarray:
+        """The crab angle ``c`` of each aircraft toward its goal at airspeed ``speed`` (default
+        the cruise speeds), rad, (N,)."""
+        speed = self.speeds if speed is None else speed
         chi = np.arctan2(goals[:, 1] - states[:, 1], goals[:, 0] - states[:, 0])
         left = -self.wind[0] * np.sin(chi) + self.wind[1] * np.cos(chi)
-        return np.arcsin(np.clip(-left / self.speeds, -1.0, 1.0))
+        return np.arcsin(np.clip(-left / speed, -1.0, 1.0))
 
     def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         shown = np.array(states, dtype=float, copy=True)
         shown[:, 2] -= self.crab(states, goals)
+        first = np.asarray(self.inner(t, shown, goals), dtype=float)
+        speed = np.maximum(np.minimum(first[:, 0], self.speeds), max(self.v_min, 1e-9))
+        shown[:, 2] = states[:, 2] - self.crab(states, goals, speed)
         return self.inner(t, shown, goals)

@@ -283,7 +283,7 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
         crab_speeds = np.clip(own, scenario.vehicle.v_min, scenario.vehicle.v_max)
         if speeds is None and not any(craft.speed is not None for craft in scenario.aircraft):
             crab_speeds = float(crab_speeds[0])  # one speed: the controller flies any fleet (packed worlds)
-        controller = WindCorrection(controller, _wind(scenario).velocity, crab_speeds)
+        controller = WindCorrection(controller, _wind(scenario).velocity, crab_speeds, scenario.vehicle.v_min)
     return controller
 
 
