@@ -25,6 +25,7 @@ from safewing.scenarios import (
     RobustnessConfig,
     SensingConfig,
     SimConfig,
+    WindConfig,
     io,
     load_scenario,
     scenario_from_dict,
@@ -242,6 +243,7 @@ SECTIONS = {
     "sim": SimConfig,
     "mission": MissionConfig,
     "robustness": RobustnessConfig,
+    "wind": WindConfig,
 }
 
 
@@ -275,6 +277,9 @@ def test_to_dict_writes_exactly_the_file_keys(name):
         scenario = load_scenario(name, ["aircraft[1].speed=16.5"])
     data = scenario_to_dict(scenario)
     for section, keys in io.SECTION_KEYS.items():
+        if section == "wind":  # a calm scenario's file has no [wind] (it reads as before the section)
+            assert section not in data and scenario.wind.calm
+            continue
         assert set(data[section]) <= set(keys)
         # one key per field: the twin of a degrees key is written only in its place
         assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])), section

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import tomllib
 
 import numpy as np
 import pytest
@@ -162,6 +163,18 @@ def test_a_calm_wind_section_changes_nothing():
     windy = load_scenario("head-on", ["wind.speed_mps=5", "wind.from_deg=90"])
     assert "[wind]" in to_toml(windy)
     assert sw.load_scenario("head-on").__class__.__name__ == "Scenario"
+
+
+@settings(max_examples=200, deadline=None)
+@given(direction=st.floats(-10.0, 10.0), speed=st.floats(0.0, 14.9))
+def test_a_wind_reads_back_from_its_file_exactly(direction, speed):
+    windy = scenario_from_dict(
+        {
+            "wind": {"speed_mps": speed, "from_rad": direction, "turbulence": "light"},
+            "aircraft": [{"position": [0.0, 0.0, 0.0], "heading": 0.0, "goal": [1.0, 0.0, 0.0]}],
+        }
+    )
+    assert scenario_from_dict(tomllib.loads(to_toml(windy))) == windy
 
 
 def test_the_gust_margin_inverts_the_class_k_function():

@@ -24,6 +24,7 @@ from .schema import (
     Scenario,
     SensingConfig,
     SimConfig,
+    WindConfig,
     check_sensing_range,
 )
 from .scrimmage import load_mission
@@ -42,6 +43,7 @@ __all__ = [
     "SensingConfig",
     "SimConfig",
     "UnsafePair",
+    "WindConfig",
     "auto_record_every",
     "builtin_descriptions",
     "builtin_names",

@@ -98,7 +98,7 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
-    ("wind", "direction_from"): Spelling("from_deg", degrees=True),
+    ("wind", "direction_from"): Spelling("from_deg", degrees=True, radians_key="from_rad"),
 }
 
 

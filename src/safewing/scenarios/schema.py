@@ -869,7 +869,7 @@ class WindConfig:
         default) and ``turbulence = "none"``: no wind, every result as without the section.
     direction_from : float
         Where the wind blows *from*, rad clockwise from north (meteorological; file key
-        ``from_deg`` in degrees: 270 is a west wind, blowing towards the east).
+        ``from_deg`` in degrees, 270 a west wind blowing towards the east, or ``from_rad``).
     turbulence : {"none", "light", "moderate", "severe"}
         Gusts on top of the mean wind: Dryden gusts (:mod:`safewing.plants.wind`) on the
         kinematic plant, JSBSim's own MIL-F-8785C model on the JSBSim plant.
