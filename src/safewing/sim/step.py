@@ -409,6 +409,8 @@ def stepper_for(plans: Sequence[Plan], wants_internals: bool = False) -> Stepper
     :class:`~safewing.filters.SafetyFilter` with the turn barrier, an ideal sensor, cooperative
     aircraft, no recorder that reads the filter's rows); the reference pipeline the rest.
     ``sim.engine = "compiled"`` refuses a run the engine cannot fly, ``"reference"`` never uses it.
+    A plan with a wind (``plan.wind``) flies the chosen stepper inside a :class:`WindStepper`
+    (the drift added on the ground, the same on both engines); a JSBSim plant flies its own wind.
 
     Parameters
     ----------
