@@ -48,6 +48,7 @@ import numpy as np
 from ..errors import ParameterError
 from .autopilot import Autopilot, AutopilotGains, Measured, TrimTable
 from .config import DEFAULT_AIRCRAFT, JSBSimConfig
+from .wind import TURBULENCE_W20_MPS, WIND_STREAM, Wind
 
 __all__ = ["AUTOPILOTS", "Fleet", "aircraft_location", "open_fdm", "trim_table"]
 
@@ -95,6 +96,8 @@ _GAINS = {
     "speed_integral": "safewing/gain/speed-integral",
 }
 _CONTROLS = ("fcs/aileron-cmd-norm", "fcs/elevator-cmd-norm", "fcs/rudder-cmd-norm")
+#: ``atmosphere/turbulence/milspec/severity`` of each intensity (JSBSim: 3 light, 4 moderate, 6 severe).
+_SEVERITY = {"light": 3, "moderate": 4, "severe": 6}
 
 
 def aircraft_location(aircraft: str) -> tuple[str, str]:
@@ -182,6 +185,19 @@ def trim_table(aircraft: str, speeds: tuple[float, ...], altitude_m: float) -> T
     return TrimTable(np.array(speeds), np.array(alpha), np.array(elevator), np.array(throttle))
 
 
+def _set_wind(fdm: jsbsim.FGFDMExec, wind: Wind, airspeed: float, theta: float, seeds: np.random.SeedSequence):
+    """The initial condition's wind (JSBSim's ``ic/vw-dir-deg`` is where it blows *to*, from
+    north clockwise) and ground velocity (level flight at ``airspeed`` along the air heading
+    ``theta`` plus the wind), and the turbulence's seed."""
+    east, north = float(wind.velocity[0]), float(wind.velocity[1])
+    fdm["ic/vw-mag-fps"] = math.hypot(east, north) / _FT
+    fdm["ic/vw-dir-deg"] = math.degrees(math.atan2(east, north))
+    fdm["ic/vn-fps"] = (airspeed * math.sin(theta) + north) / _FT
+    fdm["ic/ve-fps"] = (airspeed * math.cos(theta) + east) / _FT
+    fdm["ic/vd-fps"] = 0.0
+    fdm["atmosphere/randomseed"] = int(seeds.generate_state(1)[0] % 2**31)
+
+
 class Fleet:
     """N aircraft in JSBSim (see the module docstring).
 
@@ -198,6 +214,15 @@ class Fleet:
     autopilot : str
         ``"auto"`` (default), ``"jsbsim"`` or ``"python"``: where the autopilot runs (the module
         docstring); ``"jsbsim"`` needs an aircraft that attaches ``safewing_autopilot.xml``.
+    wind : Wind, optional
+        The air mass's velocity (JSBSim's ``atmosphere/wind-*``, set through the initial
+        condition) and turbulence (JSBSim's MIL-F-8785C Dryden model, ``atmosphere/turb-type =
+        3``, ``windspeed_at_20ft_AGL-fps`` and ``severity`` of the intensity); each aircraft
+        starts at its airspeed relative to the air and its ``theta`` is its *air* heading
+        (the ground velocity minus the mean wind). None: calm air (the properties untouched).
+    seed : int
+        With turbulence: aircraft ``i`` seeds JSBSim's generator (``atmosphere/randomseed``)
+        from ``SeedSequence([seed, WIND_STREAM, i])``.
 
     Attributes
     ----------
@@ -215,6 +240,8 @@ class Fleet:
         envelope: tuple[float, float],
         gains: AutopilotGains | None = None,
         autopilot: str = "auto",
+        wind: Wind | None = None,
+        seed: int = 0,
     ):
         if autopilot not in AUTOPILOTS:
             raise ParameterError(f"autopilot: expected one of {', '.join(AUTOPILOTS)}, got {autopilot!r}")
@@ -261,9 +288,17 @@ class Fleet:
                 fdm[f"fcs/throttle-cmd-norm[{e}]"] = float(throttle[i])
             fdm["fcs/elevator-cmd-norm"] = float(elevator[i])
             fdm["fcs/pitch-trim-cmd-norm"] = 0.0
+            if wind is not None:
+                _set_wind(fdm, wind, v, float(states[i, 2]), np.random.SeedSequence([seed, WIND_STREAM, i]))
             if not fdm.run_ic():
                 raise ParameterError(f"aircraft: JSBSim refused the initial state of aircraft {i}")
             fdm["propulsion/set-running"] = -1
+            if wind is not None and wind.gusty:
+                fdm["atmosphere/turb-type"] = 3
+                fdm["atmosphere/turbulence/milspec/windspeed_at_20ft_AGL-fps"] = (
+                    TURBULENCE_W20_MPS[wind.turbulence] / _FT
+                )
+                fdm["atmosphere/turbulence/milspec/severity"] = _SEVERITY[wind.turbulence]
             self.throttles.append(engines)
         self._read = [[_node(m, name) for name in _READ] for m in manager]
         self._write = [
@@ -287,6 +322,8 @@ class Fleet:
                 _node(m, _ENGAGED).set_double_value(1.0)
         self.theta = states[:, 2].copy()
         self.time_s = 0.0
+        # The mean wind, ft/s east and north: theta is read relative to the air mass.
+        self.wind_fps = (0.0, 0.0) if wind is None else (float(wind.velocity[0]) / _FT, float(wind.velocity[1]) / _FT)
 
     @property
     def count(self) -> int:
@@ -313,11 +350,12 @@ class Fleet:
         return np.stack([east, north, self.headings(ids), up], axis=1)
 
     def headings(self, ids: np.ndarray) -> np.ndarray:
-        """``theta`` of aircraft ``ids`` (len(ids),), rad: the direction of the ground velocity
-        from east towards north, unwrapped (continuous from the previous call's)."""
+        """``theta`` of aircraft ``ids`` (len(ids),), rad: the direction of the velocity relative to
+        the air mass (the ground velocity minus the mean wind) from east towards north, unwrapped
+        (continuous from the previous call's)."""
         get = self._get_track
         raw = np.array([[read() for read in get[i]] for i in ids]).reshape(-1, 2)
-        track = np.arctan2(raw[:, 1], raw[:, 0])
+        track = np.arctan2(raw[:, 1] - self.wind_fps[1], raw[:, 0] - self.wind_fps[0])
         previous = self.theta[ids]
         theta = previous + (track - previous + math.pi) % (2.0 * math.pi) - math.pi
         self.theta[ids] = theta

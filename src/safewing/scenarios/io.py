@@ -45,7 +45,7 @@ from ..errors import ParameterError, ScenarioError
 from ..plants.config import JSBSimConfig
 from . import bluesky_scn
 from .generators import expand_flows, expand_formation
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
+from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, WindConfig, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
@@ -102,6 +102,7 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
+    ("wind", "direction_from"): Spelling("from_deg", degrees=True, radians_key="from_rad"),
 }
 
 
@@ -578,6 +579,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     """
     data: dict[str, Any] = {"name": scenario.name}
     for section in SECTION_CLASSES:
+        if section == "wind" and scenario.wind == WindConfig():
+            continue  # a calm scenario's file reads as before the section existed
         data[section] = _write(getattr(scenario, section), section)
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
