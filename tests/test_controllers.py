@@ -1,4 +1,4 @@
-"""Nominal controllers: the altitude-layer wrapper (issue 18)."""
+"""Nominal controllers: the altitude-layer wrapper (issue 18), go-around, the arc approach (issue 31)."""
 
 from __future__ import annotations
 
@@ -11,12 +11,20 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import safewing as sw
-from safewing.controllers import AltitudeLayers, CruiseSpeeds, GoAround, HeadingController, PointController
+from safewing.controllers import (
+    AltitudeLayers,
+    Arrive,
+    CruiseSpeeds,
+    GoAround,
+    HeadingController,
+    PointController,
+)
 from safewing.errors import ParameterError
 from safewing.scenarios import load_scenario
 from safewing.sim import simulate
 
 CIRCLING_PAIR = Path(__file__).parent / "data" / "circling-pair.toml"
+HEADING_ORBIT = Path(__file__).parent / "data" / "heading-orbit.toml"
 
 
 def test_layer_goals_follow_the_bearing_sectors():
@@ -170,3 +178,95 @@ def test_go_around_is_validated():
         GoAround(3, LIMITS)
     with pytest.raises(ParameterError, match="^limits: expected FixedWingLimits"):
         GoAround(PointController(), None)
+
+
+# --------------------------------------------------------------------------- the arc approach
+
+
+def test_the_heading_nominal_arrives_where_its_own_turn_orbits_the_goal():
+    # Issue 31: the heading nominal's goal 283 m away, 45 degrees to the left, product defaults
+    # (layers on). Today's main (no arc approach) orbits it at 127 m and never arrives.
+    arrived = simulate(load_scenario(str(HEADING_ORBIT)))
+    assert arrived.scenario.nominal.approach == "arc"
+    assert arrived.stats["arrived_at_s"][0] < 20.0  # 14.1 s direct at 20 m/s
+    orbit = simulate(load_scenario(str(HEADING_ORBIT), ["nominal.approach=direct"]))
+    assert np.isnan(orbit.stats["arrived_at_s"][0])
+    distance = np.hypot(*(orbit.states[-60:, 0, :2] - [200.0, 200.0]).T)
+    limit_cycle = 2.0 * 20.0 / (math.pi * 0.1)  # d = 2 v / (pi k): omega = k pi / 2 = v / d
+    assert np.all(np.abs(distance - limit_cycle) < 12.0)
+
+
+def _unicycle_arrivals(controller, states, goals, limits, duration, dt=0.02):
+    """Fly ``states`` with ``controller`` clipped to the box (no filter); arrival times (nan: never)."""
+    states = states.copy()
+    arrived = np.full(len(states), np.nan)
+    for k in range(int(duration / dt)):
+        u = controller(0.0, states, goals)
+        v = np.clip(u[:, 0], limits.v_min, limits.v_max)
+        omega = np.clip(u[:, 1], -limits.omega_max, limits.omega_max)
+        states[:, 0] += v * np.cos(states[:, 2]) * dt
+        states[:, 1] += v * np.sin(states[:, 2]) * dt
+        states[:, 2] += omega * dt
+        near = np.isnan(arrived) & (np.hypot(*(goals[:, :2] - states[:, :2]).T) <= 50.0)
+        arrived[near] = (k + 1) * dt
+    return arrived
+
+
+def test_every_built_in_nominal_reaches_every_goal_with_the_arc_approach():
+    # 400 aircraft alone, random headings, goals uniform in a 1.2 km square around them (many
+    # inside or near the turning circle, many behind): with their own turn the heading nominal
+    # misses about a quarter (its 127 m orbit), with the arc approach every one arrives.
+    rng = np.random.default_rng(31)
+    count = 400
+    states = np.column_stack([np.zeros((count, 2)), rng.uniform(-math.pi, math.pi, count), np.zeros(count)])
+    goals = np.column_stack([rng.uniform(-600.0, 600.0, (count, 2)), np.zeros(count)])
+    heading = HeadingController(gain=0.1, speed=20.0)
+    own = _unicycle_arrivals(heading, states, goals, LIMITS, 150.0)
+    assert np.count_nonzero(np.isnan(own)) > count // 10
+    for nominal in (heading, PointController(), HeadingController(gain=0.1, speed=25.0)):
+        arrivals = _unicycle_arrivals(Arrive(nominal, LIMITS), states, goals, LIMITS, 150.0)
+        assert not np.any(np.isnan(arrivals)), nominal
+
+
+@given(
+    st.floats(-300.0, 300.0), st.floats(-300.0, 300.0), st.floats(-math.pi, math.pi),
+    st.floats(0.0, 40.0), st.floats(-1.0, 1.0),
+)  # fmt: skip
+def test_arrive_raises_the_turn_to_the_arc_and_keeps_faster_turns(gx, gy, theta, speed, omega):
+    states = np.array([[0.0, 0.0, theta, 0.0]])
+    goals = np.array([[gx, gy, 5.0]])
+    nominal = np.array([[speed, omega, 0.7]])
+    u = Arrive(lambda t, x, g: nominal.copy(), LIMITS)(0.0, states, goals)
+    ahead = math.cos(theta) * gx + math.sin(theta) * gy
+    left = -math.sin(theta) * gx + math.cos(theta) * gy
+    v = min(max(speed, LIMITS.v_min), LIMITS.v_max)
+    square = ahead * ahead + left * left
+    assert u[0, 0] == speed and u[0, 2] == 0.7  # speed and climb are the wrapped controller's
+    if square == 0.0:
+        assert u[0, 1] == omega
+        return
+    arc = 2.0 * v * abs(left) / square  # the rate of the circular arc through the goal
+    if arc > LIMITS.omega_max * (1.0 + 1e-9):  # inside the turning circle: straight
+        assert u[0, 1] == 0.0
+    elif arc < LIMITS.omega_max * (1.0 - 1e-9):
+        side = -1.0 if left < 0.0 else 1.0
+        need = arc if ahead > 0.0 else LIMITS.omega_max
+        assert u[0, 1] == (omega if side * omega >= need else pytest.approx(side * need, rel=1e-12))
+
+
+def test_arrive_leaves_the_point_controller_alone_far_from_its_goal():
+    # The point controller turns toward a far goal at far more than the arc's rate: same bits.
+    rng = np.random.default_rng(5)
+    states = np.column_stack([rng.uniform(-2e3, 2e3, (50, 2)), rng.uniform(-1.0, 1.0, 50), np.zeros(50)])
+    goals = np.column_stack([states[:, :2] + [3000.0, 0.0], np.zeros(50)])
+    point = PointController()
+    np.testing.assert_array_equal(Arrive(point, LIMITS)(0.0, states, goals), point(0.0, states, goals))
+
+
+def test_the_approach_is_validated():
+    with pytest.raises(sw.ScenarioError, match=r"^nominal.approach: expected one of .*'arc'.*, got 'dubins'$"):
+        load_scenario(str(HEADING_ORBIT), ["nominal.approach='dubins'"])
+    with pytest.raises(ParameterError, match="^inner: expected a controller"):
+        Arrive(3, LIMITS)
+    with pytest.raises(ParameterError, match="^limits: expected FixedWingLimits"):
+        Arrive(PointController(), None)

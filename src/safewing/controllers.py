@@ -19,6 +19,10 @@ filter's QP clips it (as in the authors' code).
 * :class:`GoAround` — wraps any controller: fly straight while the goal lies inside the turning
   circle on its side, which a turn toward it can never reach (the aircraft would orbit it at the
   circle's radius); once the goal is outside, the wrapped controller turns in and reaches it.
+* :class:`Arrive` — wraps any controller: an approach that cannot orbit the goal (the product
+  default, ``nominal.approach = "arc"``): at least the turn rate of the circular arc through the
+  goal when the goal is ahead, full rate toward it when it is behind, straight while it is
+  inside the turning circle.
 """
 
 from __future__ import annotations
@@ -231,4 +235,70 @@ class GoAround:
     def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         u_hat = np.array(self.inner(t, states, goals), dtype=float)
         u_hat[self.inside(states, goals, u_hat[:, 0]), 1] = 0.0
+        return u_hat
+
+
+@dataclass(frozen=True)
+class Arrive:
+    r"""An approach that reaches every goal: the turn raised to what arrival needs, never orbiting.
+
+    With the goal at ``(a, l)`` in the aircraft's frame (``a`` ahead, ``l`` to the left),
+    ``d^2 = a^2 + l^2``, the commanded speed ``v = clip(v_hat, v_min, v_max)`` and the tightest
+    turn ``r = v / omega_max``:
+
+    * goal strictly inside the turning circle on its side (``d^2 < 2 r |l|``, as
+      :class:`GoAround`): the turn command is 0 (fly straight out of it);
+    * goal ahead (``a > 0``): the turn toward the goal is at least ``omega_arc = 2 v |l| / d^2``,
+      the constant rate of the circular arc from the aircraft, tangent to its heading, through the
+      goal (curvature ``2 sin(e) / d``, ``e`` the bearing error); outside the circle
+      ``omega_arc <= omega_max``;
+    * goal behind (``a <= 0``): the turn toward the goal is at least ``omega_max`` (to the left
+      when the goal is dead behind).
+
+    A wrapped command that already turns toward the goal at least that fast is left as it is (the
+    point controller far from its goal: the same bits). Why it cannot orbit (docs/liveness.md):
+    the arc's curvature ``kappa = 2 l / d^2`` obeys ``d kappa / dt = 2 cos(e) (omega_arc -
+    omega) / d``, so with the goal ahead and ``omega >= omega_arc`` toward it ``|kappa|`` never
+    grows, the goal stays outside the circle, ``|e|`` decreases and ``d`` decreases at
+    ``v cos(e) > 0`` until the aircraft is at the goal's horizontal position; with the goal behind
+    and outside, the full-rate circle is fixed in the plane, so the goal stays outside and ``|e|``
+    falls at ``omega_max / 2`` or more until the goal is ahead. A proportional heading law (the
+    heading nominal, ``omega = k e``) has a stable limit cycle at ``d = 2 v / (pi k)`` (127 m at
+    20 m/s and ``k = 0.1``); this law has none. Only the nominal changes: every barrier row of the
+    safety filter, hence the guarantee, is untouched.
+
+    Parameters
+    ----------
+    inner : callable (t, states, goals) -> u_hat
+        The nominal controller to wrap.
+    limits : FixedWingLimits
+        For ``v_min``, ``v_max`` and ``omega_max``.
+    """
+
+    inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
+    limits: FixedWingLimits
+
+    def __post_init__(self) -> None:
+        if not callable(self.inner):
+            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        if not isinstance(self.limits, FixedWingLimits):
+            raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        u_hat = np.array(self.inner(t, states, goals), dtype=float)
+        dx = goals[:, 0] - states[:, 0]
+        dy = goals[:, 1] - states[:, 1]
+        c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
+        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        square = ahead * ahead + left * left
+        omega_max = self.limits.omega_max
+        speed = np.clip(u_hat[:, 0], self.limits.v_min, self.limits.v_max)
+        away = square > 0.0  # at the goal itself (d = 0) the wrapped command is left alone
+        inside = away & (square < 2.0 * (speed / omega_max) * np.abs(left))
+        side = np.where(left < 0.0, -1.0, 1.0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            need = np.where(ahead > 0.0, 2.0 * speed * np.abs(left) / square, omega_max)
+        raise_turn = away & ~inside & (side * u_hat[:, 1] < need)
+        u_hat[raise_turn, 1] = side[raise_turn] * need[raise_turn]
+        u_hat[inside, 1] = 0.0
         return u_hat

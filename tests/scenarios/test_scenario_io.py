@@ -89,7 +89,7 @@ def test_head_on_builtin_is_the_example_file(example_file):
     builtin = load_scenario("head-on")
     assert builtin.name == "head-on"
     # The built-in pins the paper's settings (eps = 0, identity QP weights, unclipped nominal,
-    # level flight); the example file takes safewing's defaults.
+    # level flight, the nominal's own turn near the goal); the example file takes safewing's defaults.
     example = load_scenario(example_file)
     assert example.barrier.eps == "auto" and builtin.barrier.eps == 0.0
     assert (example.filter.weights, example.filter.clip_nominal) == ("range", True)
@@ -98,9 +98,10 @@ def test_head_on_builtin_is_the_example_file(example_file):
         example,
         barrier=dataclasses.replace(example.barrier, eps=0.0),
         filter=dataclasses.replace(example.filter, weights="identity", clip_nominal=False),
-        nominal=dataclasses.replace(example.nominal, layer_spacing=0.0),
+        nominal=dataclasses.replace(example.nominal, layer_spacing=0.0, approach="direct"),
     )
     assert example.nominal.layer_spacing == 15.0 and builtin.nominal.layer_spacing == 0.0
+    assert example.nominal.approach == "arc" and builtin.nominal.approach == "direct"
     assert dataclasses.replace(builtin, name="encounter") == paper_example
 
 

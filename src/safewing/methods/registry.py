@@ -6,7 +6,8 @@
 ``safewing``        the product defaults: ``barrier.eps = "auto"``, ``filter.weights = "range"``,
                     ``filter.clip_nominal = true`` (whatever the scenario file says)
 ``safewing-paper``  the paper's settings: ``barrier.eps = 0``, ``filter.weights = "identity"``,
-                    ``filter.clip_nominal = false``, ``nominal.layer_spacing = 0``
+                    ``filter.clip_nominal = false``, ``nominal.layer_spacing = 0``,
+                    ``nominal.approach = "direct"``
 ``unfiltered``      the nominal commands clipped to the box (:class:`safewing.Unfiltered`)
 ``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`safewing.methods.orca`)
 ``orca-native``     holonomic ORCA, the peer as it is (:mod:`safewing.methods.orca`)
@@ -50,7 +51,7 @@ SCENARIO_METHOD = "scenario"
 
 def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False) -> Scenario:
     """The scenario with the barrier smoothing and filter settings replaced (and, ``level``, the
-    altitude layers of the nominal off), resolved.
+    paper's nominal: altitude layers off, its own turn near the goal), resolved.
 
     Parameters
     ----------
@@ -62,11 +63,11 @@ def with_settings(scenario: Scenario, eps, weights: str, clip_nominal: bool, lev
     clip_nominal : bool
         ``filter.clip_nominal``.
     level : bool
-        True: ``nominal.layer_spacing = 0`` (level flight).
+        True: ``nominal.layer_spacing = 0`` (level flight) and ``nominal.approach = "direct"``.
     """
     barrier = replace(scenario.barrier, eps=eps)
     config = replace(scenario.filter, weights=weights, clip_nominal=clip_nominal)
-    nominal = replace(scenario.nominal, layer_spacing=0.0) if level else scenario.nominal
+    nominal = replace(scenario.nominal, layer_spacing=0.0, approach="direct") if level else scenario.nominal
     return resolve(replace(scenario, barrier=barrier, filter=config, nominal=nominal))
 
 

@@ -24,7 +24,7 @@ import numpy as np
 from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
 from ..barriers.turn import recommended_eps
-from ..controllers import AltitudeLayers, Controller, CruiseSpeeds, GoAround
+from ..controllers import AltitudeLayers, Arrive, Controller, CruiseSpeeds, GoAround
 from ..errors import ParameterError, ScenarioError
 from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
 from ..plants.config import JSBSimConfig
@@ -55,8 +55,14 @@ __all__ = [
 
 #: The overrides that turn a scenario's product defaults into the paper's exact settings
 #: (docs/discrete-time.md, docs/liveness.md): the continuous-time barrier, the SI metric, the
-#: unclipped nominal, level flight.
-PAPER_SETTINGS = ("barrier.eps=0", "filter.weights=identity", "filter.clip_nominal=false", "nominal.layer_spacing=0")
+#: unclipped nominal, level flight, the nominal's own turn near the goal.
+PAPER_SETTINGS = (
+    "barrier.eps=0",
+    "filter.weights=identity",
+    "filter.clip_nominal=false",
+    "nominal.layer_spacing=0",
+    "nominal.approach=direct",
+)
 
 
 def resolve(scenario: Scenario) -> Scenario:
@@ -225,8 +231,9 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     Aircraft with their own ``speed`` fly it (:class:`safewing.controllers.CruiseSpeeds`: the
     heading controller's speed set to it, other kinds' speed command capped at it), flying
     straight while the goal is inside the turning circle when ``nominal.go_around``
-    (:class:`safewing.controllers.GoAround`), on altitude layers when ``nominal.layer_spacing > 0``
-    (:class:`safewing.controllers.AltitudeLayers`).
+    (:class:`safewing.controllers.GoAround`), with an approach that cannot orbit the goal when
+    ``nominal.approach = "arc"`` (:class:`safewing.controllers.Arrive`), on altitude layers when
+    ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`).
 
     Parameters
     ----------
@@ -244,6 +251,8 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     nominal = scenario.nominal
     if nominal.go_around:
         controller = GoAround(controller, scenario.vehicle)
+    if nominal.approach == "arc":
+        controller = Arrive(controller, scenario.vehicle)
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
     return controller

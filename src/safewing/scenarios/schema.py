@@ -421,6 +421,10 @@ class FilterConfig:
         _set(self, "clip_nominal", flag("filter.clip_nominal", self.clip_nominal))
 
 
+#: ``nominal.approach``: the arrival-safe approach (the product default) or the nominal's own turn.
+APPROACHES = ("arc", "direct")
+
+
 @dataclass(frozen=True)
 class NominalConfig:
     """The nominal (goal-seeking) controller whose command the filter corrects (``[nominal]``).
@@ -453,6 +457,12 @@ class NominalConfig:
         :class:`safewing.controllers.GoAround`: fly straight while the goal lies inside the
         turning circle instead of orbiting it (default false: the measured campaigns and the
         paper's nominal fly without it; docs/liveness.md has what it changes).
+    approach : {"arc", "direct"}
+        ``"arc"`` (product default): :class:`safewing.controllers.Arrive`, an approach that cannot
+        orbit the goal (at least the turn rate of the circular arc through the goal, full rate
+        toward a goal behind, straight while the goal is inside the turning circle), so every
+        built-in nominal reaches its goals; ``"direct"``: the nominal's own turn (the paper's; the
+        heading nominal orbits goals off its line at about 127 m). Nominal only, never a barrier row.
     """
 
     kind: str = "point"
@@ -463,6 +473,7 @@ class NominalConfig:
     layer_sectors: int = 4
     layer_handover: float = 400.0
     go_around: bool = False
+    approach: str = "arc"
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("nominal.kind", self.kind, registry.CONTROLLERS.names()))
@@ -480,6 +491,7 @@ class NominalConfig:
         _set(self, "layer_handover", length("nominal.layer_handover", self.layer_handover, allow_zero=True))
         if not isinstance(self.go_around, bool):
             raise ScenarioError(f"nominal.go_around: expected true or false, got {self.go_around!r}")
+        _set(self, "approach", choice("nominal.approach", self.approach, APPROACHES))
 
 
 @dataclass(frozen=True)

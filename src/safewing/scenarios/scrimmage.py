@@ -354,7 +354,8 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             "weights": "identity",  # the authors' QP: unweighted, nominal unclipped
             "clip_nominal": False,
         },
-        "nominal": {"kind": "point", "layer_spacing": 0.0, **nominal},  # level flight, as the authors
+        # Level flight and the nominal's own turn, as the authors.
+        "nominal": {"kind": "point", "layer_spacing": 0.0, "approach": "direct", **nominal},
         "sim": sim,
         "aircraft": aircraft,
     }
