@@ -14,10 +14,14 @@ import numpy as np
 
 from .results import SimResult
 
-__all__ = ["ON_TIME_FACTOR", "ON_TIME_SLACK_S", "Summary", "flat_summary", "summarize"]
+__all__ = ["NEAR_GOAL_M", "ON_TIME_FACTOR", "ON_TIME_SLACK_S", "Summary", "flat_summary", "summarize"]
 
 #: The command components of per-component statistics, in ``u`` order.
 COMPONENTS = ("v", "omega", "zeta")
+
+
+#: ``ended_near_goal`` counts the aircraft that did not arrive and ended closer than this to their goal, m.
+NEAR_GOAL_M = 200.0
 
 
 class Summary(TypedDict):
@@ -60,6 +64,11 @@ class Summary(TypedDict):
     departure_delay_mean_s: float | None
     departure_delay_max_s: float | None
     never_departed: int
+    ended_near_goal: int | None
+    aircraft_hours: float | None
+    blocking_episodes: int | None
+    blocking_per_aircraft_hour: float | None
+    longest_blocking_s: float | None
     wall_time_s: float
 
 
@@ -88,7 +97,14 @@ def summarize(result: SimResult) -> Summary:
     ``delay_max_s`` (flight time minus direct flight time, arrived aircraft), ``path_stretch_mean``
     (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
     ``stuck_aircraft`` (ever counted stuck), ``departure_delay_mean_s`` / ``_max_s`` (held
-    spawns) and ``never_departed``.
+    spawns), ``never_departed``, ``ended_near_goal`` (aircraft that did not arrive and ended the
+    run within :data:`NEAR_GOAL_M` of their goal: an orbit or a lock near the goal; None for a run
+    recorded before it was measured), and blocking (docs/liveness.md): ``aircraft_hours`` (time in
+    the airspace summed over the aircraft, h), ``blocking_episodes`` (sensed pairs with a barrier value
+    below :data:`safewing.sim.recorders.BLOCKING_BARRIER_M` for at least
+    :data:`safewing.sim.recorders.BLOCKING_TIME_S` without a break), ``blocking_per_aircraft_hour``
+    (episodes over aircraft-hours; None without airborne time) and ``longest_blocking_s`` (None
+    for a run recorded before blocking was measured).
 
     Parameters
     ----------
@@ -184,6 +200,27 @@ def _liveness(stats: dict, duration: float) -> dict[str, Any]:
         "departure_delay_mean_s": _none_if_empty(waited, np.mean),
         "departure_delay_max_s": _none_if_empty(waited, np.max),
         "never_departed": int(np.count_nonzero(~departed)),
+        "ended_near_goal": (
+            int(np.count_nonzero(np.asarray(stats["final_goal_distance_m"]) < NEAR_GOAL_M))
+            if "final_goal_distance_m" in stats
+            else None
+        ),
+        **_blocking(stats),
+    }
+
+
+def _blocking(stats: dict) -> dict[str, Any]:
+    """Blocking figures (None for the statistics of a run recorded before they existed)."""
+    if "blocking_episodes" not in stats or "airborne_s" not in stats:
+        keys = ("aircraft_hours", "blocking_episodes", "blocking_per_aircraft_hour", "longest_blocking_s")
+        return dict.fromkeys(keys)
+    hours = float(np.sum(stats["airborne_s"])) / 3600.0
+    episodes = int(stats["blocking_episodes"])
+    return {
+        "aircraft_hours": hours,
+        "blocking_episodes": episodes,
+        "blocking_per_aircraft_hour": episodes / hours if hours > 0 else None,
+        "longest_blocking_s": float(stats["longest_blocking_s"]),
     }
 
 

@@ -130,6 +130,21 @@ def test_liveness_statistics_sum_the_runs():
     assert (live["delay_p95"], live["delay_max"], live["held_entry_max"], live["stuck"]) == (30.0, 80.0, 0.5, 2)
     # Goals beyond the run (pair encounters): no liveness table.
     assert liveness_statistics([_live_row(), _live_row()]) is None
+    # Rows of runs recorded before blocking was measured: n/a, not 0.
+    assert live["blocking_per_aircraft_hour"] is None and live["ended_near_goal"] is None
+
+
+def test_liveness_statistics_give_the_blocking_rate_per_aircraft_hour():
+    rows = [
+        _live_row(due_aircraft=10, arrivals=10, on_time_fraction=1.0, aircraft_hours=0.5, blocking_episodes=1,
+                  ended_near_goal=0),
+        _live_row(due_aircraft=10, arrivals=9, on_time_fraction=0.9, aircraft_hours=1.5, blocking_episodes=3,
+                  ended_near_goal=1),
+    ]  # fmt: skip
+    live = liveness_statistics(rows)
+    assert live is not None
+    assert (live["aircraft_hours"], live["blocking_episodes"], live["blocking_per_aircraft_hour"]) == (2.0, 4, 2.0)
+    assert live["ended_near_goal"] == 1
 
 
 def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp_path):

@@ -131,7 +131,10 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
         ``min_separation`` (smallest, m); ``delay_mean`` (mean over the arrived aircraft, s);
         ``delay_p95`` (the largest per-run 95th percentile: the ledger keeps each run's, not
         every aircraft's), ``delay_max``, ``held_entry_max`` (longest departure delay), s;
-        ``stuck`` (aircraft ever counted stuck).
+        ``stuck`` (aircraft ever counted stuck); ``ended_near_goal`` (aircraft that did not arrive
+        and ended within 200 m of their goal); ``aircraft_hours``, ``blocking_episodes`` and
+        ``blocking_per_aircraft_hour`` (episodes over aircraft-hours, docs/liveness.md "Blocking");
+        these three and ``ended_near_goal`` are None when a run's ledger row predates them.
     """
     filtered = [r for r in rows if r["status"] == "done" and r["filtered"]]
     metrics = [r["metrics"] for r in filtered]
@@ -163,6 +166,29 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
         "delay_max": largest("delay_max_s"),
         "held_entry_max": largest("departure_delay_max_s"),
         "stuck": sum(int(m.get("stuck_aircraft") or 0) for m in metrics),
+        "ended_near_goal": _total(metrics, "ended_near_goal"),
+        **_blocking(metrics),
+    }
+
+
+def _total(metrics: Sequence[dict[str, Any]], key: str) -> int | None:
+    """The sum of an integer metric over runs, None when a run lacks it (recorded before it existed)."""
+    values = [m.get(key) for m in metrics]
+    if any(v is None for v in values):
+        return None
+    return sum(int(v) for v in values if v is not None)
+
+
+def _blocking(metrics: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    episodes = _total(metrics, "blocking_episodes")
+    hours = [m.get("aircraft_hours") for m in metrics]
+    if episodes is None or any(h is None for h in hours):
+        return {"aircraft_hours": None, "blocking_episodes": None, "blocking_per_aircraft_hour": None}
+    total = sum(float(h) for h in hours if h is not None)
+    return {
+        "aircraft_hours": total,
+        "blocking_episodes": episodes,
+        "blocking_per_aircraft_hour": episodes / total if total > 0 else None,
     }
 
 
@@ -186,6 +212,13 @@ def _liveness_table(cells: list[tuple[str, dict[str, Any] | None]]) -> list[str]
                 ),
                 "longest held entry [s]": _fmt(live["held_entry_max"], 3),
                 "stuck aircraft": live["stuck"],
+                "ended near goal": "n/a" if live["ended_near_goal"] is None else live["ended_near_goal"],
+                "blocking [1/aircraft-h]": (
+                    "n/a"
+                    if live["blocking_episodes"] is None
+                    else f"{live['blocking_episodes']} / {live['aircraft_hours']:.2f} h = "
+                    f"{_fmt(live['blocking_per_aircraft_hour'], 3)}"
+                ),
             }
         )
     if not table:

@@ -64,14 +64,15 @@ def command_step(
 @numba.njit(cache=True)
 def liveness_step(
     states, previous, has_previous, active, status, optimal, dt, missions_arrived, world, running,
-    arrived_at, path, path_at_arrival, constrained,
+    arrived_at, path, path_at_arrival, constrained, airborne,
 ):  # fmt: skip
     """The every-step part of :class:`safewing.sim.LivenessRecorder`, in place.
 
     ``active`` (N,) bool (all True when every aircraft is in the airspace); arrivals are taken
     from ``missions_arrived`` while the aircraft's world runs; the path grows by the 3-D distance
     flown (``sqrt(dx^2 + dy^2 + dz^2)`` summed in that order, as ``numpy.linalg.norm`` does); the
-    constrained time by ``dt`` at an optimal status; ``previous`` becomes the positions.
+    constrained time by ``dt`` at an optimal status, the airborne time by ``dt`` in the airspace of
+    a running world; ``previous`` becomes the positions.
     """
     count = states.shape[0]
     for i in range(count):
@@ -86,8 +87,10 @@ def liveness_step(
         previous[i, 0], previous[i, 1], previous[i, 2] = px, py, pz
         if not math.isnan(arrived_at[i]) and math.isnan(path_at_arrival[i]):
             path_at_arrival[i] = path[i]
-        if flying and status[i] == optimal:
-            constrained[i] += dt
+        if flying:
+            airborne[i] += dt
+            if status[i] == optimal:
+                constrained[i] += dt
 
 
 def warm() -> None:
@@ -101,4 +104,5 @@ def warm() -> None:
     liveness_step(
         np.zeros((1, 4)), f8.copy(), True, np.ones(1, np.bool_), np.zeros(1, np.int8), 1, 0.1, np.full(1, np.nan),
         np.zeros(1, np.int64), np.ones(1, np.bool_), np.full(1, np.nan), np.zeros(1), np.full(1, np.nan), np.zeros(1),
+        np.zeros(1),
     )  # fmt: skip

@@ -21,6 +21,7 @@ a single run is the case of one world. A recorder without ``worlds_aware`` flies
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any, Protocol, runtime_checkable
 
@@ -35,6 +36,8 @@ from ..sensing import Worlds
 from . import kernels
 
 __all__ = [
+    "BLOCKING_BARRIER_M",
+    "BLOCKING_TIME_S",
     "COMPONENTS",
     "FLIP_FRACTION",
     "CommandRecorder",
@@ -57,6 +60,13 @@ COMPONENTS = ("v", "omega", "zeta")
 #: A change of a command by at least this fraction of its actuator range in one step counts as a
 #: bound-to-bound flip (from within 1% of one bound to within 1% of the other).
 FLIP_FRACTION = 0.98
+
+#: A sensed pair is coupled while its barrier value is below this, m: there ``alpha(h) = 0.1 h^3``
+#: leaves less than 100 m/s of slack to the pair, so its row binds the shared evading turn ...
+BLOCKING_BARRIER_M = 10.0
+#: ... and a pair coupled at consecutive samples for at least this long is a blocking episode
+#: (docs/liveness.md, "Blocking").
+BLOCKING_TIME_S = 30.0
 
 
 @dataclass(frozen=True)
@@ -508,7 +518,9 @@ class LivenessRecorder(_WorldsBase):
     """Whether aircraft get where they are going: arrivals, delays, path stretch, stuck aircraft.
 
     Per aircraft (saved as statistics, arrays of N): ``spawned_at_s``, ``arrived_at_s`` (first
-    arrival at the final waypoint; NaN if never), ``route_length_m`` (from the start through the
+    arrival at the final waypoint; NaN if never), ``airborne_s`` (time in the airspace while the
+    run lasts), ``final_goal_distance_m`` (where an aircraft that did not arrive ended: its 3-D
+    distance to its final waypoint, m; NaN for those that arrived), ``route_length_m`` (from the start through the
     waypoints to the goal's arrival sphere), ``direct_time_s`` (that over the cruise speed),
     ``path_length_m`` (flown until the arrival; NaN if never),
     ``constrained_s`` (time with an active barrier row), ``stuck_s`` (time counted stuck: not
@@ -518,7 +530,13 @@ class LivenessRecorder(_WorldsBase):
     The test runs once a second (every ``round(1 / dt)`` steps): at each such sample an aircraft
     in the airspace for a whole window, not arrived, that came less than ``stuck_progress_m``
     closer to its waypoint than it was one window earlier is counted stuck for the sample's
-    period. With ``trace=True`` (off in :func:`default_recorders`, whose outputs it leaves
+    period. At the same samples it measures *blocking* (docs/liveness.md): a sensed pair is
+    coupled at a sample when both aircraft are in the airspace, both constrained (filter status
+    optimal) and closer than ``blocking_distance_m = 2 v_max / omega_max`` (one turning diameter
+    at top speed, 3-D); a run of consecutive coupled samples of one pair lasting at least
+    :data:`BLOCKING_TIME_S` is one blocking episode. Statistics per world: ``blocking_episodes``,
+    ``blocking_s`` (their summed duration), ``longest_blocking_s``, ``blocking_distance_m``.
+    With ``trace=True`` (off in :func:`default_recorders`, whose outputs it leaves
     unchanged) the recorder also hands over the samples themselves, as arrays
     (``SimResult.extras["liveness.key"]`` when passed in ``simulate(..., recorders=[...])``), S
     being the number of samples:
@@ -581,6 +599,46 @@ class LivenessRecorder(_WorldsBase):
         self.trace_steps: list[int] = []
         self.trace_distance: list[np.ndarray] = []
         self.trace_stuck: list[np.ndarray] = []
+        self.airborne = np.zeros(count)
+        worlds = len(info.worlds)
+        self.blocking_samples = max(1, int(math.ceil(BLOCKING_TIME_S / (self.sample_every * self.dt) - 1e-9)))
+        self.coupled_keys = np.zeros(0, dtype=np.int64)  # pairs coupled at the last sample (i * N + j, i < j)
+        self.coupled_runs = np.zeros(0, dtype=np.int64)  # for how many consecutive samples
+        self.episodes = np.zeros(worlds, dtype=np.int64)
+        self.blocking = np.zeros(worlds)
+        self.longest_blocking = np.zeros(worlds)
+
+    def _couple(self, step: StepData, running: np.ndarray) -> None:
+        """Carry the coupled pairs' runs to this sample; close the runs that ended (vectorised)."""
+        pairs = np.asarray(step.result.pairs, dtype=np.int64).reshape(-1, 2)
+        keys = np.zeros(0, dtype=np.int64)
+        if len(pairs):
+            first, second = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+            coupled = (np.asarray(step.result.h) < BLOCKING_BARRIER_M) & running[self.world[first]]
+            if step.active is not None:
+                coupled &= step.active[first] & step.active[second]
+            keys = np.unique(first[coupled] * self.count + second[coupled])
+        previous, runs = self.coupled_keys, self.coupled_runs
+        if len(previous):
+            where = np.minimum(np.searchsorted(previous, keys), len(previous) - 1)
+            carried = runs[where] + 1
+            self.coupled_runs = np.where(previous[where] == keys, carried, 1).astype(np.int64)
+            ended = ~np.isin(previous, keys, assume_unique=True)
+            self._close(runs[ended], previous[ended])
+        else:
+            self.coupled_runs = np.ones(len(keys), dtype=np.int64)
+        self.coupled_keys = keys
+
+    def _close(self, runs: np.ndarray, keys: np.ndarray) -> None:
+        """Count the runs of coupled samples that ended as episodes when long enough."""
+        long = runs >= self.blocking_samples
+        if not np.any(long):
+            return
+        world = self.world[keys[long] // self.count]
+        seconds = runs[long] * self.sample_every * self.dt
+        np.add.at(self.episodes, world, 1)
+        np.add.at(self.blocking, world, seconds)
+        np.maximum.at(self.longest_blocking, world, seconds)
 
     def record(self, step: StepData) -> None:
         running = _running(step, len(self.worlds))
@@ -592,10 +650,13 @@ class LivenessRecorder(_WorldsBase):
             step.states, self.previous, self.has_previous, self.everyone if step.active is None else step.active,
             np.ascontiguousarray(step.result.status), int(FilterStatus.OPTIMAL), self.dt,
             self.no_arrivals if missions is None else missions.arrived_at, self.world, running,
-            self.arrived_at, self.path, self.path_at_arrival, self.constrained,
+            self.arrived_at, self.path, self.path_at_arrival, self.constrained, self.airborne,
         )  # fmt: skip
         self.has_previous = True
-        if step.k % self.sample_every or missions is None:
+        if step.k % self.sample_every:
+            return
+        self._couple(step, running)
+        if missions is None:
             return
         live = running[self.worlds.world] if len(self.worlds) > 1 else np.full(self.count, bool(running[0]))
         active = live if step.active is None else live & step.active
@@ -616,9 +677,11 @@ class LivenessRecorder(_WorldsBase):
             self.trace_stuck.append(stuck)
 
     def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        self._close(self.coupled_runs, self.coupled_keys)  # the runs still open at the end
+        self.coupled_keys, self.coupled_runs = np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
         missions = self.missions
         if missions is None:
-            return [RecorderOutput() for _ in final_states]
+            return [RecorderOutput(stats=self._blocking_stats(w)) for w in range(len(final_states))]
         # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
         route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
         direct = route / self.cruise
@@ -627,6 +690,10 @@ class LivenessRecorder(_WorldsBase):
             block = self.worlds.block(w)
             arrays: dict[str, np.ndarray] = {}
             extra: dict[str, Any] = {}
+            # Where the aircraft that did not arrive ended: 3-D distance to their final waypoint.
+            final = np.asarray(final_states[w], dtype=float)[:, [0, 1, 3]]
+            goal = np.array([route[-1] for route in missions.waypoints[block]])
+            ended = np.where(np.isnan(self.arrived_at[block]), np.linalg.norm(final - goal, axis=1), np.nan)
             if self.trace:
                 size = block.stop - block.start
                 arrays = {
@@ -651,11 +718,21 @@ class LivenessRecorder(_WorldsBase):
                         "path_length_m": self.path_at_arrival[block].copy(),
                         "constrained_s": self.constrained[block].copy(),
                         "stuck_s": self.stuck[block].copy(),
+                        "airborne_s": self.airborne[block].copy(),
+                        "final_goal_distance_m": ended,
+                        **self._blocking_stats(w),
                         **extra,
                     },
                 )
             )
         return outputs
+
+    def _blocking_stats(self, w: int) -> dict[str, Any]:
+        return {
+            "blocking_episodes": int(self.episodes[w]),
+            "blocking_s": float(self.blocking[w]),
+            "longest_blocking_s": float(self.longest_blocking[w]),
+        }
 
 
 class NeighbourRecorder(_WorldsBase):
