@@ -8,7 +8,7 @@
                     (whatever the scenario file says)
 ``safewing-paper``  the paper's settings: ``barrier.eps = 0``, ``filter.weights = "identity"``,
                     ``filter.clip_nominal = false``, ``filter.fallback = "hold"``,
-                    ``nominal.layer_spacing = 0``
+                    ``nominal.layer_spacing = 0``, ``nominal.approach = "direct"``
 ``unfiltered``      the nominal commands clipped to the box (:class:`safewing.Unfiltered`)
 ``orca``            RVO2's ORCA projected onto the fixed-wing limits (:mod:`safewing.methods.orca`)
 ``orca-native``     holonomic ORCA, the peer as it is (:mod:`safewing.methods.orca`)
@@ -54,7 +54,7 @@ def with_settings(
     scenario: Scenario, eps, weights: str, clip_nominal: bool, level: bool = False, fallback: str | None = None
 ) -> Scenario:
     """The scenario with the barrier smoothing and filter settings replaced (and, ``level``, the
-    altitude layers of the nominal off), resolved.
+    paper's nominal: altitude layers off, its own turn near the goal), resolved.
 
     Parameters
     ----------
@@ -66,7 +66,7 @@ def with_settings(
     clip_nominal : bool
         ``filter.clip_nominal``.
     level : bool
-        True: ``nominal.layer_spacing = 0`` (level flight).
+        True: ``nominal.layer_spacing = 0`` (level flight) and ``nominal.approach = "direct"``.
     fallback : str, optional
         ``filter.fallback``; None: the scenario's; ``"default"``: the mode's default.
     """
@@ -74,7 +74,7 @@ def with_settings(
     config = replace(scenario.filter, weights=weights, clip_nominal=clip_nominal)
     if fallback is not None:
         config = replace(config, fallback=None if fallback == "default" else fallback)
-    nominal = replace(scenario.nominal, layer_spacing=0.0) if level else scenario.nominal
+    nominal = replace(scenario.nominal, layer_spacing=0.0, approach="direct") if level else scenario.nominal
     return resolve(replace(scenario, barrier=barrier, filter=config, nominal=nominal))
 
 

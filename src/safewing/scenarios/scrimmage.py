@@ -355,7 +355,8 @@ def load_mission(path: str | Path, *, authors_delta: bool = False) -> tuple[Scen
             "clip_nominal": False,
             "fallback": "hold",  # the authors' fallback: the evading manoeuvre
         },
-        "nominal": {"kind": "point", "layer_spacing": 0.0, **nominal},  # level flight, as the authors
+        # Level flight and the nominal's own turn, as the authors.
+        "nominal": {"kind": "point", "layer_spacing": 0.0, "approach": "direct", **nominal},
         "sim": sim,
         "aircraft": aircraft,
     }
