@@ -69,7 +69,11 @@ class Missions:
         self.arrived_at = np.full(count, np.nan)  # first arrival at the final waypoint
         self.removed = np.zeros(count, dtype=bool)
         self.active = np.zeros(count, dtype=bool)
-        self.goals = np.array([w[0] for w in self.waypoints])
+        # The waypoints end to end, (sum K_i, 3), each aircraft's from first[i] (compiled updates).
+        self._sizes = np.fromiter(map(len, self.waypoints), dtype=np.int64, count=count)
+        self._first = np.cumsum(self._sizes) - self._sizes
+        self._every = np.concatenate(self.waypoints) if count else np.empty((0, 3))
+        self.goals = self._every[self._first]
         self._unspawned = count  # aircraft not spawned yet (nothing to check once it is 0)
 
     @property
@@ -79,10 +83,18 @@ class Missions:
 
     def path_length(self, start: np.ndarray) -> np.ndarray:
         """Length of each aircraft's route from its start through its waypoints, m, (N,)."""
+        # Routes of the same number of waypoints at once: the same legs, the same norm (x^2 + y^2
+        # + z^2 summed in that order, then the root), the same sum of each route's legs.
+        start = np.asarray(start, dtype=float)
         lengths = np.empty(self.count)
-        for i, route in enumerate(self.waypoints):
-            points = np.vstack([start[i][None, :], route])
-            lengths[i] = np.linalg.norm(np.diff(points, axis=0), axis=1).sum()
+        sizes, first, every = self._sizes, self._first, self._every
+        for size in np.unique(sizes):
+            rows = np.flatnonzero(sizes == size)
+            points = np.empty((len(rows), size + 1, 3))
+            points[:, 0] = start[rows, :3]
+            points[:, 1:] = every[first[rows, None] + np.arange(size)]
+            legs = np.linalg.norm(np.diff(points, axis=1), axis=2)
+            lengths[rows] = legs.sum(axis=1)
         return lengths
 
     def update(
@@ -114,33 +126,45 @@ class Missions:
                     self._unspawned -= 1
         # The aircraft in the airspace within the arrival radius of their waypoint (3-D distance,
         # summed over x, y, z in that order as numpy.linalg.norm does).
-        for i in _arrivals(np.ascontiguousarray(positions, dtype=float), self.goals, self.active, self.arrival_radius):
-            last = self.index[i] == len(self.waypoints[i]) - 1
-            if not last:
-                self.index[i] += 1
-                self.goals[i] = self.waypoints[i][self.index[i]]
-                continue
-            if np.isnan(self.arrived_at[i]):
-                self.arrived_at[i] = t
-            if self.on_arrival == "remove":
-                self.active[i] = False
-                self.removed[i] = True
-            elif self.on_arrival == "next":
-                self.index[i] = 0
-                self.goals[i] = self.waypoints[i][0]
+        _arrive(
+            np.ascontiguousarray(positions, dtype=float),
+            self.goals,
+            self.active,
+            self.arrival_radius,
+            t,
+            ON_ARRIVAL.index(self.on_arrival),
+            self.index,
+            self._sizes,
+            self._first,
+            self._every,
+            self.arrived_at,
+            self.removed,
+        )
 
 
 @numba.njit(cache=True)
-def _arrivals(positions: np.ndarray, goals: np.ndarray, active: np.ndarray, radius: float) -> np.ndarray:
-    """Ids of the active aircraft within ``radius`` of their goal, in id order."""
-    reached = np.empty(len(positions), dtype=np.int64)
-    count = 0
+def _arrive(positions, goals, active, radius, t, mode, index, sizes, first, every, arrived_at, removed):
+    """Pass waypoints, arrive and remove, in id order (each aircraft changes only its own row):
+    an aircraft within ``radius`` of its waypoint goes on to the next; at its last one it arrives
+    (its first arrival time kept) and, by ``mode`` (``ON_ARRIVAL``'s index), loiters, is removed
+    or starts its route again."""
     for i in range(len(positions)):
-        if active[i]:
-            dx = positions[i, 0] - goals[i, 0]
-            dy = positions[i, 1] - goals[i, 1]
-            dz = positions[i, 2] - goals[i, 2]
-            if math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
-                reached[count] = i
-                count += 1
-    return reached[:count]
+        if not active[i]:
+            continue
+        dx = positions[i, 0] - goals[i, 0]
+        dy = positions[i, 1] - goals[i, 1]
+        dz = positions[i, 2] - goals[i, 2]
+        if not math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
+            continue
+        if index[i] != sizes[i] - 1:
+            index[i] += 1
+            goals[i, :] = every[first[i] + index[i]]
+            continue
+        if np.isnan(arrived_at[i]):
+            arrived_at[i] = t
+        if mode == 1:
+            active[i] = False
+            removed[i] = True
+        elif mode == 2:
+            index[i] = 0
+            goals[i, :] = every[first[i]]

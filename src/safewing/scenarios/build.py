@@ -31,7 +31,7 @@ from ..plants.config import JSBSimConfig
 from ..sensing import SensorModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
-from .schema import Scenario
+from .schema import Scenario, aircraft_columns
 from .schema import cruise_speed as schema_cruise_speed
 
 __all__ = [
@@ -216,7 +216,8 @@ def cruise_speed(scenario: Scenario) -> float:
 def aircraft_speeds(scenario: Scenario) -> np.ndarray:
     """Each aircraft's cruise speed, (N,) m/s: its ``speed``, else :func:`cruise_speed`."""
     default = cruise_speed(scenario)
-    return np.array([default if craft.speed is None else craft.speed for craft in scenario.aircraft])
+    own = aircraft_columns(scenario.aircraft).speeds
+    return np.where(np.isnan(own), default, own)
 
 
 def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
@@ -237,7 +238,7 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
         wrapper when no aircraft has its own.
     """
     controller = CONTROLLERS.build(scenario.nominal.kind, scenario)
-    if speeds is None and any(craft.speed is not None for craft in scenario.aircraft):
+    if speeds is None and not np.isnan(aircraft_columns(scenario.aircraft).speeds).all():
         speeds = aircraft_speeds(scenario)
     if speeds is not None:
         controller = CruiseSpeeds(controller, speeds, cap=scenario.nominal.kind != "heading")
@@ -379,7 +380,7 @@ def plan(
     count = len(x)
     model = sensor if sensor is not None else scenario.sensing.model(dt)
     if cooperative is None:
-        mask = np.array([craft.cooperative for craft in scenario.aircraft], dtype=bool)
+        mask = aircraft_columns(scenario.aircraft).cooperative.copy()
     else:  # booleans only: a word such as "no" is not read as True
         mask = _validate.flags("cooperative", cooperative, count)
     lag = scenario.vehicle.autopilot_lag_s if autopilot_lag_s is None else autopilot_lag_s
@@ -397,8 +398,8 @@ def plan(
         sensor_model=model,
         cooperative=mask,
         autopilot_lag_s=lag or None,
-        routes=tuple(np.array(craft.route) for craft in scenario.aircraft),
-        spawn_times=np.array([craft.spawn_time for craft in scenario.aircraft]),
+        routes=_routes(scenario),
+        spawn_times=aircraft_columns(scenario.aircraft).spawn_times.copy(),
         arrival_radius=mission.arrival_radius,
         on_arrival=mission.on_arrival,
         stuck_window_s=mission.stuck_window_s,
@@ -414,6 +415,14 @@ def plan(
         packing_key=key,
         plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
     )
+
+
+def _routes(scenario: Scenario) -> tuple[np.ndarray, ...]:
+    """Each aircraft's waypoints then goal, (K_i, 3) m; without waypoints, rows of one array."""
+    columns = aircraft_columns(scenario.aircraft)
+    if columns.waypoints.any():
+        return tuple(np.array(craft.route) for craft in scenario.aircraft)
+    return tuple(columns.goals.reshape(-1, 1, 3))
 
 
 def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:

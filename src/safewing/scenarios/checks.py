@@ -18,7 +18,7 @@ import numpy as np
 
 from ..errors import ParameterError, ScenarioError
 from ..sensing import sensed_pairs
-from .schema import Scenario
+from .schema import Scenario, aircraft_columns
 
 __all__ = [
     "RunSize",
@@ -242,20 +242,33 @@ def unsafe_start_pairs(scenario: Scenario, barrier: Any = None) -> tuple[UnsafeP
     if not isinstance(scenario, Scenario):
         raise ParameterError(f"scenario: expected a Scenario, got {type(scenario).__name__}")
     states = scenario.initial_states()
-    d_safe = scenario.barrier.d_safe
-    found: dict[tuple[int, int], float] = {}
-    close = sensed_pairs(states, d_safe)
-    h_of: dict[tuple[int, int], float] = {}
+    count, d_safe = len(states), scenario.barrier.d_safe
+    close = np.asarray(sensed_pairs(states, d_safe), dtype=np.int64).reshape(-1, 2)
+    sensed, h = np.empty((0, 2), dtype=np.int64), np.empty(0)
     if barrier is not None:
-        sensed = sensed_pairs(states, scenario.sensing.range)
+        sensed = np.asarray(sensed_pairs(states, scenario.sensing.range), dtype=np.int64).reshape(-1, 2)
         if len(sensed):
-            h = barrier.for_pairs(sensed[:, 0], sensed[:, 1]).value(states[sensed[:, 0]], states[sensed[:, 1]])
-            h_of = {(int(i), int(j)): float(value) for (i, j), value in zip(sensed, np.atleast_1d(h), strict=True)}
-    candidates = {(int(i), int(j)) for i, j in close} | {pair for pair, value in h_of.items() if value < 0.0}
+            h = np.atleast_1d(
+                barrier.for_pairs(sensed[:, 0], sensed[:, 1]).value(states[sensed[:, 0]], states[sensed[:, 1]])
+            )
+    # Pairs as numbers i N + j (i < j), sorted: the candidates in (first, second) order.
+    sensed_keys = sensed[:, 0] * count + sensed[:, 1]
+    order = np.argsort(sensed_keys, kind="stable")
+    sensed_keys, h = sensed_keys[order], np.asarray(h, dtype=float)[order]
+    keys = np.union1d(close[:, 0] * count + close[:, 1], sensed_keys[h < 0.0])
     # Only the initial fleet starts together; later entries are checked when they enter.
-    initial = {index for index, craft in enumerate(scenario.aircraft) if craft.spawn_time <= 0.0}
-    candidates = {(i, j) for i, j in candidates if i in initial and j in initial}
-    for i, j in sorted(candidates):
+    initial = aircraft_columns(scenario.aircraft).spawn_times <= 0.0
+    keys = keys[initial[keys // count] & initial[keys % count]]
+    at = np.minimum(np.searchsorted(sensed_keys, keys), max(len(sensed_keys) - 1, 0))
+    known = sensed_keys[at] == keys if len(sensed_keys) else np.zeros(len(keys), dtype=bool)
+    h_of: dict[tuple[int, int], float] = {
+        divmod(key, count): float(h[k])
+        for key, k, seen in zip(keys.tolist(), at.tolist(), known.tolist(), strict=True)
+        if seen
+    }
+    found: dict[tuple[int, int], float] = {}
+    for key in keys.tolist():
+        i, j = divmod(key, count)
         found[(i, j)] = math.dist(states[i, [0, 1, 3]], states[j, [0, 1, 3]])
     return tuple(
         UnsafePair(

@@ -42,6 +42,7 @@ from typing import Any
 from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
 from ..plants.config import JSBSimConfig
+from ._columns import aircraft_columns, gc_paused
 from .generators import expand_flows, expand_formation
 from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
 
@@ -255,12 +256,34 @@ def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario
             text = path.read_text(encoding="utf-8")
         except (OSError, UnicodeDecodeError) as exc:
             raise ScenarioError(f"{label}: cannot read the scenario file: {exc}") from exc
+    if all(isinstance(o, str) and not o.partition("=")[0].strip().startswith("aircraft") for o in overrides):
+        fast = _fast_load(text, overrides, default_name)
+        if fast is not None:
+            return fast
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ScenarioError(f"{label}: invalid TOML: {exc}") from exc
     apply_overrides(data, overrides)
     return scenario_from_dict(data, name=default_name)
+
+
+def _fast_load(text: str, overrides: Sequence[str], name: str) -> Scenario | None:
+    """A file of many plain ``[[aircraft]]`` tables read as columns (:mod:`._columns`), or None
+    (then the ordinary path reads it: the same scenario, or the same error)."""
+    with gc_paused():  # 10^5 small objects: the collector would walk them again and again
+        columns = aircraft_columns(text)
+    if columns is None:
+        return None
+    header, aircraft = columns
+    try:
+        data = tomllib.loads(header)
+    except tomllib.TOMLDecodeError:
+        return None
+    if "aircraft" in data:
+        return None
+    apply_overrides(data, overrides)
+    return _from_dict(data, name, aircraft)
 
 
 def apply_overrides(data: dict, overrides: Sequence[str]) -> dict:
@@ -447,6 +470,11 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
     ScenarioError
         One line naming the dotted key, the value and what was expected.
     """
+    return _from_dict(data, name, None)
+
+
+def _from_dict(data: Mapping[str, Any], name: str, listed: tuple[AircraftConfig, ...] | None) -> Scenario:
+    """:func:`scenario_from_dict`, with the ``[[aircraft]]`` list already read (``listed``) or not."""
     if not isinstance(data, Mapping):
         raise ScenarioError(f"scenario: expected a table of sections, got {data!r}")
     for key in data:
@@ -458,7 +486,7 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
         table = _table(data, section)
         _known(table, section, SECTION_KEYS[section])
         sections[section] = _build(cls, table, section, section)
-    has_list, has_formation, has_flows = "aircraft" in data, "formation" in data, "flow" in data
+    has_list, has_formation, has_flows = "aircraft" in data or listed is not None, "formation" in data, "flow" in data
     if has_list == has_formation and not (has_flows and not has_list):
         raise ScenarioError(
             "aircraft: expected exactly one of an [[aircraft]] list or a [formation] table, got "
@@ -470,7 +498,7 @@ def scenario_from_dict(data: Mapping[str, Any], name: str = "scenario") -> Scena
     if formation is not None:
         aircraft = expand_formation(formation, seed)
     else:
-        aircraft = _aircraft(data) if has_list else ()
+        aircraft = listed if listed is not None else _aircraft(data) if has_list else ()
     flows = _flows(data) if has_flows else ()
     if flows:
         speed = cruise_speed(sections["nominal"], sections["vehicle"])

@@ -921,22 +921,10 @@ class Scenario:
             raise ScenarioError(f"aircraft: expected at least 1 aircraft, got {_show(self.aircraft)}")
         if len(aircraft) > MAX_AIRCRAFT:
             raise ScenarioError(f"aircraft: expected at most {MAX_AIRCRAFT} aircraft, got {len(aircraft)}")
-        seen: dict[tuple[tuple[float, float, float], float], int] = {}
-        for index, craft in enumerate(aircraft):
-            if not isinstance(craft, AircraftConfig):
-                raise ScenarioError(f"aircraft[{index}]: expected an AircraftConfig, got {craft!r}")
-            # Two aircraft may enter at one point at different times (a flow's origin).
-            where = (craft.position, craft.spawn_time)
-            if where in seen:
-                raise ScenarioError(
-                    f"aircraft[{index}].position: expected a position distinct from "
-                    f"aircraft[{seen[where]}].position, got {list(craft.position)!r}"
-                )
-            seen[where] = index
+        first, slowest, fastest = _checked_aircraft(aircraft)
         _set(self, "aircraft", aircraft)
         duration = self.sim.duration
-        if all(craft.spawn_time >= duration for craft in aircraft):
-            first = min(craft.spawn_time for craft in aircraft)
+        if first >= duration:
             raise ScenarioError(
                 f"aircraft.spawn_time: expected at least one aircraft with spawn_time < sim.duration = "
                 f"{duration!r} s (a run ends before any aircraft enters), got the earliest at {first!r} s"
@@ -948,7 +936,8 @@ class Scenario:
                 f"nominal.speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
                 f"[{limits.v_min!r}, {limits.v_max!r}], got {self.nominal.speed!r}"
             )
-        for index, craft in enumerate(aircraft):
+        outside = slowest < limits.v_min or fastest > limits.v_max  # False without own speeds
+        for index, craft in enumerate(aircraft if outside else ()):
             if craft.speed is not None and not limits.v_min <= craft.speed <= limits.v_max:
                 raise ScenarioError(
                     f"aircraft[{index}].speed: expected a speed in [vehicle.v_min, vehicle.v_max] = "
@@ -1038,14 +1027,106 @@ class Scenario:
 
     def initial_states(self) -> np.ndarray:
         """Initial states ``[px, py, theta, pz]`` (m, m, rad, m), shape (N, 4)."""
-        return np.array([[a.position[0], a.position[1], a.heading, a.position[2]] for a in self.aircraft], dtype=float)
+        columns = aircraft_columns(self.aircraft)
+        states = np.empty((self.count, 4))
+        states[:, [0, 1, 3]] = columns.positions
+        states[:, 2] = columns.headings
+        return states
 
     def goals(self) -> np.ndarray:
         """Goal positions ``[x, y, z]``, m, shape (N, 3)."""
-        return np.array([a.goal for a in self.aircraft], dtype=float)
+        return aircraft_columns(self.aircraft).goals.copy()
+
+
+@dataclass(frozen=True)
+class AircraftColumns:
+    """An aircraft list as arrays (read-only; :func:`aircraft_columns`).
+
+    Attributes
+    ----------
+    positions, goals : ndarray (N, 3)
+        m.
+    headings, spawn_times : ndarray (N,)
+        rad, s.
+    speeds : ndarray (N,)
+        Each aircraft's own speed, m/s, NaN for None.
+    cooperative : ndarray (N,) bool
+    waypoints : ndarray (N,) int
+        How many waypoints each aircraft flies before its goal.
+    """
+
+    positions: np.ndarray
+    goals: np.ndarray
+    headings: np.ndarray
+    spawn_times: np.ndarray
+    speeds: np.ndarray
+    cooperative: np.ndarray
+    waypoints: np.ndarray
+
+
+_COLUMNS: dict[int, tuple[tuple[AircraftConfig, ...], AircraftColumns]] = {}
+
+
+def aircraft_columns(aircraft: tuple[AircraftConfig, ...]) -> AircraftColumns:
+    """The fields of a (checked) aircraft list as read-only arrays, built once per list (the
+    lists last asked for are kept, by identity)."""
+    cached = _COLUMNS.get(id(aircraft))
+    if cached is not None and cached[0] is aircraft:
+        return cached[1]
+    columns = AircraftColumns(
+        positions=np.array([a.position for a in aircraft], dtype=float).reshape(-1, 3),
+        goals=np.array([a.goal for a in aircraft], dtype=float).reshape(-1, 3),
+        headings=np.array([a.heading for a in aircraft], dtype=float),
+        spawn_times=np.array([a.spawn_time for a in aircraft], dtype=float),
+        speeds=np.array([math.nan if a.speed is None else a.speed for a in aircraft], dtype=float),
+        cooperative=np.array([a.cooperative for a in aircraft], dtype=bool),
+        waypoints=np.array([len(a.waypoints) for a in aircraft], dtype=np.int64),
+    )
+    for name in ("positions", "goals", "headings", "spawn_times", "speeds", "cooperative", "waypoints"):
+        getattr(columns, name).setflags(write=False)
+    if len(_COLUMNS) >= 8:
+        _COLUMNS.pop(next(iter(_COLUMNS)))
+    _COLUMNS[id(aircraft)] = (aircraft, columns)
+    return columns
 
 
 # --------------------------------------------------------------------------- sensing range
+
+
+# The aircraft lists checked last, by identity: dataclasses.replace of a scenario (resolve, reseed,
+# a sweep's overrides) keeps its tuple, whose own checks need not run again for every aircraft.
+_CHECKED: dict[int, tuple[tuple[AircraftConfig, ...], tuple[float, float, float]]] = {}
+
+
+def _checked_aircraft(aircraft: tuple[AircraftConfig, ...]) -> tuple[float, float, float]:
+    """Check an aircraft list on its own (each an AircraftConfig, the positions distinct at each
+    spawn time); return its earliest spawn time and its slowest and fastest own speeds (inf and
+    -inf without any)."""
+    cached = _CHECKED.get(id(aircraft))
+    if cached is not None and cached[0] is aircraft:
+        return cached[1]
+    seen: dict[tuple[tuple[float, float, float], float], int] = {}
+    for index, craft in enumerate(aircraft):
+        if not isinstance(craft, AircraftConfig):
+            raise ScenarioError(f"aircraft[{index}]: expected an AircraftConfig, got {craft!r}")
+        # Two aircraft may enter at one point at different times (a flow's origin).
+        where = (craft.position, craft.spawn_time)
+        if where in seen:
+            raise ScenarioError(
+                f"aircraft[{index}].position: expected a position distinct from "
+                f"aircraft[{seen[where]}].position, got {list(craft.position)!r}"
+            )
+        seen[where] = index
+    speeds = [craft.speed for craft in aircraft if craft.speed is not None]
+    found = (
+        min(craft.spawn_time for craft in aircraft),
+        min(speeds, default=math.inf),
+        max(speeds, default=-math.inf),
+    )
+    if len(_CHECKED) >= 8:
+        _CHECKED.pop(next(iter(_CHECKED)))
+    _CHECKED[id(aircraft)] = (aircraft, found)
+    return found
 
 
 def check_sensing_range(scenario: Scenario) -> float | None:
