@@ -15,16 +15,17 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["command_step", "liveness_step"]
+__all__ = ["command_step", "liveness_step", "neighbour_step", "status_step"]
 
 
 @numba.njit(cache=True)
 def command_step(
-    u, nominal, previous, previous_nominal, threshold, lower_bound, upper_bound, world, running, has_previous,
-    max_step, flips, filter_flips, streak, longest, filter_streak, filter_longest, violations,
+    u, u_hat, lower, upper, nominal, previous, previous_nominal, threshold, lower_bound, upper_bound, world, running,
+    has_previous, max_step, flips, filter_flips, streak, longest, filter_streak, filter_longest, violations,
 ):  # fmt: skip
     """The command statistics of one step (:class:`safewing.sim.CommandRecorder`), in place.
 
+    ``nominal`` (scratch) receives ``u_hat`` clipped to ``[lower, upper]``;
     ``lower_bound``/``upper_bound`` are the box less/plus 1e-9 (the violation test), ``threshold``
     the flip size ``FLIP_FRACTION * (upper - lower)``; ``previous``/``previous_nominal`` are
     overwritten with ``u``/``nominal`` at the end.
@@ -32,6 +33,12 @@ def command_step(
     count = u.shape[0]
     for i in range(count):
         w = world[i]
+        for c in range(3):  # the nominal clipped to the box as numpy.clip does (NaN stays NaN)
+            value = u_hat[i, c]
+            if not math.isnan(value):
+                value = value if value > lower[c] else lower[c]
+                value = value if value < upper[c] else upper[c]
+            nominal[i, c] = value
         outside = 0
         for c in range(3):
             if u[i, c] < lower_bound[c] or u[i, c] > upper_bound[c]:
@@ -102,3 +109,25 @@ def warm() -> None:
         np.zeros((1, 4)), f8.copy(), True, np.ones(1, np.bool_), np.zeros(1, np.int8), 1, 0.1, np.full(1, np.nan),
         np.zeros(1, np.int64), np.ones(1, np.bool_), np.full(1, np.nan), np.zeros(1), np.full(1, np.nan), np.zeros(1),
     )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def neighbour_step(counts, world, running, most):
+    """The per-world maximum of ``counts`` folded into ``most`` for the running worlds, in place
+    (:class:`safewing.sim.NeighbourRecorder`; integers: ``maximum(most, segment_max(counts))``)."""
+    for i in range(counts.shape[0]):
+        w = world[i]
+        if running[w] and counts[i] > most[w]:
+            most[w] = counts[i]
+
+
+@numba.njit(cache=True)
+def status_step(status, world, running, counts):
+    """Each running world's count of every filter status this step, added to ``counts`` (W, S)
+    in place (:class:`safewing.sim.FilterRecorder`; integers: the ``bincount`` of the same)."""
+    statuses = counts.shape[1]
+    for i in range(status.shape[0]):
+        w = world[i]
+        s = status[i]
+        if running[w] and 0 <= s < statuses:
+            counts[w, s] += 1

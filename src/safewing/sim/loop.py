@@ -153,10 +153,18 @@ def fly(
         for recorder in everyone:
             recorder.record(data)
         x = outcome.next_states
-        for w in np.flatnonzero(world_steps == k + 1).tolist():
-            block = worlds.block(w)
-            final_states[w] = x[block].copy()
-            own_active = None if active is None else active[block]
+        ending = np.flatnonzero(world_steps == k + 1).tolist()
+        for w in ending:
+            final_states[w] = x[worlds.block(w)].copy()
+        if len(ending) > 1 and active is None and hasattr(stepper, "final_worlds"):
+            # Packed worlds ending together, everyone in the airspace: their final separations in one call.
+            for w, (distance, close) in zip(
+                ending, stepper.final_worlds([final_states[w] for w in ending]), strict=True
+            ):
+                separation.measured_final(w, k + 1, distance, close)
+            ending = []
+        for w in ending:
+            own_active = None if active is None else active[worlds.block(w)]
             distance, close = stepper.final(final_states[w], own_active)
             separation.measured_final(w, k + 1, distance, close)
         if progress is not None and (k % report_every == 0 or k == horizon - 1):

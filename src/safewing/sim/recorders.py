@@ -403,6 +403,7 @@ class FilterRecorder(_WorldsBase):
         self.neighbours = np.empty((recorded, info.count), dtype=neighbour_dtype(int(self.worlds.counts.max())))
         self.min_barrier = np.full((info.steps, len(info.worlds)), np.inf)
         self.counts = np.zeros((len(info.worlds), len(FilterStatus)), dtype=np.int64)
+        self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
 
     def record(self, step: StepData) -> None:
         out = step.result
@@ -414,9 +415,7 @@ class FilterRecorder(_WorldsBase):
             self.counts[0] += np.bincount(out.status, minlength=statuses)[:statuses]
         else:
             self.min_barrier[step.k, running] = step.outcome.world_min_barrier[running]
-            live = running[worlds.world]
-            counted = np.bincount(worlds.world[live] * statuses + out.status[live], minlength=statuses * len(worlds))
-            self.counts += counted.reshape(len(worlds), statuses)
+            kernels.status_step(np.ascontiguousarray(out.status), self.world, running, self.counts)
         if step.k % self.every == 0:
             n = step.k // self.every
             self.status[n] = out.status
@@ -464,6 +463,7 @@ class CommandRecorder(_WorldsBase):
         self.has_previous = False
         self.previous = np.zeros((count, 3))
         self.previous_nominal = np.zeros((count, 3))
+        self.nominal = np.zeros((count, 3))  # the step's clipped nominal (scratch of the kernel)
         self.max_step = np.zeros((worlds, 3))
         self.flips = np.zeros((worlds, 3), dtype=np.int64)
         self.filter_flips = np.zeros((worlds, 3), dtype=np.int64)
@@ -478,10 +478,10 @@ class CommandRecorder(_WorldsBase):
         # command since the last step, its per-world maximum, the flips (a change of at least
         # FLIP_FRACTION of the range), the filter's own flips (where the clipped nominal did not
         # flip), their streaks and the commands outside the box.
-        nominal = np.clip(step.u_hat, self.lower, self.upper)
         running = _running(step, len(self.worlds))
         kernels.command_step(
-            np.ascontiguousarray(step.result.u, dtype=float), nominal, self.previous, self.previous_nominal,
+            np.ascontiguousarray(step.result.u, dtype=float), np.ascontiguousarray(step.u_hat, dtype=float),
+            self.lower, self.upper, self.nominal, self.previous, self.previous_nominal,
             self.threshold, self.bounds[0], self.bounds[1], self.world, running, self.has_previous,
             self.max_step, self.flips, self.filter_flips, self.streak, self.longest, self.filter_streak,
             self.filter_longest, self.violations,
@@ -672,11 +672,12 @@ class NeighbourRecorder(_WorldsBase):
         self.count = info.count
         self.worlds = info.worlds
         self.most = np.zeros(len(info.worlds), dtype=np.int64)
+        self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
 
     def record(self, step: StepData) -> None:
         running = _running(step, len(self.worlds))
-        counts = np.asarray(step.result.neighbour_counts(self.count), dtype=np.int64)
-        self.most = np.where(running, np.maximum(self.most, self.worlds.segment_max(counts)), self.most)
+        counts = np.ascontiguousarray(step.result.neighbour_counts(self.count), dtype=np.int64)
+        kernels.neighbour_step(counts, self.world, running, self.most)  # compiled: the per-world maximum
 
     def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
         return [RecorderOutput(stats={"max_neighbours": int(self.most[w])}) for w in range(len(final_states))]

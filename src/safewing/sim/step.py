@@ -351,6 +351,14 @@ class CompiledStepper:
         separations, close = self.engine.separation(states, world, count)
         return float(separations[0]), close
 
+    def final_worlds(self, states: list[np.ndarray]) -> list[tuple[float, np.ndarray]]:
+        """:meth:`final` of several worlds whose aircraft are all in the airspace, in one call
+        (each world's pairs alone, as the packed steps measure them)."""
+        worlds = Worlds([len(s) for s in states])
+        separations, close = self.engine.separation(np.concatenate(states), worlds.world, len(worlds))
+        owner = worlds.world[close[:, 0]] if len(close) else np.empty(0, dtype=np.int64)
+        return [(float(separations[w]), close[owner == w] - worlds.offsets[w]) for w in range(len(states))]
+
 
 #: ``dynamics(t, states, u_hat, active) -> (next_states, applied_commands)``, shapes (N, 4), (N, 3);
 #: ``active`` is None (every aircraft in the airspace) or the (N,) bool mask of those that are.
