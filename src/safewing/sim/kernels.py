@@ -97,20 +97,6 @@ def liveness_step(
             constrained[i] += dt
 
 
-def warm() -> None:
-    """Compile (or load from the cache) both kernels on tiny inputs."""
-    f8 = np.zeros((1, 3))
-    i8 = np.zeros((1, 3), dtype=np.int64)
-    command_step(
-        f8, f8, f8.copy(), f8.copy(), np.ones(3), -np.ones(3), np.ones(3), np.zeros(1, np.int64), np.ones(1, np.bool_),
-        True, f8.copy(), i8.copy(), i8.copy(), i8.copy(), i8.copy(), i8.copy(), i8.copy(), np.zeros(1, np.int64),
-    )  # fmt: skip
-    liveness_step(
-        np.zeros((1, 4)), f8.copy(), True, np.ones(1, np.bool_), np.zeros(1, np.int8), 1, 0.1, np.full(1, np.nan),
-        np.zeros(1, np.int64), np.ones(1, np.bool_), np.full(1, np.nan), np.zeros(1), np.full(1, np.nan), np.zeros(1),
-    )  # fmt: skip
-
-
 @numba.njit(cache=True)
 def neighbour_step(counts, world, running, most):
     """The per-world maximum of ``counts`` folded into ``most`` for the running worlds, in place
@@ -131,3 +117,20 @@ def status_step(status, world, running, counts):
         s = status[i]
         if running[w] and 0 <= s < statuses:
             counts[w, s] += 1
+
+
+def warm() -> None:
+    """Compile (or load from the cache) the kernels on tiny inputs."""
+    f8 = np.zeros((1, 3))
+    i8 = np.zeros((1, 3), dtype=np.int64)
+    command_step(
+        f8, f8, -np.ones(3), np.ones(3), f8.copy(), f8.copy(), f8.copy(), np.ones(3), -np.ones(3), np.ones(3),
+        np.zeros(1, np.int64), np.ones(1, np.bool_), True, f8.copy(), i8.copy(), i8.copy(), i8.copy(), i8.copy(),
+        i8.copy(), i8.copy(), np.zeros(1, np.int64),
+    )  # fmt: skip
+    liveness_step(
+        np.zeros((1, 4)), f8.copy(), True, np.ones(1, np.bool_), np.zeros(1, np.int8), 1, 0.1, np.full(1, np.nan),
+        np.zeros(1, np.int64), np.ones(1, np.bool_), np.full(1, np.nan), np.zeros(1), np.full(1, np.nan), np.zeros(1),
+    )  # fmt: skip
+    neighbour_step(np.zeros(1, np.int64), np.zeros(1, np.int64), np.ones(1, np.bool_), np.zeros(1, np.int64))
+    status_step(np.zeros(1, np.int8), np.zeros(1, np.int64), np.ones(1, np.bool_), np.zeros((1, 4), np.int64))
