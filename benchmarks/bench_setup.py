@@ -8,9 +8,11 @@ the product filter). Measured in this one process, seconds:
 * ``load``: ``sw.load_scenario(path)`` (parse, validate, build the scenario);
 * ``first step``: ``sw.simulate`` of the loaded scenario shortened to one step (plan, initial
   states, missions, the recorders, one compiled step and the run's result);
-* ``load -> first step``: the sum;
+* ``load -> first step``: the sum, in wall time and in this process's CPU time (steadier on a
+  shared machine);
 * ``ordinary load``: the same file through ``tomllib`` and ``scenario_from_dict`` (table by
-  table: the path every file took before, and still takes when it is not of the plain shape);
+  table: the path every file took before, and still takes when it is not of the plain shape),
+  CPU time;
 * beside them one compiled engine step of the same fleet alone (the peer: what the flight
   itself costs per step on this machine now);
 
@@ -54,19 +56,20 @@ def measure(count: int, seed: int, folder: str, peer: bool) -> dict[str, float]:
     path = os.path.join(folder, f"fleet-{count}.toml")
     with open(path, "w", encoding="utf-8") as handle:
         handle.write(bench_engine.fleet_toml(states, goals, bench_engine.DT))
-    start = time.perf_counter()
+    start, cpu = time.perf_counter(), time.process_time()
     scenario = sw.load_scenario(path)
     load = time.perf_counter() - start
     start = time.perf_counter()
     sw.simulate(one_step(scenario), record_every=1)
     first = time.perf_counter() - start
+    cpu = time.process_time() - cpu
     ordinary = math.nan
     if peer:
-        start = time.perf_counter()
+        start = time.process_time()
         with open(path, "rb") as handle:
             data = tomllib.load(handle)
         assert scenario_from_dict(data, name=scenario.name) == scenario
-        ordinary = time.perf_counter() - start
+        ordinary = time.process_time() - start
     engine = CompiledEngine.from_filter(bench_engine.make_filter(), threads=1)
     u_hat = sw.PointController()(0.0, states, goals)
     start = time.perf_counter()
@@ -95,7 +98,15 @@ def measure(count: int, seed: int, folder: str, peer: bool) -> dict[str, float]:
     if done.returncode not in (0, 1):  # 1: the run flew and found a pair below D_s
         raise RuntimeError(done.stderr)
     flying = float(done.stderr.split("first step at ")[1].split()[0]) - wall
-    return {"load": load, "first": first, "ordinary": ordinary, "kernel": kernel, "flying": flying, "cli": cli}
+    return {
+        "load": load,
+        "first": first,
+        "cpu": cpu,
+        "ordinary": ordinary,
+        "kernel": kernel,
+        "flying": flying,
+        "cli": cli,
+    }
 
 
 def main(argv=None) -> int:
@@ -106,7 +117,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sw.simulate(sw.load_scenario("head-on", ["sim.duration=0.05"]))  # numba's cache loaded once
     print(
-        f"{'N':>8} {'load s':>8} {'first step s':>13} {'load->step s':>13} {'ordinary load s':>16} "
+        f"{'N':>8} {'load s':>8} {'first step s':>13} {'load->step s':>13} {'(CPU s)':>8} {'ordinary load CPU s':>20} "
         f"{'engine step s':>14} "
         f"{'run: 1st step s':>16} {'run s':>7}"
     )
@@ -115,7 +126,8 @@ def main(argv=None) -> int:
             row = measure(count, args.seed, folder, not args.no_peer)
             total = row["load"] + row["first"]
             print(
-                f"{count:>8} {row['load']:>8.3f} {row['first']:>13.3f} {total:>13.3f} {row['ordinary']:>16.3f} "
+                f"{count:>8} {row['load']:>8.3f} {row['first']:>13.3f} {total:>13.3f} {row['cpu']:>8.3f} "
+                f"{row['ordinary']:>20.3f} "
                 f"{row['kernel']:>14.4f} {row['flying']:>16.2f} {row['cli']:>7.2f}",
                 flush=True,
             )

@@ -73,6 +73,10 @@ def test_columns_give_the_ordinary_scenario(tmp_path, keys, newline):
     for a, b in zip(fast.aircraft, slow.aircraft, strict=True):
         assert list(a.__dict__.items()) == list(b.__dict__.items())
         assert all(type(x) is type(y) for x, y in zip(a.__dict__.values(), b.__dict__.values(), strict=True))
+    built, read = columns_of(slow.aircraft), columns_of(fast.aircraft)  # from the objects / the file's arrays
+    for field in dataclasses.fields(built):
+        assert getattr(read, field.name).tobytes() == getattr(built, field.name).tobytes(), field.name
+        assert getattr(read, field.name).dtype == getattr(built, field.name).dtype, field.name
     assert (
         fast.initial_states().tobytes()
         == np.array([[a.position[0], a.position[1], a.heading, a.position[2]] for a in slow.aircraft]).tobytes()

@@ -31,7 +31,8 @@ from typing import Any
 
 import numpy as np
 
-from .schema import DURATION_MAX, HEADING_MAX, LENGTH_MAX, SPEED_MAX, AircraftConfig
+from .schema import DURATION_MAX, HEADING_MAX, LENGTH_MAX, SPEED_MAX, AircraftColumns, AircraftConfig
+from .schema import aircraft_columns as columns_of
 
 __all__ = ["aircraft_columns", "gc_paused"]
 
@@ -148,4 +149,15 @@ def _checked(column: dict[str, list[list[float]]], count: int) -> tuple[Aircraft
         # The fields as __post_init__ stores them (checked above): a frozen dataclass's own dict.
         craft.__dict__.update(zip(names, values, strict=True))
         result.append(craft)
-    return tuple(result)
+    aircraft = tuple(result)
+    known = AircraftColumns(
+        positions=points[:3].T.copy(),
+        goals=points[3:].T.copy(),
+        headings=headings,
+        spawn_times=np.array(spawn, dtype=float),
+        speeds=np.array([math.nan if v is None else v for v in speed], dtype=float),
+        cooperative=np.ones(count, dtype=bool),
+        waypoints=np.zeros(count, dtype=np.int64),
+    )
+    columns_of(aircraft, known)  # kept for this tuple: initial states, routes and checks read them
+    return aircraft

@@ -1067,13 +1067,14 @@ class AircraftColumns:
 _COLUMNS: dict[int, tuple[tuple[AircraftConfig, ...], AircraftColumns]] = {}
 
 
-def aircraft_columns(aircraft: tuple[AircraftConfig, ...]) -> AircraftColumns:
+def aircraft_columns(aircraft: tuple[AircraftConfig, ...], known: AircraftColumns | None = None) -> AircraftColumns:
     """The fields of a (checked) aircraft list as read-only arrays, built once per list (the
-    lists last asked for are kept, by identity)."""
+    lists last asked for are kept, by identity); ``known``: the arrays of a list just built from
+    them (a file read as columns), kept as they are."""
     cached = _COLUMNS.get(id(aircraft))
     if cached is not None and cached[0] is aircraft:
         return cached[1]
-    columns = AircraftColumns(
+    columns = known or AircraftColumns(
         positions=np.array([a.position for a in aircraft], dtype=float).reshape(-1, 3),
         goals=np.array([a.goal for a in aircraft], dtype=float).reshape(-1, 3),
         headings=np.array([a.heading for a in aircraft], dtype=float),
