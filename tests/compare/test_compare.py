@@ -74,11 +74,14 @@ def test_compare_writes_one_row_per_available_method_with_the_table_columns(comp
 
 
 @pytest.mark.parametrize(
-    "method, eps, weights, clip", [("safewing", "auto", "range", True), ("safewing-paper", 0.0, "identity", False)]
+    "method, eps, weights, clip, level, fallback",
+    [("safewing", "auto", "range", True, False, None), ("safewing-paper", 0.0, "identity", False, True, "hold")],
 )
-def test_each_safewing_method_matches_a_direct_simulate_run(compared, small_circle, method, eps, weights, clip):
+def test_each_safewing_method_matches_a_direct_simulate_run(
+    compared, small_circle, method, eps, weights, clip, level, fallback
+):
     _, _, _, rows = compared
-    scenario = with_settings(sw.load_scenario(str(small_circle)), eps, weights, clip)
+    scenario = with_settings(sw.load_scenario(str(small_circle)), eps, weights, clip, level, fallback)
     direct = sw.simulate(scenario)
     assert float(rows[method]["min_separation_m"]) == pytest.approx(float(direct.min_separation.min()), rel=1e-12)
     assert int(rows[method]["pairs_below_d_safe"]) == direct.stats["pairs_below_d_safe"] == 0
@@ -138,3 +141,15 @@ def test_bluesky_plugin_path_command_prints_the_plugin_file(capsys):
     assert main(["bluesky-plugin-path"]) == 0
     printed = capsys.readouterr().out.strip()
     assert printed.endswith("bluesky_plugin.py") and "def init_plugin" in open(printed).read()
+
+
+def test_a_name_means_one_scenario_in_compare_and_run():
+    from safewing.compare.harness import GROUPS, shipped_specs
+    from safewing.scenarios import builtin_names, load_scenario
+
+    assert not set(shipped_specs()) & set(builtin_names())  # no shipped spec shadows a built-in
+    assert all(name in shipped_specs() for names in GROUPS.values() for name in names)
+    (flown,) = load_specs("circle-20")
+    assert flown == load_scenario("circle-20")
+    (own,) = load_specs("cmp-circle-20")
+    assert own.name == "cmp-circle-20" and own != flown

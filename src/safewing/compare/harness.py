@@ -49,8 +49,8 @@ SPEC_FOLDER = Path(__file__).with_name("specs")
 
 #: Groups of shipped scenarios by name.
 GROUPS = {
-    "circles": ("circle-20", "circle-50", "circle-100", "circle-200"),
-    "boxes": ("box-1", "box-2", "box-3"),
+    "circles": ("cmp-circle-20", "cmp-circle-50", "cmp-circle-100", "cmp-circle-200"),
+    "boxes": ("cmp-box-1", "cmp-box-2", "cmp-box-3"),
 }
 GROUPS["table"] = GROUPS["circles"] + GROUPS["boxes"]
 
