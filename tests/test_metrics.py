@@ -5,9 +5,11 @@ from __future__ import annotations
 import dataclasses
 
 import numpy as np
+import pytest
 
 import safewing as sw
 from safewing.metrics import ON_TIME_FACTOR, ON_TIME_SLACK_S, Summary, flat_summary, summarize
+from safewing.runs import summary_line
 from safewing.scenarios import load_scenario
 
 
@@ -54,3 +56,20 @@ def test_a_run_recorded_before_the_neighbour_recorder_reads_as_none():
     result = sw.simulate(load_scenario("head-on", ["sim.duration=0.5"]))
     old = dataclasses.replace(result, stats={k: v for k, v in result.stats.items() if k != "max_neighbours"})
     assert summarize(old)["max_neighbours"] is None
+
+
+def test_the_summary_says_the_kinematic_plant_flew():
+    summary = summarize(sw.simulate(load_scenario("head-on", ["sim.duration=0.5"])))
+    assert (summary["plant"], summary["plant_aircraft"], summary["plant_rate_hz"]) == ("kinematic", None, None)
+    assert "plant" not in summary_line(summary)  # the kinematic line is as it was
+
+
+@pytest.mark.parametrize(("dt", "rate"), [(0.05, 120.0), (0.03, 4 / 0.03)])
+def test_the_summary_names_the_jsbsim_aircraft_and_the_plant_rate_flown(dt, rate):
+    pytest.importorskip("jsbsim", reason="the JSBSim plant needs the extra safewing[jsbsim]")
+    overrides = [f"sim.dt={dt}", "sim.duration=0.3", 'vehicle.model="jsbsim"']
+    summary = summarize(sw.simulate(load_scenario("head-on", overrides)))
+    assert summary["plant"] == "jsbsim" and summary["plant_aircraft"] == "safewing_uav"
+    assert summary["plant_rate_hz"] == pytest.approx(rate, rel=1e-12)  # round(120 dt) plant steps per filter step
+    assert flat_summary(summary)["plant"] == "jsbsim"
+    assert f"plant jsbsim safewing_uav at {rate:g} Hz" in summary_line(summary)

@@ -28,6 +28,9 @@ class Summary(TypedDict):
     aircraft: int
     steps: int
     dt: float
+    plant: str
+    plant_aircraft: str | None
+    plant_rate_hz: float | None
     d_safe_m: float
     sensing_range_m: float | str
     eps_m2: float | None
@@ -81,9 +84,12 @@ def summarize(result: SimResult) -> Summary:
     nominal command did not flip: the filter's own), ``max_neighbours`` (the most aircraft one
     aircraft sensed at once, over every step), ``eps_m2`` (the amplitude smoothing flown,
     resolved from ``"auto"``), ``margin_m`` (the robustness margin flown), ``steps``,
-    ``aircraft``, ``dt``, ``seed``, ``wall_time_s``, and liveness: ``arrivals`` and
-    ``arrived_fraction`` (aircraft that reached their final waypoint), ``on_time_fraction``
-    (arrived within 1.5 x their direct flight time + 60 s after their requested entry, over the
+    ``aircraft``, ``dt``, ``seed``, ``wall_time_s``; the plant that flew: ``plant``
+    (``"kinematic"`` or ``"jsbsim"``, the scenario's ``vehicle.model``), and for JSBSim
+    ``plant_aircraft`` (``vehicle.jsbsim.aircraft``: a name or a folder) and ``plant_rate_hz``
+    (the plant rate flown, ``round(rate_hz * dt) / dt``), both None on the kinematic plant; and
+    liveness: ``arrivals`` and ``arrived_fraction`` (aircraft that reached their final waypoint),
+    ``on_time_fraction`` (arrived within 1.5 x their direct flight time + 60 s after their requested entry, over the
     ``due_aircraft`` whose deadline falls within the run; None when none is due), ``delay_mean_s`` / ``delay_p95_s`` /
     ``delay_max_s`` (flight time minus direct flight time, arrived aircraft), ``path_stretch_mean``
     (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
@@ -104,6 +110,7 @@ def summarize(result: SimResult) -> Summary:
     finite_barrier = result.min_barrier[np.isfinite(result.min_barrier)]
     eps = scenario.barrier.eps
     margin = scenario.robustness.margin
+    plant, plant_aircraft, plant_rate_hz = _plant(scenario)
 
     def per_component(values, kind=float):
         return {name: kind(v) for name, v in zip(COMPONENTS, np.asarray(values, dtype=float), strict=True)}
@@ -114,6 +121,9 @@ def summarize(result: SimResult) -> Summary:
         aircraft=len(scenario.aircraft),
         steps=result.steps,
         dt=scenario.sim.dt,
+        plant=plant,
+        plant_aircraft=plant_aircraft,
+        plant_rate_hz=plant_rate_hz,
         d_safe_m=d_safe,
         sensing_range_m=scenario.sensing.range if math.isfinite(scenario.sensing.range) else "inf",
         eps_m2=float(eps) if not isinstance(eps, str) else None,
@@ -137,6 +147,15 @@ def summarize(result: SimResult) -> Summary:
         **_liveness(stats, result.steps * scenario.sim.dt),  # type: ignore[typeddict-item]
         wall_time_s=round(float(result.wall_time_s), 3),
     )
+
+
+def _plant(scenario) -> tuple[str, str | None, float | None]:
+    """``(plant, plant_aircraft, plant_rate_hz)`` of the scenario flown."""
+    plant = scenario.plant
+    if plant.model != "jsbsim":
+        return plant.model, None, None
+    config = plant.jsbsim
+    return plant.model, config.aircraft, float(config.flown_rate_hz(scenario.sim.dt))
 
 
 #: An aircraft is on time when it arrives within this factor of its direct flight time plus

@@ -84,11 +84,17 @@ def summary_line(summary: Summary | dict) -> str:
     """
     separation = summary["min_separation_m"]
     shown = "n/a (one aircraft)" if separation is None else f"{separation:.3f} m"
+    # The plant when it is not the kinematic model (summaries written before the plant keys: kinematic).
+    plant = (
+        ""
+        if summary.get("plant", "kinematic") == "kinematic"
+        else (f"plant {summary['plant']} {summary.get('plant_aircraft')} at {summary.get('plant_rate_hz') or 0:g} Hz, ")
+    )
     return (
         f"{summary['scenario']}: {summary['aircraft']} aircraft, {summary['steps']} steps, "
         f"min separation {shown} (d_safe {summary['d_safe_m']}), "
         f"fallback {summary['fallback_steps']}, infeasible {summary['infeasible_steps']}, "
-        f"{summary['wall_time_s']:.1f} s"
+        f"{plant}{summary['wall_time_s']:.1f} s"
     )
 
 

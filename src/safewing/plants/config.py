@@ -56,6 +56,15 @@ class JSBSimConfig:
             raise ParameterError(f"load_factor_max: expected a number > 1, got {self.load_factor_max!r}")
         LocalFrame(self.latitude_deg, self.longitude_deg, self.altitude_m)  # checks the origin
 
+    def substeps(self, dt: float) -> int:
+        """Plant steps per filter step of ``dt`` s: ``max(1, round(rate_hz * dt))``."""
+        return max(1, round(self.rate_hz * dt))
+
+    def flown_rate_hz(self, dt: float) -> float:
+        """The plant rate flown with a filter step of ``dt`` s, Hz: ``substeps(dt) / dt`` (``rate_hz``
+        when ``rate_hz * dt`` is a whole number; what ``summary.json`` records as ``plant_rate_hz``)."""
+        return self.substeps(dt) / dt
+
     @property
     def frame(self) -> LocalFrame:
         """The local metric frame at the origin (its latitude, longitude and altitude are checked there)."""

@@ -60,7 +60,7 @@ class JSBSimStepper:
         if config is None:
             raise ValueError("plans: expected plans with a JSBSim plant, got a kinematic one")
         self.inner = inner
-        self.substeps = max(1, round(config.rate_hz * first.dt))
+        self.substeps = config.substeps(first.dt)
         self.worlds = Worlds([p.count for p in plans])
         self.d_safe = first.d_safe
         limits = first.limits
