@@ -126,6 +126,8 @@ def check_writable(directory: Path, force: bool = False) -> None:
     probe = parent
     while not probe.exists():
         probe = probe.parent
+    if not probe.is_dir():
+        raise RunFolderError(f"--out: cannot create {directory}: {probe} is not a folder")
     if not os.access(probe, os.W_OK):
         raise RunFolderError(f"--out: cannot create {directory}: {probe} is not writable")
 

@@ -1,4 +1,4 @@
-"""Commands over :mod:`safewing.experiments`: reproduce, stress, diagnose."""
+"""Commands over :mod:`safewing.experiments`: reproduce, stress, diagnose, identify."""
 
 from __future__ import annotations
 
@@ -11,12 +11,21 @@ from pathlib import Path
 from .. import experiments
 from .._atomic import staged_folder
 from ..errors import ScenarioError
-from ..runs import check_writable, is_unsafe
-from ._common import EXIT_OK, EXIT_UNSAFE, Subparsers, add_output_args, compile_notice, executor_for
+from ..runs import check_writable, is_unsafe, load_any
+from ._common import (
+    EXIT_OK,
+    EXIT_UNSAFE,
+    Subparsers,
+    add_output_args,
+    add_scenario_args,
+    compile_notice,
+    executor_for,
+    warn,
+)
 
 
 def register(subparsers: Subparsers) -> None:
-    """Add reproduce, stress and diagnose."""
+    """Add reproduce, stress, diagnose and identify."""
     p = subparsers.add_parser("reproduce", help="reproduce the paper's experiments")
     p.add_argument("experiment", choices=("sensing-sweep", "twenty", "examples", "all"))
     add_output_args(p)
@@ -55,6 +64,22 @@ def register(subparsers: Subparsers) -> None:
                    help="stuck groups: coupled time in a stuck time that joins two aircraft (default 10)")  # fmt: skip
     p.set_defaults(func=cmd_diagnose)
 
+    p = subparsers.add_parser(
+        "identify",
+        help="step and reversal responses of a scenario's plant (dead time, lag, overshoot, limits); writes "
+        "identify.json, a ready [vehicle] and [alpha] block (vehicle.toml) and figures",
+        description="Fly one aircraft of the scenario unfiltered on its plant (the kinematic model, with its "
+        "declared lag, or JSBSim) through turn-rate, speed and climb-rate steps and reversals; measure each "
+        "response's dead time, equivalent first-order lag (rise and fall separately for speed), overshoot and the "
+        "limits reached. Writes identify.json, vehicle.toml (vehicle.autopilot_lag_s and a linear class-K "
+        "function of gain 0.5 / lag) and turn_rate.png, speed.png, climb_rate.png (docs/real-aircraft.md).",
+    )
+    add_scenario_args(p)
+    add_output_args(p)
+    p.add_argument("--hold", type=float, default=10.0, metavar="S",
+                   help="seconds each turn and climb command is held (speed: twice that); default 10")  # fmt: skip
+    p.set_defaults(func=cmd_identify)
+
 
 #: What each experiment command writes into its ``--out`` (the folder is staged beside it and
 #: replaced whole at the end; a folder holding anything else is not replaced, even with --force).
@@ -71,6 +96,7 @@ REPRODUCE_FILES = (
     "example2.png",
 )
 STRESS_FILES = ("stress.md", "stress.csv")
+IDENTIFY_FILES = experiments.IDENTIFY_FILES
 DIAGNOSE_FILES = ("diagnosis.csv", "diagnosis.json", "diagnosis.png", "stuck.csv", "stuck.json", "stuck.png")
 
 
@@ -148,3 +174,23 @@ def cmd_diagnose(args: argparse.Namespace) -> int:
             f"{group['stuck_from_s']:.0f}-{group['stuck_until_s']:.0f} s; {turn}"
         )
     return EXIT_UNSAFE if summary["violated"] else EXIT_OK
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    """``safewing identify``: the plant's step responses and the settings they call for."""
+    if not (math.isfinite(args.hold) and 2.0 <= args.hold <= 600.0):
+        raise ScenarioError(f"--hold: expected a number of seconds in [2, 600], got {args.hold!r}")
+    scenario = load_any(args.scenario, args.set, args.authors_delta, warn=warn)
+    out = Path(args.out)
+    check_writable(out, args.force)
+    found = experiments.identify(scenario, hold_s=args.hold)
+    with staged_folder(out, IDENTIFY_FILES, "safewing identify") as staging:
+        experiments.write_identification(found, staging)
+    for r in found.responses:
+        print(
+            f"{r.channel} {r.kind}: dead time {r.dead_time_s:.3f} s, lag {r.lag_s:.3f} s, "
+            f"overshoot {100 * r.overshoot:.1f} %{'' if r.settled else ' (not settled: a longer --hold)'}"
+        )
+    print(found.vehicle_toml(), end="")
+    print(f"wrote {out}")
+    return EXIT_OK
