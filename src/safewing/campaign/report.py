@@ -18,7 +18,12 @@ Per encounter class and grid point (:func:`cell_statistics`):
   the run: aircraft on time, runs with every aircraft on time (95% Wilson interval: the runs
   are independent, the aircraft of one run are not), arrivals, delays, held entries, stuck
   aircraft, beside the runs with a loss of separation;
-- failed jobs.
+- failed jobs;
+- **kinematic and JSBSim twins** (:func:`twin_points`, :func:`twin_statistics`): when two grid
+  points differ only in the plant (``vehicle.model``, ``vehicle.jsbsim.*`` and the variant's
+  name), every draw was flown on both; per class, the draws done on both side by side (LoS, the
+  smallest and median minimum separation, the draws where JSBSim came closer, arrivals,
+  infeasible aircraft-steps), and ``twins.csv`` with one line per draw.
 
 The worst filtered draws (smallest minimum separation) are listed with the command that re-runs
 each one as an ordinary run folder (``safewing campaign rerun DIR KEY --out RUN``); their
@@ -46,13 +51,13 @@ import numpy as np
 from ..methods import SCENARIO_METHOD
 from ..plots import new_figure
 from ..scenarios import to_toml
-from ..tables import markdown_table
+from ..tables import markdown_table, write_csv
 from .folder import load_folder_spec, partial_name
 from .jobs import ENGINE_VERSION
 from .ledger import LEDGER_NAME, export, read_rows
 from .stats import risk_ratio, wilson_interval
 
-__all__ = ["cell_statistics", "liveness_statistics", "write_report"]
+__all__ = ["TWIN_COLUMNS", "cell_statistics", "liveness_statistics", "twin_points", "twin_statistics", "write_report"]
 
 WORST = 10
 
@@ -164,6 +169,164 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
         "held_entry_max": largest("departure_delay_max_s"),
         "stuck": sum(int(m.get("stuck_aircraft") or 0) for m in metrics),
     }
+
+
+#: Columns of ``twins.csv`` (one line per draw flown on both plants).
+TWIN_COLUMNS = (
+    "class",
+    "draw",
+    "filtered",
+    "kinematic",
+    "jsbsim",
+    "min_separation_kinematic_m",
+    "min_separation_jsbsim_m",
+    "los_kinematic",
+    "los_jsbsim",
+    "arrivals_kinematic",
+    "arrivals_jsbsim",
+    "aircraft",
+    "infeasible_steps_kinematic",
+    "infeasible_steps_jsbsim",
+)
+
+
+def _is_plant_key(key: str) -> bool:
+    return key in ("variant", "vehicle.model") or key.startswith("vehicle.jsbsim.")
+
+
+def twin_points(spec) -> list[tuple[int, int]]:
+    """Pairs ``(kinematic point, JSBSim point)`` of grid points that differ only in the plant.
+
+    Two points are twins when their keys are the same once ``variant``, ``vehicle.model`` and
+    the ``vehicle.jsbsim.*`` keys are left out, and one flies the kinematic model and the other
+    JSBSim (``spec.frame(point).plant.model``); they fly the same draws (seeds and geometries).
+
+    Parameters
+    ----------
+    spec : CampaignSpec
+    """
+    points = spec.points()
+    models = [spec.frame(point).plant.model for point in points]
+    rest = [tuple((k, repr(v)) for k, v in point if not _is_plant_key(k)) for point in points]
+    return [
+        (i, j)
+        for i in range(len(points))
+        for j in range(len(points))
+        if models[i] == "kinematic" and models[j] == "jsbsim" and rest[i] == rest[j]
+    ]
+
+
+def twin_statistics(kinematic: Sequence[dict[str, Any]], jsbsim: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """The draws of one class done on both plants, side by side.
+
+    Parameters
+    ----------
+    kinematic, jsbsim : sequence of dict
+        Report rows (``draw``, ``filtered``, ``status``, ``min_separation_m``, ``d_safe_m``,
+        ``infeasible_steps``, ``aircraft``, ``metrics``) of the twin points, one flight kind
+        (filtered or not).
+
+    Returns
+    -------
+    dict
+        ``draws`` (done on both, with the same parameters drawn); for ``"kinematic"`` and
+        ``"jsbsim"``: ``los`` (runs below D_s), ``min`` and ``median`` (of the runs' minimum
+        separations, m; None without a pair), ``arrivals``, ``aircraft``, ``infeasible_steps``
+        (sums), ``runs_infeasible``; ``closer`` (draws where JSBSim's minimum separation is
+        below the kinematic one), ``rows`` (one per
+        draw, the columns of :data:`TWIN_COLUMNS` but the labels).
+    """
+    done = {r["draw"]: r for r in kinematic if r["status"] == "done"}
+    # the same draw: its index and the parameters drawn (the twins' geometry)
+    pairs = [
+        (done[r["draw"]], r)
+        for r in jsbsim
+        if r["status"] == "done" and r["draw"] in done and r["parameters"] == done[r["draw"]]["parameters"]
+    ]
+    pairs.sort(key=lambda pair: pair[0]["draw"])
+    out: dict[str, Any] = {"draws": len(pairs)}
+    for side, index in (("kinematic", 0), ("jsbsim", 1)):
+        runs = [pair[index] for pair in pairs]
+        separations = [r["min_separation_m"] for r in runs if r["min_separation_m"] is not None]
+        out[side] = {
+            "los": sum(_is_los(r) for r in runs),
+            "min": min(separations) if separations else None,
+            "median": statistics.median(separations) if separations else None,
+            "arrivals": sum(int((r["metrics"] or {}).get("arrivals") or 0) for r in runs),
+            "aircraft": sum(int(r["aircraft"] or 0) for r in runs),
+            "infeasible_steps": sum(int(r["infeasible_steps"] or 0) for r in runs),
+            "runs_infeasible": sum(int(r["infeasible_steps"] or 0) > 0 for r in runs),
+        }
+    out["closer"] = sum(
+        a["min_separation_m"] is not None and b["min_separation_m"] is not None
+        and b["min_separation_m"] < a["min_separation_m"]
+        for a, b in pairs
+    )  # fmt: skip
+    out["rows"] = [
+        {
+            "draw": a["draw"],
+            "filtered": a["filtered"],
+            "min_separation_kinematic_m": a["min_separation_m"],
+            "min_separation_jsbsim_m": b["min_separation_m"],
+            "los_kinematic": _is_los(a),
+            "los_jsbsim": _is_los(b),
+            "arrivals_kinematic": int((a["metrics"] or {}).get("arrivals") or 0),
+            "arrivals_jsbsim": int((b["metrics"] or {}).get("arrivals") or 0),
+            "aircraft": a["aircraft"],
+            "infeasible_steps_kinematic": a["infeasible_steps"],
+            "infeasible_steps_jsbsim": b["infeasible_steps"],
+        }
+        for a, b in pairs
+    ]
+    return out
+
+
+def _twins_section(spec, rows: Sequence[dict[str, Any]], labels: Sequence[str], staging: Path) -> list[str]:
+    """The report's twin table and ``twins.csv`` (nothing without twin points)."""
+    twins = twin_points(spec)
+    if not twins:
+        return []
+    table, lines_csv = [], []
+    for encounter_class in spec.classes:
+        name = encounter_class.name
+        for i, j in twins:
+            for filtered in (True, False) if spec.baseline else (True,):
+                pick = [r for r in rows if r["class"] == name and r["filtered"] == filtered]
+                stats = twin_statistics([r for r in pick if r["point"] == i], [r for r in pick if r["point"] == j])
+                kin, jsb = stats["kinematic"], stats["jsbsim"]
+                draws = stats["draws"]
+                table.append(
+                    {
+                        "class": name,
+                        "twins (kinematic / JSBSim)": f"{labels[i]} / {labels[j]}"
+                        + ("" if filtered else " (unfiltered)"),
+                        "draws": draws,
+                        "LoS kinematic / JSBSim": f"{kin['los']} / {jsb['los']}",
+                        "min sep kinematic: min / median [m]": f"{_fmt(kin['min'], 4)} / {_fmt(kin['median'], 4)}",
+                        "min sep JSBSim: min / median [m]": f"{_fmt(jsb['min'], 4)} / {_fmt(jsb['median'], 4)}",
+                        "JSBSim closer": f"{stats['closer']}/{draws}",
+                        "arrived kinematic / JSBSim": (
+                            f"{kin['arrivals']}/{kin['aircraft']} / {jsb['arrivals']}/{jsb['aircraft']}"
+                        ),
+                        "infeasible aircraft-steps kinematic / JSBSim (runs)": (
+                            f"{kin['infeasible_steps']} ({kin['runs_infeasible']}) / "
+                            f"{jsb['infeasible_steps']} ({jsb['runs_infeasible']})"
+                        ),
+                    }
+                )
+                lines_csv += [
+                    {"class": name, "kinematic": labels[i], "jsbsim": labels[j], **row} for row in stats["rows"]
+                ]
+    write_csv(staging / "twins.csv", lines_csv, TWIN_COLUMNS)
+    return [
+        "## Kinematic and JSBSim twins",
+        "",
+        "The same draws (geometry and seed) flown on safewing's kinematic model and on JSBSim, paired by draw;",
+        "only draws done on both count. One line per draw in `twins.csv`.",
+        "",
+        *markdown_table(table, list(table[0])),
+        "",
+    ]
 
 
 def _liveness_table(cells: list[tuple[str, dict[str, Any] | None]]) -> list[str]:
@@ -401,6 +564,7 @@ def _write_report(directory: Path, staging: Path, meta, rows, spec, worst: int) 
         figures.append(figure)
         lines += ["", f"![minimum separation CDF]({figure.name})", ""]
 
+    lines += _twins_section(spec, rows, labels, staging)
     filtered = [r for r in rows if r["status"] == "done" and r["filtered"] and r["min_separation_m"] is not None]
     filtered.sort(key=lambda r: (r["min_separation_m"], r["key"]))
     chosen = filtered[:worst]

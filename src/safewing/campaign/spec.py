@@ -36,7 +36,11 @@ file from someone else never runs code). Example (``campaigns/pairs.toml`` ships
 
 A generator parameter is a fixed value, ``{ uniform = [low, high] }`` (floats),
 ``{ integers = [low, high] }`` (integers, both ends included) or ``{ choice = [a, b, ...] }``.
-A variant's ``method`` makes its jobs fly another method of the one registry
+A variant with ``vehicle = { model = "jsbsim" }`` (and ``vehicle.jsbsim.KEY`` keys, the
+``[vehicle.jsbsim]`` table) flies the same draws on JSBSim: the draws depend on the campaign
+seed, the class and the draw only, so the kinematic variant and it are twins, which the report
+pairs draw by draw (:func:`safewing.campaign.report.twin_statistics`). A variant's ``method``
+makes its jobs fly another method of the one registry
 (:data:`safewing.methods.METHODS`: BlueSky's MVP, RVO2's ORCA projected or native, safewing's
 product defaults or the paper's settings forced over the scenario, ...) instead of the
 scenario's own filter (``"scenario"``, the default, which may also be left out), on the same
@@ -371,7 +375,11 @@ class CampaignSpec:
             if key in PSEUDO_KEYS:
                 continue
             section, _, leaf = key.partition(".")
-            data.setdefault(section, {})[leaf] = value
+            table, _, name = leaf.partition(".")
+            if name:  # vehicle.jsbsim.KEY: a key of the [vehicle.jsbsim] table
+                data.setdefault(section, {}).setdefault(table, {})[name] = value
+            else:
+                data.setdefault(section, {})[leaf] = value
         data["aircraft"] = aircraft if aircraft is not None else _PROBE_AIRCRAFT
         return scenario_from_dict(data, name=self.name)
 
@@ -388,10 +396,12 @@ class CampaignSpec:
                         )
                     continue
                 section, dot, leaf = key.partition(".")
-                if section not in SCENARIO_SECTIONS or not dot or not leaf or "." in leaf:
+                nested = section == "vehicle" and leaf.startswith("jsbsim.") and leaf.count(".") == 1
+                if section not in SCENARIO_SECTIONS or not dot or not leaf or ("." in leaf and not nested):
                     raise ScenarioError(
                         f"{prefix}.{key}: unknown key; expected 'section.key' with a section among "
-                        f"{', '.join(SCENARIO_SECTIONS)} (the class generator places the aircraft)"
+                        f"{', '.join(SCENARIO_SECTIONS)}, or 'vehicle.jsbsim.key' (the class generator places "
+                        "the aircraft)"
                     )
             try:
                 self.frame(() if prefix == "base" else pairs)
