@@ -88,9 +88,11 @@ def test_every_stepper_flies_the_same_bits(case):
 
 @pytest.mark.parametrize("recorder", [type(r) for r in default_recorders()], ids=lambda cls: cls.__name__)
 def test_every_recorder_measures_packed_worlds_as_alone(recorder):
-    # Worlds of different durations packed together; each recorder flown as an extra one.
+    # Worlds of different durations packed together; each recorder flown as an extra one (the
+    # track recorder's with a sensor model: ideal sensing keeps no tracks).
+    sensor = ["sensing.latency_s=0.1", "sensing.dropout=0.3"] if recorder.name == "tracks" else []
     scenarios = [
-        load_scenario("head-on", [f"sim.seed={s}", f"sim.duration={1 + 0.5 * s}", "sensing.range=400"])
+        load_scenario("head-on", [f"sim.seed={s}", f"sim.duration={1 + 0.5 * s}", "sensing.range=400", *sensor])
         for s in range(3)
     ]
     plans = [plan(s) for s in scenarios]
@@ -116,7 +118,7 @@ def test_every_method_meets_the_method_contract(name):
     scenario = load_scenario("head-on", ["sim.duration=2", "sensing.range=400"])
     run = method.run(scenario)
     assert run.method == name
-    assert set(run.summary) == set(Summary.__annotations__)
+    assert set(run.summary) == set(Summary.__required_keys__)  # tracks_ keys: runs with tracks
     assert set(EXTRA_KEYS) <= set(run.extra)
     limits = scenario.vehicle
     assert np.all(limits.contains(run.result.u_safe))

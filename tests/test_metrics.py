@@ -16,7 +16,7 @@ def test_the_summary_has_every_declared_key_and_is_json_ready():
 
     result = sw.simulate(load_scenario("head-on", ["sim.duration=2"]), record_every=50)
     summary = summarize(result)
-    assert set(summary) == set(Summary.__annotations__)
+    assert set(summary) == set(Summary.__required_keys__)  # the tracks_ keys: runs with tracks only
     assert json.loads(json.dumps(summary)) == summary
     assert summary["min_separation_m"] == float(result.min_separation.min())
     assert summary["separation_violations"] == int(np.count_nonzero(result.min_separation < 5.0))

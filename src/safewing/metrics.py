@@ -20,8 +20,8 @@ __all__ = ["ON_TIME_FACTOR", "ON_TIME_SLACK_S", "Summary", "flat_summary", "summ
 COMPONENTS = ("v", "omega", "zeta")
 
 
-class Summary(TypedDict):
-    """The summary of a run (``summary.json``), see :func:`summarize`."""
+class _RunSummary(TypedDict):
+    """The keys of every run's summary."""
 
     scenario: str
     seed: int
@@ -61,6 +61,16 @@ class Summary(TypedDict):
     departure_delay_max_s: float | None
     never_departed: int
     wall_time_s: float
+
+
+class Summary(_RunSummary, total=False):
+    """The summary of a run (``summary.json``), see :func:`summarize`; the ``tracks_`` keys only
+    for a run with tracks (docs/robustness.md)."""
+
+    tracks_lost_close: int
+    tracks_lost_close_m: float
+    tracks_dropped: int
+    tracks_mean_buffer_m: float
 
 
 def _finite_or_none(value) -> float | None:
@@ -108,7 +118,7 @@ def summarize(result: SimResult) -> Summary:
     def per_component(values, kind=float):
         return {name: kind(v) for name, v in zip(COMPONENTS, np.asarray(values, dtype=float), strict=True)}
 
-    return Summary(
+    summary = Summary(
         scenario=scenario.name,
         seed=result.seed,
         aircraft=len(scenario.aircraft),
@@ -137,6 +147,11 @@ def summarize(result: SimResult) -> Summary:
         **_liveness(stats, result.steps * scenario.sim.dt),  # type: ignore[typeddict-item]
         wall_time_s=round(float(result.wall_time_s), 3),
     )
+    # A run with tracks (docs/robustness.md) says what they did; a run without has no such key.
+    for key in ("tracks_lost_close", "tracks_lost_close_m", "tracks_dropped", "tracks_mean_buffer_m"):
+        if key in stats:
+            summary[key] = stats[key]
+    return summary
 
 
 #: An aircraft is on time when it arrives within this factor of its direct flight time plus

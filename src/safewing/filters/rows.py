@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..barriers.base import PairBarrier, lie_derivative
+from ..barriers.sensor_compatible import SensorCompatible
+from ..errors import ParameterError
 
 
 @dataclass(frozen=True)
@@ -141,3 +143,35 @@ def split_rows(terms: PairTerms, count: int, share: np.ndarray | None = None) ->
     row_start = np.zeros(count + 1, dtype=np.int64)
     np.cumsum(np.bincount(owner, minlength=count), out=row_start[1:])
     return SplitRows(A[order], b[order], row_start, owner[order], neighbour[order], pair_index[order])
+
+
+def buffered_value_and_grad(
+    barrier: PairBarrier, x1: np.ndarray, x2: np.ndarray, buffer: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Value and gradient of each pair's barrier with its own buffer ``buffer`` (P,), m.
+
+    For a barrier whose value is ``(...) - certified_distance`` (the turn and straight
+    barriers) that is ``h - b``; for ``h~`` of one, ``psi`` with ``xi - b`` applied to the inner
+    ``h - b`` (the xi ``with_buffer`` derives again, so the plateau stays where the pair's
+    distance leaves the sensing bound). Equal to ``barrier.with_buffer(b)`` for a constant ``b``.
+    """
+    buffer = np.asarray(buffer, dtype=float)
+    if isinstance(barrier, SensorCompatible):
+        h, grad = barrier.barrier.value_and_grad_unchecked(x1, x2)
+        xi = barrier.level - buffer
+        if np.any(xi <= 0.0):
+            raise ParameterError(
+                f"buffer: expected buffers below the barrier's xi = {barrier.level!r} m "
+                f"(the sensing range leaves no room for more), got {float(buffer.max())!r}"
+            )
+        beta = barrier.beta
+        h = h - buffer
+        plateau = 0.5 * (1.0 + beta) * xi
+        band_value = plateau - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)
+        band_slope = (xi - h) / ((1.0 - beta) * xi)
+        low, high = h <= beta * xi, h >= xi
+        value = np.where(low, h, np.where(high, plateau, band_value))
+        slope = np.where(low, 1.0, np.where(high, 0.0, band_slope))
+        return value, slope[..., None] * grad
+    h, grad = barrier.value_and_grad_unchecked(x1, x2)
+    return h - buffer, grad

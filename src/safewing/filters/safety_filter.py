@@ -47,7 +47,7 @@ from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..sensing import Observations, sensed_pairs
 from . import qp
-from .rows import PairTerms, SplitRows, pair_terms, split_rows
+from .rows import PairTerms, SplitRows, buffered_value_and_grad, pair_terms, split_rows
 from .status import FilterStatus
 
 UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE = FilterStatus
@@ -259,7 +259,9 @@ class SafetyFilter:
             Nominal commands; any values (the box clips them).
         observations : Observations, optional
             What each aircraft is told of its neighbours (:class:`safewing.sensing.models.Sensor`);
-            default: the exact range sensor (every pair within range, true states).
+            default: the exact range sensor (every pair within range, true states). Tracks
+            (:class:`safewing.sensing.tracks.Tracker`) add a buffer per report: that pair's
+            barrier certifies ``D_s + buffer`` and its slack loses ``buffer_rate``.
         cooperative : array_like (N,) bool, optional
             False for aircraft that ignore the others (they fly ``u_hat`` clipped to the box). A
             cooperative aircraft that senses one takes the whole pair condition, with the
@@ -373,10 +375,14 @@ class SafetyFilter:
             reported = np.take(states, target, axis=0)
         else:
             observer, target, reported = observations.observer, observations.target, observations.states
+        buffer = None if observations is None else observations.buffer
         keep = coop[observer]  # an aircraft that ignores the others builds no rows
         if active is not None:
             keep &= active[observer] & active[target]
         observer, target, reported = observer[keep], target[keep], np.compress(keep, reported, axis=0)
+        if buffer is not None:  # tracks: each pair's own buffer b and its rate b' (docs/robustness.md)
+            buffer = np.asarray(buffer, dtype=float)[keep]
+            rate = np.asarray(observations.buffer_rate, dtype=float)[keep]
         first_is_observer = observer < target
         pairs = np.column_stack([np.minimum(observer, target), np.maximum(observer, target)]).astype(np.int64)
         # Each side of a row is the observer's own state or the report, whichever has the lower
@@ -388,7 +394,10 @@ class SafetyFilter:
         both = np.concatenate([states, reported])
         x1, x2 = np.take(both, own_side, axis=0), np.take(both, report_side, axis=0)
         pair_barrier = self.barrier.for_pairs(pairs[:, 0], pairs[:, 1])
-        h, grad = pair_barrier.value_and_grad_unchecked(x1, x2)
+        if buffer is None:
+            h, grad = pair_barrier.value_and_grad_unchecked(x1, x2)
+        else:
+            h, grad = buffered_value_and_grad(pair_barrier, x1, x2, buffer)
         a1, a2 = lie_derivative(grad, x1, x2)
         g1, g2 = pair_barrier.evading_inputs(x1, x2)
         g1, g2 = np.broadcast_to(g1, a1.shape), np.broadcast_to(g2, a2.shape)
@@ -406,6 +415,10 @@ class SafetyFilter:
             )
         share = np.where(intruder, 1.0, 0.5)
         slack = own_term + other_term + alpha
+        if buffer is not None:
+            # The growing buffer's rate joins the slack near the boundary: d/dt h_b >= -alpha(h_b)
+            # - b' max(0, h_b / D_s) for h_b <= D_s (a time-varying class-K term; docs/robustness.md).
+            slack = slack - rate * np.clip(1.0 - h / self.barrier.d_safe, 0.0, 1.0)
         row_start = np.zeros(count + 1, dtype=np.int64)
         np.cumsum(np.bincount(observer, minlength=count), out=row_start[1:])
         index = np.arange(len(observer))

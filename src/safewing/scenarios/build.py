@@ -29,6 +29,7 @@ from ..errors import ParameterError, ScenarioError
 from ..filters import SafetyFilter, SafetyFilterLike, Unfiltered
 from ..plants.config import JSBSimConfig
 from ..sensing import SensorModel
+from ..sensing.tracks import TrackModel
 from .generators import expand_flows, expand_formation
 from .registry import ALPHAS, BARRIERS, CONTROLLERS
 from .schema import Scenario
@@ -50,6 +51,7 @@ __all__ = [
     "reseed",
     "resolve",
     "robust_margin",
+    "track_model",
 ]
 
 
@@ -65,7 +67,9 @@ def resolve(scenario: Scenario) -> Scenario:
     * ``barrier.eps = "auto"`` becomes ``recommended_eps`` of the turn barrier at ``sim.dt`` and
       the sensing range (unlimited when the barrier is not sensor compatible), and 0 for barrier
       kinds other than ``"turn"`` (no amplitude to smooth);
-    * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds.
+    * ``robustness.margin = "auto"`` becomes :func:`robust_margin` of the declared bounds;
+    * ``sensing.tracks = "auto"`` becomes ``"on"`` with a sensor model (it stays ``"auto"``, off,
+      with the ideal sensor, so those scenarios read and write as before).
 
     A resolved scenario is returned unchanged (the same object).
 
@@ -80,6 +84,8 @@ def resolve(scenario: Scenario) -> Scenario:
     """
     if scenario.robustness.margin == "auto":
         scenario = replace(scenario, robustness=replace(scenario.robustness, margin=robust_margin(scenario)))
+    if scenario.sensing.tracks == "auto" and scenario.sensing.tracked(scenario.sim.dt):
+        scenario = replace(scenario, sensing=replace(scenario.sensing, tracks="on"))
     config = scenario.barrier
     if config.eps != "auto":
         return scenario
@@ -303,6 +309,9 @@ class Plan:
     plant : safewing.plants.config.JSBSimConfig or None
         The JSBSim plant that flies the safe commands (``[vehicle] model = "jsbsim"``,
         :class:`safewing.sim.jsbsim.JSBSimStepper`); None: the kinematic model.
+    tracking : safewing.sensing.tracks.TrackModel or None
+        The track layer between the sensor and the filter (``sensing.tracks``,
+        :func:`track_model`); None: the filter takes the raw reports.
     """
 
     scenario: Scenario
@@ -327,6 +336,7 @@ class Plan:
     spawn_barrier: PairBarrier | None
     packing_key: tuple | None
     plant: JSBSimConfig | None = None
+    tracking: TrackModel | None = None
 
     @property
     def count(self) -> int:
@@ -413,6 +423,49 @@ def plan(
         spawn_barrier=getattr(filt, "barrier", None) if isinstance(filt, SafetyFilter) else None,
         packing_key=key,
         plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
+        tracking=track_model(scenario, filt, model),
+    )
+
+
+def track_model(scenario: Scenario, safety_filter: SafetyFilterLike, model: SensorModel) -> TrackModel | None:
+    """The track layer of a run (``sensing.tracks``), or None for the raw reports.
+
+    ``"auto"`` keeps tracks whenever the sensor model is not ideal, ``"on"`` needs one, ``"off"``
+    never. The reports' own error bounds are those of the margin (``k`` sigmas of the noise,
+    ``k = robustness.noise_sigmas``) plus half a quantum; a track dropped within the barrier's
+    R_min of its observer (the range within which a pair can leave its plateau) is counted as
+    lost close. With a sensor-compatible barrier a track is also dropped once its buffer
+    reaches 0.9 xi (the barrier has no room for more: ``h~`` needs ``xi - b > 0``).
+    """
+    sensing = scenario.sensing
+    if sensing.tracks == "off" or (sensing.tracks == "auto" and model.ideal):
+        return None
+    if model.ideal:
+        raise ScenarioError(
+            'sensing.tracks: expected "auto" or "off" with an ideal sensor (no report to track), got "on"'
+        )
+    if not isinstance(safety_filter, SafetyFilter) or safety_filter.sensing_range <= 0.0:
+        return None
+    limits, k = scenario.vehicle, scenario.robustness.noise_sigmas
+    speed = evading_speed(limits, scenario.barrier.margin)
+    radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
+    barrier = safety_filter.barrier
+    try:
+        close = float(barrier.min_sensing_range())
+    except ParameterError:
+        close = float(safety_filter.sensing_range)
+    room = 0.9 * barrier.level if isinstance(barrier, SensorCompatible) else math.inf
+    return TrackModel(
+        limits,
+        radius,
+        scenario.sim.dt,
+        sensing.coast_s,
+        position_error_m=k * math.sqrt(2.0) * model.position_noise_m + model.position_quantum_m / math.sqrt(2.0),
+        altitude_error_m=k * model.position_noise_m + 0.5 * model.altitude_quantum_m,
+        heading_error=k * model.heading_noise + 0.5 * model.heading_quantum,
+        lost_close_m=min(close, float(safety_filter.sensing_range)),
+        max_buffer_m=room,
+        bounded=sensing.track_buffer,
     )
 
 

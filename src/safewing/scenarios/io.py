@@ -43,7 +43,7 @@ from .._validate import is_finite_number
 from ..errors import ParameterError, ScenarioError
 from ..plants.config import JSBSimConfig
 from .generators import expand_flows, expand_formation
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, cruise_speed
+from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, SensingConfig, cruise_speed
 
 __all__ = [
     "builtin_descriptions",
@@ -97,6 +97,7 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("formation", "heading_offset"): Spelling("heading_offset_deg", degrees=True),
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
+    ("sensing", "heading_quantum"): Spelling("heading_quantum_deg", degrees=True),
     ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
 }
 
@@ -530,6 +531,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data: dict[str, Any] = {"name": scenario.name}
     for section in SECTION_CLASSES:
         data[section] = _write(getattr(scenario, section), section)
+    # The sensor's later keys (quantisation, intent, tracks) are written only when set: every
+    # file without them reads and writes as before (and campaign keys stay what they were).
+    quiet = {_field_keys("sensing", name)[0]: value for name, value in SensingConfig.QUIET_DEFAULTS.items()}
+    data["sensing"] = {
+        key: value for key, value in data["sensing"].items() if not (key in quiet and value == quiet[key])
+    }
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
     # scenario without per-aircraft speeds reads as before.

@@ -320,7 +320,17 @@ class SensingConfig:
     in [0, 1)), ``burst_s`` (mean length of a run of missed reports, s; 0: independent misses),
     ``falloff_m`` and ``edge_probability`` (detection probability falls linearly from 1 at
     ``range - falloff_m`` to ``edge_probability`` at ``range``), ``latency_s`` (age of every
-    report, s), ``update_rate_hz`` (reports per second, held in between; ``"inf"``: every step).
+    report, s), ``update_rate_hz`` (reports per second, held in between; ``"inf"``: every step),
+    ``position_quantum_m``, ``altitude_quantum_m``, ``heading_quantum`` (``heading_quantum_deg``
+    in files) and ``speed_quantum_mps`` (the reports' resolution, as broadcast messages have;
+    ADS-B: 5.1 m, 7.62 m, 360/1024 deg, 0.514 m/s), ``intent`` (reports carry the sender's
+    commanded turn rate).
+
+    ``tracks``: ``"auto"`` (default: on whenever a sensor model is on), ``"on"`` or ``"off"``
+    (the raw reports): a track per neighbour, predicted to the present and coasted through
+    missed reports up to ``coast_s`` s, each pair's barrier with its own buffer
+    (:mod:`safewing.sensing.tracks`, docs/robustness.md); ``track_buffer = false`` flies the
+    predictions without the buffer (no guarantee; for comparison).
 
     Attributes
     ----------
@@ -337,6 +347,26 @@ class SensingConfig:
     edge_probability: float = 1.0
     latency_s: float = 0.0
     update_rate_hz: float = math.inf
+    position_quantum_m: float = 0.0
+    altitude_quantum_m: float = 0.0
+    heading_quantum: float = 0.0
+    speed_quantum_mps: float = 0.0
+    intent: bool = False
+    tracks: str = "auto"
+    coast_s: float = 2.0
+    track_buffer: bool = True
+
+    #: Keys a file without them reads and writes as before (written only when not the default).
+    QUIET_DEFAULTS: ClassVar[dict[str, Any]] = {
+        "position_quantum_m": 0.0,
+        "altitude_quantum_m": 0.0,
+        "heading_quantum": 0.0,
+        "speed_quantum_mps": 0.0,
+        "intent": False,
+        "tracks": "auto",
+        "coast_s": 2.0,
+        "track_buffer": True,
+    }
 
     def __post_init__(self) -> None:
         value = positive_or_inf("sensing.range", self.range)
@@ -365,6 +395,26 @@ class SensingConfig:
             at_most("sensing.latency_s", nonnegative("sensing.latency_s", self.latency_s), DURATION_MAX, "s"),
         )
         _set(self, "update_rate_hz", positive_or_inf("sensing.update_rate_hz", self.update_rate_hz))
+        for key in ("position_quantum_m", "altitude_quantum_m"):
+            _set(self, key, length(f"sensing.{key}", getattr(self, key), allow_zero=True))
+        _set(
+            self,
+            "heading_quantum",
+            interval("sensing.heading_quantum", self.heading_quantum, 0.0, math.pi, closed_low=True, closed_high=True),
+        )
+        _set(
+            self,
+            "speed_quantum_mps",
+            at_most(
+                "sensing.speed_quantum_mps", nonnegative("sensing.speed_quantum_mps", self.speed_quantum_mps), 100.0
+            ),
+        )
+        if not isinstance(self.intent, bool):
+            raise ScenarioError(f"sensing.intent: expected true or false, got {self.intent!r}")
+        _set(self, "tracks", choice("sensing.tracks", self.tracks, ("auto", "on", "off")))
+        if not isinstance(self.track_buffer, bool):
+            raise ScenarioError(f"sensing.track_buffer: expected true or false, got {self.track_buffer!r}")
+        _set(self, "coast_s", at_most("sensing.coast_s", positive("sensing.coast_s", self.coast_s), DURATION_MAX, "s"))
 
     def model(self, dt: float):
         """The :class:`safewing.sensing.models.SensorModel` of this section for a step of ``dt`` s.
@@ -384,7 +434,18 @@ class SensingConfig:
             edge_probability=self.edge_probability,
             latency_steps=int(round(self.latency_s / dt)),
             update_steps=updates,
+            position_quantum_m=self.position_quantum_m,
+            altitude_quantum_m=self.altitude_quantum_m,
+            heading_quantum=self.heading_quantum,
+            speed_quantum_mps=self.speed_quantum_mps,
+            intent=self.intent,
         )
+
+    def tracked(self, dt: float) -> bool:
+        """Whether runs keep tracks (``tracks = "auto"``: whenever the sensor model is not ideal)."""
+        if self.tracks == "auto":
+            return not self.model(dt).ideal
+        return self.tracks == "on"
 
     @property
     def unlimited(self) -> bool:

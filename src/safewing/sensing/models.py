@@ -12,7 +12,16 @@ A :class:`SensorModel` departs from that in the ways fielded sensors do, each of
 * detection probability that falls off near the range limit: 1 up to ``R - falloff_m``, then
   linearly down to ``edge_probability`` at ``R``;
 * latency: a report describes the target ``latency_steps`` steps ago;
-* update rate: a new report every ``update_steps`` steps, the last one held in between.
+* update rate: a new report every ``update_steps`` steps, the last one held in between;
+* quantisation of the reported position, altitude, heading and speed, as broadcast messages
+  have (``position_quantum_m``, ``altitude_quantum_m``, ``heading_quantum``,
+  ``speed_quantum_mps``; :meth:`SensorModel.adsb` takes ADS-B's), and the sender's commanded
+  turn rate in its reports (``intent``).
+
+Given the senders' inputs (``Sensor.observe(k, states, inputs)``, what the track layer
+:mod:`safewing.sensing.tracks` asks for), every report also carries the step it describes and
+the target's velocity at it (speed and climb rate; the commanded turn rate too with
+``intent``); without them the reports are today's, bit for bit.
 
 :class:`Sensor` runs a model over a run (it holds the delay line, the burst states and the held
 reports) and returns :class:`Observations`: for every observer, the targets it is told about
@@ -40,7 +49,25 @@ from ..errors import ParameterError
 from .ideal import positions
 from .worlds import Worlds
 
-__all__ = ["Observations", "Sensor", "SensorModel", "counter_uniforms"]
+__all__ = [
+    "ADSB_ALTITUDE_QUANTUM_M",
+    "ADSB_HEADING_QUANTUM",
+    "ADSB_POSITION_QUANTUM_M",
+    "ADSB_SPEED_QUANTUM_MPS",
+    "Observations",
+    "Sensor",
+    "SensorModel",
+    "counter_uniforms",
+]
+
+#: ADS-B's airborne position resolution (17-bit CPR latitude: 360 / 60 / 2**17 deg), m.
+ADSB_POSITION_QUANTUM_M = 5.1
+#: ADS-B's barometric altitude resolution (25 ft), m.
+ADSB_ALTITUDE_QUANTUM_M = 7.62
+#: ADS-B's heading resolution (10 bits, 360/1024 deg), rad.
+ADSB_HEADING_QUANTUM = math.radians(360.0 / 1024.0)
+#: ADS-B's vertical-rate resolution (64 ft/min; ground speed has 1 kt = 0.514 m/s), m/s.
+ADSB_SPEED_QUANTUM_MPS = 0.514
 
 
 @dataclass(frozen=True)
@@ -65,6 +92,15 @@ class SensorModel:
         Age of every report, steps (>= 0).
     update_steps : int
         Steps between reports (>= 1); the last report is held in between.
+    position_quantum_m, altitude_quantum_m : float
+        Resolution of the reported horizontal position (per axis) and altitude, m (>= 0; 0: exact).
+    heading_quantum : float
+        Resolution of the reported heading, rad (>= 0).
+    speed_quantum_mps : float
+        Resolution of the reported speed and climb rate, m/s (>= 0).
+    intent : bool
+        Reports carry the sender's commanded turn rate (as ADS-B intent or a V2V broadcast
+        would); without it a track estimates the turn rate from successive headings.
     """
 
     position_noise_m: float = 0.0
@@ -75,6 +111,11 @@ class SensorModel:
     edge_probability: float = 1.0
     latency_steps: int = 0
     update_steps: int = 1
+    position_quantum_m: float = 0.0
+    altitude_quantum_m: float = 0.0
+    heading_quantum: float = 0.0
+    speed_quantum_mps: float = 0.0
+    intent: bool = False
 
     def __post_init__(self) -> None:
         _validate.nonnegative("position_noise_m", self.position_noise_m)
@@ -90,6 +131,40 @@ class SensorModel:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
                 raise ParameterError(f"{name}: expected an integer >= {minimum}, got {value!r}")
+        for name in ("position_quantum_m", "altitude_quantum_m", "heading_quantum", "speed_quantum_mps"):
+            _validate.nonnegative(name, getattr(self, name))
+        if not isinstance(self.intent, bool):
+            raise ParameterError(f"intent: expected True or False, got {self.intent!r}")
+
+    @classmethod
+    def adsb(
+        cls, dt: float, rate_hz: float = 1.0, latency_s: float = 0.5, dropout: float = 0.0, intent: bool = False
+    ) -> SensorModel:
+        """An ADS-B-like broadcast at a step of ``dt`` s: ``rate_hz`` reports per second, each
+        ``latency_s`` old, a fraction ``dropout`` missed (independently), quantised as the
+        1090ES messages are (DO-260B; docs/robustness.md): airborne position in CPR with
+        17 bits, about 5.1 m (``position_quantum_m = 5.1``); altitude in 25 ft
+        (``altitude_quantum_m = 7.62``); heading 360/1024 deg (the 10-bit heading of the
+        airborne velocity message); ground speed and vertical rate in 1 kt and 64 ft/min
+        (``speed_quantum_mps = 0.514``, the coarser one for both)."""
+        _validate.positive("dt", dt)
+        _validate.positive("rate_hz", rate_hz)
+        _validate.nonnegative("latency_s", latency_s)
+        return cls(
+            dropout=dropout,
+            latency_steps=int(round(latency_s / dt)),
+            update_steps=max(1, int(round(1.0 / (rate_hz * dt)))),
+            position_quantum_m=ADSB_POSITION_QUANTUM_M,
+            altitude_quantum_m=ADSB_ALTITUDE_QUANTUM_M,
+            heading_quantum=ADSB_HEADING_QUANTUM,
+            speed_quantum_mps=ADSB_SPEED_QUANTUM_MPS,
+            intent=intent,
+        )
+
+    @property
+    def quantised(self) -> bool:
+        """Whether reports are rounded to a resolution."""
+        return bool(self.position_quantum_m or self.altitude_quantum_m or self.heading_quantum)
 
     @property
     def ideal(self) -> bool:
@@ -101,6 +176,7 @@ class SensorModel:
             and (self.falloff_m == 0.0 or self.edge_probability == 1.0)
             and self.latency_steps == 0
             and self.update_steps == 1
+            and not self.quantised
         )
 
 
@@ -113,12 +189,27 @@ class Observations:
     observer, target : ndarray (P,) int64
         Sorted by observer, then target.
     states : ndarray (P, 4)
-        The reported state of each target (noisy, delayed, held).
+        The reported state of each target (noisy, delayed, held); from a track layer
+        (:mod:`safewing.sensing.tracks`), its state predicted to the present.
+    report_step : ndarray (P,) int64 or None
+        The step each report describes (given the senders' inputs; see :meth:`Sensor.observe`).
+    inputs : ndarray (P, 3) or None
+        The target's ``[v, omega, zeta]`` at its report (omega NaN without intent; a row of NaN
+        where no input is known yet).
+    buffer : ndarray (P,) or None
+        From a track layer: the buffer each pair's barrier adds to D_s, m (the bound on how far
+        the prediction can be from the truth, docs/robustness.md).
+    buffer_rate : ndarray (P,) or None
+        Its growth rate, m/s (the time-varying barrier's ``b'``).
     """
 
     observer: np.ndarray
     target: np.ndarray
     states: np.ndarray
+    report_step: np.ndarray | None = None
+    inputs: np.ndarray | None = None
+    buffer: np.ndarray | None = None
+    buffer_rate: np.ndarray | None = None
 
 
 _GAMMA = np.uint64(0x9E3779B97F4A7C15)
@@ -182,9 +273,12 @@ class Sensor:
         The run's seed (one per world when packed); a Generator gives one draw to seed from.
         Every random draw is a hash of it with the step, observer, target and draw index
         (:func:`counter_uniforms`), so a world's reports do not depend on the others.
+    with_inputs : bool
+        Reports carry their step and the target's velocity (:meth:`observe` is then given the
+        inputs every aircraft flew; what :class:`safewing.sensing.tracks.Tracker` needs).
     """
 
-    def __init__(self, model: SensorModel, sensing_range: float, count, seed):
+    def __init__(self, model: SensorModel, sensing_range: float, count, seed, *, with_inputs: bool = False):
         if not isinstance(model, SensorModel):
             raise ParameterError(f"model: expected a SensorModel, got {type(model).__name__}")
         self.model = model
@@ -200,13 +294,22 @@ class Sensor:
         self._keys = np.empty(0, dtype=np.int64)
         self._bad = np.empty(0, dtype=bool)
         self.held: Observations | None = None
+        self.with_inputs = bool(with_inputs)
+        self.inputs: deque[np.ndarray | None] = deque(maxlen=model.latency_steps + 1)
 
-    def observe(self, k: int, states: np.ndarray) -> Observations | None:
-        """The reports available at step ``k`` for true states (N, 4); None for an ideal sensor."""
+    def observe(self, k: int, states: np.ndarray, inputs: np.ndarray | None = None) -> Observations | None:
+        """The reports available at step ``k`` for true states (N, 4); None for an ideal sensor.
+
+        ``inputs`` (N, 3), optional: what every aircraft flew over the previous step (None at
+        the first step): the reports then carry their step and the target's velocity at it
+        (:attr:`Observations.report_step`, :attr:`Observations.inputs`).
+        """
         model = self.model
         if model.ideal:
             return None
         self.history.append(states.copy())
+        if self.with_inputs:
+            self.inputs.append(None if inputs is None else np.array(inputs, dtype=float))
         if self.held is not None and k % model.update_steps:
             return self.held
         past = self.history[0]  # the state latency_steps ago (or the oldest one at the start)
@@ -224,7 +327,28 @@ class Sensor:
                 reported[:, axis] += noise[:, column]
         if model.heading_noise > 0.0:
             reported[:, 2] += model.heading_noise * self._normals(k, observer, target, [8])[:, 0]
-        self.held = Observations(observer, target, reported)
+        for axis, quantum in ((0, model.position_quantum_m), (1, model.position_quantum_m)):
+            if quantum > 0.0:
+                reported[:, axis] = np.round(reported[:, axis] / quantum) * quantum
+        if model.altitude_quantum_m > 0.0:
+            reported[:, 3] = np.round(reported[:, 3] / model.altitude_quantum_m) * model.altitude_quantum_m
+        if model.heading_quantum > 0.0:
+            reported[:, 2] = np.round(reported[:, 2] / model.heading_quantum) * model.heading_quantum
+        if not self.with_inputs:
+            self.held = Observations(observer, target, reported)
+            return self.held
+        step = np.full(len(observer), k - (len(self.history) - 1), dtype=np.int64)
+        flown = self.inputs[0]
+        if flown is None:
+            velocity = np.full((len(observer), 3), np.nan)
+        else:
+            velocity = np.take(flown, target, axis=0)
+            if model.speed_quantum_mps > 0.0:
+                q = model.speed_quantum_mps
+                velocity[:, [0, 2]] = np.round(velocity[:, [0, 2]] / q) * q
+            if not model.intent:
+                velocity[:, 1] = np.nan
+        self.held = Observations(observer, target, reported, step, velocity)
         return self.held
 
     def _uniforms(self, k: int, observer: np.ndarray, target: np.ndarray, draw) -> np.ndarray:

@@ -47,6 +47,7 @@ __all__ = [
     "SeparationRecorder",
     "StepData",
     "StepResult",
+    "TrackRecorder",
     "TrajectoryRecorder",
     "WorldsRecorder",
     "default_recorders",
@@ -682,6 +683,53 @@ class NeighbourRecorder(_WorldsBase):
         return [RecorderOutput(stats={"max_neighbours": int(self.most[w])}) for w in range(len(final_states))]
 
 
+class TrackRecorder(_WorldsBase):
+    """What the track layer did (:mod:`safewing.sensing.tracks`), over every step of a run with
+    tracks; nothing for a run without (its summary is unchanged).
+
+    Stats: ``tracks_lost_close`` (tracks dropped after their coast time while the target was
+    within ``tracks_lost_close_m``, true distance), ``tracks_dropped`` (all drops),
+    ``tracks_mean_buffer_m`` (the mean buffer over every track-step handed to the filter).
+    """
+
+    name = "tracks"
+
+    def start(self, info: RunInfo) -> None:
+        self.worlds = info.worlds
+        self.seen = False
+        size = len(info.worlds)
+        self.lost, self.dropped = np.zeros(size, dtype=np.int64), np.zeros(size, dtype=np.int64)
+        self.tracks, self.buffer = np.zeros(size, dtype=np.int64), np.zeros(size)
+        self.lost_close_m = 0.0
+
+    def record(self, step: StepData) -> None:
+        tracks = getattr(step.outcome, "tracks", None)
+        if tracks is None:
+            return
+        self.seen = True
+        running = _running(step, len(self.worlds))
+        self.lost += np.where(running, tracks.lost_close, 0)
+        self.dropped += np.where(running, tracks.dropped, 0)
+        self.tracks += np.where(running, tracks.tracks, 0)
+        self.buffer += np.where(running, tracks.buffer_sum, 0.0)
+        self.lost_close_m = tracks.lost_close_m
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        if not self.seen:
+            return [RecorderOutput() for _ in final_states]
+        return [
+            RecorderOutput(
+                stats={
+                    "tracks_lost_close": int(self.lost[w]),
+                    "tracks_lost_close_m": float(self.lost_close_m),
+                    "tracks_dropped": int(self.dropped[w]),
+                    "tracks_mean_buffer_m": float(self.buffer[w] / self.tracks[w]) if self.tracks[w] else 0.0,
+                }
+            )
+            for w in range(len(final_states))
+        ]
+
+
 def default_recorders() -> list[Recorder]:
     """The recorders behind :class:`SimResult`'s own arrays and summary, fresh for one run."""
     return [
@@ -691,4 +739,5 @@ def default_recorders() -> list[Recorder]:
         CommandRecorder(),
         LivenessRecorder(),
         NeighbourRecorder(),
+        TrackRecorder(),
     ]

@@ -31,6 +31,7 @@ from ..dynamics import FirstOrderLag, step_unchecked
 from ..errors import ParameterError
 from ..filters import FilterResult, SafetyFilter, SafetyFilterLike
 from ..sensing import Observations, Sensor, Worlds, nearest_distance
+from ..sensing.tracks import Tracker, TrackStep
 
 if TYPE_CHECKING:  # the plan's type only; the simulator reads plans, never scenarios
     from ..scenarios.build import Plan
@@ -137,6 +138,8 @@ class StepOutcome:
         Pairs closer than D_s at the states before the step (fleet indices).
     result : FilterResult or None
         The reference pipeline's full result (rows, gamma), for recorders that read it.
+    tracks : TrackStep or None
+        What the track layer did (tracks, buffers, drops per world); None without tracks.
     """
 
     next_states: np.ndarray
@@ -149,6 +152,7 @@ class StepOutcome:
     world_min_barrier: np.ndarray
     close_pairs: np.ndarray
     result: FilterResult | None = None
+    tracks: TrackStep | None = None
 
     @property
     def min_barrier(self) -> float:
@@ -228,12 +232,17 @@ class ReferenceStepper:
         self.worlds = Worlds([p.count for p in plans])
         senses = self.filt.sensing_range > 0.0 and not first.sensor_model.ideal
         counts = [p.count for p in plans]
+        tracking = first.tracking if senses else None
+        self.tracker = Tracker(tracking, counts) if tracking is not None else None
+        self.flown: np.ndarray | None = None  # what every aircraft was commanded last step (tracks)
+        wants = {"with_inputs": True} if self.tracker is not None else {}
         if not senses:
             self.sensor = None
         elif len(plans) == 1:
-            self.sensor = Sensor(first.sensor_model, self.filt.sensing_range, counts[0], first.seed)
+            self.sensor = Sensor(first.sensor_model, self.filt.sensing_range, counts[0], first.seed, **wants)
         else:
-            self.sensor = Sensor(first.sensor_model, self.filt.sensing_range, counts, [p.seed for p in plans])
+            seeds = [p.seed for p in plans]
+            self.sensor = Sensor(first.sensor_model, self.filt.sensing_range, counts, seeds, **wants)
             self.worlds = self.sensor.worlds  # one Worlds: the sensor's search and the metrics share distances
         cooperative = np.concatenate([p.cooperative for p in plans])
         self.cooperative = None if cooperative.all() else cooperative
@@ -245,7 +254,12 @@ class ReferenceStepper:
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         filt, worlds = self.filt, self.worlds
         lag = self.lagged.start(u_hat)
-        observed = self.sensor.observe(k, states) if self.sensor is not None else None
+        observed: Observations | None
+        if self.tracker is not None:  # the tracks between the sensor and the filter
+            reports = self.sensor.observe(k, states, self.flown)  # type: ignore[union-attr]
+            observed = self.tracker.update(k, reports, states)
+        else:
+            observed = self.sensor.observe(k, states) if self.sensor is not None else None
         if len(worlds) == 1:
             x_next, out = advance(
                 states, u_hat, filt, self.dt, observations=observed, cooperative=self.cooperative, autopilot=lag,
@@ -271,7 +285,12 @@ class ReferenceStepper:
         if len(out.pairs):
             np.minimum.at(barrier, worlds.world[out.pairs[:, 0]], out.h)
         neighbours = out.neighbour_counts(len(states))
-        return StepOutcome(x_next, out.u, out.status, out.pairs, out.h, neighbours, separations, barrier, close, out)
+        tracks = None
+        if self.tracker is not None:
+            self.flown, tracks = out.u, self.tracker.last
+        return StepOutcome(
+            x_next, out.u, out.status, out.pairs, out.h, neighbours, separations, barrier, close, out, tracks
+        )
 
     def _exact(self, states: np.ndarray) -> Observations:
         """The exact range sensor of each world (what the filter computes alone without a sensor)."""
