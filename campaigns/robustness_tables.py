@@ -12,6 +12,10 @@ Several folders (parts of one campaign flown as separate specs with the same see
 variant names) make one table, in the order of ``--spec``'s grid points when given:
 
     PYTHONPATH=src python campaigns/robustness_tables.py runs/part-1 runs/part-2 --spec campaigns/robustness-dense.toml
+
+``--tracks`` adds what the track layer did (campaigns/robustness-tracks.toml): the mean buffer
+over every track-step (m; "-" for raw reports) and the tracks lost close (summed over the runs,
+with the number of runs that had one).
 """
 
 from __future__ import annotations
@@ -29,7 +33,7 @@ def number(text: str) -> float:
     return float(text) if text not in ("", "None") else float("nan")
 
 
-def table(*folders: Path, order: list[str] | None = None) -> str:
+def table(*folders: Path, order: list[str] | None = None, tracks: bool = False) -> str:
     points: dict[str, list[dict]] = {}
     for folder in folders:
         with open(folder / "results.csv", newline="") as handle:
@@ -41,8 +45,9 @@ def table(*folders: Path, order: list[str] | None = None) -> str:
         points = dict(sorted(points.items(), key=lambda item: rank.get(item[0].split(": ", 1)[1], len(rank))))
     lines = [
         "| grid point | runs | LoS (95% interval) | min sep. q0 / q01 / q05 / q50 (m) | runs infeasible | margin (m)"
-        " | constrained (s per aircraft) | arrived | delay mean (s) |",
-        "|---|---|---|---|---|---|---|---|---|",
+        " | constrained (s per aircraft) | arrived | delay mean (s) |"
+        + (" buffer (m) | lost close (runs) |" if tracks else ""),
+        "|---|---|---|---|---|---|---|---|---|" + ("---|---|" if tracks else ""),
     ]
     for label, group in points.items():
         separation = np.array([number(r["min_separation_m"]) for r in group])
@@ -56,11 +61,19 @@ def table(*folders: Path, order: list[str] | None = None) -> str:
         arrived = np.nanmean([number(r["arrived_fraction"]) for r in group])
         delays = [number(r["delay_mean_s"]) for r in group]
         delay = f"{np.nanmean(delays):.2f}" if np.any(np.isfinite(delays)) else "n/a"
-        lines.append(
+        line = (
             f"| {label} | {len(group)} | {los} = {los / len(group):.4f} [{low:.4f}, {high:.4f}] "
             f"| {q[0]:.2f} / {q[1]:.2f} / {q[2]:.2f} / {q[3]:.1f} | {infeasible} | {margin:.1f} | {constrained:.2f} "
             f"| {arrived:.3f} | {delay} |"
         )
+        if tracks:
+            buffers = [number(r.get("tracks_mean_buffer_m", "")) for r in group]
+            lost = [number(r.get("tracks_lost_close", "")) for r in group]
+            if np.any(np.isfinite(buffers)):
+                line += f" {np.nanmean(buffers):.1f} | {int(np.nansum(lost))} ({sum(n > 0 for n in lost)}) |"
+            else:
+                line += " - | - |"
+        lines.append(line)
     return "\n".join(lines)
 
 
@@ -68,13 +81,14 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("folders", type=Path, nargs="+", metavar="folder")
     parser.add_argument("--spec", type=Path, help="order the grid points as this campaign spec does")
+    parser.add_argument("--tracks", action="store_true", help="add the mean buffer and the tracks lost close")
     args = parser.parse_args()
     order = None
     if args.spec is not None:
         from safewing.campaign.spec import load_spec
 
         order = list(load_spec(args.spec).labels())
-    print(table(*args.folders, order=order))
+    print(table(*args.folders, order=order, tracks=args.tracks))
 
 
 if __name__ == "__main__":

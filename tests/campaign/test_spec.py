@@ -220,7 +220,7 @@ def test_shipped_example_spec_is_valid():
 
 SHIPPED = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.toml"))
 #: Files whose full expansion takes 10-60 s (thousands of boxes checked for safe starts): CI's slow step.
-LONG_TO_EXPAND = ("robustness-dense.toml", "robustness.toml")
+LONG_TO_EXPAND = ("robustness-dense.toml", "robustness-tracks.toml", "robustness.toml")
 
 
 @pytest.mark.parametrize(
