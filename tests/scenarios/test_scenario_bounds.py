@@ -276,8 +276,11 @@ def test_to_dict_writes_exactly_the_file_keys(name):
     data = scenario_to_dict(scenario)
     for section, keys in io.SECTION_KEYS.items():
         assert set(data[section]) <= set(keys)
-        # one key per field: the twin of a degrees key is written only in its place
-        assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])), section
+        # one key per field: the twin of a degrees key is written only in its place; the
+        # sensor's later keys (quantisation, intent, tracks) only when not their default
+        defaults = getattr(SECTIONS[section], "QUIET_DEFAULTS", {})
+        quiet = [name for name, value in defaults.items() if getattr(getattr(scenario, section), name) == value]
+        assert len(data[section]) == len(dataclasses.fields(SECTIONS[section])) - len(quiet), section
     for craft, config in zip(data["aircraft"], scenario.aircraft, strict=True):
         # one key per field here too (heading_deg or heading, never both); an aircraft without
         # its own speed has no speed key
