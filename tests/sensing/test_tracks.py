@@ -90,6 +90,18 @@ def test_tracks_coast_through_missed_reports_and_are_dropped_after_coast_s():
     assert tracker.last.dropped.tolist() == [2] and tracker.last.lost_close.tolist() == [1]
 
 
+def test_a_held_report_does_not_bring_back_a_dropped_track():
+    tracker = Tracker(model(coast_s=0.1), 2)
+    states = np.zeros((2, 4))
+    held = Observations(np.array([0]), np.array([1]), np.ones((1, 4)), np.array([0]), np.array([[20.0, 0.0, 0.0]]))
+    drops = 0
+    for k in range(60):  # the sensor holds its report of step 0 (a 1 Hz broadcast)
+        out = tracker.update(k, held, states)
+        drops += int(tracker.last.dropped.sum())
+        assert len(out.observer) == (1 if k <= 20 else 0)
+    assert drops == 1
+
+
 def test_a_report_older_than_its_track_changes_nothing():
     tracker = Tracker(model(), 2)
     states = np.zeros((2, 4))

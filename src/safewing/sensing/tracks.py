@@ -220,7 +220,7 @@ class Tracker:
                 raise ParameterError(
                     "reports: expected reports with their steps and inputs (Sensor(..., with_inputs=True))"
                 )
-            self._merge(reports)
+            self._merge(k, reports)
         age_steps = k - self.step
         buffer, rate = model.bound(age_steps * model.dt, self.inputs[:, 0], self.inputs[:, 1], self.inputs[:, 2])
         keep = age_steps <= model.coast_steps
@@ -252,9 +252,12 @@ class Tracker:
             return Observations(observer, target, predicted, self.step.copy(), self.inputs.copy())
         return Observations(observer, target, predicted, self.step.copy(), self.inputs.copy(), buffer, rate)
 
-    def _merge(self, reports: Observations) -> None:
-        """Take every report newer than its track's; start the tracks of new targets."""
-        limits = self.model.limits
+    def _merge(self, k: int, reports: Observations) -> None:
+        """Take every report newer than its track's; start the tracks of new targets (from a
+        report that is not already too old to keep: a held report does not bring back a track
+        dropped after it)."""
+        model = self.model
+        limits = model.limits
         key = reports.observer * self.count + reports.target
         step = np.asarray(reports.report_step, dtype=np.int64)
         inputs = np.array(reports.inputs, dtype=float)
@@ -272,7 +275,7 @@ class Tracker:
             previous = estimate & newer
             if previous.any():
                 index = slot[previous]
-                elapsed = (step[previous] - self.step[index]) * self.model.dt
+                elapsed = (step[previous] - self.step[index]) * model.dt
                 change = np.angle(np.exp(1j * (reports.states[previous, 2] - self.report[index, 2])))
                 turn[previous] = np.clip(change / elapsed, -limits.omega_max, limits.omega_max)
             inputs[:, 1] = turn
@@ -281,7 +284,10 @@ class Tracker:
             self.report[index] = reports.states[newer]
             self.step[index] = step[newer]
             self.inputs[index] = inputs[newer]
-        fresh = ~known
+        fresh = ~known & (k - step <= model.coast_steps)
+        if model.bounded and fresh.any():
+            buffer, _ = model.bound((k - step) * model.dt, inputs[:, 0], inputs[:, 1], inputs[:, 2])
+            fresh &= buffer < model.max_buffer_m
         if fresh.any():
             keys = np.concatenate([self.keys, key[fresh]])
             order = np.argsort(keys, kind="stable")
