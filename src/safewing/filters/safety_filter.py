@@ -417,7 +417,7 @@ class SafetyFilter:
         slack = own_term + other_term + alpha
         if buffer is not None:
             # The growing buffer's rate joins the slack near the boundary: d/dt h_b >= -alpha(h_b)
-            # - b' max(0, h_b / D_s) for h_b <= D_s (a time-varying class-K term; docs/robustness.md).
+            # - b' clip(h_b / D_s, 0, 1) (a time-varying class-K term; docs/robustness.md).
             slack = slack - rate * np.clip(1.0 - h / self.barrier.d_safe, 0.0, 1.0)
         row_start = np.zeros(count + 1, dtype=np.int64)
         np.cumsum(np.bincount(observer, minlength=count), out=row_start[1:])
