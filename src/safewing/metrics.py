@@ -24,8 +24,8 @@ COMPONENTS = ("v", "omega", "zeta")
 NEAR_GOAL_M = 200.0
 
 
-class Summary(TypedDict):
-    """The summary of a run (``summary.json``), see :func:`summarize`."""
+class _RunSummary(TypedDict):
+    """The keys of every run's summary."""
 
     scenario: str
     seed: int
@@ -74,6 +74,16 @@ class Summary(TypedDict):
     blocking_per_aircraft_hour: float | None
     longest_blocking_s: float | None
     wall_time_s: float
+
+
+class Summary(_RunSummary, total=False):
+    """The summary of a run (``summary.json``), see :func:`summarize`; the ``tracks_`` keys only
+    for a run with tracks (docs/robustness.md)."""
+
+    tracks_lost_close: int
+    tracks_lost_close_m: float
+    tracks_dropped: int
+    tracks_mean_buffer_m: float
 
 
 def _finite_or_none(value) -> float | None:
@@ -133,7 +143,7 @@ def summarize(result: SimResult) -> Summary:
     def per_component(values, kind=float):
         return {name: kind(v) for name, v in zip(COMPONENTS, np.asarray(values, dtype=float), strict=True)}
 
-    return Summary(
+    summary = Summary(
         scenario=scenario.name,
         seed=result.seed,
         aircraft=len(scenario.aircraft),
@@ -167,6 +177,11 @@ def summarize(result: SimResult) -> Summary:
         **_liveness(stats, result.steps * scenario.sim.dt),  # type: ignore[typeddict-item]
         wall_time_s=round(float(result.wall_time_s), 3),
     )
+    # A run with tracks (docs/robustness.md) says what they did; a run without has no such key.
+    for key in ("tracks_lost_close", "tracks_lost_close_m", "tracks_dropped", "tracks_mean_buffer_m"):
+        if key in stats:
+            summary[key] = stats[key]
+    return summary
 
 
 def _plant(scenario) -> tuple[str, str | None, float | None]:

@@ -46,7 +46,16 @@ from ..plants.config import JSBSimConfig
 from . import bluesky_scn
 from ._columns import aircraft_columns, gc_paused
 from .generators import expand_flows, expand_formation
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig, Scenario, WindConfig, cruise_speed
+from .schema import (
+    AircraftConfig,
+    FlowConfig,
+    FormationConfig,
+    PlantConfig,
+    Scenario,
+    SensingConfig,
+    WindConfig,
+    cruise_speed,
+)
 
 __all__ = [
     "builtin_descriptions",
@@ -102,6 +111,7 @@ SPELLINGS: dict[tuple[str, str], Spelling] = {
     ("formation", "heading_offset"): Spelling("heading_offset_deg", degrees=True),
     ("formation", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
     ("sensing", "heading_noise"): Spelling("heading_noise_deg", degrees=True),
+    ("sensing", "heading_quantum"): Spelling("heading_quantum_deg", degrees=True),
     ("sensing", "update_rate_hz"): Spelling("update_rate_hz", words=(("inf", math.inf), ("+inf", math.inf))),
     ("wind", "direction_from"): Spelling("from_deg", degrees=True, radians_key="from_rad"),
 }
@@ -610,6 +620,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         if section == "wind" and scenario.wind == WindConfig():
             continue  # a calm scenario's file reads as before the section existed
         data[section] = _write(getattr(scenario, section), section)
+    # The sensor's later keys (quantisation, intent, tracks) are written only when set: every
+    # file without them reads and writes as before (and campaign keys stay what they were).
+    quiet = {_field_keys("sensing", name)[0]: value for name, value in SensingConfig.QUIET_DEFAULTS.items()}
+    data["sensing"] = {
+        key: value for key, value in data["sensing"].items() if not (key in quiet and value == quiet[key])
+    }
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
     # scenario without per-aircraft speeds reads as before.
