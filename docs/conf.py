@@ -167,6 +167,8 @@ numpydoc_xref_ignore = {
     "are",
     "xi",
     "float32",
+    "k",
+    "b",
 }
 # numpydoc's default aliases point builtins at intersphinx targets (``python:float``); without
 # intersphinx they are plain names, which Sphinx resolves as builtins.

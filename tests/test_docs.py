@@ -136,6 +136,11 @@ def test_the_checker_catches_a_missing_section():
 # --------------------------------------------------------------------------- generated references
 
 
+#: Modules that are not imported by the package: BlueSky loads its plugin file itself (with
+#: bluesky-simulator installed); docs/comparison.md documents it.
+NOT_IMPORTED = {"adapters.bluesky_plugin"}
+
+
 def public_modules() -> list[str]:
     """Every module of the package whose dotted path has no private part, without the CLI's."""
     import pkgutil
@@ -143,7 +148,7 @@ def public_modules() -> list[str]:
     names = []
     for info in pkgutil.walk_packages(safewing.__path__, "safewing."):
         parts = info.name.split(".")[1:]
-        if any(part.startswith("_") for part in parts) or parts[0] == "cli":
+        if any(part.startswith("_") for part in parts) or parts[0] == "cli" or ".".join(parts) in NOT_IMPORTED:
             continue  # private modules; the command line is documented by docs/cli.md
         names.append(".".join(parts))
     return names
@@ -151,7 +156,7 @@ def public_modules() -> list[str]:
 
 def test_the_module_walk_sees_the_package():
     modules = public_modules()
-    assert {"sim.loop", "campaign.report", "envs.single", "adapters.bluesky_plugin"} <= set(modules)
+    assert {"sim.loop", "campaign.report", "envs.single", "adapters.bluesky_bridge"} <= set(modules)
     assert not any(name.startswith(("cli", "_")) or "._" in name for name in modules)
 
 

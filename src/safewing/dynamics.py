@@ -46,7 +46,7 @@ class FixedWingLimits:
         Climb-rate bound, m/s, in ``(0, 1e4]``.
     autopilot_lag_s : float
         Time constant of the autopilot between a command and the aircraft, s, in ``[0, 1e3]``;
-        0 (the paper's model) flies every command at once (:class:`FirstOrderLag` otherwise).
+        0 (the paper's model) flies every command at once (:class:`~safewing.dynamics.FirstOrderLag` otherwise).
 
     The upper bounds (:data:`safewing._validate.SPEED_MAX`, ``TURN_RATE_MAX``) only refuse
     absurd values such as ``1e308`` that would overflow derived quantities.

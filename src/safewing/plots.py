@@ -30,8 +30,8 @@ def new_figure(**kwargs):
 
 
 #: Up to this many aircraft a paths figure names each one in its legend (matplotlib's ten
-#: distinct colours); beyond it every aircraft takes its colour from :data:`FLEET_COLORMAP`
-#: by index, shown on a colour bar, and the starts carry the index up to :data:`LABELLED_STARTS`.
+#: distinct colours); beyond it every aircraft takes its colour from ``FLEET_COLORMAP``
+#: by index, shown on a colour bar, and the starts carry the index up to ``LABELLED_STARTS``.
 LEGEND_AIRCRAFT = 10
 FLEET_COLORMAP = "turbo"
 LABELLED_STARTS = 40

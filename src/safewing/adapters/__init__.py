@@ -2,8 +2,9 @@
 
 * :mod:`safewing.adapters.bluesky_bridge`: units and frames between safewing and BlueSky, a
   headless BlueSky session, reading BlueSky's traffic arrays as safewing states.
-* :mod:`safewing.adapters.bluesky_plugin`: safewing as a BlueSky conflict-resolution method
-  (``PLUGINS LOAD SAFEWING``, ``RESO SAFEWING``); BlueSky imports it, safewing does not.
+* ``safewing.adapters.bluesky_plugin``: safewing as a BlueSky conflict-resolution method
+  (``PLUGINS LOAD SAFEWING``, ``RESO SAFEWING``); a plugin file that BlueSky imports, safewing
+  does not (docs/comparison.md documents it).
 """
 
 from pathlib import Path

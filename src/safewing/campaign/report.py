@@ -229,7 +229,7 @@ def twin_points(spec) -> list[tuple[int, int]]:
 
     Parameters
     ----------
-    spec : CampaignSpec
+    spec : safewing.campaign.spec.CampaignSpec
     """
     points = spec.points()
     models = [spec.frame(point).plant.model for point in points]

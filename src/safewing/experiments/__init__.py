@@ -4,7 +4,7 @@ The paper's are :mod:`~safewing.experiments.paper` and :mod:`~safewing.experimen
 
 The diagnosis (``safewing diagnose``) is the closest pair before a violation
 (:mod:`.closest_pair`) and the groups of aircraft stuck together (:mod:`.stuck`). The
-identification (``safewing identify``, :mod:`.identify`) measures a plant's step responses.
+identification (``safewing identify``, :mod:`~safewing.experiments.identify`) measures a plant's step responses.
 """
 
 from .closest_pair import DIAGNOSIS_COLUMNS, Diagnosis, diagnose, diagnose_run

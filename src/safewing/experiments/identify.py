@@ -427,7 +427,7 @@ def identify(scenario: Scenario, hold_s: float = 10.0) -> Identification:
 
     Returns
     -------
-    Identification
+    safewing.experiments.identify.Identification
 
     Raises
     ------

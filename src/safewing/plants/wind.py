@@ -105,7 +105,7 @@ def dryden_intensity(turbulence: str, height_m: float) -> tuple[np.ndarray, np.n
     ----------
     turbulence : {"none", "light", "moderate", "severe"}
     height_m : float
-        Height above ground, m, within :data:`HEIGHT_RANGE_M` (the low-altitude form).
+        Height above ground, m, within ``HEIGHT_RANGE_M`` (the low-altitude form).
     """
     if turbulence not in TURBULENCE:
         raise ParameterError(f"turbulence: expected one of {', '.join(TURBULENCE)}, got {turbulence!r}")

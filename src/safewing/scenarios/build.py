@@ -124,7 +124,7 @@ LAG_GAIN = 0.5
 
 def alpha_lag(scenario: Scenario) -> float:
     """The turn lag the class-K rule is chosen for, s: ``vehicle.autopilot_lag_s``, or
-    :data:`JSBSIM_TURN_LAG_S` on the JSBSim plant when none is declared (0: the kinematic model)."""
+    ``JSBSIM_TURN_LAG_S`` on the JSBSim plant when none is declared (0: the kinematic model)."""
     tau = float(scenario.vehicle.autopilot_lag_s)
     if tau == 0.0 and scenario.plant.model == "jsbsim":
         return JSBSIM_TURN_LAG_S
