@@ -532,3 +532,129 @@ def _nearest_distance(states: np.ndarray, pairs: np.ndarray | None, within: floa
     if count < 2:
         return np.full(count, math.inf)
     return cKDTree(p).query(p, k=2, distance_upper_bound=within)[0][:, 1]
+
+
+def transition_worlds(
+    fleets: list[Fleet], commands: list[np.ndarray], rules: StepRules, engine
+) -> list[tuple[Fleet, StepOutcome]]:
+    """:func:`transition` of several independent fleets at once, each physics step one engine call.
+
+    The fast path of the environments: the fleets (worlds) are packed into one call of the
+    compiled engine (:class:`safewing.engine.CompiledEngine`) per physics step, with world ids so
+    that aircraft of different worlds never sense each other, and every measure of
+    :func:`transition` is taken row by row with the same arithmetic; each world's result is that
+    of :func:`transition` of its fleet alone, bit for bit (tested).
+
+    Parameters
+    ----------
+    fleets : list of Fleet
+        One per world, all with the same number of aircraft.
+    commands : list of ndarray (N, 3)
+        Nominal commands of each world.
+    rules : StepRules
+        Shared by every world; the shield must be the one ``engine`` reproduces, ``unshielded``
+        None, ``reuse_pairs`` True, and with several worlds the controller one that reads no time
+        (:class:`~safewing.controllers.PointController` or
+        :class:`~safewing.controllers.HeadingController`), since the worlds' clocks differ.
+    engine : CompiledEngine
+
+    Returns
+    -------
+    list of (Fleet, StepOutcome)
+    """
+    worlds = len(fleets)
+    count = len(fleets[0].states)
+    for w, command in enumerate(commands):
+        if np.shape(command) != (count, 3):
+            raise ParameterError(f"commands[{w}]: expected shape ({count}, 3), got {np.shape(command)}")
+    commands_all = np.concatenate([np.asarray(c, dtype=float) for c in commands])
+    states = np.concatenate([f.states for f in fleets])
+    goals = np.concatenate([f.goals for f in fleets])
+    active = np.concatenate([f.active for f in fleets])
+    world_of = np.repeat(np.arange(worlds), count)
+    steps = np.array([f.step for f in fleets], dtype=np.int64)
+    own_substeps = np.clip(np.minimum(rules.substeps, rules.horizon - steps), 0, None)
+    total = len(states)
+    before = _goal_distance(states, goals)
+    was_active = active.copy()
+    longest = int(own_substeps.max()) if worlds else 0
+    applied = np.full((longest, total, 3), np.nan)
+    fleet_min = np.full((longest, worlds), math.inf)
+    change_sum = np.zeros(total)
+    change_max = np.zeros(total)
+    flown = np.zeros(total, dtype=np.int64)
+    min_barrier = np.full(total, math.inf)
+    status = np.zeros(total, dtype=np.int8)
+    min_separation = np.full(total, math.inf)
+    lost = np.zeros(total, dtype=bool)
+    arrived = np.zeros(total, dtype=bool)
+    taken = np.zeros(worlds, dtype=np.int64)
+    scripted_all = None if rules.scripted is None else np.tile(rules.scripted, worlds)
+    for sub in range(longest):
+        stepping = own_substeps > sub
+        flying_mask = active & stepping[world_of]
+        alive = np.zeros(worlds, dtype=bool)
+        alive[world_of[flying_mask]] = True
+        # A world whose aircraft have all left stops (transition's break); its clock still ends.
+        taken += alive
+        index = np.flatnonzero(flying_mask)
+        if index.size == 0:
+            continue
+        x = states[index]
+        u_hat = commands_all[index]
+        if rules.controller is not None:
+            scripted = cast(np.ndarray, scripted_all)[index]
+            if scripted.any():
+                # Row by row: one world's rows are what the controller gives that world alone.
+                t = (int(steps[0]) + sub) * rules.dt
+                nominal = np.asarray(rules.controller(t, x, goals[index]), dtype=float)
+                u_hat = np.where(scripted[:, None], nominal, u_hat)
+        owner = world_of[index]
+        if worlds == 1:
+            out = engine.step(x, u_hat, rules.dt)
+        else:
+            present, local_world = np.unique(owner, return_inverse=True)
+            out = engine.step(x, u_hat, rules.dt, world=local_world, n_worlds=len(present))
+        x_next, u, pairs, h = out.next_states, out.u, out.pairs, out.h
+
+        change = np.linalg.norm((u - rules.limits.clip(u_hat)) / rules.scale, axis=1)
+        change_sum[index] += change
+        change_max[index] = np.maximum(change_max[index], change)
+        flown[index] += 1
+        if len(pairs):
+            min_barrier[index] = np.minimum(min_barrier[index], _per_aircraft_min(pairs, h, len(x)))
+        status[index] = np.maximum(status[index], out.status)
+        applied[sub, index] = u
+        states[index] = x_next
+        nearest = _nearest_distance(x_next, pairs, rules.separation_range)
+        min_separation[index] = np.minimum(min_separation[index], nearest)
+        lost[index] |= nearest < rules.d_safe
+        np.minimum.at(fleet_min[sub], owner, nearest)
+        reached = _goal_distance(x_next, goals[index]) <= rules.arrival_radius
+        if reached.any():
+            arrived[index[reached]] = True
+            active[index[reached]] = False
+
+    after = _goal_distance(states, goals)
+    progress = np.where(was_active, before - after, 0.0)
+    change_mean = change_sum / np.maximum(flown, 1)
+    results = []
+    for w, fleet in enumerate(fleets):
+        rows = slice(w * count, (w + 1) * count)
+        done = int(taken[w])
+        outcome = StepOutcome(
+            physics_steps=done,
+            applied=applied[:done, rows],
+            fleet_min_separation=fleet_min[:done, w],
+            change_mean=change_mean[rows],
+            change_max=change_max[rows],
+            min_barrier=min_barrier[rows],
+            status=status[rows],
+            min_separation=min_separation[rows],
+            lost=lost[rows],
+            arrived=arrived[rows],
+            progress=progress[rows],
+        )
+        next_fleet = Fleet(states[rows].copy(), fleet.goals, active[rows].copy(), fleet.step + int(own_substeps[w]))
+        results.append((next_fleet, outcome))
+    return results

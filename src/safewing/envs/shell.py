@@ -18,7 +18,7 @@ import numpy as np
 
 from .. import _validate
 from ..errors import ParameterError
-from ..filters import STATUS_NAMES, SafetyFilterLike, Unfiltered
+from ..filters import STATUS_NAMES, SafetyFilter, SafetyFilterLike, Unfiltered
 from ..scenarios import Scenario, load_scenario
 from ..scenarios.build import Plan, build_controller, build_filter, plan, reseed, resolve
 from ..sim import ReferenceStepper
@@ -34,6 +34,7 @@ from .core import (
     observe,
     reward,
     transition,
+    transition_worlds,
 )
 
 __all__ = [
@@ -42,6 +43,7 @@ __all__ = [
     "FleetShell",
     "as_action",
     "as_scenario",
+    "compiled_engine",
     "shown_action",
     "substeps_for",
     "unsupported",
@@ -98,6 +100,25 @@ def unsupported(run: Plan) -> str | None:
                 f"to its goal; waypoints are not flown), got {len(route) - 1}"
             )
     return None
+
+
+def compiled_engine(rules: StepRules, choice: str = "auto"):
+    """The compiled engine that flies ``rules``' shield exactly (:func:`transition_worlds`), or None.
+
+    None when the scenario asks for the reference pipeline (``sim.engine = "reference"``), when
+    some aircraft fly unshielded, when the separation measure cannot reuse the shield's pairs, or
+    when the engine does not support the filter (then :func:`transition` flies it).
+    """
+    if choice == "reference" or rules.unshielded is not None or not rules.reuse_pairs:
+        return None
+    if not isinstance(rules.safety_filter, SafetyFilter):
+        return None
+    from ..engine import CompiledEngine  # numba: imported when an environment flies compiled
+
+    try:
+        return CompiledEngine.from_filter(rules.safety_filter, close_distance=rules.d_safe)
+    except ParameterError:
+        return None
 
 
 def substeps_for(decision_dt: float | None, dt: float) -> int:
@@ -208,6 +229,7 @@ class FleetShell:
             unshielded=unshielded,
         )
         self.sensing_range = self.base.sensing.range
+        self.engine = None if self.needs_stepper else compiled_engine(self.rules, sim.engine)
         self.scenario = self.base
         self.fleet: Fleet | None = None
         self.last_outcome: StepOutcome | None = None
@@ -254,7 +276,12 @@ class FleetShell:
         """Advance one decision; returns observations of the aircraft that flew, outcome, rewards, flown mask."""
         fleet = self.check_can_step()
         flown = fleet.active.copy()
-        self.fleet, outcome = transition(fleet, commands, self.rules, self.stepper)
+        if self.engine is not None:
+            [(self.fleet, outcome)] = transition_worlds(
+                [fleet], [np.asarray(commands, dtype=float)], self.rules, self.engine
+            )
+        else:
+            self.fleet, outcome = transition(fleet, commands, self.rules, self.stepper)
         self.ended = self.truncated or not self.fleet.active.any()
         self.last_outcome = outcome
         return self.observations(flown), outcome, reward(outcome, self.rewards), flown

@@ -1,0 +1,69 @@
+"""The environments' compiled fast path flies exactly what the reference pipeline flies."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+pytest.importorskip("gymnasium")
+pytest.importorskip("pettingzoo")
+
+import envs_scenarios
+
+from safewing.envs import SafewingEgoEnv, SafewingParallelEnv
+
+
+def _reference(scenario):
+    return dataclasses.replace(scenario, sim=dataclasses.replace(scenario.sim, engine="reference"))
+
+
+def _assert_outcomes_equal(fast, slow):
+    for field in dataclasses.fields(fast):
+        np.testing.assert_array_equal(getattr(fast, field.name), getattr(slow, field.name), err_msg=field.name)
+
+
+def test_the_ego_env_takes_the_compiled_path_and_flies_the_reference_bits():
+    # 12 aircraft converging on 90 m: the shield acts, the traffic arrives and leaves (arrival
+    # radius 60 m), the ego flies random commands; both paths give the same bits at every step.
+    scenario = envs_scenarios.converging_circle(count=12, radius=90.0, duration=10.0)
+    fast = SafewingEgoEnv(scenario, ego=3, decision_dt=0.05, arrival_radius=60.0)
+    slow = SafewingEgoEnv(_reference(scenario), ego=3, decision_dt=0.05, arrival_radius=60.0)
+    assert fast._shell.engine is not None and slow._shell.engine is None
+    rng = np.random.default_rng(0)
+    a, _ = fast.reset(seed=2)
+    b, _ = slow.reset(seed=2)
+    np.testing.assert_array_equal(a, b)
+    changed = left = False
+    done = False
+    while not done:
+        action = rng.uniform(fast.action_space.low, fast.action_space.high).astype(np.float32)
+        one, two = fast.step(action), slow.step(action)
+        np.testing.assert_array_equal(one[0], two[0])
+        assert one[1:4] == two[1:4] and one[4] == two[4]
+        _assert_outcomes_equal(fast.last_outcome, slow.last_outcome)
+        np.testing.assert_array_equal(fast.states, slow.states)
+        changed |= one[4]["shield_changed"]
+        left |= bool(fast.last_outcome.arrived.any())
+        done = one[2] or one[3]
+    assert changed and left  # the test saw the shield act and aircraft leave
+
+
+def test_the_parallel_env_takes_the_compiled_path_and_flies_the_reference_bits():
+    scenario = envs_scenarios.converging_circle(count=8, radius=80.0, duration=3.0)
+    fast = SafewingParallelEnv(scenario, decision_dt=0.025, arrival_radius=40.0)
+    slow = SafewingParallelEnv(_reference(scenario), decision_dt=0.025, arrival_radius=40.0)
+    fast.reset(seed=1)
+    slow.reset(seed=1)
+    rng = np.random.default_rng(1)
+    while fast.agents:
+        actions = {
+            agent: rng.uniform(fast.action_space(agent).low, fast.action_space(agent).high) for agent in fast.agents
+        }
+        one, two = fast.step(actions), slow.step(actions)
+        for a, b in zip(one, two, strict=True):
+            assert a.keys() == b.keys()
+            for key in a:
+                np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]))
+        _assert_outcomes_equal(fast.last_outcome, slow.last_outcome)
