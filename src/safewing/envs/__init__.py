@@ -3,6 +3,8 @@
 * :class:`SafewingParallelEnv` — PettingZoo ``ParallelEnv``: every aircraft of a scenario is an
   agent whose action is its nominal command; the scenario's filter makes it safe.
 * :class:`SafewingEgoEnv` — Gymnasium ``Env``: one learning aircraft among scripted traffic.
+* :class:`SafewingEgoVectorEnv` — Gymnasium ``VectorEnv``: ``num_envs`` ego worlds packed into
+  one engine call per physics step (``gymnasium.make_vec(EGO_ID, num_envs=...)``).
 * :mod:`safewing.envs.core` — the pure functions under both (fleet state, one decision step,
   observations, rewards); they need numpy and scipy only.
 
@@ -28,14 +30,29 @@ except ImportError as exc:  # pragma: no cover - exercised in a subprocess by th
 from .core import Rewards, StepOutcome
 from .parallel import SafewingParallelEnv
 from .single import SafewingEgoEnv
+from .vector import SafewingEgoVectorEnv
 from .wrappers import normalize
 
-__all__ = ["EGO_ID", "Rewards", "SafewingEgoEnv", "SafewingParallelEnv", "StepOutcome", "normalize", "parallel_env"]
+__all__ = [
+    "EGO_ID",
+    "Rewards",
+    "SafewingEgoEnv",
+    "SafewingEgoVectorEnv",
+    "SafewingParallelEnv",
+    "StepOutcome",
+    "normalize",
+    "parallel_env",
+]
 
 #: The Gymnasium id of :class:`SafewingEgoEnv` (its default scenario: the built-in ``circle-20``).
 EGO_ID = "safewing/Ego-v0"
 if EGO_ID not in gymnasium.registry:
-    gymnasium.register(id=EGO_ID, entry_point="safewing.envs.single:SafewingEgoEnv", kwargs={"scenario": "circle-20"})
+    gymnasium.register(
+        id=EGO_ID,
+        entry_point="safewing.envs.single:SafewingEgoEnv",
+        vector_entry_point="safewing.envs.vector:SafewingEgoVectorEnv",
+        kwargs={"scenario": "circle-20"},
+    )
 
 
 def parallel_env(scenario="circle-20", **options) -> SafewingParallelEnv:
