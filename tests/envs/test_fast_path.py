@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ pytest.importorskip("pettingzoo")
 import envs_scenarios
 
 from safewing.envs import SafewingEgoEnv, SafewingParallelEnv
+from safewing.envs.core import OWN_FEATURES, observe, observe_egos
 
 
 def _reference(scenario):
@@ -67,3 +69,29 @@ def test_the_parallel_env_takes_the_compiled_path_and_flies_the_reference_bits()
             for key in a:
                 np.testing.assert_array_equal(np.asarray(a[key]), np.asarray(b[key]))
         _assert_outcomes_equal(fast.last_outcome, slow.last_outcome)
+
+
+@pytest.mark.parametrize("sensing_range", [120.0, math.inf])
+def test_observe_egos_gives_observes_rows(sensing_range):
+    # Three worlds of 9 aircraft in one 300 m box (so the worlds overlap), some departed; each
+    # world's ego row must be the row observe() of that world alone gives, bit for bit.
+    rng = np.random.default_rng(5)
+    worlds, count = 3, 9
+    states = np.column_stack(
+        [
+            rng.uniform(-150, 150, (worlds * count, 2)),
+            rng.uniform(-4, 4, worlds * count),
+            rng.uniform(0, 40, worlds * count),
+        ]
+    )
+    states[4, :2] = states[3, :2] + [7.0, 0.0]  # a tie-free near pair
+    goals = rng.uniform(-300, 300, (worlds * count, 3))
+    visible = rng.uniform(size=worlds * count) > 0.25
+    egos = np.array([0, 4, 8])
+    visible[np.arange(worlds) * count + egos] = True
+    packed = observe_egos(states, goals, egos, visible, sensing_range, 4)
+    for w, ego in enumerate(egos.tolist()):
+        rows = slice(w * count, (w + 1) * count)
+        alone = observe(states[rows], goals[rows], np.ones(count, dtype=bool), visible[rows], sensing_range, 4)
+        np.testing.assert_array_equal(packed[w], alone[ego])
+    assert packed[:, OWN_FEATURES].sum() >= 2  # neighbours were seen

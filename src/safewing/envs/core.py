@@ -63,8 +63,10 @@ __all__ = [
     "observation_bounds",
     "observation_size",
     "observe",
+    "observe_egos",
     "reward",
     "transition",
+    "transition_worlds",
 ]
 
 #: Entries of the own-state and goal block of an observation.
@@ -658,3 +660,76 @@ def transition_worlds(
         next_fleet = Fleet(states[rows].copy(), fleet.goals, active[rows].copy(), fleet.step + int(own_substeps[w]))
         results.append((next_fleet, outcome))
     return results
+
+
+def observe_egos(
+    states: np.ndarray,
+    goals: np.ndarray,
+    egos: np.ndarray,
+    visible: np.ndarray,
+    sensing_range: float,
+    neighbours: int,
+) -> np.ndarray:
+    """The observations of one aircraft per world, as :func:`observe` gives their rows.
+
+    The fast form for the ego environments: W worlds of N aircraft packed in order (world ``w``
+    owns rows ``w N .. w N + N - 1``), one observer per world; each row is bit for bit the row
+    :func:`observe` of that world alone returns for its observer (the same sensing test, the
+    squared 3-D distance summed over x, y, z against ``R * R``, and the same arithmetic; tested).
+
+    Parameters
+    ----------
+    states : ndarray (W N, 4)
+    goals : ndarray (W N, 3)
+    egos : ndarray (W,) int
+        The observer of each world, an index in ``0 .. N - 1``.
+    visible : ndarray (W N,) bool
+        Aircraft that can appear as neighbours.
+    sensing_range : float
+        m (``math.inf``: everyone visible in the world is sensed).
+    neighbours : int
+        K.
+
+    Returns
+    -------
+    ndarray (W, 9 + 6 K) float32
+    """
+    egos = np.asarray(egos, dtype=np.int64)
+    worlds = len(egos)
+    count = len(states) // worlds
+    rows = np.arange(worlds) * count + egos
+    x, g = states[rows], goals[rows]
+    cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
+    own = np.column_stack([x[:, 0] - g[:, 0], x[:, 1] - g[:, 1], x[:, 3] - g[:, 2], cos, sin, x[:, 3], g])
+    obs = np.zeros((worlds, observation_size(neighbours)))
+    obs[:, :OWN_FEATURES] = own
+    if neighbours and count > 1:
+        p = positions(states).reshape(worlds, count, 3)
+        offset = p - p[np.arange(worlds), egos][:, None, :]
+        squared = offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] + offset[..., 2] * offset[..., 2]
+        seen = visible.reshape(worlds, count).copy()
+        seen[np.arange(worlds), egos] = False
+        if not math.isinf(sensing_range):
+            seen &= squared <= sensing_range * sensing_range
+        distance = np.where(seen, np.linalg.norm(offset, axis=-1), math.inf)
+        order = np.lexsort((np.broadcast_to(np.arange(count), distance.shape), distance), axis=-1)
+        order = order[:, :neighbours]
+        taken = np.take_along_axis(seen, order, axis=1)
+        world, slot = np.nonzero(taken)
+        second = order[world, slot]
+        off = offset[world, second]
+        c, s = cos[world], sin[world]
+        turn = states[world * count + second, 2] - x[world, 2]
+        features = np.column_stack(
+            [
+                np.ones(len(world)),
+                c * off[:, 0] + s * off[:, 1],
+                -s * off[:, 0] + c * off[:, 1],
+                off[:, 2],
+                np.cos(turn),
+                np.sin(turn),
+            ]
+        )
+        columns = OWN_FEATURES + NEIGHBOUR_FEATURES * slot[:, None] + np.arange(NEIGHBOUR_FEATURES)
+        obs[world[:, None], columns] = features
+    return obs.astype(np.float32)

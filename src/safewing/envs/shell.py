@@ -31,7 +31,9 @@ from .core import (
     StepRules,
     length_bound,
     observation_bounds,
+    observation_size,
     observe,
+    observe_egos,
     reward,
     transition,
     transition_worlds,
@@ -300,10 +302,20 @@ class FleetShell:
         return self.fleet is not None and self.fleet.step >= self.rules.horizon
 
     def observations(self, observers: np.ndarray) -> np.ndarray:
-        """Observations (N, D) float32 of ``observers``; only flying aircraft are sensed."""
+        """Observations (N, D) float32 of ``observers``; only flying aircraft are sensed.
+
+        In single-agent mode only the ego's row is filled (it is the only one read), by
+        :func:`~safewing.envs.core.observe_egos` (the same bits as :func:`observe`'s row).
+        """
         fleet = self.fleet
         if fleet is None:
             raise ParameterError("observations: expected reset() before, got a call on an unreset environment")
+        if self.ego is not None and observers[self.ego]:
+            out = np.zeros((len(fleet.states), observation_size(self.neighbours)), dtype=np.float32)
+            out[self.ego] = observe_egos(
+                fleet.states, fleet.goals, np.array([self.ego]), fleet.active, self.sensing_range, self.neighbours
+            )[0]
+            return out
         return observe(fleet.states, fleet.goals, observers, fleet.active, self.sensing_range, self.neighbours)
 
     def info(self, outcome: StepOutcome, index: int) -> dict:

@@ -47,7 +47,7 @@ from gymnasium.vector.utils import batch_space
 from ..controllers import AltitudeLayers, Arrive, GoAround, HeadingController, PointController
 from ..errors import ParameterError
 from ..scenarios import Scenario
-from .core import Fleet, Rewards, StepOutcome, reward, transition_worlds
+from .core import Fleet, Rewards, observe_egos, reward, transition_worlds
 from .shell import FleetShell
 
 __all__ = ["SafewingEgoVectorEnv"]
@@ -228,23 +228,32 @@ class SafewingEgoVectorEnv(VectorEnv):
             command = np.zeros((count, 3))
             command[self.ego] = actions[w]
             commands.append(command)
-        stepped: list[tuple[Fleet, StepOutcome, np.ndarray | None]]
         if self.packed:
-            stepped = [(*pair, None) for pair in transition_worlds(fleets, commands, shells[0].rules, shells[0].engine)]
+            stepped = transition_worlds(fleets, commands, shells[0].rules, shells[0].engine)
+            # Every stepping world's ego observation in one call (the ego flew: it is an observer).
+            seen = observe_egos(
+                np.concatenate([next_fleet.states for next_fleet, _ in stepped]),
+                np.concatenate([next_fleet.goals for next_fleet, _ in stepped]),
+                np.full(len(worlds), self.ego),
+                np.concatenate([next_fleet.active for next_fleet, _ in stepped]),
+                shells[0].sensing_range,
+                shells[0].neighbours,
+            )
         else:
-            stepped = []
+            stepped, rows = [], []
             for shell, command in zip(shells, commands, strict=True):
-                rows, outcome, _, _ = shell.step(command)
-                stepped.append((cast(Fleet, shell.fleet), outcome, rows))
+                observations, outcome, _, _ = shell.step(command)
+                stepped.append((cast(Fleet, shell.fleet), outcome))
+                rows.append(observations[self.ego])
+            seen = np.array(rows)
         out = []
-        for shell, fleet, (next_fleet, outcome, given) in zip(shells, fleets, stepped, strict=True):
+        for k, (shell, (next_fleet, outcome)) in enumerate(zip(shells, stepped, strict=True)):
             shell.fleet, shell.last_outcome = next_fleet, outcome
-            seen = shell.observations(fleet.active) if given is None else given
             terminated = bool(outcome.arrived[self.ego])
             truncated = shell.truncated and not terminated
             shell.ended = shell.truncated or not next_fleet.active.any() or terminated or truncated
             value = float(reward(outcome, shell.rewards)[self.ego])
-            out.append((seen[self.ego], value, terminated, truncated, shell.info(outcome, self.ego)))
+            out.append((seen[k], value, terminated, truncated, shell.info(outcome, self.ego)))
         return out
 
     def close_extras(self, **kwargs: Any) -> None:
