@@ -13,8 +13,10 @@ pytest.importorskip("pettingzoo")
 
 import envs_scenarios
 
+import safewing as sw
 from safewing.envs import SafewingEgoEnv, SafewingParallelEnv
 from safewing.envs.core import OWN_FEATURES, observe, observe_egos
+from safewing.scenarios.build import build_controller
 
 
 def _reference(scenario):
@@ -26,10 +28,17 @@ def _assert_outcomes_equal(fast, slow):
         np.testing.assert_array_equal(getattr(fast, field.name), getattr(slow, field.name), err_msg=field.name)
 
 
-def test_the_ego_env_takes_the_compiled_path_and_flies_the_reference_bits():
+# The product's nominal controller (altitude layers, arc approach: one engine call per physics
+# step) and the bare point controller of the built-in scenarios (one compiled call per decision).
+NOMINALS = {"product": {}, "point": {"nominal": {"layer_spacing": 0.0, "approach": "direct"}}}
+
+
+@pytest.mark.parametrize("nominal", sorted(NOMINALS))
+def test_the_ego_env_takes_the_compiled_path_and_flies_the_reference_bits(nominal):
     # 12 aircraft converging on 90 m: the shield acts, the traffic arrives and leaves (arrival
     # radius 60 m), the ego flies random commands; both paths give the same bits at every step.
-    scenario = envs_scenarios.converging_circle(count=12, radius=90.0, duration=10.0)
+    scenario = envs_scenarios.converging_circle(count=12, radius=90.0, duration=10.0, **NOMINALS[nominal])
+    assert (type(build_controller(scenario)) is sw.PointController) == (nominal == "point")
     fast = SafewingEgoEnv(scenario, ego=3, decision_dt=0.05, arrival_radius=60.0)
     slow = SafewingEgoEnv(_reference(scenario), ego=3, decision_dt=0.05, arrival_radius=60.0)
     assert fast._shell.engine is not None and slow._shell.engine is None

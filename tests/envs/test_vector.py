@@ -26,8 +26,9 @@ from safewing.errors import ParameterError
 OPTIONS = {"ego": 1, "decision_dt": 0.1, "arrival_radius": 172.0}
 
 
-def scenario(**sim):
-    base = envs_scenarios.converging_circle(count=6, radius=100.0, duration=1.5)
+def scenario(nominal=None, **sim):
+    sections = {} if nominal is None else {"nominal": nominal}
+    base = envs_scenarios.converging_circle(count=6, radius=100.0, duration=1.5, **sections)
     return dataclasses.replace(base, sim=dataclasses.replace(base.sim, **sim)) if sim else base
 
 
@@ -52,14 +53,20 @@ def run_both(vector, sync, steps, seed):
     return ended
 
 
+# The product's controller (one engine call per physics step) and the bare point controller (one
+# compiled call per decision of every world).
+POINT = {"layer_spacing": 0.0, "approach": "direct"}
+
+
+@pytest.mark.parametrize("nominal", [None, POINT], ids=["product", "point"])
 @pytest.mark.parametrize("mode", [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP])
-def test_each_world_is_the_single_env_with_its_seed(mode):
+def test_each_world_is_the_single_env_with_its_seed(mode, nominal):
     # The worlds fly the same circle at the same place: any sensing across worlds would change them.
     count = 4
-    vector = envs.SafewingEgoVectorEnv(scenario(), count, autoreset_mode=mode, **OPTIONS)
+    vector = envs.SafewingEgoVectorEnv(scenario(nominal), count, autoreset_mode=mode, **OPTIONS)
     assert vector.packed and vector.metadata["autoreset_mode"] == mode
     sync = SyncVectorEnv(
-        [lambda: envs.SafewingEgoEnv(scenario(), **OPTIONS) for _ in range(count)], autoreset_mode=mode
+        [lambda: envs.SafewingEgoEnv(scenario(nominal), **OPTIONS) for _ in range(count)], autoreset_mode=mode
     )
     ended = run_both(vector, sync, steps=40, seed=7)
     assert ended["terminated"] > 0 and ended["truncated"] > 0

@@ -188,6 +188,13 @@ class CompiledEngine:
         """The engine that reproduces ``filt`` (see the class docstring for what is supported)."""
         return cls(filt, close_distance=close_distance, threads=threads)
 
+    @property
+    def kernel_settings(self) -> tuple[tuple, tuple]:
+        """The filter's settings and flags as :func:`safewing.engine.kernel.advance` takes them
+        (for compiled callers that run the kernel themselves, e.g. :mod:`safewing.envs.fused`):
+        ``(settings, (scaled, clip_nominal, recover))``."""
+        return self._settings, self._flags
+
     def __repr__(self) -> str:
         return f"CompiledEngine({self.filter!r}, close_distance={self.close_distance!r}, threads={self.threads!r})"
 

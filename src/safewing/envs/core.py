@@ -44,7 +44,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import _validate
-from ..controllers import Controller
+from ..controllers import Controller, PointController
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult, FilterStatus, SafetyFilterLike
@@ -592,6 +592,11 @@ def transition_worlds(
     arrived = np.zeros(total, dtype=bool)
     taken = np.zeros(worlds, dtype=np.int64)
     scripted_all = None if rules.scripted is None else np.tile(rules.scripted, worlds)
+    if rules.controller is None or type(rules.controller) is PointController:
+        _fused(states, goals, active, commands_all, scripted_all, world_of, own_substeps, longest, rules, engine)(
+            applied, fleet_min, change_sum, change_max, flown, min_barrier, status, min_separation, lost, arrived, taken
+        )
+        longest = 0  # done: the loop below is the same decision one physics step per iteration
     for sub in range(longest):
         stepping = own_substeps > sub
         flying_mask = active & stepping[world_of]
@@ -660,6 +665,33 @@ def transition_worlds(
         next_fleet = Fleet(states[rows].copy(), fleet.goals, active[rows].copy(), fleet.step + int(own_substeps[w]))
         results.append((next_fleet, outcome))
     return results
+
+
+def _fused(states, goals, active, commands, scripted, world_of, own_substeps, longest, rules, engine):
+    """The decision of :func:`transition_worlds` in one compiled call (:func:`safewing.envs.fused.decide`),
+    as a function of the measures' arrays (updated in place)."""
+    from .fused import decide  # numba: imported when an environment flies compiled
+
+    settings, flags = engine.kernel_settings
+    controller = rules.controller
+    gain, offset = (controller.gain, controller.offset) if controller is not None else (1.0, 1.0)
+    mask = scripted if scripted is not None else np.zeros(len(states), dtype=bool)
+
+    def run(*measures):
+        code, aircraft = decide(
+            states, goals, active, commands, mask, world_of, own_substeps, int(longest), float(gain), float(offset),
+            float(rules.dt), rules.limits.lower.astype(float), rules.limits.upper.astype(float),
+            np.asarray(rules.scale, dtype=float), float(rules.d_safe), float(rules.arrival_radius), settings, flags,
+            *measures,
+        )  # fmt: skip
+        if code != 0:
+            raise ParameterError(
+                f"barrier: the evading manoeuvre of aircraft {aircraft} differs between its pairs; the "
+                f"fleet filters need one shared manoeuvre per aircraft (turn barrier: sigma = 1; "
+                f"straight barrier: fleet_speeds)"
+            )
+
+    return run
 
 
 def observe_egos(
