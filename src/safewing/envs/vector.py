@@ -204,6 +204,15 @@ class SafewingEgoVectorEnv(VectorEnv):
             self._observations[w] = obs
             rewards[w], terminations[w], truncations[w] = value, terminated, truncated
             step_infos[w] = info
+        if len(stepping) == self.num_envs and not (same_step and (terminations | truncations).any()):
+            # Every world stepped and none resets: the columns at once (what _add_info builds).
+            listed = [step_infos[w] for w in range(self.num_envs)]
+            for key, value in listed[0].items():
+                dtype = object if isinstance(value, str) else type(value)
+                infos[key] = np.array([info[key] for info in listed], dtype=dtype)
+                infos[f"_{key}"] = np.ones(self.num_envs, dtype=bool)
+            self._autoreset = terminations | truncations
+            return self._observations.copy(), rewards, terminations, truncations, infos
         for w in range(self.num_envs):
             if resetting[w]:
                 self._observations[w], info = self._reset_world(w, None)
