@@ -21,16 +21,29 @@ Columns:
   difference of the final states of the env and the two other paths (0: the env flies exactly
   the same physics).
 
+``--ego WORLDS``: instead, the Gymnasium ego environment on the built-in ``circle-20`` (20
+aircraft, decision_dt 0.1 s = 20 physics steps per env step), random actions from the action
+space, autoreset on episode end, side by side in this process: ``SafewingEgoEnv`` alone,
+:class:`safewing.envs.SafewingEgoVectorEnv` of WORLDS packed worlds, and Gymnasium's
+``SyncVectorEnv`` of WORLDS single environments (and the single environment on the numpy
+reference pipeline, ``sim.engine = "reference"``: the environments before the fast path), each
+timed over ``--decisions`` vector steps after one warm-up step (numba's kernels load then),
+best of ``--repeats``; env steps/s counts
+one step of one world. ``--episode-fraction F`` starts the timing F of the way into the episode
+(0: at the reset, where the 20 aircraft converge and the shield works the hardest).
+
 Run from the repository root::
 
     python benchmarks/bench_envs.py                                   # N = 20, 200
     python benchmarks/bench_envs.py --sizes 20 200 --decision-dt 0.1 0.005 --decisions 100
+    taskset -c 0 nice python benchmarks/bench_envs.py --ego 64 --decisions 100
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import time
 from dataclasses import replace
 
 import numpy as np
@@ -117,6 +130,66 @@ def run(count: int, decision_dt: float, decisions: int, seed: int, repeats: int)
     }
 
 
+def ego_rows(worlds: int, decisions: int, seed: int, repeats: int, fraction: float) -> list[tuple[str, float]]:
+    """Env steps/s of the single ego env, the vector env and SyncVectorEnv on circle-20."""
+    from gymnasium.vector import SyncVectorEnv
+
+    from safewing.envs import SafewingEgoEnv, SafewingEgoVectorEnv
+
+    single = SafewingEgoEnv("circle-20")
+    skip = int(fraction * math.ceil(single.scenario.sim.duration / single.decision_dt - 1e-9))
+    rng = np.random.default_rng(seed)
+    low, high = single.action_space.low, single.action_space.high
+    actions = rng.uniform(low, high, (skip + decisions + 1, worlds, 3)).astype(np.float32)
+
+    def timed(reset, step, batch):
+        reset()
+        step(actions[0] if batch else actions[0, 0])  # warm-up
+
+        def path():
+            reset()
+            for k in range(skip):
+                step(actions[k] if batch else actions[k, 0])
+            start = time.perf_counter()
+            for k in range(skip, skip + decisions):
+                step(actions[k] if batch else actions[k, 0])
+            times.append(time.perf_counter() - start)
+
+        times: list[float] = []
+        for _ in range(repeats):
+            path()
+        return min(times)
+
+    def single_step(action):
+        _, _, terminated, truncated, _ = single.step(action)
+        if terminated or truncated:
+            single.reset()
+
+    reference = SafewingEgoEnv("circle-20", overrides=["sim.engine=reference"])
+
+    def reference_step(action):
+        _, _, terminated, truncated, _ = reference.step(action)
+        if terminated or truncated:
+            reference.reset()
+
+    vector = SafewingEgoVectorEnv("circle-20", worlds)
+    sync = SyncVectorEnv([lambda: SafewingEgoEnv("circle-20") for _ in range(worlds)])
+    rows = [("SafewingEgoEnv (1 world)", decisions / timed(lambda: single.reset(seed=seed), single_step, False))]
+    rows.append(
+        (
+            f"SafewingEgoVectorEnv ({worlds} worlds)",
+            worlds * decisions / timed(lambda: vector.reset(seed=seed), vector.step, True),
+        )
+    )
+    rows.append(
+        (
+            f"SyncVectorEnv of SafewingEgoEnv ({worlds})",
+            worlds * decisions / timed(lambda: sync.reset(seed=seed), sync.step, True),
+        )
+    )
+    return rows
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sizes", type=int, nargs="+", default=[20, 200], help="fleet sizes N")
@@ -124,7 +197,18 @@ def main(argv=None) -> int:
     parser.add_argument("--decisions", type=int, default=100, help="timed env steps per row")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each path (best kept)")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--ego", type=int, metavar="WORLDS", help="time the ego envs on circle-20 instead")
+    parser.add_argument("--episode-fraction", type=float, default=0.0, help="with --ego: start timing this far in")
     args = parser.parse_args(argv)
+    if args.ego is not None:
+        if args.ego < 1 or args.decisions < 2 or args.repeats < 1 or not 0.0 <= args.episode_fraction < 1.0:
+            parser.error("expected --ego >= 1, decisions >= 2, repeats >= 1 and 0 <= episode-fraction < 1")
+        print(
+            f"circle-20, decision_dt 0.1 s, {args.decisions} vector steps from {args.episode_fraction:g} of the episode"
+        )
+        for name, rate in ego_rows(args.ego, args.decisions, args.seed, args.repeats, args.episode_fraction):
+            print(f"{name:<40} {rate:>10.0f} env steps/s")
+        return 0
     if min(args.sizes) < 2 or args.decisions < 2 or min(args.decision_dt) <= 0 or args.repeats < 1:
         parser.error("expected sizes >= 2, decisions >= 2, decision_dt > 0 and repeats >= 1")
     header = (
