@@ -187,6 +187,12 @@ def ego_rows(worlds: int, decisions: int, seed: int, repeats: int, fraction: flo
             worlds * decisions / timed(lambda: sync.reset(seed=seed), sync.step, True),
         )
     )
+    rows.append(
+        (
+            "SafewingEgoEnv, sim.engine = reference",
+            decisions / timed(lambda: reference.reset(seed=seed), reference_step, False),
+        )
+    )
     return rows
 
 
