@@ -44,7 +44,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import _validate
-from ..controllers import Controller
+from ..controllers import Controller, PointController
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult, FilterStatus, SafetyFilterLike
@@ -63,8 +63,10 @@ __all__ = [
     "observation_bounds",
     "observation_size",
     "observe",
+    "observe_egos",
     "reward",
     "transition",
+    "transition_worlds",
 ]
 
 #: Entries of the own-state and goal block of an observation.
@@ -532,3 +534,234 @@ def _nearest_distance(states: np.ndarray, pairs: np.ndarray | None, within: floa
     if count < 2:
         return np.full(count, math.inf)
     return cKDTree(p).query(p, k=2, distance_upper_bound=within)[0][:, 1]
+
+
+def transition_worlds(
+    fleets: list[Fleet], commands: list[np.ndarray], rules: StepRules, engine
+) -> list[tuple[Fleet, StepOutcome]]:
+    """:func:`transition` of several independent fleets at once, each physics step one engine call.
+
+    The fast path of the environments: the fleets (worlds) are packed into one call of the
+    compiled engine (:class:`safewing.engine.CompiledEngine`) per physics step, with world ids so
+    that aircraft of different worlds never sense each other, and every measure of
+    :func:`transition` is taken row by row with the same arithmetic; each world's result is that
+    of :func:`transition` of its fleet alone, bit for bit (tested).
+
+    Parameters
+    ----------
+    fleets : list of Fleet
+        One per world, all with the same number of aircraft.
+    commands : list of ndarray (N, 3)
+        Nominal commands of each world.
+    rules : StepRules
+        Shared by every world; the shield must be the one ``engine`` reproduces, ``unshielded``
+        None, ``reuse_pairs`` True, and with several worlds the controller one that reads no time
+        (:class:`~safewing.controllers.PointController` or
+        :class:`~safewing.controllers.HeadingController`), since the worlds' clocks differ.
+    engine : CompiledEngine
+
+    Returns
+    -------
+    list of (Fleet, StepOutcome)
+    """
+    worlds = len(fleets)
+    count = len(fleets[0].states)
+    for w, command in enumerate(commands):
+        if np.shape(command) != (count, 3):
+            raise ParameterError(f"commands[{w}]: expected shape ({count}, 3), got {np.shape(command)}")
+    commands_all = np.concatenate([np.asarray(c, dtype=float) for c in commands])
+    states = np.concatenate([f.states for f in fleets])
+    goals = np.concatenate([f.goals for f in fleets])
+    active = np.concatenate([f.active for f in fleets])
+    world_of = np.repeat(np.arange(worlds), count)
+    steps = np.array([f.step for f in fleets], dtype=np.int64)
+    own_substeps = np.clip(np.minimum(rules.substeps, rules.horizon - steps), 0, None)
+    total = len(states)
+    before = _goal_distance(states, goals)
+    was_active = active.copy()
+    longest = int(own_substeps.max()) if worlds else 0
+    applied = np.full((longest, total, 3), np.nan)
+    fleet_min = np.full((longest, worlds), math.inf)
+    change_sum = np.zeros(total)
+    change_max = np.zeros(total)
+    flown = np.zeros(total, dtype=np.int64)
+    min_barrier = np.full(total, math.inf)
+    status = np.zeros(total, dtype=np.int8)
+    min_separation = np.full(total, math.inf)
+    lost = np.zeros(total, dtype=bool)
+    arrived = np.zeros(total, dtype=bool)
+    taken = np.zeros(worlds, dtype=np.int64)
+    scripted_all = None if rules.scripted is None else np.tile(rules.scripted, worlds)
+    if rules.controller is None or type(rules.controller) is PointController:
+        _fused(states, goals, active, commands_all, scripted_all, world_of, own_substeps, longest, rules, engine)(
+            applied, fleet_min, change_sum, change_max, flown, min_barrier, status, min_separation, lost, arrived, taken
+        )
+        longest = 0  # done: the loop below is the same decision one physics step per iteration
+    for sub in range(longest):
+        stepping = own_substeps > sub
+        flying_mask = active & stepping[world_of]
+        alive = np.zeros(worlds, dtype=bool)
+        alive[world_of[flying_mask]] = True
+        # A world whose aircraft have all left stops (transition's break); its clock still ends.
+        taken += alive
+        index = np.flatnonzero(flying_mask)
+        if index.size == 0:
+            continue
+        x = states[index]
+        u_hat = commands_all[index]
+        if rules.controller is not None:
+            scripted = cast(np.ndarray, scripted_all)[index]
+            if scripted.any():
+                # Row by row: one world's rows are what the controller gives that world alone.
+                t = (int(steps[0]) + sub) * rules.dt
+                nominal = np.asarray(rules.controller(t, x, goals[index]), dtype=float)
+                u_hat = np.where(scripted[:, None], nominal, u_hat)
+        owner = world_of[index]
+        if worlds == 1:
+            out = engine.step(x, u_hat, rules.dt)
+        else:
+            present, local_world = np.unique(owner, return_inverse=True)
+            out = engine.step(x, u_hat, rules.dt, world=local_world, n_worlds=len(present))
+        x_next, u, pairs, h = out.next_states, out.u, out.pairs, out.h
+
+        change = np.linalg.norm((u - rules.limits.clip(u_hat)) / rules.scale, axis=1)
+        change_sum[index] += change
+        change_max[index] = np.maximum(change_max[index], change)
+        flown[index] += 1
+        if len(pairs):
+            min_barrier[index] = np.minimum(min_barrier[index], _per_aircraft_min(pairs, h, len(x)))
+        status[index] = np.maximum(status[index], out.status)
+        applied[sub, index] = u
+        states[index] = x_next
+        nearest = _nearest_distance(x_next, pairs, rules.separation_range)
+        min_separation[index] = np.minimum(min_separation[index], nearest)
+        lost[index] |= nearest < rules.d_safe
+        np.minimum.at(fleet_min[sub], owner, nearest)
+        reached = _goal_distance(x_next, goals[index]) <= rules.arrival_radius
+        if reached.any():
+            arrived[index[reached]] = True
+            active[index[reached]] = False
+
+    after = _goal_distance(states, goals)
+    progress = np.where(was_active, before - after, 0.0)
+    change_mean = change_sum / np.maximum(flown, 1)
+    results = []
+    for w, fleet in enumerate(fleets):
+        rows = slice(w * count, (w + 1) * count)
+        done = int(taken[w])
+        outcome = StepOutcome(
+            physics_steps=done,
+            applied=applied[:done, rows],
+            fleet_min_separation=fleet_min[:done, w],
+            change_mean=change_mean[rows],
+            change_max=change_max[rows],
+            min_barrier=min_barrier[rows],
+            status=status[rows],
+            min_separation=min_separation[rows],
+            lost=lost[rows],
+            arrived=arrived[rows],
+            progress=progress[rows],
+        )
+        next_fleet = Fleet(states[rows].copy(), fleet.goals, active[rows].copy(), fleet.step + int(own_substeps[w]))
+        results.append((next_fleet, outcome))
+    return results
+
+
+def _fused(states, goals, active, commands, scripted, world_of, own_substeps, longest, rules, engine):
+    """The decision of :func:`transition_worlds` in one compiled call (:func:`safewing.envs.fused.decide`),
+    as a function of the measures' arrays (updated in place)."""
+    from .fused import decide  # numba: imported when an environment flies compiled
+
+    settings, flags = engine.kernel_settings
+    controller = rules.controller
+    gain, offset = (controller.gain, controller.offset) if controller is not None else (1.0, 1.0)
+    mask = scripted if scripted is not None else np.zeros(len(states), dtype=bool)
+
+    def run(*measures):
+        code, aircraft = decide(
+            states, goals, active, commands, mask, world_of, own_substeps, int(longest), float(gain), float(offset),
+            float(rules.dt), rules.limits.lower.astype(float), rules.limits.upper.astype(float),
+            np.asarray(rules.scale, dtype=float), float(rules.d_safe), float(rules.arrival_radius), settings, flags,
+            *measures,
+        )  # fmt: skip
+        if code != 0:
+            raise ParameterError(
+                f"barrier: the evading manoeuvre of aircraft {aircraft} differs between its pairs; the "
+                f"fleet filters need one shared manoeuvre per aircraft (turn barrier: sigma = 1; "
+                f"straight barrier: fleet_speeds)"
+            )
+
+    return run
+
+
+def observe_egos(
+    states: np.ndarray,
+    goals: np.ndarray,
+    egos: np.ndarray,
+    visible: np.ndarray,
+    sensing_range: float,
+    neighbours: int,
+) -> np.ndarray:
+    """The observations of one aircraft per world, as :func:`observe` gives their rows.
+
+    The fast form for the ego environments: W worlds of N aircraft packed in order (world ``w``
+    owns rows ``w N .. w N + N - 1``), one observer per world; each row is bit for bit the row
+    :func:`observe` of that world alone returns for its observer (the same sensing test, the
+    squared 3-D distance summed over x, y, z against ``R * R``, and the same arithmetic; tested).
+
+    Parameters
+    ----------
+    states : ndarray (W N, 4)
+    goals : ndarray (W N, 3)
+    egos : ndarray (W,) int
+        The observer of each world, an index in ``0 .. N - 1``.
+    visible : ndarray (W N,) bool
+        Aircraft that can appear as neighbours.
+    sensing_range : float
+        m (``math.inf``: everyone visible in the world is sensed).
+    neighbours : int
+        K.
+
+    Returns
+    -------
+    ndarray (W, 9 + 6 K) float32
+    """
+    egos = np.asarray(egos, dtype=np.int64)
+    worlds = len(egos)
+    count = len(states) // worlds
+    rows = np.arange(worlds) * count + egos
+    x, g = states[rows], goals[rows]
+    cos, sin = np.cos(x[:, 2]), np.sin(x[:, 2])
+    own = np.column_stack([x[:, 0] - g[:, 0], x[:, 1] - g[:, 1], x[:, 3] - g[:, 2], cos, sin, x[:, 3], g])
+    obs = np.zeros((worlds, observation_size(neighbours)))
+    obs[:, :OWN_FEATURES] = own
+    if neighbours and count > 1:
+        p = positions(states).reshape(worlds, count, 3)
+        offset = p - p[np.arange(worlds), egos][:, None, :]
+        squared = offset[..., 0] * offset[..., 0] + offset[..., 1] * offset[..., 1] + offset[..., 2] * offset[..., 2]
+        seen = visible.reshape(worlds, count).copy()
+        seen[np.arange(worlds), egos] = False
+        if not math.isinf(sensing_range):
+            seen &= squared <= sensing_range * sensing_range
+        distance = np.where(seen, np.linalg.norm(offset, axis=-1), math.inf)
+        order = np.lexsort((np.broadcast_to(np.arange(count), distance.shape), distance), axis=-1)
+        order = order[:, :neighbours]
+        taken = np.take_along_axis(seen, order, axis=1)
+        world, slot = np.nonzero(taken)
+        second = order[world, slot]
+        off = offset[world, second]
+        c, s = cos[world], sin[world]
+        turn = states[world * count + second, 2] - x[world, 2]
+        features = np.column_stack(
+            [
+                np.ones(len(world)),
+                c * off[:, 0] + s * off[:, 1],
+                -s * off[:, 0] + c * off[:, 1],
+                off[:, 2],
+                np.cos(turn),
+                np.sin(turn),
+            ]
+        )
+        columns = OWN_FEATURES + NEIGHBOUR_FEATURES * slot[:, None] + np.arange(NEIGHBOUR_FEATURES)
+        obs[world[:, None], columns] = features
+    return obs.astype(np.float32)
