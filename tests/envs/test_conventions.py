@@ -79,3 +79,17 @@ def test_normalized_spaces_map_onto_the_actuator_box_and_unit_observations():
     _, reward, *_ = env.step(np.array([1.0, -1.0, 0.0], dtype=np.float32))  # v_max, -omega_max, level
     _, expected, *_ = twin.step(np.array([twin.action_space.high[0], twin.action_space.low[1], 0.0], dtype=np.float32))
     assert reward == pytest.approx(expected)
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["wind.speed_mps=8", "wind.turbulence='moderate'"], "wind: expected still air"),
+        (['vehicle.model="jsbsim"'], 'vehicle.model: expected "kinematic"'),
+    ],
+)
+def test_what_the_environments_do_not_fly_is_refused_not_ignored(overrides, message):
+    for make in (envs.SafewingEgoEnv, envs.parallel_env):
+        with pytest.raises(ValueError, match=message) as info:
+            make("head-on", overrides=[*SHORT, *overrides])
+        assert "\n" not in str(info.value)

@@ -84,9 +84,21 @@ def as_scenario(scenario: Scenario | str | Path, overrides=()) -> Scenario:
 def unsupported(run: Plan) -> str | None:
     """What of a scenario the environments cannot fly yet, as one line naming the key (None: nothing).
 
-    They start every aircraft at t = 0 and fly it straight to its goal: spawn times (including
-    the entries of a ``[[flow]]``) and waypoints are refused rather than ignored.
+    They start every aircraft at t = 0 and fly it straight to its goal on the kinematic model in
+    still air: spawn times (including the entries of a ``[[flow]]``), waypoints, a ``[wind]`` and
+    the JSBSim plant are refused rather than ignored.
     """
+    if run.plant is not None:
+        return (
+            'vehicle.model: expected "kinematic" (the environments fly the kinematic model; the '
+            'JSBSim plant flies through safewing.simulate), got "jsbsim"'
+        )
+    if run.wind is not None:
+        return (
+            "wind: expected still air (the environments do not fly a [wind] yet; it flies through "
+            f"safewing.simulate), got {float(np.linalg.norm(run.wind.velocity)):g} m/s with "
+            f"turbulence {run.wind.turbulence!r}"
+        )
     late = np.flatnonzero(run.spawn_times > 0)
     if late.size:
         i = int(late[0])
