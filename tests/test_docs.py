@@ -226,3 +226,13 @@ def test_the_docs_typeset_maths_offline():
     match = re.search(r'^mathjax_path = "([^"]+)"', conf, re.MULTILINE)
     assert match and not match[1].startswith(("http:", "https:", "//")), "mathjax_path must be local"
     assert match[1] == f"{safewing_docs.MATHJAX_TARGET}/tex-chtml.js"
+
+
+@pytest.mark.parametrize("module", public_modules())
+def test_no_package_name_shadows_one_of_its_modules(module):
+    # ``safewing.experiments.identify`` was the function re-exported by the package, so autodoc
+    # documented the function as the module: an empty API page.
+    head, _, leaf = module.rpartition(".")
+    package = importlib.import_module(f"safewing.{head}" if head else "safewing")
+    shadow = getattr(package, leaf, None)
+    assert shadow is None or inspect.ismodule(shadow), f"safewing.{module}: the package's {leaf!r} is not the module"

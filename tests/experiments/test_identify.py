@@ -1,4 +1,4 @@
-"""``safewing identify`` (safewing.experiments.identify): the estimator against closed forms, the
+"""``safewing identify`` (safewing.experiments.identification): the estimator against closed forms, the
 kinematic plant against its own FirstOrderLag, the package's UAV on JSBSim within stated bounds,
 the files it writes and the command line's refusals."""
 
@@ -13,7 +13,7 @@ import pytest
 
 from safewing.cli import main
 from safewing.experiments import IDENTIFY_FILES, identify, write_identification
-from safewing.experiments.identify import measure_step
+from safewing.experiments.identification import measure_step
 from safewing.scenarios import load_scenario
 
 CHANNELS = [("turn_rate", "step"), ("turn_rate", "reversal"), ("speed", "up"), ("speed", "down"),

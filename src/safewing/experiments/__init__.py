@@ -4,11 +4,11 @@ The paper's are :mod:`~safewing.experiments.paper` and :mod:`~safewing.experimen
 
 The diagnosis (``safewing diagnose``) is the closest pair before a violation
 (:mod:`.closest_pair`) and the groups of aircraft stuck together (:mod:`.stuck`). The
-identification (``safewing identify``, :mod:`~safewing.experiments.identify`) measures a plant's step responses.
+identification (``safewing identify``, :mod:`~safewing.experiments.identification`) measures a plant's step responses.
 """
 
 from .closest_pair import DIAGNOSIS_COLUMNS, Diagnosis, diagnose, diagnose_run
-from .identify import IDENTIFY_FILES, Identification, identify, write_identification
+from .identification import IDENTIFY_FILES, Identification, identify, write_identification
 from .paper import PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, examples, sensing_sweep, twenty
 from .report import write_report
 from .stress import STRESS_CASES, stress

@@ -427,7 +427,7 @@ def identify(scenario: Scenario, hold_s: float = 10.0) -> Identification:
 
     Returns
     -------
-    safewing.experiments.identify.Identification
+    safewing.experiments.identification.Identification
 
     Raises
     ------
