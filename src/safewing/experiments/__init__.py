@@ -11,7 +11,7 @@ from .closest_pair import DIAGNOSIS_COLUMNS, Diagnosis, diagnose, diagnose_run
 from .identification import IDENTIFY_FILES, Identification, identify, write_identification
 from .paper import PAPER_SWEEP_RANGES, PAPER_SWEEP_SEPARATION, examples, sensing_sweep, twenty
 from .report import write_report
-from .stress import STRESS_CASES, stress
+from .stress_suite import STRESS_CASES, stress
 from .stuck import SHARED_TURN_FRACTION, STUCK_COLUMNS, stuck_groups
 
 __all__ = [
