@@ -23,14 +23,22 @@ filter's QP clips it (as in the authors' code).
   default, ``nominal.approach = "arc"``): at least the turn rate of the circular arc through the
   goal when the goal is ahead, full rate toward it when it is behind, straight while it is
   inside the turning circle.
+
+The stack :func:`safewing.scenarios.build.build_controller` builds from these (the point or
+heading controller, then ``CruiseSpeeds``, ``GoAround``, ``Arrive``, ``AltitudeLayers``, each when
+asked for) is called as one compiled loop (:mod:`safewing.engine.nominal`) that gives the same
+bits as the numpy code, which each controller keeps as ``reference`` (the tests' oracle); a stack
+in another order, a subclass, or input other than float64 arrays runs the numpy code.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
+from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
 
@@ -50,8 +58,116 @@ class Controller(Protocol):
     def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray: ...
 
 
+#: How deep in build_controller's stack each of this module's controllers sits (the base 0,
+#: then CruiseSpeeds, GoAround, Arrive, AltitudeLayers): a wrapper joins its inner's compiled
+#: chain only above it.
+_BASE, _CRUISE, _GO_AROUND, _ARRIVE, _LAYERS = range(5)
+_POINT, _HEADING = 0, 1  # safewing.engine.nominal's POINT and HEADING
+
+
+@dataclass(frozen=True, eq=False)
+class _Fused:
+    """The compiled form of a stack of this module's controllers in build_controller's order
+    (:func:`safewing.engine.nominal.nominal_commands`): the bits of their numpy ``reference``."""
+
+    level: int
+    kind: int
+    gain: float
+    offset: float = 1.0
+    speed: float = 0.0
+    speeds: np.ndarray | None = None
+    cap: bool = True
+    go_limits: np.ndarray | None = None
+    arrive_limits: np.ndarray | None = None
+    layers: tuple[float, int, float] | None = None
+
+    def above(self, level: int, **changes) -> _Fused | None:
+        """This chain with a wrapper at ``level`` on top (None when it would not sit above)."""
+        return dataclasses.replace(self, level=level, **changes) if level > self.level else None
+
+    def __call__(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray | None:
+        """The commands (N, 3), or None for input the compiled chain does not take (the numpy
+        reference does: other dtypes, broadcast goals, a wrong number of cruise speeds)."""
+        if not (
+            isinstance(states, np.ndarray)
+            and isinstance(goals, np.ndarray)
+            and states.dtype == np.float64
+            and goals.dtype == np.float64
+            and states.ndim == 2
+            and goals.ndim == 2
+            and states.shape[1] >= 4
+            and goals.shape[1] >= 3
+            and len(goals) == len(states)
+            and (self.speeds is None or len(self.speeds) == len(states))
+        ):
+            return None
+        states, goals = np.ascontiguousarray(states), np.ascontiguousarray(goals)
+        bearing = error = _EMPTY
+        if self.layers is not None or self.kind == _HEADING:  # numpy's arctan2: numba's atan2 differs by an ulp
+            bearing = np.arctan2(goals[:, 1] - states[:, 1], goals[:, 0] - states[:, 0])
+        if self.kind == _HEADING:
+            error = np.arctan2(np.sin(bearing - states[:, 2]), np.cos(bearing - states[:, 2]))
+        spacing, sectors, handover = self.layers if self.layers is not None else (0.0, 1, 0.0)
+        out = np.empty((len(states), 3))
+        _nominal_kernel()(
+            states, goals, bearing, error, self.kind, self.gain, self.offset, self.speed, self.speeds is not None,
+            _EMPTY if self.speeds is None else self.speeds, self.cap, self.go_limits is not None,
+            _EMPTY if self.go_limits is None else self.go_limits, self.arrive_limits is not None,
+            _EMPTY if self.arrive_limits is None else self.arrive_limits, self.layers is not None, spacing, sectors,
+            handover, out,
+        )  # fmt: skip
+        return out
+
+
+_EMPTY = np.empty(0)
+
+
+@functools.cache
+def _nominal_kernel():
+    """:func:`safewing.engine.nominal.nominal_commands` (numba imported at the first call)."""
+    from .engine.nominal import nominal_commands
+
+    return nominal_commands
+
+
+def _limits_of(limits: FixedWingLimits) -> np.ndarray:
+    return np.array([limits.v_min, limits.v_max, limits.omega_max], dtype=float)
+
+
+class _Compiled:
+    """What this module's controllers share: ``__call__`` runs the stack's compiled chain when
+    there is one (:class:`_Fused`, set by ``__post_init__``), else :meth:`reference`, the numpy
+    code (the oracle of the tests: the same bits)."""
+
+    _fused: ClassVar[_Fused | None] = None  # an instance's own, set in __post_init__
+
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
+        raise NotImplementedError
+
+    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        fused = self._fused
+        commands = fused(states, goals) if fused is not None else None
+        return self.reference(t, states, goals) if commands is None else commands
+
+
+def _reference(controller: Callable[[float, np.ndarray, np.ndarray], np.ndarray]):
+    """The numpy implementation of one of this module's controllers; any other controller as it is."""
+    return controller.reference if isinstance(controller, _Compiled) else controller
+
+
+def _fused_of(controller: object) -> _Fused | None:
+    """The compiled chain of a controller of this module's own classes (a subclass may change
+    the maths: it is never fused)."""
+    return getattr(controller, "_fused", None) if type(controller) in _FUSABLE else None
+
+
+def _fuse(controller: object, fused: _Fused | None) -> None:
+    object.__setattr__(controller, "_fused", fused)
+
+
 @dataclass(frozen=True)
-class PointController:
+class PointController(_Compiled):
     """The authors' point controller (gain ``k``, 1/s; offset ``l``, m).
 
     Parameters
@@ -68,8 +184,10 @@ class PointController:
     def __post_init__(self) -> None:
         object.__setattr__(self, "gain", _validate.positive("nominal.gain", self.gain))
         object.__setattr__(self, "offset", _validate.positive("nominal.offset", self.offset))
+        _fuse(self, _Fused(_BASE, _POINT, self.gain, self.offset))
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
         dx = self.gain * (goals[:, 0] - states[:, 0])
         dy = self.gain * (goals[:, 1] - states[:, 1])
         c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
@@ -79,7 +197,7 @@ class PointController:
 
 
 @dataclass(frozen=True)
-class HeadingController:
+class HeadingController(_Compiled):
     """Cruise at ``speed`` (m/s); ``omega = gain * heading error``; ``zeta = gain * (z_goal - z)``.
 
     Parameters
@@ -96,8 +214,10 @@ class HeadingController:
     def __post_init__(self) -> None:
         object.__setattr__(self, "gain", _validate.positive("nominal.gain", self.gain))
         object.__setattr__(self, "speed", _validate.positive("nominal.speed", self.speed))
+        _fuse(self, _Fused(_BASE, _HEADING, self.gain, speed=self.speed))
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
         bearing = np.arctan2(goals[:, 1] - states[:, 1], goals[:, 0] - states[:, 0])
         error = np.arctan2(np.sin(bearing - states[:, 2]), np.cos(bearing - states[:, 2]))
         return np.column_stack(
@@ -106,7 +226,7 @@ class HeadingController:
 
 
 @dataclass(frozen=True)
-class AltitudeLayers:
+class AltitudeLayers(_Compiled):
     r"""Cruise on an altitude layer picked by the bearing to the goal, descend near the goal.
 
     With the bearing ``b = atan2(y_g - y, x_g - x)`` in ``[-pi, pi]`` and the sector
@@ -138,6 +258,8 @@ class AltitudeLayers:
         if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 1:
             raise ParameterError(f"sectors: expected an integer >= 1, got {self.sectors!r}")
         object.__setattr__(self, "handover", _validate.nonnegative("handover", self.handover))
+        inner = _fused_of(self.inner)
+        _fuse(self, inner and inner.above(_LAYERS, layers=(self.spacing, self.sectors, self.handover)))
 
     def layer_goals(self, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The goals handed to the wrapped controller, shape (N, 3), m."""
@@ -149,12 +271,13 @@ class AltitudeLayers:
         shifted[:, 2] += np.where(far, self.spacing * (sector + 1.0), 0.0)
         return shifted
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        return self.inner(t, states, self.layer_goals(states, goals))
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
+        return _reference(self.inner)(t, states, self.layer_goals(states, goals))
 
 
 @dataclass(frozen=True, eq=False)
-class CruiseSpeeds:
+class CruiseSpeeds(_Compiled):
     """Each aircraft at its own cruise speed: the speed command set to it, or capped at it.
 
     Parameters
@@ -181,17 +304,20 @@ class CruiseSpeeds:
             raise ParameterError(f"speeds: expected a 1-D array of finite speeds > 0 m/s, got {self.speeds!r}")
         object.__setattr__(self, "speeds", speeds)
         object.__setattr__(self, "cap", bool(self.cap))
+        inner = _fused_of(self.inner)
+        _fuse(self, inner and inner.above(_CRUISE, speeds=np.ascontiguousarray(speeds), cap=self.cap))
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
         if len(states) != len(self.speeds):
             raise ParameterError(f"states: expected {len(self.speeds)} aircraft (one per speed), got {len(states)}")
-        u_hat = np.array(self.inner(t, states, goals), dtype=float, copy=True)
+        u_hat = np.array(_reference(self.inner)(t, states, goals), dtype=float, copy=True)
         u_hat[:, 0] = np.minimum(u_hat[:, 0], self.speeds) if self.cap else self.speeds
         return u_hat
 
 
 @dataclass(frozen=True)
-class GoAround:
+class GoAround(_Compiled):
     r"""Fly straight while the goal is inside the turning circle, instead of orbiting it.
 
     With the goal at ``(a, l)`` in the aircraft's frame (``a`` ahead, ``l`` to the left) and the
@@ -222,6 +348,8 @@ class GoAround:
             raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
         if not isinstance(self.limits, FixedWingLimits):
             raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+        inner = _fused_of(self.inner)
+        _fuse(self, inner and inner.above(_GO_AROUND, go_limits=_limits_of(self.limits)))
 
     def inside(self, states: np.ndarray, goals: np.ndarray, speed: np.ndarray) -> np.ndarray:
         """Whether each goal lies strictly inside the turning circle on its side, (N,) bool."""
@@ -232,14 +360,15 @@ class GoAround:
         radius = np.clip(speed, self.limits.v_min, self.limits.v_max) / self.limits.omega_max
         return ahead * ahead + (np.abs(left) - radius) ** 2 < radius * radius
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        u_hat = np.array(self.inner(t, states, goals), dtype=float)
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
+        u_hat = np.array(_reference(self.inner)(t, states, goals), dtype=float)
         u_hat[self.inside(states, goals, u_hat[:, 0]), 1] = 0.0
         return u_hat
 
 
 @dataclass(frozen=True, eq=False)
-class WindCorrection:
+class WindCorrection(_Compiled):
     r"""Steer the ground track through a uniform wind: the wrapped controller's heading plus the crab.
 
     States hold the *air* heading ``theta`` (the direction of the velocity relative to the air);
@@ -294,16 +423,25 @@ class WindCorrection:
         return np.arcsin(np.clip(-left / speed, -1.0, 1.0))
 
     def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        # numpy (arcsin: numpy's differs from the C library's that numba would call), around the
+        # wrapped controller's compiled chain.
+        return self._steer(self.inner, t, states, goals)
+
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
+        return self._steer(_reference(self.inner), t, states, goals)
+
+    def _steer(self, inner, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         shown = np.array(states, dtype=float, copy=True)
         shown[:, 2] -= self.crab(states, goals)
-        first = np.asarray(self.inner(t, shown, goals), dtype=float)
+        first = np.asarray(inner(t, shown, goals), dtype=float)
         speed = np.maximum(np.minimum(first[:, 0], self.speeds), max(self.v_min, 1e-9))
         shown[:, 2] = states[:, 2] - self.crab(states, goals, speed)
-        return self.inner(t, shown, goals)
+        return inner(t, shown, goals)
 
 
 @dataclass(frozen=True)
-class Arrive:
+class Arrive(_Compiled):
     r"""An approach that reaches every goal: the turn raised to what arrival needs, never orbiting.
 
     With the goal at ``(a, l)`` in the aircraft's frame (``a`` ahead, ``l`` to the left),
@@ -347,9 +485,12 @@ class Arrive:
             raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
         if not isinstance(self.limits, FixedWingLimits):
             raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+        inner = _fused_of(self.inner)
+        _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=_limits_of(self.limits)))
 
-    def __call__(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
-        u_hat = np.array(self.inner(t, states, goals), dtype=float)
+    def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
+        """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
+        u_hat = np.array(_reference(self.inner)(t, states, goals), dtype=float)
         dx = goals[:, 0] - states[:, 0]
         dy = goals[:, 1] - states[:, 1]
         c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
@@ -366,3 +507,7 @@ class Arrive:
         u_hat[raise_turn, 1] = side[raise_turn] * need[raise_turn]
         u_hat[inside, 1] = 0.0
         return u_hat
+
+
+#: The classes whose stacks compile (exact types: a subclass may change the maths).
+_FUSABLE = (PointController, HeadingController, CruiseSpeeds, GoAround, Arrive, AltitudeLayers)
