@@ -127,6 +127,9 @@ def fly(
     for recorder in everyone:
         recorder.start(info)
     final_states: list[np.ndarray] = [np.empty((0, 4))] * len(plans)
+    ends: dict[int, list[int]] = {}  # the worlds whose last step is each step
+    for w, steps in enumerate(world_steps.tolist()):
+        ends.setdefault(steps - 1, []).append(w)
     report_every = max(1, horizon // 100)
     start = time.perf_counter()
     for k in range(horizon):
@@ -153,7 +156,7 @@ def fly(
         for recorder in everyone:
             recorder.record(data)
         x = outcome.next_states
-        ending = np.flatnonzero(world_steps == k + 1).tolist()
+        ending = ends.get(k, [])
         for w in ending:
             final_states[w] = x[worlds.block(w)].copy()
         if len(ending) > 1 and active is None and hasattr(stepper, "final_worlds"):

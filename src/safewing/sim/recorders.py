@@ -414,18 +414,17 @@ class FilterRecorder(_WorldsBase):
         self.min_barrier = np.full((info.steps, len(info.worlds)), np.inf)
         self.counts = np.zeros((len(info.worlds), len(FilterStatus)), dtype=np.int64)
         self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
+        self.single = len(info.worlds) == 1
 
     def record(self, step: StepData) -> None:
         out = step.result
-        worlds = self.worlds
-        running = _running(step, len(worlds))
-        statuses = len(FilterStatus)
-        if len(worlds) == 1:
+        running = _running(step, len(self.worlds))
+        if self.single:
             self.min_barrier[step.k, 0] = out.min_barrier
-            self.counts[0] += np.bincount(out.status, minlength=statuses)[:statuses]
         else:
             self.min_barrier[step.k, running] = step.outcome.world_min_barrier[running]
-            kernels.status_step(np.ascontiguousarray(out.status), self.world, running, self.counts)
+        # Compiled: each running world's count of every status (the bincount of the same).
+        kernels.status_step(np.ascontiguousarray(out.status), self.world, running, self.counts)
         if step.k % self.every == 0:
             n = step.k // self.every
             self.status[n] = out.status
