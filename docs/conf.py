@@ -169,6 +169,8 @@ numpydoc_xref_ignore = {
     "float32",
     "k",
     "b",
+    "active",
+    "own_substeps",
 }
 # numpydoc's default aliases point builtins at intersphinx targets (``python:float``); without
 # intersphinx they are plain names, which Sphinx resolves as builtins.

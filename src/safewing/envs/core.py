@@ -558,7 +558,7 @@ def transition_worlds(
         None, ``reuse_pairs`` True, and with several worlds the controller one that reads no time
         (:class:`~safewing.controllers.PointController` or
         :class:`~safewing.controllers.HeadingController`), since the worlds' clocks differ.
-    engine : CompiledEngine
+    engine : safewing.engine.compiled.CompiledEngine
 
     Returns
     -------

@@ -11,9 +11,9 @@ each world steps alone (the same results, without the speed).
 Gymnasium 1.x vector semantics: batched spaces (actions ``(num_envs, 3)``, observations
 ``(num_envs, 9 + 6 K)``), rewards, terminations and truncations as arrays, infos as a dict of
 arrays with a ``"_key"`` mask each (as :class:`gymnasium.vector.SyncVectorEnv` builds them),
-and autoreset: ``metadata["autoreset_mode"]`` is :attr:`~gymnasium.vector.AutoresetMode.NEXT_STEP`
+and autoreset: ``metadata["autoreset_mode"]`` is ``AutoresetMode.NEXT_STEP``
 (the default: the step after a world's episode ended resets it, with reward 0 and its reset
-info) or :attr:`~gymnasium.vector.AutoresetMode.SAME_STEP` (``autoreset_mode="same_step"``:
+info) or ``AutoresetMode.SAME_STEP`` (``autoreset_mode="same_step"``:
 the ending step returns the new episode's observation, the last one in ``info["final_obs"]``).
 ``reset(seed=s)`` seeds world ``w`` with ``s + w`` (a list gives each world's); a later reset
 without a seed draws each world's next seed from its own generator, as the single environment
@@ -66,7 +66,7 @@ class SafewingEgoVectorEnv(VectorEnv):
         Worlds, >= 1.
     overrides, ego, shield, neighbours, decision_dt, arrival_radius, rewards
         As in :class:`~safewing.envs.single.SafewingEgoEnv`.
-    autoreset_mode : str or AutoresetMode
+    autoreset_mode : str or gymnasium.vector.AutoresetMode
         ``"next_step"`` (default) or ``"same_step"``.
     """
 
