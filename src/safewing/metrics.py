@@ -62,6 +62,8 @@ class Summary(TypedDict):
     constrained_time_mean_s: float
     throughput_per_hour: float
     stuck_aircraft: int
+    stuck_groups: int | None
+    stuck_group_aircraft: int | None
     departure_delay_mean_s: float | None
     departure_delay_max_s: float | None
     never_departed: int
@@ -98,7 +100,10 @@ def summarize(result: SimResult) -> Summary:
     ``due_aircraft`` whose deadline falls within the run; None when none is due), ``delay_mean_s`` / ``delay_p95_s`` /
     ``delay_max_s`` (flight time minus direct flight time, arrived aircraft), ``path_stretch_mean``
     (path flown over route length), ``constrained_time_mean_s``, ``throughput_per_hour``,
-    ``stuck_aircraft`` (ever counted stuck), ``departure_delay_mean_s`` / ``_max_s`` (held
+    ``stuck_aircraft`` (ever counted stuck), ``stuck_groups`` and ``stuck_group_aircraft`` (the
+    groups of ``safewing diagnose`` with two or more aircraft, coupled at the liveness recorder's
+    once-a-second samples, and their aircraft, stuck or partners: docs/liveness.md "Stuck groups:
+    the definitions"; None for a run recorded before they were measured), ``departure_delay_mean_s`` / ``_max_s`` (held
     spawns), ``never_departed``, ``ended_near_goal`` (aircraft that did not arrive and ended the
     run within :data:`NEAR_GOAL_M` of their goal: an orbit or a lock near the goal; None for a run
     recorded before it was measured), and blocking (docs/liveness.md): ``aircraft_hours`` (time in
@@ -201,6 +206,8 @@ def _liveness(stats: dict, duration: float) -> dict[str, Any]:
         "constrained_time_mean_s": float(np.mean(stats["constrained_s"])) if count else 0.0,
         "throughput_per_hour": float(np.count_nonzero(arrived) / duration * 3600.0) if duration > 0 else 0.0,
         "stuck_aircraft": int(np.count_nonzero(np.asarray(stats["stuck_s"]) > 0)),
+        "stuck_groups": int(stats["stuck_groups"]) if "stuck_groups" in stats else None,
+        "stuck_group_aircraft": int(stats["stuck_group_aircraft"]) if "stuck_group_aircraft" in stats else None,
         "departure_delay_mean_s": _none_if_empty(waited, np.mean),
         "departure_delay_max_s": _none_if_empty(waited, np.max),
         "never_departed": int(np.count_nonzero(~departed)),

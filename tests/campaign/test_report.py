@@ -151,6 +151,25 @@ def test_liveness_statistics_give_the_blocking_rate_per_aircraft_hour():
     assert live["ended_near_goal"] == 1
 
 
+def test_liveness_statistics_count_the_stuck_groups():
+    from safewing.campaign.report import _liveness_table
+
+    rows = [
+        _live_row(due_aircraft=10, arrivals=10, on_time_fraction=1.0, stuck_groups=0, stuck_group_aircraft=0),
+        _live_row(due_aircraft=10, arrivals=7, on_time_fraction=0.7, stuck_aircraft=4, stuck_groups=2,
+                  stuck_group_aircraft=5),
+    ]  # fmt: skip
+    live = liveness_statistics(rows)
+    assert live is not None
+    assert (live["stuck"], live["stuck_groups"], live["stuck_group_aircraft"]) == (4, 2, 5)
+    table = "\n".join(_liveness_table([("base", live)]))
+    assert "stuck groups (aircraft)" in table and "| 2 (5) |" in table
+    # A row recorded before the groups were counted: n/a, not 0.
+    old = liveness_statistics([*rows, _live_row(due_aircraft=10, arrivals=10, on_time_fraction=1.0)])
+    assert old is not None and old["stuck_groups"] is None
+    assert "| 4 | n/a |" in "\n".join(_liveness_table([("base", old)]))  # stuck aircraft, then groups
+
+
 def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp_path):
     from safewing.campaign.driver import expand
     from safewing.campaign.report import _late_draws

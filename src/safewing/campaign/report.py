@@ -131,10 +131,13 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
         ``min_separation`` (smallest, m); ``delay_mean`` (mean over the arrived aircraft, s);
         ``delay_p95`` (the largest per-run 95th percentile: the ledger keeps each run's, not
         every aircraft's), ``delay_max``, ``held_entry_max`` (longest departure delay), s;
-        ``stuck`` (aircraft ever counted stuck); ``ended_near_goal`` (aircraft that did not arrive
+        ``stuck`` (aircraft ever counted stuck); ``stuck_groups`` and ``stuck_group_aircraft``
+        (groups of two or more aircraft stuck together, and their aircraft: the summary's);
+        ``ended_near_goal`` (aircraft that did not arrive
         and ended within 200 m of their goal); ``aircraft_hours``, ``blocking_episodes`` and
         ``blocking_per_aircraft_hour`` (episodes over aircraft-hours, docs/liveness.md "Blocking");
-        these three and ``ended_near_goal`` are None when a run's ledger row predates them.
+        these three, the stuck groups and ``ended_near_goal`` are None when a run's ledger row
+        predates them.
     """
     filtered = [r for r in rows if r["status"] == "done" and r["filtered"]]
     metrics = [r["metrics"] for r in filtered]
@@ -166,6 +169,8 @@ def liveness_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any] | None
         "delay_max": largest("delay_max_s"),
         "held_entry_max": largest("departure_delay_max_s"),
         "stuck": sum(int(m.get("stuck_aircraft") or 0) for m in metrics),
+        "stuck_groups": _total(metrics, "stuck_groups"),
+        "stuck_group_aircraft": _total(metrics, "stuck_group_aircraft"),
         "ended_near_goal": _total(metrics, "ended_near_goal"),
         **_blocking(metrics),
     }
@@ -212,6 +217,11 @@ def _liveness_table(cells: list[tuple[str, dict[str, Any] | None]]) -> list[str]
                 ),
                 "longest held entry [s]": _fmt(live["held_entry_max"], 3),
                 "stuck aircraft": live["stuck"],
+                "stuck groups (aircraft)": (
+                    "n/a"
+                    if live["stuck_groups"] is None or live["stuck_group_aircraft"] is None
+                    else f"{live['stuck_groups']} ({live['stuck_group_aircraft']})"
+                ),
                 "ended near goal": "n/a" if live["ended_near_goal"] is None else live["ended_near_goal"],
                 "blocking [1/aircraft-h]": (
                     "n/a"

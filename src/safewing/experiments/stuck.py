@@ -23,6 +23,7 @@ from ..errors import ParameterError
 from ..filters import FilterStatus
 from ..plots import new_figure
 from ..results import SimResult
+from ..sim import stuck_components
 
 __all__ = [
     "PLOTTED_GROUPS",
@@ -199,45 +200,16 @@ def stuck_groups(result: SimResult, coupling_distance_m: float | None = None, co
     together = (result.status[frame, low] == FilterStatus.OPTIMAL) & (
         result.status[frame, high] == FilterStatus.OPTIMAL
     )
-    coupled = together | (distance < coupling_distance_m)
-    codes, which = np.unique(low * count + high, return_inverse=True)
-    size = len(codes)
-    during_low = np.bincount(which, weights=coupled & low_stuck, minlength=size) * frame_dt
-    during_high = np.bincount(which, weights=coupled & high_stuck, minlength=size) * frame_dt
-    coupled_s = np.bincount(which, weights=coupled, minlength=size) * frame_dt
-    together_s = np.bincount(which, weights=together, minlength=size) * frame_dt
-    nearest = np.full(size, np.inf)
-    np.minimum.at(nearest, which, distance)
-    edges: dict[tuple[int, int], dict] = {}
-    for n in np.flatnonzero(np.maximum(during_low, during_high) + 1e-9 >= coupling_min_s).tolist():
-        if coupled_s[n] <= 0:
-            continue  # coupling_min_s = 0 joins pairs coupled at least once, not every sensed pair
-        i, j = divmod(int(codes[n]), count)
-        edges[(i, j)] = {
-            "coupled_s": float(coupled_s[n]),
-            "constrained_together_s": float(together_s[n]),
-            "closest_m": float(nearest[n]),
-        }
-    neighbours: dict[int, set[int]] = {}
-    for i, j in edges:
-        neighbours.setdefault(i, set()).add(j)
-        neighbours.setdefault(j, set()).add(i)
+    edges, components = stuck_components(
+        count, stuck_s, low, high, low_stuck, high_stuck, together, distance, coupling_distance_m, frame_dt,
+        coupling_min_s,
+    )  # fmt: skip
 
     heading = np.unwrap(result.states[:, :, 2], axis=0)
     turn_rate = np.diff(heading, axis=0)[:frames] / frame_dt  # (frames, N), rad/s, left positive
-    order = sorted(report["stuck_aircraft"], key=lambda a: (-stuck_s[a], a))
-    placed: set[int] = set()
     t_end = result.steps * dt
-    for seed in order:
-        if seed in placed:
-            continue
-        component, todo = {seed}, [seed]
-        while todo:
-            for other in neighbours.get(todo.pop(), ()):
-                if other not in component:
-                    component.add(other)
-                    todo.append(other)
-        placed |= component
+    for component in components:
+        seed = min((a for a in component if stuck_s[a] > 0), key=lambda a: (-stuck_s[a], a))
         stuck_members = sorted((a for a in component if stuck_s[a] > 0), key=lambda a: (-stuck_s[a], a))
         partners = sorted(a for a in component if stuck_s[a] <= 0)
         members = stuck_members + partners

@@ -28,6 +28,7 @@ from .api import MAX_PACKED_AIRCRAFT, simulate, simulate_many
 from .loop import fly, safe_spawn_check
 from .recorders import (
     COMPONENTS,
+    STUCK_COUPLING_MIN_S,
     CommandRecorder,
     FilterRecorder,
     LivenessRecorder,
@@ -41,6 +42,7 @@ from .recorders import (
     TrajectoryRecorder,
     WorldsRecorder,
     default_recorders,
+    stuck_components,
 )
 from .step import (
     CompiledStepper,
@@ -56,6 +58,7 @@ from .step import (
 __all__ = [
     "COMPONENTS",
     "MAX_PACKED_AIRCRAFT",
+    "STUCK_COUPLING_MIN_S",
     "CommandRecorder",
     "CompiledStepper",
     "ExternalStepper",
@@ -81,4 +84,5 @@ __all__ = [
     "simulate",
     "simulate_many",
     "stepper_for",
+    "stuck_components",
 ]

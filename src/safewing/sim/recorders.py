@@ -40,6 +40,7 @@ __all__ = [
     "BLOCKING_TIME_S",
     "COMPONENTS",
     "FLIP_FRACTION",
+    "STUCK_COUPLING_MIN_S",
     "CommandRecorder",
     "FilterRecorder",
     "LivenessRecorder",
@@ -53,6 +54,7 @@ __all__ = [
     "TrajectoryRecorder",
     "WorldsRecorder",
     "default_recorders",
+    "stuck_components",
 ]
 
 COMPONENTS = ("v", "omega", "zeta")
@@ -67,6 +69,114 @@ BLOCKING_BARRIER_M = 10.0
 #: ... and a pair coupled at consecutive samples for at least this long is a blocking episode
 #: (docs/liveness.md, "Blocking").
 BLOCKING_TIME_S = 30.0
+
+#: Coupled time, during the stuck time of either aircraft, that joins two aircraft into one stuck
+#: group, s (docs/liveness.md, "Stuck groups: the definitions").
+STUCK_COUPLING_MIN_S = 10.0
+
+
+def stuck_components(
+    count: int,
+    stuck_s: np.ndarray,
+    first: np.ndarray,
+    second: np.ndarray,
+    first_stuck: np.ndarray,
+    second_stuck: np.ndarray,
+    together: np.ndarray,
+    distance: np.ndarray,
+    coupling_distance_m: float,
+    period_s: float,
+    coupling_min_s: float = STUCK_COUPLING_MIN_S,
+) -> tuple[dict[tuple[int, int], dict[str, float]], list[set[int]]]:
+    """The stuck groups of one world from its pair samples: the joined pairs and the groups.
+
+    The one implementation of the grouping (docs/liveness.md, "Stuck groups: the definitions"):
+    :class:`LivenessRecorder` calls it on its once-a-second samples for the summary's
+    ``stuck_groups``, ``safewing diagnose`` (:func:`safewing.experiments.stuck.stuck_groups`)
+    on every recorded step. Each sample of a sensed pair (``first < second``, local indices)
+    taken while one of its aircraft was stuck stands for ``period_s`` seconds and is coupled
+    when both aircraft were constrained (filter status optimal) or closer than
+    ``coupling_distance_m``; a pair is joined when it was coupled for ``coupling_min_s`` during
+    the stuck time of either of its aircraft (and at least once); the groups are the connected
+    components of the joined pairs that hold a stuck aircraft, seeded from the aircraft stuck
+    longest.
+
+    Parameters
+    ----------
+    count : int
+        Aircraft of the world.
+    stuck_s : ndarray (count,)
+        Time each aircraft was counted stuck, s (> 0: stuck).
+    first, second : ndarray (P,) int
+        The pair of each sample, ``first < second``.
+    first_stuck, second_stuck, together : ndarray (P,) bool
+        At the sample: each aircraft counted stuck; both constrained.
+    distance : ndarray (P,)
+        The pair's 3-D distance at the sample, m.
+    coupling_distance_m : float
+        Closer than this is coupled, m.
+    period_s : float
+        Time one sample stands for, s.
+    coupling_min_s : float
+
+    Returns
+    -------
+    edges : dict
+        ``(i, j) -> {"coupled_s", "constrained_together_s", "closest_m"}`` for the joined pairs.
+    groups : list of set
+        The aircraft of each group (every stuck aircraft is in one; a group of one was stuck
+        alone), the group of the aircraft stuck longest first.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> yes, no = np.ones(20, dtype=bool), np.zeros(20, dtype=bool)
+    >>> edges, groups = stuck_components(3, np.array([20.0, 0.0, 5.0]), np.zeros(20, int), np.ones(20, int),
+    ...                                  yes, no, no, np.full(20, 60.0), 100.0, 1.0)
+    >>> sorted(edges), groups
+    ([(0, 1)], [{0, 1}, {2}])
+    """
+    first, second = np.asarray(first, dtype=np.int64), np.asarray(second, dtype=np.int64)
+    together, distance = np.asarray(together, dtype=bool), np.asarray(distance, dtype=float)
+    coupled = together | (distance < coupling_distance_m)
+    codes, which = np.unique(first * count + second, return_inverse=True)
+    size = len(codes)
+    during_first = np.bincount(which, weights=coupled & first_stuck, minlength=size) * period_s
+    during_second = np.bincount(which, weights=coupled & second_stuck, minlength=size) * period_s
+    coupled_s = np.bincount(which, weights=coupled, minlength=size) * period_s
+    together_s = np.bincount(which, weights=together, minlength=size) * period_s
+    nearest = np.full(size, np.inf)
+    np.minimum.at(nearest, which, distance)
+    edges: dict[tuple[int, int], dict[str, float]] = {}
+    for n in np.flatnonzero(np.maximum(during_first, during_second) + 1e-9 >= coupling_min_s).tolist():
+        if coupled_s[n] <= 0:
+            continue  # coupling_min_s = 0 joins pairs coupled at least once, not every sensed pair
+        i, j = divmod(int(codes[n]), count)
+        edges[(i, j)] = {
+            "coupled_s": float(coupled_s[n]),
+            "constrained_together_s": float(together_s[n]),
+            "closest_m": float(nearest[n]),
+        }
+    neighbours: dict[int, set[int]] = {}
+    for i, j in edges:
+        neighbours.setdefault(i, set()).add(j)
+        neighbours.setdefault(j, set()).add(i)
+    stuck_s = np.asarray(stuck_s, dtype=float)
+    order = sorted(np.flatnonzero(stuck_s > 0).tolist(), key=lambda a: (-stuck_s[a], a))
+    placed: set[int] = set()
+    groups: list[set[int]] = []
+    for seed in order:
+        if seed in placed:
+            continue
+        component, todo = {seed}, [seed]
+        while todo:
+            for other in neighbours.get(todo.pop(), ()):
+                if other not in component:
+                    component.add(other)
+                    todo.append(other)
+        placed |= component
+        groups.append(component)
+    return edges, groups
 
 
 @dataclass(frozen=True)
@@ -537,6 +647,9 @@ class LivenessRecorder(_WorldsBase):
     at top speed, 3-D); a run of consecutive coupled samples of one pair lasting at least
     :data:`BLOCKING_TIME_S` is one blocking episode. Statistics per world: ``blocking_episodes``,
     ``blocking_s`` (their summed duration), ``longest_blocking_s``, ``blocking_distance_m``.
+    At the samples with a stuck aircraft it keeps the sensed pairs with a stuck aircraft and at
+    the end groups them (:func:`stuck_components`, as ``safewing diagnose`` does): per world
+    ``stuck_groups`` (groups of two or more aircraft) and ``stuck_group_aircraft`` (their members).
     With ``trace=True`` (off in :func:`default_recorders`, whose outputs it leaves
     unchanged) the recorder also hands over the samples themselves, as arrays
     (``SimResult.extras["liveness.key"]`` when passed in ``simulate(..., recorders=[...])``), S
@@ -608,6 +721,10 @@ class LivenessRecorder(_WorldsBase):
         self.episodes = np.zeros(worlds, dtype=np.int64)
         self.blocking = np.zeros(worlds)
         self.longest_blocking = np.zeros(worlds)
+        vehicle = info.scenario.vehicle
+        self.coupling_distance = 2.0 * vehicle.v_max / vehicle.omega_max  # as safewing diagnose's default
+        self.stuck_pair_log: list[np.ndarray] = []  # per sample: first, second, first/second stuck, together
+        self.stuck_pair_distance: list[np.ndarray] = []
 
     def _couple(self, step: StepData, running: np.ndarray) -> None:
         """Carry the coupled pairs' runs to this sample; close the runs that ended (vectorised)."""
@@ -641,6 +758,36 @@ class LivenessRecorder(_WorldsBase):
         np.add.at(self.blocking, world, seconds)
         np.maximum.at(self.longest_blocking, world, seconds)
 
+    def _stuck_pairs(self, step: StepData, stuck: np.ndarray) -> None:
+        """Keep this sample's sensed pairs with a stuck aircraft, for the stuck groups."""
+        pairs = np.asarray(step.result.pairs, dtype=np.int64).reshape(-1, 2)
+        first, second = np.minimum(pairs[:, 0], pairs[:, 1]), np.maximum(pairs[:, 0], pairs[:, 1])
+        keep = stuck[first] | stuck[second]
+        if not keep.any():
+            return
+        first, second = first[keep], second[keep]
+        optimal = np.asarray(step.result.status) == FilterStatus.OPTIMAL
+        p = step.states[:, [0, 1, 3]]
+        self.stuck_pair_log.append(np.column_stack([first, second, stuck[first], stuck[second],
+                                                    optimal[first] & optimal[second]]))  # fmt: skip
+        self.stuck_pair_distance.append(np.linalg.norm(p[first] - p[second], axis=1))
+
+    def _stuck_group_stats(self, block: slice) -> dict[str, int]:
+        """``stuck_groups`` (groups of two or more, docs/liveness.md) and their aircraft, of one world."""
+        if not self.stuck_pair_log:
+            return {"stuck_groups": 0, "stuck_group_aircraft": 0}
+        log = np.concatenate(self.stuck_pair_log)
+        distance = np.concatenate(self.stuck_pair_distance)
+        mine = (log[:, 0] >= block.start) & (log[:, 0] < block.stop)
+        log, distance = log[mine], distance[mine]
+        _, groups = stuck_components(
+            block.stop - block.start, self.stuck[block], log[:, 0] - block.start, log[:, 1] - block.start,
+            log[:, 2].astype(bool), log[:, 3].astype(bool), log[:, 4].astype(bool), distance,
+            self.coupling_distance, self.sample_every * self.dt,
+        )  # fmt: skip
+        shared = [group for group in groups if len(group) > 1]
+        return {"stuck_groups": len(shared), "stuck_group_aircraft": sum(len(group) for group in shared)}
+
     def record(self, step: StepData) -> None:
         running = _running(step, len(self.worlds))
         missions = self.missions
@@ -672,6 +819,8 @@ class LivenessRecorder(_WorldsBase):
             waiting = active & np.isnan(self.arrived_at) & flying
             stuck = waiting & (old - distance < self.progress)
             self.stuck += np.where(stuck, self.sample_every * self.dt, 0.0)
+            if stuck.any():
+                self._stuck_pairs(step, stuck)
         if self.trace:
             self.trace_steps.append(step.k)
             self.trace_distance.append(distance)
@@ -721,6 +870,7 @@ class LivenessRecorder(_WorldsBase):
                         "stuck_s": self.stuck[block].copy(),
                         "airborne_s": self.airborne[block].copy(),
                         "final_goal_distance_m": ended,
+                        **self._stuck_group_stats(block),
                         **self._blocking_stats(w),
                         **extra,
                     },
