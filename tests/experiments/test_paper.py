@@ -55,6 +55,7 @@ def test_twenty_aircraft_with_limited_sensing(tmp_path):
     assert (tmp_path / "twenty.png").exists() and (tmp_path / "twenty" / "summary.json").exists()
 
 
+@pytest.mark.slow
 def test_motivating_examples(tmp_path):
     numbers = experiments.examples(tmp_path)
     one, two = numbers["example1"], numbers["example2"]

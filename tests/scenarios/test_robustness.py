@@ -89,6 +89,7 @@ def test_a_certain_range_below_r_min_is_refused_in_one_line(capsys):
     assert code == 2 and err.count("\n") == 1 and "sensing.falloff_m" in err and "Traceback" not in err
 
 
+@pytest.mark.slow
 def test_head_on_with_a_sensor_blind_near_its_edge_keeps_separation_with_the_margin():
     scenario = head_on(
         "sensing.falloff_m=100", "sensing.edge_probability=0", "robustness.margin=auto", "sim.duration=30"
