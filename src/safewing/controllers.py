@@ -166,6 +166,17 @@ def _fuse(controller: object, fused: _Fused | None) -> None:
     object.__setattr__(controller, "_fused", fused)
 
 
+_NO_LIMITS = object()
+
+
+def _check_wrapper(inner, limits=_NO_LIMITS) -> None:
+    """What every wrapping controller checks: a callable to wrap (and, where it needs them, limits)."""
+    if not callable(inner):
+        raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {inner!r}")
+    if limits is not _NO_LIMITS and not isinstance(limits, FixedWingLimits):
+        raise ParameterError(f"limits: expected FixedWingLimits, got {limits!r}")
+
+
 @dataclass(frozen=True)
 class PointController(_Compiled):
     """The authors' point controller (gain ``k``, 1/s; offset ``l``, m).
@@ -252,8 +263,7 @@ class AltitudeLayers(_Compiled):
     handover: float = 400.0
 
     def __post_init__(self) -> None:
-        if not callable(self.inner):
-            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        _check_wrapper(self.inner)
         object.__setattr__(self, "spacing", _validate.positive("spacing", self.spacing))
         if isinstance(self.sectors, bool) or not isinstance(self.sectors, int) or self.sectors < 1:
             raise ParameterError(f"sectors: expected an integer >= 1, got {self.sectors!r}")
@@ -297,8 +307,7 @@ class CruiseSpeeds(_Compiled):
     cap: bool = True
 
     def __post_init__(self) -> None:
-        if not callable(self.inner):
-            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        _check_wrapper(self.inner)
         speeds = np.asarray(self.speeds, dtype=float)
         if speeds.ndim != 1 or not np.all(np.isfinite(speeds)) or not np.all(speeds > 0.0):
             raise ParameterError(f"speeds: expected a 1-D array of finite speeds > 0 m/s, got {self.speeds!r}")
@@ -344,10 +353,7 @@ class GoAround(_Compiled):
     limits: FixedWingLimits
 
     def __post_init__(self) -> None:
-        if not callable(self.inner):
-            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
-        if not isinstance(self.limits, FixedWingLimits):
-            raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+        _check_wrapper(self.inner, self.limits)
         inner = _fused_of(self.inner)
         _fuse(self, inner and inner.above(_GO_AROUND, go_limits=_limits_of(self.limits)))
 
@@ -402,8 +408,7 @@ class WindCorrection(_Compiled):
     v_min: float = 0.0
 
     def __post_init__(self) -> None:
-        if not callable(self.inner):
-            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
+        _check_wrapper(self.inner)
         wind = np.asarray(self.wind, dtype=float).ravel()
         if wind.shape not in ((2,), (3,)) or not np.all(np.isfinite(wind)):
             raise ParameterError(f"wind: expected [east, north] or [east, north, up] in m/s, got {self.wind!r}")
@@ -481,10 +486,7 @@ class Arrive(_Compiled):
     limits: FixedWingLimits
 
     def __post_init__(self) -> None:
-        if not callable(self.inner):
-            raise ParameterError(f"inner: expected a controller (t, states, goals) -> u_hat, got {self.inner!r}")
-        if not isinstance(self.limits, FixedWingLimits):
-            raise ParameterError(f"limits: expected FixedWingLimits, got {self.limits!r}")
+        _check_wrapper(self.inner, self.limits)
         inner = _fused_of(self.inner)
         _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=_limits_of(self.limits)))
 
