@@ -401,6 +401,21 @@ def observation_size(neighbours: int) -> int:
     return OWN_FEATURES + NEIGHBOUR_FEATURES * neighbours
 
 
+def _neighbour_features(c: np.ndarray, s: np.ndarray, offset: np.ndarray, turn: np.ndarray) -> np.ndarray:
+    """The slot entries of sensed neighbours, (P, 6): ``[present, x_b, y_b, z_b, cos, sin]`` from the
+    observer's ``cos``/``sin`` of heading, the world-frame offsets (P, 3) and the heading differences."""
+    return np.column_stack(
+        [
+            np.ones(len(turn)),
+            c * offset[:, 0] + s * offset[:, 1],
+            -s * offset[:, 0] + c * offset[:, 1],
+            offset[:, 2],
+            np.cos(turn),
+            np.sin(turn),
+        ]
+    )
+
+
 def observation_bounds(neighbours: int, length_bound: float) -> tuple[np.ndarray, np.ndarray]:
     """Lower and upper bounds of an observation (float32, shape (9 + 6 K,) each).
 
@@ -490,16 +505,7 @@ def observe(
         first, second, offset, rank = first[keep], second[keep], offset[keep], rank[keep]
         c, s = cos[first], sin[first]
         turn = x[second, 2] - x[first, 2]
-        features = np.column_stack(
-            [
-                np.ones(len(first)),
-                c * offset[:, 0] + s * offset[:, 1],
-                -s * offset[:, 0] + c * offset[:, 1],
-                offset[:, 2],
-                np.cos(turn),
-                np.sin(turn),
-            ]
-        )
+        features = _neighbour_features(c, s, offset, turn)
         columns = OWN_FEATURES + NEIGHBOUR_FEATURES * rank[:, None] + np.arange(NEIGHBOUR_FEATURES)
         local[first[:, None], columns] = features
     obs[index] = local
@@ -752,16 +758,7 @@ def observe_egos(
         off = offset[world, second]
         c, s = cos[world], sin[world]
         turn = states[world * count + second, 2] - x[world, 2]
-        features = np.column_stack(
-            [
-                np.ones(len(world)),
-                c * off[:, 0] + s * off[:, 1],
-                -s * off[:, 0] + c * off[:, 1],
-                off[:, 2],
-                np.cos(turn),
-                np.sin(turn),
-            ]
-        )
+        features = _neighbour_features(c, s, off, turn)
         columns = OWN_FEATURES + NEIGHBOUR_FEATURES * slot[:, None] + np.arange(NEIGHBOUR_FEATURES)
         obs[world[:, None], columns] = features
     return obs.astype(np.float32)
