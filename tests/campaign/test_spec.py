@@ -317,6 +317,27 @@ def test_box_starts_are_safe_for_the_barrier_flown_margin_included():
         expand(spec_from_dict(tomllib.loads(too_tight)))
 
 
+def test_expansion_draws_a_box_once_for_the_grid_points_that_agree_and_equals_drawing_alone():
+    # expand() keeps each box draw for the grid points whose barrier and sensing range agree
+    # ("noise" changes neither; "margin" changes the barrier): the same aircraft objects there,
+    # and at every point exactly what encounter() draws alone, parameters included.
+    text = (
+        'name = "boxes"\ndraws = 4\n[base]\nsim = { duration = 1.0 }\nsensing.range = 450.0\n'
+        '[[variants]]\nname = "plain"\n[[variants]]\nname = "noise"\nsensing = { position_noise_m = 1.0 }\n'
+        '[[variants]]\nname = "margin"\nrobustness = { margin = 40.0 }\n'
+        '[[classes]]\nname = "b"\ngenerator = "box"\ncount = 20\ndensity = 5.0\nmin_spacing = 200.0\n'
+    )
+    spec = spec_from_dict(tomllib.loads(text))
+    jobs = expand(spec)
+    by = {(item.point_label, item.draw): item for item in jobs}
+    for item in jobs:
+        alone, parameters = encounter(spec, spec.classes[0], spec.points()[item.point], item.draw)
+        assert resolve(alone).aircraft == item.job.scenario.aircraft and parameters == item.parameters
+    for draw in range(4):
+        assert by[("noise", draw)].job.scenario.aircraft is by[("plain", draw)].job.scenario.aircraft
+        assert by[("margin", draw)].job.scenario.aircraft is not by[("plain", draw)].job.scenario.aircraft
+
+
 def test_draws_and_set_make_a_smaller_campaign(small_spec):
     from safewing.campaign.spec import override_spec
 

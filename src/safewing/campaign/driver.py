@@ -103,13 +103,14 @@ def expand(spec: CampaignSpec) -> list[CampaignJob]:
         A draw cannot be built, or two jobs would have the same key.
     """
     jobs: list[CampaignJob] = []
+    memo: dict = {}  # a box draw is drawn once for every grid point whose barrier accepts it
     for encounter_class in spec.classes:
         for index, (point, label) in enumerate(zip(spec.points(), spec.labels(), strict=True)):
             frame = spec.frame(point)
             method = dict(point).get("method", SCENARIO_METHOD)
             drawn: dict[tuple, int] = {}  # the aircraft of each draw, when the seed changes nothing else
             for draw in range(spec.draws):
-                scenario, parameters = encounter(spec, encounter_class, point, draw, frame)
+                scenario, parameters = encounter(spec, encounter_class, point, draw, frame, memo)
                 if not _uses_seed(frame):
                     first = drawn.setdefault(scenario.aircraft, draw)
                     if first != draw:

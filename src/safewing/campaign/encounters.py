@@ -331,6 +331,11 @@ class BoxGenerator:
     def check_class(self, encounter) -> None:
         return None
 
+    def reuse_key(self, frame: Scenario) -> tuple:
+        """What :meth:`generate` reads of the frame: grid points that agree on it get the same
+        aircraft for the same draw (and random state), so :func:`encounter` may reuse them."""
+        return (flown_barrier(frame), frame.barrier.d_safe, frame.sensing.range)
+
     def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
         size = 1000.0 * math.sqrt(p["count"] / p["density"])
         if p["min_spacing"] <= frame.barrier.d_safe:
@@ -504,6 +509,22 @@ GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator | FlowsGene
 }
 
 
+def _generate(generator, name: str, parameters: dict[str, Any], frame: Scenario, rng, memo: dict | None):
+    """``generator.generate``, or its earlier result for the same draw, random state and reuse key
+    (the random generator is left where generating would leave it)."""
+    reuse = getattr(generator, "reuse_key", None)
+    if memo is None or reuse is None:
+        return generator.generate(parameters, frame, rng)
+    key = (name, repr(sorted(parameters.items())), repr(rng.bit_generator.state), reuse(frame))
+    if key not in memo:
+        result = generator.generate(parameters, frame, rng)
+        memo[key] = (result, rng.bit_generator.state)
+        return result
+    (aircraft, derived), state = memo[key]
+    rng.bit_generator.state = state
+    return aircraft, dict(derived)
+
+
 def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
     """The parameters of a generator, in its order.
 
@@ -518,7 +539,7 @@ def parameter_table(name: Any, key: str = "generator") -> dict[str, Parameter]:
 
 
 def encounter(
-    spec, encounter_class, point, draw: int, frame: Scenario | None = None
+    spec, encounter_class, point, draw: int, frame: Scenario | None = None, memo: dict | None = None
 ) -> tuple[Scenario, dict[str, Any]]:
     """The scenario of one draw of a class at a grid point, and the parameters drawn.
 
@@ -532,6 +553,11 @@ def encounter(
         >= 0.
     frame : Scenario, optional
         ``spec.frame(point)`` when already built (it does not depend on the draw).
+    memo : dict, optional
+        Generated aircraft kept between calls (one dict per campaign expansion): a generator
+        with a ``reuse_key`` (the box: thousands of safe-start checks) draws a given draw once
+        for the grid points that agree on what it reads of the frame. The aircraft are the
+        same objects, equal to what drawing again gives.
 
     Returns
     -------
@@ -550,7 +576,7 @@ def encounter(
     parameters = encounter_class.draw_parameters(rng)
     generator = GENERATORS[encounter_class.generator]
     try:
-        aircraft, derived = generator.generate(parameters, frame, rng)
+        aircraft, derived = _generate(generator, encounter_class.generator, parameters, frame, rng, memo)
         sim = replace(frame.sim, seed=draw_seed(spec.seed, encounter_class.name, draw))
         scenario = replace(frame, name=f"{spec.name}.{encounter_class.name}.{draw}", aircraft=aircraft, sim=sim)
     except ScenarioError as exc:

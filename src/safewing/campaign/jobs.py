@@ -81,12 +81,27 @@ class Job:
         """Hex SHA-256 of the resolved scenario, seed, options and :data:`ENGINE_VERSION` (the
         method only when it is not the scenario's own filter, so that those keys stay what they
         were before methods existed)."""
-        lines = [ENGINE_VERSION, to_toml(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
+        lines = [ENGINE_VERSION, _scenario_text(self.scenario), f"seed={self.seed}", f"filtered={self.filtered}",
                  f"record_every={self.record_every}"]  # fmt: skip
         if self.method != SCENARIO_METHOD:
             lines.append(f"method={self.method}")
         text = "\n".join(lines)
         return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+#: The last scenario written for a key and its text: a campaign's filtered and unfiltered twins
+#: share one resolved scenario, written once (held here, so the identity test stays valid).
+_last_text: tuple[Scenario, str] | None = None
+
+
+def _scenario_text(scenario: Scenario) -> str:
+    global _last_text
+    last = _last_text
+    if last is not None and last[0] is scenario:
+        return last[1]
+    text = to_toml(scenario)
+    _last_text = (scenario, text)
+    return text
 
 
 def run_job(job: Job) -> Summary:
