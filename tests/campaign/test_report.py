@@ -195,3 +195,16 @@ def test_the_latest_draws_are_listed_with_their_diagnose_command(small_spec, tmp
     assert f"`safewing diagnose {path} --out runs/{items[1].key[:12]}`" in table[0]
     assert to_toml(load_scenario(str(path))) == to_toml(items[1].job.scenario)
     assert _late_draws(tmp_path, [rows[0], rows[3]], small_spec.labels(), 10, lambda: jobs) == []
+
+
+def test_cell_statistics_count_the_recovery_steps_of_the_metrics():
+    # recovery_steps has no ledger column: it comes from each filtered run's metrics (runs recorded
+    # before the recovery existed have none: 0).
+    def row(filtered=True, **metrics):
+        columns = {"fallback_steps": 0, "infeasible_steps": 3, "max_command_step_omega": None,
+                   "filter_bound_flips_omega": 0, "steps": 100}  # fmt: skip
+        return {**_live_row(filtered=filtered, **metrics), **columns}
+
+    rows = [row(recovery_steps=4), row(recovery_steps=0), row(), row(filtered=False, recovery_steps=50)]
+    stats = cell_statistics(rows)
+    assert stats["any_recovery"] == 1 and stats["recovery_per_step"] == 4 / (3 * 10 * 100)

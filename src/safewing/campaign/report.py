@@ -82,6 +82,7 @@ def cell_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     dict
         ``filtered`` / ``unfiltered`` (runs, los, wilson), ``risk_ratio``, ``failed``,
         ``any_fallback``, ``any_infeasible``, ``fallback_per_step``, ``infeasible_per_step``,
+        ``any_recovery``, ``recovery_per_step`` (from each run's ``recovery_steps`` metric),
         ``omega_step_median``, ``omega_step_max``, ``filter_flip_runs``, ``extras`` (means of
         arrival / delay metrics), ``min_separation`` (filtered values, sorted).
     """
@@ -101,6 +102,10 @@ def cell_statistics(rows: Sequence[dict[str, Any]]) -> dict[str, Any]:
     out["any_fallback"] = sum(r["fallback_steps"] > 0 for r in filtered)
     out["any_infeasible"] = sum(r["infeasible_steps"] > 0 for r in filtered)
     out["fallback_per_step"] = sum(r["fallback_steps"] for r in filtered) / aircraft_steps
+    # recovery steps (filter.fallback = "recover") are in each run's metrics, not a ledger column
+    recovery = [int(r["metrics"].get("recovery_steps") or 0) for r in filtered]
+    out["any_recovery"] = sum(steps > 0 for steps in recovery)
+    out["recovery_per_step"] = sum(recovery) / aircraft_steps
     out["infeasible_per_step"] = sum(r["infeasible_steps"] for r in filtered) / aircraft_steps
     steps = [r["max_command_step_omega"] for r in filtered if r["max_command_step_omega"] is not None]
     out["omega_step_median"] = statistics.median(steps) if steps else None
@@ -569,8 +574,10 @@ def _write_report(directory: Path, staging: Path, meta, rows, spec, worst: int) 
                     "risk ratio": ratio_text,
                     "runs with fallback": _rate(stats["any_fallback"], stats["filtered"]["runs"]),
                     "runs infeasible": _rate(stats["any_infeasible"], stats["filtered"]["runs"]),
-                    "fallback / infeasible per aircraft-step": (
-                        f"{stats['fallback_per_step']:.3g} / {stats['infeasible_per_step']:.3g}"
+                    "runs with recovery": _rate(stats["any_recovery"], stats["filtered"]["runs"]),
+                    "fallback / infeasible / recovery per aircraft-step": (
+                        f"{stats['fallback_per_step']:.3g} / {stats['infeasible_per_step']:.3g} / "
+                        f"{stats['recovery_per_step']:.3g}"
                     ),
                     "turn-rate step median / max [rad/s]": (
                         f"{_fmt(stats['omega_step_median'], 3)} / {_fmt(stats['omega_step_max'], 3)}"

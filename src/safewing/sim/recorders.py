@@ -642,11 +642,11 @@ class LivenessRecorder(_WorldsBase):
     in the airspace for a whole window, not arrived, that came less than ``stuck_progress_m``
     closer to its waypoint than it was one window earlier is counted stuck for the sample's
     period. At the same samples it measures *blocking* (docs/liveness.md): a sensed pair is
-    coupled at a sample when both aircraft are in the airspace, both constrained (filter status
-    optimal) and closer than ``blocking_distance_m = 2 v_max / omega_max`` (one turning diameter
-    at top speed, 3-D); a run of consecutive coupled samples of one pair lasting at least
-    :data:`BLOCKING_TIME_S` is one blocking episode. Statistics per world: ``blocking_episodes``,
-    ``blocking_s`` (their summed duration), ``longest_blocking_s``, ``blocking_distance_m``.
+    coupled at a sample when both aircraft are in the airspace of a running world and the pair's
+    barrier value, as the filter computed it, is below :data:`BLOCKING_BARRIER_M` (its row holds
+    the two to the shared evading turn); a run of consecutive coupled samples of one pair lasting
+    at least :data:`BLOCKING_TIME_S` is one blocking episode. Statistics per world:
+    ``blocking_episodes``, ``blocking_s`` (their summed duration), ``longest_blocking_s``.
     At the samples with a stuck aircraft it keeps the sensed pairs with a stuck aircraft and at
     the end groups them (:func:`stuck_components`, as ``safewing diagnose`` does): per world
     ``stuck_groups`` (groups of two or more aircraft) and ``stuck_group_aircraft`` (their members).
