@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import copy
 import math
+import re
 
 import numpy as np
 import pytest
@@ -399,3 +400,18 @@ def test_a_flow_with_a_point_origin_survives_dataclasses_replace():
     assert moved.origin == ((0.0, 0.0, 0.0),) and len(moved.destination) == 2 and moved.spacing_m == 800.0
     with pytest.raises(ScenarioError, match="flow.origin: expected a point"):
         FlowConfig(origin=[[0.0, 0.0, 0.0]] * 3, destination=[1.0, 0.0, 0.0], spacing_m=600.0)
+
+
+def test_a_margin_that_pushes_r_min_above_the_range_names_the_file_key():
+    # The margin inflates D_s, so R_min grows by it: the refusal names sensing.range and the margin,
+    # not the barrier's own argument name.
+    from safewing.scenarios.build import build_barrier
+
+    scenario = scenario_from_dict(changed(lambda d: d.update(sensing={"range": 330.0}, robustness={"margin": 20.0}))())
+    with pytest.raises(ScenarioError) as info:
+        build_barrier(scenario)
+    assert re.fullmatch(
+        r"sensing\.range: expected a range above R_min = 3\d\d\.\d{4} m \(the turn barrier's with "
+        r"robustness\.margin = 20\.0 m added to D_s\), got 330\.0",
+        str(info.value),
+    )

@@ -245,6 +245,11 @@ def _barrier(scenario: Scenario) -> PairBarrier:
                 f"every neighbour is reported, which h~ is built for when robustness.margin > 0) above "
                 f"R_min = {barrier.min_sensing_range():.4f} m, got {sensing.range!r} - {sensing.falloff_m!r}"
             )
+        if not band > barrier.min_sensing_range():
+            raise ScenarioError(
+                f"sensing.range: expected a range above R_min = {barrier.min_sensing_range():.4f} m (the turn "
+                f"barrier's with robustness.margin = {margin!r} m added to D_s), got {scenario.sensing.range!r}"
+            )
         return SensorCompatible(barrier, sensing_range=band, beta=scenario.barrier.beta)
     return barrier
 
