@@ -32,6 +32,17 @@ def test_resolve_turns_auto_into_the_rule_and_is_idempotent():
     assert straight.barrier.eps == 0.0
 
 
+def test_the_eps_cap_leaves_room_for_the_margin_so_a_range_above_the_inflated_r_min_flies():
+    # R = 340 m is above R_min = 333.4 m of the turn barrier certifying D_s + 15 m. At dt = 0.05 s
+    # the eps rule (888 m^2) is capped; a cap computed with D_s alone (341 m^2) lifted R_min to
+    # 340.6 m and refused the file; the cap with D_s + margin keeps xi > 0.
+    overrides = ["sensing.range=340", "robustness.margin=15", "sim.dt=0.05", "barrier.eps='auto'"]
+    resolved = resolve(load_scenario("circle-20", overrides))
+    barrier = build_barrier(resolved)
+    assert 0.0 < resolved.barrier.eps == pytest.approx(153.4193, abs=1e-4)
+    assert barrier.level > 0.0 and barrier.barrier.min_sensing_range() < 340.0
+
+
 def test_run_folder_records_the_eps_flown_and_reruns_identically(tmp_path):
     out = tmp_path / "run"
     base = ["formation.count=6", "formation.size=1500", "sim.duration=3"]

@@ -234,13 +234,14 @@ def recommended_eps(barrier: TurnBarrier, dt: float, sensing_range: float = math
     ``eps = 50 * 4 |r| * D_s * omega_max * dt``: a multiple of how much the amplitude ``|X + iY|``
     of a near-parallel pair changes in one step when one aircraft turns at full rate (about
     ``4 r D_s omega_max dt``). For a sensor-compatible barrier it is capped at half of the
-    largest admissible value, ``((R - 4r)^2 - 4 delta - D_s^2) / 2``, so xi stays positive and
-    the minimum sensing range is that of the paper's barrier whatever dt is.
+    largest admissible value, ``((R - 4r)^2 - 4 delta - D^2) / 2`` with ``D`` the distance the
+    barrier certifies (D_s, plus its robustness buffer), so xi stays positive and the minimum
+    sensing range is that of the unsmoothed barrier whatever dt is.
 
     Parameters
     ----------
     barrier : TurnBarrier
-        The turn barrier to smooth (its radius, ``D_s``, ``delta`` and ``omega_max``).
+        The turn barrier to smooth (its radius, ``D_s``, buffer, ``delta`` and ``omega_max``).
     dt : float
         The control step, s (the command is held over it).
     sensing_range : float
@@ -255,6 +256,6 @@ def recommended_eps(barrier: TurnBarrier, dt: float, sensing_range: float = math
     eps = EPS_RULE_FACTOR * 4.0 * abs(barrier.radius) * barrier.d_safe * barrier.limits.omega_max * dt
     if math.isfinite(sensing_range):
         reach = sensing_range - 2.0 * (barrier.sigma + 1.0) * abs(barrier.radius)
-        bound = reach**2 - 4.0 * barrier.delta - barrier.d_safe**2 if reach > 0 else 0.0
+        bound = reach**2 - 4.0 * barrier.delta - barrier.certified_distance**2 if reach > 0 else 0.0
         eps = min(eps, max(bound, 0.0) / 2.0)
     return eps

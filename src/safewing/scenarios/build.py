@@ -109,6 +109,8 @@ def resolve(scenario: Scenario) -> Scenario:
     if config.kind != "turn":
         return replace(scenario, barrier=replace(config, eps=0.0))
     plain = BARRIERS.build("turn", replace(scenario, barrier=replace(config, eps=0.0)))
+    if float(scenario.robustness.margin) > 0.0:  # the cap keeps xi > 0 for the distance certified
+        plain = plain.with_buffer(float(scenario.robustness.margin))
     sensing = scenario.sensing.range if config.sensor_compatible else math.inf
     return replace(scenario, barrier=replace(config, eps=recommended_eps(plain, scenario.sim.dt, sensing)))
 
