@@ -367,6 +367,31 @@ def test_draws_and_set_refuse_bad_values_in_one_line(small_spec, draws, override
     assert message in str(info.value) and "\n" not in str(info.value)
 
 
+def test_class_and_variant_fly_part_of_a_campaign_with_the_same_job_keys(tmp_path, capsys):
+    from safewing.campaign.spec import override_spec
+
+    text = SMALL_SPEC.replace("draws = 100", "draws = 3").replace(
+        "[[classes]]", '[[variants]]\nname = "plain"\n[[variants]]\nname = "far"\nsensing.range = 400.0\n\n[[classes]]'
+    )
+    text += text[text.index("[[classes]]") :].replace('name = "pairs"', 'name = "others"')
+    spec = spec_from_dict(tomllib.loads(text))
+    part = override_spec(spec, classes=["others"], variants=["far"])
+    assert [c.name for c in part.classes] == ["others"] and part.labels() == ["far"]
+    whole = {job.key for job in expand(spec) if job.encounter_class == "others" and job.point_label == "far"}
+    assert {job.key for job in expand(part)} == whole and len(whole) == 3 * 2
+    with pytest.raises(ScenarioError) as info:
+        override_spec(spec, variants=["near"])
+    assert str(info.value) == "--variant: expected one of the campaign's variants ('plain', 'far'), got 'near'"
+    path = tmp_path / "two.toml"
+    path.write_text(text, encoding="utf-8")
+    code, out, err = main_in_process(capsys, "campaign", "check", str(path), "--class", "pears", "--no-calibrate")
+    assert code == 2 and err.count("\n") == 1 and "--class: expected one of the campaign's classes" in err
+    code, out, err = main_in_process(
+        capsys, "campaign", "check", str(path), "--class", "others", "--variant", "plain", "--no-calibrate"
+    )
+    assert code == 0 and "1 classes x 1 grid points x 3 draws" in out
+
+
 def test_set_refuses_a_key_the_grid_varies(tmp_path, capsys):
     path = tmp_path / "grid.toml"
     path.write_text(SMALL_SPEC.replace("[base]", '[grid]\n"sim.dt" = [0.05, 0.025]\n\n[base]'), encoding="utf-8")

@@ -580,24 +580,44 @@ def load_spec(source: str | Path) -> CampaignSpec:
     return spec_from_dict(data)
 
 
-def override_spec(spec: CampaignSpec, draws: int | None = None, overrides: Sequence[str] = ()) -> CampaignSpec:
-    """The campaign with another number of draws and ``"dotted.key=value"`` scenario keys in ``[base]``.
+def override_spec(
+    spec: CampaignSpec,
+    draws: int | None = None,
+    overrides: Sequence[str] = (),
+    classes: Sequence[str] = (),
+    variants: Sequence[str] = (),
+) -> CampaignSpec:
+    """The campaign with another number of draws, ``"dotted.key=value"`` scenario keys in
+    ``[base]``, or only some of its classes and variants.
 
-    What ``safewing campaign run|check --draws N --set KEY=VALUE`` flies, so that any shipped
-    spec can be tried small (``--draws 2 --set sim.duration=30``). The result is another
-    campaign (its own digest): its jobs keep the keys of the same draws of the file's campaign
-    only when no key is set. A value is read as a TOML value (``30``, ``"auto"``, ``[1, 2]``),
-    else as a string, as ``safewing run --set`` reads it.
+    What ``safewing campaign run|check --draws N --set KEY=VALUE --class NAME --variant NAME``
+    flies, so that any shipped spec can be tried small (``--draws 2 --set sim.duration=30``) or
+    in part (``--class boxes --variant ideal``). The result is another campaign (its own
+    digest): its jobs keep the keys of the same draws of the file's campaign when no key is set
+    (a class's draws are seeded by its name, so choosing classes or variants keeps them). A value
+    is read as a TOML value (``30``, ``"auto"``, ``[1, 2]``), else as a string, as
+    ``safewing run --set`` reads it.
 
     Raises
     ------
     ScenarioError
         A malformed override, a key the grid or a variant sets (it would be shadowed there),
-        an invalid key or value, or ``draws < 1``.
+        an invalid key or value, ``draws < 1``, or a class or variant the campaign does not have.
     """
     data = spec.to_data()
     if draws is not None:
         data["draws"] = draws
+    for option, chosen, entries in (("--class", classes, "classes"), ("--variant", variants, "variants")):
+        if not chosen:
+            continue
+        known = [entry["name"] for entry in data[entries]]
+        for name in chosen:
+            if name not in known:
+                raise ScenarioError(
+                    f"{option}: expected one of the campaign's {entries} "
+                    f"({', '.join(map(repr, known)) or 'none'}), got {name!r}"
+                )
+        data[entries] = [entry for entry in data[entries] if entry["name"] in chosen]
     shadowed = {key for key, _ in spec.grid} | {key for _, pairs in spec.variants for key, _ in pairs}
     for override in overrides:
         if not isinstance(override, str) or "=" not in override:

@@ -60,21 +60,26 @@ def register(subparsers: Subparsers) -> None:
 
 
 def _small(parser: Parser) -> None:
-    """``--draws`` and ``--set``: fly a campaign file smaller or changed, without editing it."""
+    """``--draws``, ``--set``, ``--class``, ``--variant``: fly a campaign file smaller, changed or
+    in part, without editing it."""
     parser.add_argument(
         "--draws", type=int, default=None, metavar="N", help="draws per class and grid point instead of the file's"
     )
     parser.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                         help="a scenario key for every job (into [base]; repeatable): sim.duration=30")  # fmt: skip
+    parser.add_argument("--class", dest="classes", action="append", default=[], metavar="NAME",
+                        help="fly only this encounter class (repeatable); its draws stay the file's")  # fmt: skip
+    parser.add_argument("--variant", dest="variants", action="append", default=[], metavar="NAME",
+                        help="fly only this variant (repeatable)")  # fmt: skip
 
 
 def _spec(args: argparse.Namespace):
     from ..campaign import load_spec, override_spec
 
     spec = load_spec(args.spec)
-    if args.draws is None and not args.overrides:
+    if args.draws is None and not (args.overrides or args.classes or args.variants):
         return spec
-    return override_spec(spec, draws=args.draws, overrides=args.overrides)
+    return override_spec(spec, draws=args.draws, overrides=args.overrides, classes=args.classes, variants=args.variants)
 
 
 def cmd_campaign_run(args: argparse.Namespace) -> int:
