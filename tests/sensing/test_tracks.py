@@ -18,7 +18,7 @@ from safewing.filters.rows import buffered_value_and_grad
 from safewing.scenarios.build import plan
 from safewing.scenarios.io import load_scenario, to_toml
 from safewing.sensing import Observations, Sensor, SensorModel, Tracker, TrackModel
-from safewing.sensing.tracks import predict
+from safewing.sensing.tracks import HEADING_SAMPLES, predict
 
 LIMITS = sw.FixedWingLimits(15.0, 25.0, math.radians(13.0), 3.9)
 DT = 0.005
@@ -147,6 +147,131 @@ def test_the_bound_contains_every_manoeuvre_within_the_limits(seed, age_steps, r
     buffer, _ = m.bound(age, *inputs)
     position_bound = float(buffer) - 2.0 * RADIUS * heading_bound
     assert np.linalg.norm(x[[0, 1, 3]] - guess[[0, 1, 3]]) <= position_bound + 1e-9
+
+
+TURN = sw.TurnBarrier(LIMITS, d_safe=5.0, eps=88.0)
+
+
+def barrier_model(**options) -> TrackModel:
+    """Tracks with the filter's barrier (h~ on the smoothed turn barrier, R = 450 m): the
+    barrier's own bound."""
+    barrier = sw.SensorCompatible(TURN, 450.0)
+    return TrackModel(LIMITS, abs(TURN.radius), DT, options.pop("coast_s", 3.0), barrier=barrier, **options)
+
+
+def pair_value(own, other, observer_first):
+    """The raw turn barrier of (observer, target), the lower id first."""
+    return TURN.value(own, other) if observer_first else TURN.value(other, own)
+
+
+def tracked(seed, age_steps, distance, errors):
+    """A target reported at step 0 and tracked ``age_steps`` later by an observer ``distance``
+    away: (model, (the target's true state at the report, the report), the observer's state,
+    whether the observer has the lower id, the track's state, buffer and rate, the draws)."""
+    rng = np.random.default_rng(seed)
+    pe, ze, he = errors
+    m = barrier_model(position_error_m=pe, altitude_error_m=ze, heading_error=he)
+    truth = np.array([0.0, 0.0, rng.uniform(-math.pi, math.pi), 0.0])
+    bearing = rng.uniform(-math.pi, math.pi)
+    shift = pe * math.sqrt(rng.uniform()) * np.array([math.cos(bearing), math.sin(bearing)])
+    report = truth + [shift[0], shift[1], rng.uniform(-he, he), rng.uniform(-ze, ze)]
+    bearing = rng.uniform(-math.pi, math.pi)
+    own = np.array(
+        [
+            distance * math.cos(bearing),
+            distance * math.sin(bearing),
+            rng.uniform(-math.pi, math.pi),
+            rng.uniform(-20, 20),
+        ]
+    )
+    observer_first = bool(rng.random() < 0.5)
+    o, t = (0, 1) if observer_first else (1, 0)
+    states = np.zeros((2, 4))
+    states[o], states[t] = own, truth
+    inputs = np.array([[rng.uniform(15.0, 25.0), rng.uniform(-0.2269, 0.2269), rng.uniform(-3.9, 3.9)]])
+    tracker = Tracker(m, 2)
+    tracker.update(0, Observations(np.array([o]), np.array([t]), report[None], np.array([0]), inputs), states)
+    out = tracker.update(age_steps, None, states)
+    assert len(out.observer) == 1
+    return m, (truth, report), own, observer_first, out.states[0], float(out.buffer[0]), float(out.buffer_rate[0]), rng
+
+
+def manoeuvres(rng, start, age_steps, count=300):
+    """``count`` true states after ``age_steps`` of piecewise-constant inputs anywhere in the
+    box (often at its corners) from ``start``: samples of the reachable set."""
+    x = np.repeat(start[None], count, axis=0)
+    for block in np.array_split(np.arange(age_steps), max(1, age_steps // 9)):
+        u = np.column_stack(
+            [
+                rng.uniform(15.0, 25.0, count),
+                rng.uniform(-1.0, 1.0, count) * LIMITS.omega_max,
+                rng.uniform(-3.9, 3.9, count),
+            ]
+        )
+        corner = rng.random(count) < 0.4
+        u[corner] = np.column_stack(
+            [
+                rng.choice([15.0, 25.0], count),
+                rng.choice([-1.0, 1.0], count) * LIMITS.omega_max,
+                rng.choice([-3.9, 3.9], count),
+            ]
+        )[corner]
+        for _ in block:
+            x = step_unchecked(x, u, DT)
+    return x
+
+
+@settings(max_examples=80, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    age_steps=st.integers(1, 500),
+    distance=st.floats(8.0, 400.0),
+    errors=st.sampled_from([(0.0, 0.0, 0.0), (3.6, 3.81, 0.0031), (2.0, 1.0, 0.05)]),
+)
+def test_the_barrier_bound_holds_for_every_reachable_true_state(seed, age_steps, distance, errors):
+    """The reachable-set oracle: whatever the target did within its limits since its report
+    (and wherever the report's error put it), the barrier at its true state is at least the
+    barrier at the track's state less the buffer, ``h(x_true) >= h(x^) - b``: the buffered row
+    ``h(x^) - b >= 0`` implies the true pair is safe."""
+    m, (truth, _), own, first, state, buffer, _, rng = tracked(seed, age_steps, distance, errors)
+    truths = manoeuvres(rng, truth, age_steps)
+    # The corners of the heading interval too: full turns, either way, at either speed.
+    for w in (-1.0, 1.0):
+        for v in (15.0, 25.0):
+            x = truth.copy()
+            for _ in range(age_steps):
+                x = step_unchecked(x, np.array([v, w * LIMITS.omega_max, 0.0]), DT)
+            truths = np.vstack([truths, x])
+    predicted = pair_value(own, state, first)
+    worst = pair_value(np.broadcast_to(own, truths.shape), truths, first)
+    assert np.all(worst >= predicted - buffer - 1e-9), float((predicted - buffer - worst).max())
+    assert buffer < m.bound(age_steps * DT, 20.0, 0.0, 0.0)[0]  # and below the barrier-free bound
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    age_steps=st.integers(1, 400),
+    distance=st.floats(8.0, 300.0),
+    errors=st.sampled_from([(0.0, 0.0, 0.0), (3.6, 3.81, 0.0031)]),
+)
+def test_the_barrier_bound_falls_at_most_at_its_rate(seed, age_steps, distance, errors):
+    """With the geometry frozen (the observer and the track's position), ``min_k h(theta_k) - b``
+    over the samples of the widening heading interval about the report's heading falls within
+    a step by at most the rate handed to the filter times dt (the time-varying barrier's b')."""
+    m, (_, report), own, first, state, buffer, rate, _ = tracked(seed, age_steps, distance, errors)
+    fraction = np.linspace(-1.0, 1.0, HEADING_SAMPLES)
+
+    def lowest(a):
+        pieces = np.repeat(state[None], HEADING_SAMPLES, axis=0)
+        pieces[:, 2] = report[2] + fraction * float(m.reach(a)[2])
+        h = pair_value(np.broadcast_to(own, pieces.shape), pieces, first)
+        return float(h.min()) - float(m.buffer(a, 20.0, 0.0, 0.0))
+
+    age = age_steps * DT
+    assert abs(lowest(age) - (pair_value(own, state, first) - buffer)) < 1e-9  # the track's row
+    fall = lowest(age) - lowest(age + DT)
+    assert fall <= rate * DT + 1e-3 * DT, (fall / DT, rate)
 
 
 def test_the_buffer_grows_at_most_at_its_rate():

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .. import _validate
-from ..barriers import PairBarrier, SensorCompatible, evading_speed
+from ..barriers import PairBarrier, SensorCompatible, TurnBarrier, evading_speed
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Arrive, Controller, CruiseSpeeds, GoAround, WindCorrection
 from ..errors import ParameterError, ScenarioError
@@ -577,7 +577,14 @@ def track_model(scenario: Scenario, safety_filter: SafetyFilterLike, model: Sens
         lost_close_m=min(close, float(safety_filter.sensing_range)),
         max_buffer_m=room,
         bounded=sensing.track_buffer,
+        barrier=barrier if _on_turn(barrier) else None,
     )
+
+
+def _on_turn(barrier: PairBarrier) -> bool:
+    """Whether the tracks' barrier bound applies: a turn barrier, or a sensor-compatible one on it."""
+    inner = barrier.barrier if isinstance(barrier, SensorCompatible) else barrier
+    return isinstance(inner, TurnBarrier)
 
 
 def _routes(scenario: Scenario) -> tuple[np.ndarray, ...]:

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .. import _validate
+from ..barriers import PairBarrier, SensorCompatible, TurnBarrier
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from .ideal import positions
@@ -58,6 +59,11 @@ __all__ = ["TrackModel", "TrackStep", "Tracker", "predict"]
 
 #: Turn rates below this (rad/s) are flown as straight lines by :func:`predict`.
 _STRAIGHT = 1e-12
+
+#: Headings at which the barrier is evaluated across a track's reachable heading interval
+#: (odd: the middle one is the report's own heading). The Lipschitz slack between two of them is
+#: ``2 r e_th / (HEADING_SAMPLES - 1)``.
+HEADING_SAMPLES = 9
 
 
 @dataclass(frozen=True)
@@ -86,6 +92,11 @@ class TrackModel:
     bounded : bool
         Give the filter the buffer and its rate (default); False: the predicted states alone,
         with no buffer (prediction and coasting without the guarantee's price, for comparison).
+    barrier : PairBarrier, optional
+        The filter's pair barrier (a :class:`~safewing.barriers.TurnBarrier` or a sensor-compatible
+        one built on it, turning on a radius of at most ``radius``). With it, bounded tracks get
+        the barrier's own bound (:meth:`Tracker.update`: the worst of the reachable headings, the
+        position's reach as a buffer); without it, the barrier-free bound :meth:`bound`.
     """
 
     limits: FixedWingLimits
@@ -98,6 +109,7 @@ class TrackModel:
     lost_close_m: float = 0.0
     max_buffer_m: float = math.inf
     bounded: bool = True
+    barrier: PairBarrier | None = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.limits, FixedWingLimits):
@@ -110,6 +122,17 @@ class TrackModel:
         _validate.positive_or_inf("max_buffer_m", self.max_buffer_m)
         if not isinstance(self.bounded, bool):
             raise ParameterError(f"bounded: expected True or False, got {self.bounded!r}")
+        if self.barrier is not None:
+            inner = self.barrier.barrier if isinstance(self.barrier, SensorCompatible) else self.barrier
+            if not isinstance(inner, TurnBarrier):
+                raise ParameterError(
+                    f"barrier: expected a TurnBarrier or a SensorCompatible one on it, got {type(inner).__name__}"
+                )
+            if abs(inner.radius) > abs(self.radius) * (1.0 + 1e-12):
+                raise ParameterError(
+                    f"barrier: expected a turn radius of at most radius = {abs(self.radius)!r} m, "
+                    f"got {abs(inner.radius)!r}"
+                )
 
     @property
     def coast_steps(self) -> int:
@@ -138,11 +161,46 @@ class TrackModel:
         rate = rate + np.where(capped, 0.0, 2.0 * r * drift)
         return buffer, rate
 
+    def reach(self, age) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """The reachable set about the straight-and-level prediction at the middle speed, for
+        ages ``a`` (s): ``(e_pos, e_pos', e_th, e_th')``, m, m/s, rad, rad/s.
+
+        With ``v_c = (v_min + v_max) / 2``, ``e_v = (v_max - v_min) / 2``:
+        ``e_xy = e_p0 + e_v a + v_c (e_th0 a + w_max a^2 / 2)``, ``e_z = e_z0 + zeta_max a``,
+        ``e_pos = sqrt(e_xy^2 + e_z^2)`` and the heading interval's half-width about the
+        report's heading ``e_th = min(pi, e_th0 + w_max a)``. The rates are upper bounds
+        (``d/da sqrt(x^2 + z^2) <= sqrt(x'^2 + z'^2)``); ``e_th' = 0`` once capped at pi.
+        """
+        limits = self.limits
+        age = np.asarray(age, dtype=float)
+        middle = 0.5 * (limits.v_min + limits.v_max)
+        spread = 0.5 * (limits.v_max - limits.v_min)
+        w = limits.omega_max
+        horizontal = self.position_error_m + spread * age + middle * (self.heading_error * age + 0.5 * w * age**2)
+        horizontal_rate = spread + middle * (self.heading_error + w * age)
+        vertical = self.altitude_error_m + limits.zeta_max * age
+        heading = self.heading_error + w * age
+        capped = heading >= math.pi
+        return (
+            np.hypot(horizontal, vertical),
+            np.hypot(horizontal_rate, limits.zeta_max),
+            np.minimum(heading, math.pi),
+            np.where(capped, 0.0, w),
+        )
+
+    def buffer(self, age, speed, turn, climb) -> np.ndarray:
+        """The buffer a track of age ``a`` (s) is handed with, m: with :attr:`barrier`, the
+        position's reach plus the slack between heading samples (:meth:`reach`); else
+        :meth:`bound`'s. What :attr:`max_buffer_m` is compared with."""
+        if self.barrier is None:
+            return self.bound(age, speed, turn, climb)[0]
+        position, _, heading, _ = self.reach(age)
+        return position + 2.0 * abs(self.radius) * heading / (HEADING_SAMPLES - 1)
+
     def largest_buffer(self) -> float:
         """``b(coast_s)`` at its worst (a target reported at full turn rate and climb), m."""
         limits = self.limits
-        buffer, _ = self.bound(self.coast_steps * self.dt, limits.v_max, limits.omega_max, limits.zeta_max)
-        return float(buffer)
+        return float(self.buffer(self.coast_steps * self.dt, limits.v_max, limits.omega_max, limits.zeta_max))
 
 
 def predict(states: np.ndarray, inputs: np.ndarray, age) -> np.ndarray:
@@ -222,7 +280,7 @@ class Tracker:
                 )
             self._merge(k, reports)
         age_steps = k - self.step
-        buffer, rate = model.bound(age_steps * model.dt, self.inputs[:, 0], self.inputs[:, 1], self.inputs[:, 2])
+        buffer = model.buffer(age_steps * model.dt, self.inputs[:, 0], self.inputs[:, 1], self.inputs[:, 2])
         keep = age_steps <= model.coast_steps
         if model.bounded:
             keep &= buffer < model.max_buffer_m
@@ -237,13 +295,18 @@ class Tracker:
             lost = np.bincount(world[observer[distance < model.lost_close_m]], minlength=len(self.worlds))
             self.keys, self.report, self.step = self.keys[keep], self.report[keep], self.step[keep]
             self.inputs, age_steps = self.inputs[keep], age_steps[keep]
-            buffer, rate = buffer[keep], rate[keep]
-        predicted = predict(self.report, self.inputs, age_steps * model.dt)
-        rate = np.where(age_steps == 0, 0.0, rate)
         observer, target = self.keys // self.count, self.keys % self.count
+        age = age_steps * model.dt
+        if model.bounded and model.barrier is not None:
+            predicted, buffer, rate, effective = self._worst_heading(age, states, observer, target)
+        else:
+            predicted = predict(self.report, self.inputs, age)
+            buffer, rate = model.bound(age, self.inputs[:, 0], self.inputs[:, 1], self.inputs[:, 2])
+            effective = buffer
+        rate = np.where(age_steps == 0, 0.0, rate)
         self.last = TrackStep(
             np.bincount(world[observer], minlength=len(self.worlds)),
-            np.bincount(world[observer], weights=buffer, minlength=len(self.worlds)),
+            np.bincount(world[observer], weights=effective, minlength=len(self.worlds)),
             dropped,
             lost,
             float(model.lost_close_m),
@@ -251,6 +314,50 @@ class Tracker:
         if not model.bounded:
             return Observations(observer, target, predicted, self.step.copy(), self.inputs.copy())
         return Observations(observer, target, predicted, self.step.copy(), self.inputs.copy(), buffer, rate)
+
+    def _worst_heading(self, age, states, observer, target):
+        """The barrier's own bound (docs/robustness.md, "The barrier's own bound"): each track
+        flown straight and level at the middle speed from its report, the barrier evaluated at
+        :data:`HEADING_SAMPLES` headings across the reachable interval ``theta_r +- e_th`` and the
+        lowest handed to the filter, with the position's reach and the slack between samples as
+        the buffer. Returns the states, the buffer, its rate and the effective buffer (the
+        buffer plus how far the worst heading lowers ``h`` below the report's heading)."""
+        model = self.model
+        barrier = model.barrier
+        assert barrier is not None
+        inner = barrier.barrier if isinstance(barrier, SensorCompatible) else barrier
+        limits = model.limits
+        position, _, heading, _ = model.reach(age)
+        _, position_rate, _, heading_rate = model.reach(age + model.dt)  # the rates over the coming step
+        radius = abs(model.radius)
+        slack = 2.0 * radius * heading / (HEADING_SAMPLES - 1)
+        middle = 0.5 * (limits.v_min + limits.v_max)
+        centre = predict(self.report, np.column_stack([np.full(len(age), middle), np.zeros((len(age), 2))]), age)
+        count, samples = len(age), HEADING_SAMPLES
+        fraction = np.linspace(-1.0, 1.0, samples)
+        pieces = np.repeat(centre[:, None, :], samples, axis=1)
+        pieces[..., 2] = self.report[:, 2, None] + fraction * heading[:, None]
+        own = np.repeat(states[observer][:, None, :], samples, axis=1)
+        first = (observer < target)[:, None, None]
+        x1, x2 = np.where(first, own, pieces), np.where(first, pieces, own)
+        low, high = np.minimum(observer, target), np.maximum(observer, target)
+        pair_barrier = inner.for_pairs(np.repeat(low, samples), np.repeat(high, samples))
+        h, grad = pair_barrier.value_and_grad_unchecked(x1.reshape(-1, 4), x2.reshape(-1, 4))
+        h, grad = h.reshape(count, samples), grad.reshape(count, samples, 8)
+        worst = np.argmin(h, axis=1)
+        rows = np.arange(count)
+        chosen = pieces[rows, worst]
+        # How fast the lowest sample can fall as the interval widens: d h / d theta of the target
+        # (index 6 or 2, whichever side it is on) times its heading's drift |s_k| e_th', over
+        # the samples that can be the lowest within a step (each moves h by at most
+        # 2 r e_th' dt), so a change of the lowest one is covered too.
+        slope = np.where((observer < target)[:, None], grad[..., 6], grad[..., 2])
+        near = h <= h[rows, worst][:, None] + 4.0 * radius * heading_rate[:, None] * model.dt
+        drift = np.max(np.where(near, np.abs(slope) * np.abs(fraction), 0.0), axis=1) * heading_rate
+        rate = position_rate + 2.0 * radius * heading_rate / (HEADING_SAMPLES - 1) + drift
+        buffer = position + slack
+        effective = buffer + h[:, samples // 2] - h[rows, worst]
+        return chosen, buffer, rate, effective
 
     def _merge(self, k: int, reports: Observations) -> None:
         """Take every report newer than its track's; start the tracks of new targets (from a
@@ -286,8 +393,7 @@ class Tracker:
             self.inputs[index] = inputs[newer]
         fresh = ~known & (k - step <= model.coast_steps)
         if model.bounded and fresh.any():
-            buffer, _ = model.bound((k - step) * model.dt, inputs[:, 0], inputs[:, 1], inputs[:, 2])
-            fresh &= buffer < model.max_buffer_m
+            fresh &= model.buffer((k - step) * model.dt, inputs[:, 0], inputs[:, 1], inputs[:, 2]) < model.max_buffer_m
         if fresh.any():
             keys = np.concatenate([self.keys, key[fresh]])
             order = np.argsort(keys, kind="stable")
