@@ -258,7 +258,8 @@ def test_the_barrier_bound_holds_for_every_reachable_true_state(seed, age_steps,
 def test_the_barrier_bound_falls_at_most_at_its_rate(seed, age_steps, distance, errors):
     """With the geometry frozen (the observer and the track's position), ``min_k h(theta_k) - b``
     over the samples of the widening heading interval about the report's heading falls within
-    a step by at most the rate handed to the filter times dt (the time-varying barrier's b')."""
+    a step by at most the rate handed to the filter times dt (the time-varying barrier's b'),
+    to first order in dt."""
     m, (_, report), own, first, state, buffer, rate, _ = tracked(seed, age_steps, distance, errors)
     fraction = np.linspace(-1.0, 1.0, HEADING_SAMPLES)
 
@@ -271,7 +272,18 @@ def test_the_barrier_bound_falls_at_most_at_its_rate(seed, age_steps, distance, 
     age = age_steps * DT
     assert abs(lowest(age) - (pair_value(own, state, first) - buffer)) < 1e-9  # the track's row
     fall = lowest(age) - lowest(age + DT)
-    assert fall <= rate * DT + 1e-3 * DT, (fall / DT, rate)
+    # b' is the rate at the step's start: it bounds the fall to first order in dt. The Taylor
+    # remainder of one step: h_theta_theta (w_max dt)^2 / 2 for the samples' headings (the
+    # curvature measured over the interval by second differences) and v_c w_max dt^2 / 2 for
+    # the position's reach (the discrete-time error every row has).
+    grid = report[2] + np.linspace(-1.0, 1.0, 401) * float(m.reach(age + DT)[2])
+    along = np.repeat(state[None], len(grid), axis=0)
+    along[:, 2] = grid
+    h = pair_value(np.broadcast_to(own, along.shape), along, first)
+    step = grid[1] - grid[0]
+    curvature = float(np.abs(np.diff(h, 2)).max()) / step**2 if step > 0 else 0.0
+    remainder = 0.5 * curvature * (LIMITS.omega_max * DT) ** 2 + 0.5 * 20.0 * LIMITS.omega_max * DT**2
+    assert fall <= rate * DT + remainder + 1e-12, (fall / DT, rate, remainder)
 
 
 def test_the_buffer_grows_at_most_at_its_rate():
