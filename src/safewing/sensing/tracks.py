@@ -13,8 +13,17 @@ and the filter. It keeps one track per (observer, target) and, at every step,
   its buffer reaches ``max_buffer_m``, the room the barrier leaves);
 * bounds how far the prediction can be from the truth, from the model alone: whatever the
   target did since its report within its limits (``v_min <= v <= v_max``, ``|w| <= w_max``,
-  ``|zeta| <= zeta_max``), after ``a`` s, with ``v^``, ``w^``, ``zeta^`` the inputs predicted
-  with and ``e_p0``, ``e_z0``, ``e_th0`` the report's own error bounds (quantisation, noise),
+  ``|zeta| <= zeta_max``), after ``a`` s.
+
+With the filter's turn barrier (``TrackModel(barrier=...)``, what runs build), a bounded track
+is the barrier's own bound (docs/robustness.md, "The bound"): flown straight and level at the
+middle speed from the report (the reachable set's centre), the barrier evaluated at
+:data:`HEADING_SAMPLES` headings across ``theta_r +- e_th(a)``, ``e_th = min(pi, e_th0 + w_max
+a)``, and the lowest handed to the filter with the buffer ``b = e_pos(a) + 2 r e_th / (K - 1)``
+(:meth:`TrackModel.reach`, :meth:`TrackModel.buffer`) and the rate ``b'`` from the barrier's
+own slope in the heading. Without a barrier (and for the no-buffer tracks' predictions), with
+``v^``, ``w^``, ``zeta^`` the inputs predicted with and ``e_p0``, ``e_z0``, ``e_th0`` the
+report's own error bounds (quantisation, noise), the barrier-free bound :meth:`TrackModel.bound`:
 
 .. math::
 
@@ -31,7 +40,7 @@ buffer is the margin formula of docs/robustness.md with the pair's own age,
 A report of this step (age 0) gives ``b = b(0)`` (0 for an exact sensor) and ``b' = 0``: a pair
 reported every step flies the ideal sensor's rows.
 
-The filter evaluates each pair's barrier at the predicted state with its buffer,
+The filter evaluates each pair's barrier at the track's state with its buffer,
 ``h_b = h_{D_s + b}``, and adds ``-b'`` to the pair's slack (the time-varying barrier of
 docs/robustness.md). A dropped track whose target was within ``lost_close_m`` of the observer
 (true distance) is counted: ``tracks.lost_close`` in the run's summary.
@@ -55,7 +64,7 @@ from .ideal import positions
 from .models import Observations
 from .worlds import Worlds
 
-__all__ = ["TrackModel", "TrackStep", "Tracker", "predict"]
+__all__ = ["HEADING_SAMPLES", "TrackModel", "TrackStep", "Tracker", "predict"]
 
 #: Turn rates below this (rad/s) are flown as straight lines by :func:`predict`.
 _STRAIGHT = 1e-12
