@@ -426,3 +426,11 @@ def test_tracks_keep_their_pair_apart_and_packed_worlds_fly_as_alone():
     for a, b in zip(alone, packed, strict=True):
         np.testing.assert_array_equal(a.states, b.states)
         assert a.stats["tracks_mean_buffer_m"] == b.stats["tracks_mean_buffer_m"]
+
+
+def test_a_barrier_the_bound_does_not_cover_is_refused_in_one_line():
+    with pytest.raises(sw.ParameterError, match=r"^barrier: expected a TurnBarrier .*got StraightBarrier$"):
+        TrackModel(LIMITS, RADIUS, DT, 1.0, barrier=sw.StraightBarrier())
+    wider = sw.TurnBarrier(LIMITS, margin=0.5)  # a slower, wider evading turn than the tracks' radius
+    with pytest.raises(sw.ParameterError, match=r"^barrier: expected a turn radius of at most radius = "):
+        TrackModel(LIMITS, RADIUS, DT, 1.0, barrier=sw.SensorCompatible(wider, 1000.0))
