@@ -84,7 +84,8 @@ class TrackModel:
     limits : FixedWingLimits
         The targets' limits (the reachable set the bound comes from).
     radius : float
-        Turn radius ``r`` of the evading manoeuvre, m (the ``2 r e_th`` term).
+        Turn radius ``r`` of the evading manoeuvre, m (the ``2 r e_th`` term; with a barrier,
+        the Lipschitz slack ``2 r e_th / (K - 1)`` between heading samples).
     dt : float
         The step, s.
     coast_s : float
