@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-__all__ = ["HEADING", "POINT", "nominal_commands"]
+__all__ = ["HEADING", "POINT", "chain_command", "nominal_commands", "settled_sector"]
 
 #: The base controller of a chain: :class:`~safewing.controllers.PointController` or
 #: :class:`~safewing.controllers.HeadingController`.
@@ -105,6 +105,53 @@ def _arrive(speed, omega, ahead, left, v_min, v_max, omega_max):
     return side * need if side * omega < need else omega
 
 
+@numba.njit(cache=True, inline="always")
+def chain_command(
+    theta, z, dx, dy, goal_z, bearing, error, kind, gain, offset, speed, cruise, own_speed, cap, go_around,
+    go_limits, arrive, arrive_limits, layers, spacing, sectors, handover,
+):  # fmt: skip
+    """``(v, omega, zeta)`` of one aircraft (heading ``theta``, altitude ``z``, goal offset ``dx,
+    dy`` and goal altitude ``goal_z``) under a chain (:func:`nominal_commands`' parameters, the
+    aircraft's own ``bearing``, ``error`` and cruise speed ``own_speed``)."""
+    if layers:
+        goal_z = _layer_goal_z(goal_z, dx, dy, bearing, spacing, sectors, handover)
+    c, s = math.cos(theta), math.sin(theta)
+    if kind == POINT:  # d = k (goal - p) in the aircraft's frame, the look-ahead offset l
+        px, py = gain * dx, gain * dy
+        v = c * px + s * py
+        omega = (-s * px + c * py) / offset
+    else:
+        v = speed
+        omega = gain * error
+    zeta = gain * (goal_z - z)
+    if cruise:
+        v = (v if v <= own_speed or math.isnan(v) else own_speed) if cap else own_speed
+    if go_around or arrive:
+        ahead, left = c * dx + s * dy, -s * dx + c * dy
+        if go_around:
+            omega = _go_around(v, omega, ahead, left, go_limits[0], go_limits[1], go_limits[2])
+        if arrive:
+            omega = _arrive(v, omega, ahead, left, arrive_limits[0], arrive_limits[1], arrive_limits[2])
+    return v, omega, zeta
+
+
+@numba.njit(cache=True, inline="always")
+def settled_sector(dx, dy, bearing, sectors, handover):
+    """Whether numpy's ``arctan2(dy, dx)`` gives the layer :func:`chain_command` takes from
+    ``bearing`` (the C library's ``atan2(dy, dx)``, which numba calls).
+
+    The two differ by at most one unit in the last place (measured over millions of arguments)
+    and agree exactly on an axis (``dx`` or ``dy`` zero). The sector is a monotone function of the
+    bearing (each floating-point operation of :func:`_sector` is), so when the bearings 64 units
+    in the last place either side give one sector, numpy's gives it too. Inside the handover the
+    sector is not read.
+    """
+    if dx == 0.0 or dy == 0.0 or not _beyond(dx, dy, handover):
+        return True
+    margin = max(abs(bearing) * 2.0**-46, 1e-300)
+    return _sector(bearing - margin, sectors) == _sector(bearing + margin, sectors)
+
+
 @numba.njit(cache=True)
 def nominal_commands(
     states, goals, bearing, error, kind, gain, offset, speed, cruise, speeds, cap, go_around, go_limits, arrive,
@@ -123,30 +170,12 @@ def nominal_commands(
     ``layers`` (``spacing``, ``sectors``, ``handover``).
     """
     for i in range(states.shape[0]):
-        theta, z = states[i, 2], states[i, 3]
-        dx = goals[i, 0] - states[i, 0]
-        dy = goals[i, 1] - states[i, 1]
-        goal_z = goals[i, 2]
-        if layers:
-            goal_z = _layer_goal_z(goal_z, dx, dy, bearing[i], spacing, sectors, handover)
-        c, s = math.cos(theta), math.sin(theta)
-        if kind == POINT:  # d = k (goal - p) in the aircraft's frame, the look-ahead offset l
-            px, py = gain * dx, gain * dy
-            v = c * px + s * py
-            omega = (-s * px + c * py) / offset
-        else:
-            v = speed
-            omega = gain * error[i]
-        zeta = gain * (goal_z - z)
-        if cruise:
-            own = speeds[i]
-            v = (v if v <= own or math.isnan(v) else own) if cap else own
-        if go_around or arrive:
-            ahead, left = c * dx + s * dy, -s * dx + c * dy
-            if go_around:
-                omega = _go_around(v, omega, ahead, left, go_limits[0], go_limits[1], go_limits[2])
-            if arrive:
-                omega = _arrive(v, omega, ahead, left, arrive_limits[0], arrive_limits[1], arrive_limits[2])
+        v, omega, zeta = chain_command(
+            states[i, 2], states[i, 3], goals[i, 0] - states[i, 0], goals[i, 1] - states[i, 1], goals[i, 2],
+            bearing[i] if layers else 0.0, error[i] if kind == HEADING else 0.0, kind, gain, offset, speed, cruise,
+            speeds[i] if cruise else 0.0, cap, go_around, go_limits, arrive, arrive_limits, layers, spacing, sectors,
+            handover,
+        )  # fmt: skip
         out[i, 0] = v
         out[i, 1] = omega
         out[i, 2] = zeta

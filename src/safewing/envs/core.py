@@ -44,7 +44,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .. import _validate
-from ..controllers import Controller, PointController
+from ..controllers import _POINT, Controller, PointController, _fused_of
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..filters import FilterResult, FilterStatus, SafetyFilterLike
@@ -598,10 +598,11 @@ def transition_worlds(
     arrived = np.zeros(total, dtype=bool)
     taken = np.zeros(worlds, dtype=np.int64)
     scripted_all = None if rules.scripted is None else np.tile(rules.scripted, worlds)
-    if rules.controller is None or type(rules.controller) is PointController:
-        _fused(states, goals, active, commands_all, scripted_all, world_of, own_substeps, longest, rules, engine)(
-            applied, fleet_min, change_sum, change_max, flown, min_barrier, status, min_separation, lost, arrived, taken
-        )
+    chain = _chain(rules.controller)
+    if chain is not None:
+        _fused(states, goals, active, commands_all, scripted_all, world_of, own_substeps, longest, chain, rules,
+               engine)(applied, fleet_min, change_sum, change_max, flown, min_barrier, status, min_separation, lost,
+                       arrived, taken)  # fmt: skip
         longest = 0  # done: the loop below is the same decision one physics step per iteration
     for sub in range(longest):
         stepping = own_substeps > sub
@@ -673,19 +674,41 @@ def transition_worlds(
     return results
 
 
-def _fused(states, goals, active, commands, scripted, world_of, own_substeps, longest, rules, engine):
+_NO_LIMITS = np.zeros(3)
+
+
+def _chain(controller) -> tuple | None:
+    """The scripted traffic's controller as :func:`safewing.envs.fused.decide`'s ``chain``: the point
+    controller, bare or in the product's wrappers (layers, arc, go-around; no cruise speeds), with
+    its compiled form; None for any other (flown one physics step at a time)."""
+    if controller is None:
+        return (1.0, 1.0, False, _NO_LIMITS, False, _NO_LIMITS, False, 0.0, 1, 0.0)
+    if type(controller) is PointController:
+        return (float(controller.gain), float(controller.offset), False, _NO_LIMITS, False, _NO_LIMITS, False, 0.0, 1,
+                0.0)  # fmt: skip
+    fused = _fused_of(controller)
+    if fused is None or fused.kind != _POINT or fused.speeds is not None:
+        return None
+    spacing, sectors, handover = fused.layers if fused.layers is not None else (0.0, 1, 0.0)
+    return (
+        float(fused.gain), float(fused.offset), fused.go_limits is not None,
+        _NO_LIMITS if fused.go_limits is None else fused.go_limits, fused.arrive_limits is not None,
+        _NO_LIMITS if fused.arrive_limits is None else fused.arrive_limits, fused.layers is not None, float(spacing),
+        int(sectors), float(handover),
+    )  # fmt: skip
+
+
+def _fused(states, goals, active, commands, scripted, world_of, own_substeps, longest, chain, rules, engine):
     """The decision of :func:`transition_worlds` in one compiled call (:func:`safewing.envs.fused.decide`),
     as a function of the measures' arrays (updated in place)."""
     from .fused import decide  # numba: imported when an environment flies compiled
 
     settings, flags = engine.kernel_settings
-    controller = rules.controller
-    gain, offset = (controller.gain, controller.offset) if controller is not None else (1.0, 1.0)
     mask = scripted if scripted is not None else np.zeros(len(states), dtype=bool)
 
-    def run(*measures):
+    def run(*measures) -> None:
         code, aircraft = decide(
-            states, goals, active, commands, mask, world_of, own_substeps, int(longest), float(gain), float(offset),
+            states, goals, active, commands, mask, world_of, own_substeps, int(longest), chain,
             float(rules.dt), rules.limits.lower.astype(float), rules.limits.upper.astype(float),
             np.asarray(rules.scale, dtype=float), float(rules.d_safe), float(rules.arrival_radius), settings, flags,
             *measures,

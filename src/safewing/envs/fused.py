@@ -1,13 +1,18 @@
 """One compiled call per decision: the physics steps of :func:`safewing.envs.core.transition_worlds`.
 
-When the traffic flies the bare :class:`~safewing.controllers.PointController` (the built-in
-scenarios' nominal controller), a whole decision of every world (``substeps`` physics steps of
+When the traffic flies the point controller, bare (the built-in scenarios' nominal controller) or
+in the product's chain (:class:`~safewing.controllers.AltitudeLayers`,
+:class:`~safewing.controllers.Arrive`, :class:`~safewing.controllers.GoAround` around it:
+:func:`safewing.engine.nominal.chain_command`), a whole decision of every world (``substeps`` physics steps of
 the compiled engine's kernel, :func:`safewing.engine.kernel.advance`, the scripted aircraft's
 nominal commands recomputed at every one, and every measure of the step) runs in one numba
 call instead of one Python iteration per physics step. The arithmetic is that of
 :func:`~safewing.envs.core.transition_worlds` operation for operation (the same bits; tested):
-the point controller's expressions, the norms summed over the three components in order, the
-minima and maxima.
+the controllers' expressions, the norms summed over the three components in order, the
+minima and maxima. The one exception is the layers' bearing: numba's ``atan2`` may differ from
+numpy's ``arctan2`` in the last place, so for a bearing within 64 units in the last place of a
+sector's edge (:func:`safewing.engine.nominal.settled_sector`: an aircraft flying along a sector's
+edge) numpy computes it (:func:`numpy_bearings`, one call from the compiled loop per physics step that has any).
 
 numba is imported with this module, which the environments import only when they fly compiled.
 """
@@ -20,13 +25,34 @@ import numba
 import numpy as np
 
 from ..engine import kernel
+from ..engine.nominal import POINT, chain_command, settled_sector
 
-__all__ = ["decide"]
+__all__ = ["decide", "numpy_bearings"]
+
+
+def numpy_bearings(dy: np.ndarray, dx: np.ndarray, out: np.ndarray) -> None:
+    """numpy's ``arctan2(dy, dx)`` into ``out``, as :class:`~safewing.controllers.AltitudeLayers`
+    computes it (its float64 loop gives an element the same bits alone as within an array)."""
+    np.arctan2(dy, dx, out=out)
+
+
+@numba.njit(cache=True, inline="always")
+def _script(x, goals, i, k, bearing, u_hat, chain):
+    """Row ``k`` of ``u_hat``: the chain's command of aircraft ``i`` (state ``x[k]``)."""
+    gain, offset, go_around, go_limits, arrive, arrive_limits, layers, spacing, sectors, handover = chain
+    v, omega, zeta = chain_command(
+        x[k, 2], x[k, 3], goals[i, 0] - x[k, 0], goals[i, 1] - x[k, 1], goals[i, 2], bearing, 0.0, POINT, gain,
+        offset, 0.0, False, 0.0, True, go_around, go_limits, arrive, arrive_limits, layers, spacing, sectors,
+        handover,
+    )  # fmt: skip
+    u_hat[k, 0] = v
+    u_hat[k, 1] = omega
+    u_hat[k, 2] = zeta
 
 
 @numba.njit(cache=True)
 def decide(
-    states, goals, active, commands, scripted, world_of, own_substeps, longest, gain, offset, dt,
+    states, goals, active, commands, scripted, world_of, own_substeps, longest, chain, dt,
     lo, hi, scale, d_safe, arrival_radius, settings, flags,
     applied, fleet_min, change_sum, change_max, flown, min_barrier, status, min_separation, lost, arrived, taken,
 ):  # fmt: skip
@@ -43,8 +69,10 @@ def decide(
     world_of : ndarray (T,) int64; own_substeps : ndarray (W,) int64
         Each aircraft's world and each world's physics steps in this decision.
     longest : int
-    gain, offset : float
-        The point controller's ``k`` (1/s) and ``l`` (m).
+    chain : tuple
+        ``(gain, offset, go_around, go_limits, arrive, arrive_limits, layers, spacing, sectors,
+        handover)``: the point controller's ``k`` (1/s) and ``l`` (m) and its wrappers
+        (:func:`safewing.engine.nominal.chain_command`).
     dt : float
     lo, hi, scale : ndarray (3,)
         The actuator box and its span.
@@ -67,6 +95,7 @@ def decide(
     (sensing_range, close_distance, r, sigma, delta, eps, barrier_d, compatible, xi, beta, cubic, alpha_gain,
      speed, turn_rate) = settings  # fmt: skip
     scaled, clip_nominal, recover = flags
+    layers, sectors, handover = chain[6], chain[8], chain[9]
     size = max(16, 8 * total)
     neighbours = np.empty(size, dtype=np.int64)
     rows_a = np.empty((size, 3))
@@ -76,6 +105,8 @@ def decide(
     index = np.empty(total, dtype=np.int64)
     local_world = np.empty(total, dtype=np.int64)
     rank = np.empty(worlds, dtype=np.int64)
+    edge = np.empty(total, dtype=np.int64)
+    edge_dy, edge_dx, edge_bearing = np.empty(total), np.empty(total), np.empty(total)
     for sub in range(longest):
         flying = 0
         for i in range(total):
@@ -97,22 +128,34 @@ def decide(
                 taken[w] += 1
         x = np.empty((flying, 4))
         u_hat = np.empty((flying, 3))
+        edges = 0  # scripted aircraft on a layer sector's edge this step: numpy's bearing, in one call
         for k in range(flying):
             i = index[k]
             for d in range(4):
                 x[k, d] = states[i, d]
             local_world[k] = rank[world_of[i]]
             if scripted[i]:
-                dx = gain * (goals[i, 0] - x[k, 0])
-                dy = gain * (goals[i, 1] - x[k, 1])
-                c = math.cos(x[k, 2])
-                s = math.sin(x[k, 2])
-                u_hat[k, 0] = c * dx + s * dy
-                u_hat[k, 1] = (-s * dx + c * dy) / offset
-                u_hat[k, 2] = gain * (goals[i, 2] - x[k, 3])
+                dx = goals[i, 0] - x[k, 0]
+                dy = goals[i, 1] - x[k, 1]
+                bearing = 0.0
+                if layers:
+                    bearing = math.atan2(dy, dx)
+                    if not settled_sector(dx, dy, bearing, sectors, handover):
+                        edge[edges] = k
+                        edge_dy[edges] = dy
+                        edge_dx[edges] = dx
+                        edges += 1
+                        continue
+                _script(x, goals, i, k, bearing, u_hat, chain)
             else:
                 for d in range(3):
                     u_hat[k, d] = commands[i, d]
+        if edges:
+            with numba.objmode():
+                numpy_bearings(edge_dy[:edges], edge_dx[:edges], edge_bearing[:edges])
+            for e in range(edges):
+                k = edge[e]
+                _script(x, goals, index[k], k, edge_bearing[e], u_hat, chain)
         while True:
             code, needed, x_next, u, step_status, _, pairs, h, _, _, _ = (
                 kernel.advance(
