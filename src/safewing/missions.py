@@ -115,6 +115,30 @@ class Missions:
             ``safe_to_spawn(i, active) -> bool``: may aircraft ``i`` appear now among the
             ``active`` ones; default always.
         """
+        self._update(t, np.ascontiguousarray(positions, dtype=float), 2, safe_to_spawn)
+
+    def update_states(
+        self,
+        t: float,
+        states: np.ndarray,
+        safe_to_spawn: Callable[[int, np.ndarray], bool] | None = None,
+    ) -> None:
+        """:meth:`update` from the states ``[px, py, theta, pz]`` (N, 4) instead of the positions:
+        the same bits, without the positions' copy (the simulator's loop calls it every step).
+
+        Parameters
+        ----------
+        t : float
+            Time of ``states``, s.
+        states : ndarray (N, 4)
+            States of every aircraft (those of inactive ones are ignored).
+        safe_to_spawn : callable, optional
+            As in :meth:`update`.
+        """
+        self._update(t, np.ascontiguousarray(states, dtype=float), 3, safe_to_spawn)
+
+    def _update(self, t: float, rows: np.ndarray, height: int, safe_to_spawn) -> None:
+        """:meth:`update` of rows whose columns ``0, 1, height`` are x, y, z."""
         if self._unspawned:
             waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
             for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
@@ -127,7 +151,8 @@ class Missions:
         # The aircraft in the airspace within the arrival radius of their waypoint (3-D distance,
         # summed over x, y, z in that order as numpy.linalg.norm does).
         _arrive(
-            np.ascontiguousarray(positions, dtype=float),
+            rows,
+            height,
             self.goals,
             self.active,
             self.arrival_radius,
@@ -143,8 +168,9 @@ class Missions:
 
 
 @numba.njit(cache=True)
-def _arrive(positions, goals, active, radius, t, mode, index, sizes, first, every, arrived_at, removed):
-    """Pass waypoints, arrive and remove, in id order (each aircraft changes only its own row):
+def _arrive(positions, height, goals, active, radius, t, mode, index, sizes, first, every, arrived_at, removed):
+    """Pass waypoints, arrive and remove, in id order (each aircraft changes only its own row; the
+    positions' z is their column ``height``, 2 of positions, 3 of states):
     an aircraft within ``radius`` of its waypoint goes on to the next; at its last one it arrives
     (its first arrival time kept) and, by ``mode`` (``ON_ARRIVAL``'s index), loiters, is removed
     or starts its route again."""
@@ -153,7 +179,7 @@ def _arrive(positions, goals, active, radius, t, mode, index, sizes, first, ever
             continue
         dx = positions[i, 0] - goals[i, 0]
         dy = positions[i, 1] - goals[i, 1]
-        dz = positions[i, 2] - goals[i, 2]
+        dz = positions[i, height] - goals[i, 2]
         if not math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
             continue
         if index[i] != sizes[i] - 1:

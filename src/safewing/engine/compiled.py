@@ -251,6 +251,13 @@ class CompiledEngine:
             )
         dt = _validate.positive("dt", dt)
         world, n_worlds = _worlds(world, n_worlds, states.shape[0])
+        return self.step_unchecked(states, u_hat, dt, world, n_worlds)
+
+    def step_unchecked(self, states: np.ndarray, u_hat: np.ndarray, dt: float, world: np.ndarray, n_worlds: int):
+        """:meth:`step` without its checks, for a caller that hands over what they check: C-contiguous
+        float64 ``states`` (N, 4) and ``u_hat`` (N, 3) of finite values, ``dt > 0``, ``world`` a
+        C-contiguous int64 array (N,) of values in ``[0, n_worlds)`` (the simulator's loop, whose
+        states come from the engine itself). The same arithmetic and result as :meth:`step`."""
         count = states.shape[0]
         threads = self.threads_for(count)
         chunks = max(1 if threads == 1 else 2 * threads, count // self._chunk_size)

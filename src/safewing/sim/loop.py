@@ -134,7 +134,7 @@ def fly(
     start = time.perf_counter()
     for k in range(horizon):
         t = k * dt
-        missions.update(t, positions(x), functools.partial(spawn_check, states=x) if spawn_check else None)
+        missions.update_states(t, x, functools.partial(spawn_check, states=x) if spawn_check else None)
         active = None if missions.active.all() else missions.active.copy()
         u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         if u_hat.shape != (count, 3):

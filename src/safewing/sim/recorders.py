@@ -427,6 +427,10 @@ class TrajectoryRecorder(_WorldsBase):
     def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
         worlds = self.worlds
         pairs = np.concatenate(self.pair_log) if self.pair_log else np.empty((0, 3), dtype=np.int64)
+        if len(worlds) > 1:  # each world's rows in their order (a stable sort by world), found by bisection
+            owner = worlds.world[pairs[:, 1]]
+            order = np.argsort(owner, kind="stable")
+            pairs, bounds = pairs[order], np.searchsorted(owner[order], np.arange(len(worlds) + 1))
         outputs = []
         for w, final in enumerate(final_states):
             block = worlds.block(w)
@@ -437,8 +441,8 @@ class TrajectoryRecorder(_WorldsBase):
                 mine = pairs
             else:
                 base = int(worlds.offsets[w])
-                keep = (worlds.world[pairs[:, 1]] == w) & (pairs[:, 0] < steps)
-                mine = pairs[keep] - np.array([0, base, base])
+                own_pairs = pairs[bounds[w] : bounds[w + 1]]
+                mine = own_pairs[own_pairs[:, 0] < steps] - np.array([0, base, base])
             outputs.append(
                 RecorderOutput(
                     {
@@ -467,6 +471,7 @@ class SeparationRecorder(_WorldsBase):
         self.world_steps = info.world_steps
         self.values = np.full((info.steps + 1, len(info.worlds)), np.inf)
         self.close: list[set[tuple[int, int]]] = [set() for _ in range(len(info.worlds))]
+        self.single = len(info.worlds) == 1
 
     def _add(self, close: np.ndarray, running: np.ndarray) -> None:
         if not len(close):
@@ -486,8 +491,13 @@ class SeparationRecorder(_WorldsBase):
         if outcome is None:
             raise ParameterError("step: expected the stepper's outcome (a step of safewing.sim.fly)")
         running = _running(step, len(self.worlds))
-        self.values[step.k, running] = outcome.world_min_separation[running]
-        self._add(outcome.close_pairs, running)
+        if self.single:  # one world: no mask
+            if running[0]:
+                self.values[step.k, 0] = outcome.world_min_separation[0]
+        else:
+            self.values[step.k, running] = outcome.world_min_separation[running]
+        if len(outcome.close_pairs):
+            self._add(outcome.close_pairs, running)
 
     def measured_final(self, w: int, step: int, distance: float, close: np.ndarray) -> None:
         """World ``w``'s separation after its last step (``close`` in its own indices)."""

@@ -308,6 +308,17 @@ class ReferenceStepper:
         return _nearest(states, active, self.d_safe)
 
 
+def _plain(array: np.ndarray, width: int) -> bool:
+    """A C-contiguous float64 array of shape (N, width)."""
+    return (
+        type(array) is np.ndarray
+        and array.dtype == np.float64
+        and array.ndim == 2
+        and array.shape[1] == width
+        and array.flags.c_contiguous
+    )
+
+
 def _hidden_worlds(worlds: Worlds, active: np.ndarray | None) -> tuple[np.ndarray | None, int]:
     """World ids for the engine: each world's, and one world of its own for every aircraft outside
     the airspace (so it is neither sensed nor measured)."""
@@ -346,11 +357,20 @@ class CompiledStepper:
         self.worlds = Worlds([p.count for p in plans])
         self.dt = first.dt
         self.lagged = _Lagged(first.autopilot_lag_s, first.limits)
+        self.one_world = np.zeros(self.worlds.total, dtype=np.int64)  # the world ids of one world
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         lag = self.lagged.start(u_hat)
         world, count = _hidden_worlds(self.worlds, active)
-        out = self.engine.step(states, u_hat, self.dt, world=world, n_worlds=count)
+        if _plain(states, 4) and _plain(u_hat, 3) and len(u_hat) == len(states) and math.isfinite(u_hat.sum()):
+            # The loop's own states (the plan's, then the engine's) and finite commands: the
+            # engine's step without its checks, the same result.
+            ids = self.one_world if world is None else world
+            if len(ids) != len(states):
+                ids = self.one_world = np.zeros(len(states), dtype=np.int64)
+            out = self.engine.step_unchecked(states, u_hat, self.dt, ids, count)
+        else:  # anything else through the checks (their one-line message)
+            out = self.engine.step(states, u_hat, self.dt, world=world, n_worlds=count)
         x_next = out.next_states if lag is None else step_unchecked(states, lag(out.u, self.dt), self.dt)
         if active is not None:
             x_next = x_next.copy()
