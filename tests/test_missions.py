@@ -55,3 +55,24 @@ def test_bad_missions_are_refused():
         Missions([np.zeros((1, 3))], 1.0, on_arrival="land")
     with pytest.raises(ParameterError, match="spawn_times"):
         Missions([np.zeros((1, 3))], 1.0, spawn_times=np.array([-1.0]))
+
+
+@pytest.mark.parametrize("rule", ["loiter", "remove", "next"])
+def test_update_from_states_is_update_from_positions(rule):
+    # The loop's form (states [x, y, theta, z]) passes the same waypoints at the same steps as the
+    # positions' form, and everyone_active is active.all() after every update (spawns, removals).
+    rng = np.random.default_rng(4)
+    routes = [rng.uniform(-60.0, 60.0, (int(rng.integers(1, 4)), 3)) for _ in range(12)]
+    spawns = np.where(np.arange(12) % 3 == 0, 0.0, rng.uniform(0.0, 5.0, 12))
+    one = Missions(routes, 25.0, rule, spawns)
+    two = Missions(routes, 25.0, rule, spawns)
+    seen = set()
+    for k in range(60):
+        states = rng.uniform(-60.0, 60.0, (12, 4))
+        one.update(0.1 * k, states[:, [0, 1, 3]])
+        two.update_states(0.1 * k, states)
+        for name in ("goals", "index", "active", "removed", "arrived_at", "spawned_at"):
+            np.testing.assert_array_equal(getattr(one, name), getattr(two, name), err_msg=name)
+        assert two.everyone_active == bool(two.active.all())
+        seen.add(two.everyone_active)
+    assert seen == ({False} if rule == "remove" else {False, True})

@@ -75,6 +75,13 @@ class Missions:
         self._every = np.concatenate(self.waypoints) if count else np.empty((0, 3))
         self.goals = self._every[self._first]
         self._unspawned = count  # aircraft not spawned yet (nothing to check once it is 0)
+        self._gone = 0  # aircraft removed so far
+
+    @property
+    def everyone_active(self) -> bool:
+        """Whether every aircraft is in the airspace (all spawned, none removed) after the last
+        update: ``active.all()`` without the scan (the simulator's loop asks at every step)."""
+        return self._unspawned == 0 and self._gone == 0
 
     @property
     def count(self) -> int:
@@ -150,7 +157,7 @@ class Missions:
                     self._unspawned -= 1
         # The aircraft in the airspace within the arrival radius of their waypoint (3-D distance,
         # summed over x, y, z in that order as numpy.linalg.norm does).
-        _arrive(
+        self._gone += _arrive(
             rows,
             height,
             self.goals,
@@ -173,7 +180,8 @@ def _arrive(positions, height, goals, active, radius, t, mode, index, sizes, fir
     positions' z is their column ``height``, 2 of positions, 3 of states):
     an aircraft within ``radius`` of its waypoint goes on to the next; at its last one it arrives
     (its first arrival time kept) and, by ``mode`` (``ON_ARRIVAL``'s index), loiters, is removed
-    or starts its route again."""
+    or starts its route again. Returns how many were removed."""
+    gone = 0
     for i in range(len(positions)):
         if not active[i]:
             continue
@@ -191,6 +199,8 @@ def _arrive(positions, height, goals, active, radius, t, mode, index, sizes, fir
         if mode == 1:
             active[i] = False
             removed[i] = True
+            gone += 1
         elif mode == 2:
             index[i] = 0
             goals[i, :] = every[first[i]]
+    return gone

@@ -493,3 +493,18 @@ def test_close_pairs_are_counted_below_the_scenarios_d_safe_not_the_margin_infla
     assert [r.stats["engine"] for r in (*runs.values(), *packed)] == ["compiled", "reference", "compiled", "compiled"]
     assert 19.0 < runs["reference"].min_separation.min() < 35.0
     assert [r.stats["pairs_below_d_safe"] for r in (*runs.values(), *packed)] == [0, 0, 0, 0]
+
+
+def test_step_unchecked_is_step():
+    # The simulator's loop calls the unchecked step with its own arrays: every output is step's.
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        filt = random_filter(rng)
+        engine = CompiledEngine.from_filter(filt, threads=1)
+        states = random_fleet(rng, 60, 30.0)
+        u_hat = rng.uniform(filt.limits.lower - 2.0, filt.limits.upper + 2.0, (60, 3))
+        world = np.repeat(np.arange(3), 20)
+        checked = engine.step(states, u_hat, 0.01, world=world)
+        unchecked = engine.step_unchecked(states, u_hat, 0.01, world, 3)
+        for field in dataclasses.fields(checked):
+            np.testing.assert_array_equal(getattr(unchecked, field.name), getattr(checked, field.name))

@@ -99,3 +99,18 @@ def test_simulate_many_names_its_wrong_arguments(scenario, call, message):
 def test_simulate_many_loads_names_as_simulate_does(scenario):
     (result,) = sw.simulate_many(["head-on"], record_every=400)
     np.testing.assert_array_equal(result.states, sw.simulate("head-on", record_every=400).states)
+
+
+@pytest.mark.parametrize("bad", [math.nan, math.inf])
+def test_a_controller_that_returns_a_non_finite_command_is_named(bad):
+    # The compiled stepper skips the engine's checks for the loop's own arrays; a command that is
+    # not finite still goes through them, and the message names it (not NaN states downstream).
+    def controller(t, states, goals):
+        u = np.tile([18.0, 0.0, 0.0], (len(states), 1))
+        if t > 0.02:
+            u[1, 1] = bad
+        return u
+
+    scenario = sw.load_scenario("head-on", ["sim.duration=0.1"])
+    with pytest.raises(ParameterError, match=r"u_hat: expected finite values, got (nan|inf) at index \(1, 1\)"):
+        sw.simulate(scenario, controller=controller)

@@ -131,16 +131,17 @@ def fly(
     for w, steps in enumerate(world_steps.tolist()):
         ends.setdefault(steps - 1, []).append(w)
     report_every = max(1, horizon // 100)
+    always = np.ones(1, dtype=bool) if len(plans) == 1 else None  # one world runs at every step of the run
     start = time.perf_counter()
     for k in range(horizon):
         t = k * dt
         missions.update_states(t, x, functools.partial(spawn_check, states=x) if spawn_check else None)
-        active = None if missions.active.all() else missions.active.copy()
+        active = None if missions.everyone_active else missions.active.copy()
         u_hat = np.asarray(control(t, x, missions.goals), dtype=float)
         if u_hat.shape != (count, 3):
             raise ParameterError(f"controller: expected commands of shape ({count}, 3), got {u_hat.shape}")
         outcome = stepper.step(k, t, x, u_hat, active)
-        running = k < world_steps
+        running = always if always is not None else k < world_steps
         data = StepData(
             k,
             t,
