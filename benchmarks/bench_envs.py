@@ -31,6 +31,9 @@ timed over ``--decisions`` vector steps after one warm-up step (numba's kernels 
 best of ``--repeats``; env steps/s counts
 one step of one world. ``--episode-fraction F`` starts the timing F of the way into the episode
 (0: at the reset, where the 20 aircraft converge and the shield works the hardest).
+``--product-nominal``: the traffic flies the product's nominal (``nominal.layer_spacing = 15``,
+``nominal.approach = "arc"``: altitude layers around the arc approach around the point
+controller) instead of circle-20's bare point controller.
 
 Run from the repository root::
 
@@ -130,13 +133,17 @@ def run(count: int, decision_dt: float, decisions: int, seed: int, repeats: int)
     }
 
 
-def ego_rows(worlds: int, decisions: int, seed: int, repeats: int, fraction: float) -> list[tuple[str, float]]:
-    """Env steps/s of the single ego env, the vector env and SyncVectorEnv on circle-20."""
+def ego_rows(
+    worlds: int, decisions: int, seed: int, repeats: int, fraction: float, overrides: tuple[str, ...] = ()
+) -> list[tuple[str, float]]:
+    """Env steps/s of the single ego env, the vector env and SyncVectorEnv on circle-20 (with
+    ``overrides``)."""
     from gymnasium.vector import SyncVectorEnv
 
     from safewing.envs import SafewingEgoEnv, SafewingEgoVectorEnv
 
-    single = SafewingEgoEnv("circle-20")
+    overrides = list(overrides)
+    single = SafewingEgoEnv("circle-20", overrides=overrides)
     skip = int(fraction * math.ceil(single.scenario.sim.duration / single.decision_dt - 1e-9))
     rng = np.random.default_rng(seed)
     low, high = single.action_space.low, single.action_space.high
@@ -165,15 +172,15 @@ def ego_rows(worlds: int, decisions: int, seed: int, repeats: int, fraction: flo
         if terminated or truncated:
             single.reset()
 
-    reference = SafewingEgoEnv("circle-20", overrides=["sim.engine=reference"])
+    reference = SafewingEgoEnv("circle-20", overrides=[*overrides, "sim.engine=reference"])
 
     def reference_step(action):
         _, _, terminated, truncated, _ = reference.step(action)
         if terminated or truncated:
             reference.reset()
 
-    vector = SafewingEgoVectorEnv("circle-20", worlds)
-    sync = SyncVectorEnv([lambda: SafewingEgoEnv("circle-20") for _ in range(worlds)])
+    vector = SafewingEgoVectorEnv("circle-20", worlds, overrides=overrides)
+    sync = SyncVectorEnv([lambda: SafewingEgoEnv("circle-20", overrides=overrides) for _ in range(worlds)])
     rows = [("SafewingEgoEnv (1 world)", decisions / timed(lambda: single.reset(seed=seed), single_step, False))]
     rows.append(
         (
@@ -205,14 +212,21 @@ def main(argv=None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--ego", type=int, metavar="WORLDS", help="time the ego envs on circle-20 instead")
     parser.add_argument("--episode-fraction", type=float, default=0.0, help="with --ego: start timing this far in")
+    parser.add_argument(
+        "--product-nominal",
+        action="store_true",
+        help="with --ego: the traffic on the product nominal (altitude layers, arc approach), not the bare point",
+    )
     args = parser.parse_args(argv)
     if args.ego is not None:
         if args.ego < 1 or args.decisions < 2 or args.repeats < 1 or not 0.0 <= args.episode_fraction < 1.0:
             parser.error("expected --ego >= 1, decisions >= 2, repeats >= 1 and 0 <= episode-fraction < 1")
+        overrides = ("nominal.layer_spacing=15", "nominal.approach=arc") if args.product_nominal else ()
         print(
-            f"circle-20, decision_dt 0.1 s, {args.decisions} vector steps from {args.episode_fraction:g} of the episode"
+            f"circle-20{' ' + ' '.join(overrides) if overrides else ''}, decision_dt 0.1 s, {args.decisions} vector "
+            f"steps from {args.episode_fraction:g} of the episode"
         )
-        for name, rate in ego_rows(args.ego, args.decisions, args.seed, args.repeats, args.episode_fraction):
+        for name, rate in ego_rows(args.ego, args.decisions, args.seed, args.repeats, args.episode_fraction, overrides):
             print(f"{name:<40} {rate:>10.0f} env steps/s")
         return 0
     if min(args.sizes) < 2 or args.decisions < 2 or min(args.decision_dt) <= 0 or args.repeats < 1:
