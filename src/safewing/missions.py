@@ -75,6 +75,13 @@ class Missions:
         self._every = np.concatenate(self.waypoints) if count else np.empty((0, 3))
         self.goals = self._every[self._first]
         self._unspawned = count  # aircraft not spawned yet (nothing to check once it is 0)
+        self._gone = 0  # aircraft removed so far
+
+    @property
+    def everyone_active(self) -> bool:
+        """Whether every aircraft is in the airspace (all spawned, none removed) after the last
+        update: ``active.all()`` without the scan (the simulator's loop asks at every step)."""
+        return self._unspawned == 0 and self._gone == 0
 
     @property
     def count(self) -> int:
@@ -115,6 +122,30 @@ class Missions:
             ``safe_to_spawn(i, active) -> bool``: may aircraft ``i`` appear now among the
             ``active`` ones; default always.
         """
+        self._update(t, np.ascontiguousarray(positions, dtype=float), 2, safe_to_spawn)
+
+    def update_states(
+        self,
+        t: float,
+        states: np.ndarray,
+        safe_to_spawn: Callable[[int, np.ndarray], bool] | None = None,
+    ) -> None:
+        """:meth:`update` from the states ``[px, py, theta, pz]`` (N, 4) instead of the positions:
+        the same bits, without the positions' copy (the simulator's loop calls it every step).
+
+        Parameters
+        ----------
+        t : float
+            Time of ``states``, s.
+        states : ndarray (N, 4)
+            States of every aircraft (those of inactive ones are ignored).
+        safe_to_spawn : callable, optional
+            As in :meth:`update`.
+        """
+        self._update(t, np.ascontiguousarray(states, dtype=float), 3, safe_to_spawn)
+
+    def _update(self, t: float, rows: np.ndarray, height: int, safe_to_spawn) -> None:
+        """:meth:`update` of rows whose columns ``0, 1, height`` are x, y, z."""
         if self._unspawned:
             waiting = np.flatnonzero(~self.active & ~self.removed & np.isnan(self.spawned_at) & (self.spawn_times <= t))
             for i in waiting:  # in id order: an earlier spawn this step is seen by a later one
@@ -126,8 +157,9 @@ class Missions:
                     self._unspawned -= 1
         # The aircraft in the airspace within the arrival radius of their waypoint (3-D distance,
         # summed over x, y, z in that order as numpy.linalg.norm does).
-        _arrive(
-            np.ascontiguousarray(positions, dtype=float),
+        self._gone += _arrive(
+            rows,
+            height,
             self.goals,
             self.active,
             self.arrival_radius,
@@ -143,17 +175,19 @@ class Missions:
 
 
 @numba.njit(cache=True)
-def _arrive(positions, goals, active, radius, t, mode, index, sizes, first, every, arrived_at, removed):
-    """Pass waypoints, arrive and remove, in id order (each aircraft changes only its own row):
+def _arrive(positions, height, goals, active, radius, t, mode, index, sizes, first, every, arrived_at, removed):
+    """Pass waypoints, arrive and remove, in id order (each aircraft changes only its own row; the
+    positions' z is their column ``height``, 2 of positions, 3 of states):
     an aircraft within ``radius`` of its waypoint goes on to the next; at its last one it arrives
     (its first arrival time kept) and, by ``mode`` (``ON_ARRIVAL``'s index), loiters, is removed
-    or starts its route again."""
+    or starts its route again. Returns how many were removed."""
+    gone = 0
     for i in range(len(positions)):
         if not active[i]:
             continue
         dx = positions[i, 0] - goals[i, 0]
         dy = positions[i, 1] - goals[i, 1]
-        dz = positions[i, 2] - goals[i, 2]
+        dz = positions[i, height] - goals[i, 2]
         if not math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
             continue
         if index[i] != sizes[i] - 1:
@@ -165,6 +199,8 @@ def _arrive(positions, goals, active, radius, t, mode, index, sizes, first, ever
         if mode == 1:
             active[i] = False
             removed[i] = True
+            gone += 1
         elif mode == 2:
             index[i] = 0
             goals[i, :] = every[first[i]]
+    return gone
