@@ -167,13 +167,14 @@ def test_every_public_module_has_an_api_page(module):
 
 
 def test_every_scenario_key_is_described():
-    from safewing.scenarios.io import AIRCRAFT_KEYS, FLOW_KEYS, JSBSIM_KEYS, SECTION_KEYS
+    from safewing.scenarios.io import AIRCRAFT_KEYS, FLOW_KEYS, GEOFENCE_KEYS, JSBSIM_KEYS, SECTION_KEYS
     from safewing.scenarios.keys import scenario_keys
 
     rows = scenario_keys()
     listed = {(row.table, row.key) for row in rows}
     expected = {(section, key) for section, keys in SECTION_KEYS.items() for key in keys}
     expected |= {("aircraft", key) for key in AIRCRAFT_KEYS} | {("flow", key) for key in FLOW_KEYS}
+    expected |= {("geofence", key) for key in GEOFENCE_KEYS}
     expected |= {("vehicle.jsbsim", key) for key in JSBSIM_KEYS} | {("vehicle", "model"), ("", "name")}
     assert expected <= listed, f"keys the reference misses: {sorted(expected - listed)}"
     for row in rows:

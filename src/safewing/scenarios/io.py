@@ -50,6 +50,7 @@ from .schema import (
     AircraftConfig,
     FlowConfig,
     FormationConfig,
+    GeofenceConfig,
     PlantConfig,
     Scenario,
     SensingConfig,
@@ -140,7 +141,9 @@ FORMATION_KEYS: dict[str, tuple[str, ...]] = {
 AIRCRAFT_KEYS = _keys("aircraft", AircraftConfig)
 #: Keys of a ``[[flow]]`` table.
 FLOW_KEYS = _keys("flow", FlowConfig)
-TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft", "flow")
+#: Keys of a ``[[geofence]]`` table.
+GEOFENCE_KEYS = _keys("geofence", GeofenceConfig)
+TOP_LEVEL_KEYS = ("name", *SECTION_KEYS, "formation", "aircraft", "flow", "geofence")
 # Pairs of keys that say the same thing in two units: setting one (by override) drops the other.
 _TWINS = {
     key: other
@@ -377,22 +380,24 @@ def _apply_override(data: dict, override: str) -> None:
             f"override {key}: unknown key; expected 'name', 'section.key' with a section among "
             f"{', '.join(k for k in TOP_LEVEL_KEYS if k != 'name')}, or 'aircraft[i].key'"
         )
-    if head.startswith("aircraft[") and head.endswith("]"):
-        index_text = head[len("aircraft[") : -1]
-        crafts = data.get("aircraft")
-        if not index_text.isdigit() or not isinstance(crafts, list) or int(index_text) >= len(crafts):
-            count = len(crafts) if isinstance(crafts, list) else 0
+    listed = next((name for name in ("aircraft", "geofence") if head.startswith(f"{name}[")), None)
+    if listed is not None and head.endswith("]"):
+        index_text = head[len(listed) + 1 : -1]
+        items = data.get(listed)
+        if not index_text.isdigit() or not isinstance(items, list) or int(index_text) >= len(items):
+            count = len(items) if isinstance(items, list) else 0
             raise ScenarioError(
-                f"override {key}: unknown key; the scenario lists {count} [[aircraft]] (indices from 0)"
+                f"override {key}: unknown key; the scenario lists {count} [[{listed}]] (indices from 0)"
             )
-        allowed, table = AIRCRAFT_KEYS, crafts[int(index_text)]
+        allowed = AIRCRAFT_KEYS if listed == "aircraft" else GEOFENCE_KEYS
+        table = items[int(index_text)]
     elif head in SECTION_KEYS or head == "formation":
         allowed = SECTION_KEYS[head] if head in SECTION_KEYS else tuple(dict.fromkeys(sum(FORMATION_KEYS.values(), ())))
         table = data.setdefault(head, {})
     else:
         raise ScenarioError(
             f"override {key}: unknown section {head!r}; expected one of "
-            f"{', '.join(k for k in TOP_LEVEL_KEYS if k != 'name')} or aircraft[i]"
+            f"{', '.join(k for k in TOP_LEVEL_KEYS if k != 'name')}, aircraft[i] or geofence[i]"
         )
     if leaf not in allowed:
         raise ScenarioError(f"override {key}: unknown key; expected one of {', '.join(allowed)}")
@@ -563,9 +568,37 @@ def _from_dict(data: Mapping[str, Any], name: str, listed: tuple[AircraftConfig,
     if flows:
         speed = cruise_speed(sections["nominal"], sections["vehicle"])
         aircraft = (*aircraft, *expand_flows(flows, sections["sim"].duration, speed, seed))
+    geofences = _geofences(data) if "geofence" in data else ()
     return Scenario(
-        name=data.get("name", name), **sections, aircraft=aircraft, formation=formation, flows=flows, plant=plant
+        name=data.get("name", name),
+        **sections,
+        aircraft=aircraft,
+        formation=formation,
+        flows=flows,
+        plant=plant,
+        geofences=geofences,
     )
+
+
+def _geofences(data: Mapping) -> tuple[GeofenceConfig, ...]:
+    return tuple(
+        _build(GeofenceConfig, table, "geofence", prefix) for prefix, table in _tables(data, "geofence", GEOFENCE_KEYS)
+    )
+
+
+def _geofence_to_dict(item: GeofenceConfig) -> dict[str, Any]:
+    """A ``[[geofence]]`` table: only the keys that are set (a circle as its inline table)."""
+    table: dict[str, Any] = {"kind": item.kind}
+    if isinstance(item.circle, tuple):
+        table["circle"] = {"center": list(item.circle[0]), "radius": item.circle[1]}
+    if item.polygon is not None:
+        table["polygon"] = [list(vertex) for vertex in item.polygon]
+    for key in ("floor", "ceiling"):
+        if getattr(item, key) is not None:
+            table[key] = getattr(item, key)
+    if item.name:
+        table["name"] = item.name
+    return table
 
 
 def _flows(data: Mapping) -> tuple[FlowConfig, ...]:
@@ -633,6 +666,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         {key: value for key, value in _write(craft, "aircraft").items() if not (key == "speed" and value is None)}
         for craft in scenario.aircraft
     ]
+    if scenario.geofences:  # a scenario without geofences writes as before
+        data["geofence"] = [_geofence_to_dict(item) for item in scenario.geofences]
     return data
 
 
@@ -709,4 +744,6 @@ def toml_value(value: Any) -> str:
         return '"' + "".join(out) + '"'
     if isinstance(value, (list, tuple)):
         return "[" + ", ".join(toml_value(item) for item in value) + "]"
+    if isinstance(value, Mapping):  # an inline table: circle = { center = [x, y], radius = r }
+        return "{ " + ", ".join(f"{key} = {toml_value(item)}" for key, item in value.items()) + " }"
     raise TypeError(f"cannot write {type(value).__name__} {value!r} as a TOML value")

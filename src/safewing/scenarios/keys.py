@@ -25,7 +25,7 @@ from typing import Any
 
 from ..plants.config import JSBSimConfig
 from .io import SECTION_CLASSES, SPELLINGS, toml_value
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig
+from .schema import AircraftConfig, FlowConfig, FormationConfig, GeofenceConfig, PlantConfig
 
 __all__ = ["KeyDoc", "field_descriptions", "scenario_keys"]
 
@@ -41,7 +41,7 @@ class KeyDoc:
     ----------
     table : str
         Where the key is written: ``"vehicle"``, ``"vehicle.jsbsim"``, ``"aircraft"`` (each
-        ``[[aircraft]]`` table), ``"flow"``, ``"formation"`` or ``""`` for the top level.
+        ``[[aircraft]]`` table), ``"flow"``, ``"formation"``, ``"geofence"`` or ``""`` for the top level.
     key : str
         The key as a file spells it (``turn_rate_max_deg``, not the field ``omega_max``).
     type : str
@@ -158,6 +158,7 @@ def scenario_keys() -> tuple[KeyDoc, ...]:
         rows.append(KeyDoc(row.table, row.key, row.type, row.default, row.description + note))
     rows += _table_keys("aircraft", "aircraft", AircraftConfig)
     rows += _table_keys("flow", "flow", FlowConfig)
+    rows += _table_keys("geofence", "geofence", GeofenceConfig)
     return tuple(rows)
 
 

@@ -27,7 +27,7 @@ steps and :data:`MAX_AIRCRAFT` aircraft, seeds in ``[0, 2^63 - 1]``.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from typing import Any, ClassVar, cast
 
@@ -35,6 +35,7 @@ import numpy as np
 
 from .. import _validate
 from ..barriers import TurnBarrier, evading_speed
+from ..barriers.geofence import REGION_KINDS, GeofenceBarrier, Region
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError, ScenarioError
 from ..missions import ON_ARRIVAL
@@ -54,6 +55,7 @@ __all__ = [
     "FilterConfig",
     "FlowConfig",
     "FormationConfig",
+    "GeofenceConfig",
     "MissionConfig",
     "NominalConfig",
     "PlantConfig",
@@ -819,6 +821,120 @@ class FlowConfig:
             _set(self, "stop_s", stop)
 
 
+# Region's keys -> the file key of a [[geofence]] table that holds them.
+_REGION_KEYS = {
+    "center": "circle",
+    "radius": "circle",
+    "polygon": "polygon",
+    "floor": "floor",
+    "ceiling": "ceiling",
+    "kind": "kind",
+    "name": "name",
+}
+
+
+@dataclass(frozen=True)
+class GeofenceConfig:
+    """A static region aircraft must stay out of or inside (file tables ``[[geofence]]``), metres.
+
+    Parameters
+    ----------
+    kind : {"keep_out", "keep_in"}
+        A zone to stay out of, or the operating area to stay inside (at most one keep-in
+        area with a shape).
+    circle : table or None
+        ``{ center = [x, y], radius = r }``, m (stored as ``((x, y), r)``).
+    polygon : list of [x, y] or None
+        The vertices of a simple convex polygon, m (at least 3, either orientation; split a
+        non-convex keep-out zone into convex ones).
+    floor, ceiling : float or None
+        Altitude bounds, m: the keep-in area's lowest and highest allowed altitude, a keep-out
+        volume's bottom and top (not set: unbounded). A keep-in table with neither shape is
+        altitude bounds only.
+    name : str
+        A label for reports (default: the kind and shape).
+
+    Every aircraft must start with its evading circle clear of every region (the barrier
+    ``h >= 0``), every goal and waypoint must be allowed, and a keep-in area must hold the
+    evading circle somewhere (docs/geofences.md). Needs ``barrier.kind = "turn"``.
+    """
+
+    kind: str
+    circle: Mapping | tuple[tuple[float, float], float] | None = None
+    polygon: tuple[tuple[float, float], ...] | None = None
+    floor: float | None = None
+    ceiling: float | None = None
+    name: str = ""
+
+    def __post_init__(self) -> None:
+        _set(self, "kind", choice("geofence.kind", self.kind, REGION_KINDS))
+        center = radius = None
+        circle = self.circle
+        if isinstance(circle, tuple) and len(circle) == 2:  # the stored form ((x, y), r)
+            circle = {"center": circle[0], "radius": circle[1]}
+        if circle is not None:
+            if not isinstance(circle, Mapping) or set(circle) != {"center", "radius"}:
+                raise ScenarioError(
+                    f"geofence.circle: expected a table {{ center = [x, y], radius = r }}, got {_show_table(circle)}"
+                )
+            center = cast(tuple[float, float], point("geofence.circle.center", circle["center"], 2))
+            radius = circle["radius"]
+            if not _validate.is_finite_number(radius) or not 0.0 < float(radius) <= LENGTH_MAX:
+                raise ScenarioError(
+                    f"geofence.circle: expected a radius in (0, {LENGTH_MAX:g}] m, got {_validate.show(radius)}"
+                )
+        polygon = self.polygon
+        if polygon is not None:
+            if isinstance(polygon, (str, bytes)) or not isinstance(polygon, (Sequence, np.ndarray)):
+                raise ScenarioError(f"geofence.polygon: expected a list of [x, y] vertices, got {_show(polygon)}")
+            polygon = tuple(
+                cast(tuple[float, float], point(f"geofence.polygon[{k}]", vertex, 2))
+                for k, vertex in enumerate(polygon)
+            )
+        if not isinstance(self.name, str):
+            raise ScenarioError(f"geofence.name: expected a string, got {self.name!r}")
+        for key in ("floor", "ceiling"):
+            if getattr(self, key) is not None:
+                _set(self, key, coordinate(f"geofence.{key}", getattr(self, key)))
+        try:
+            region = Region(
+                self.kind,
+                center=center,
+                radius=radius,
+                polygon=polygon,
+                floor=self.floor,
+                ceiling=self.ceiling,
+                name=self.name,
+            )
+        except ParameterError as exc:
+            head, _, rest = str(exc).partition(": ")
+            raise ScenarioError(f"geofence.{_REGION_KEYS.get(head, head)}: {rest}") from None
+        if region.shape == "circle":
+            assert region.center is not None and region.radius is not None
+            _set(self, "circle", (region.center, region.radius))
+        _set(self, "polygon", None if self.polygon is None else tuple(polygon or ()))
+
+    @property
+    def region(self) -> Region:
+        """The validated :class:`~safewing.barriers.geofence.Region` (a convex polygon stored counter-clockwise)."""
+        center, radius = self.circle if isinstance(self.circle, tuple) else (None, None)
+        return Region(
+            self.kind,
+            center=center,
+            radius=radius,
+            polygon=self.polygon,
+            floor=self.floor,
+            ceiling=self.ceiling,
+            name=self.name,
+        )
+
+
+def _show_table(value: Any) -> str:
+    if isinstance(value, Mapping):
+        return "{" + ", ".join(f"{key} = {_show(item)}" for key, item in value.items()) + "}"
+    return _show(value)
+
+
 @dataclass(frozen=True)
 class MissionConfig:
     """What aircraft do at their goals, and when one counts as stuck (file section ``[mission]``).
@@ -1089,6 +1205,9 @@ class Scenario:
         default the kinematic model.
     wind : WindConfig
         A uniform wind and turbulence (file section ``[wind]``); default calm.
+    geofences : tuple of GeofenceConfig
+        Keep-out zones, the keep-in area and altitude bounds (file tables ``[[geofence]]``);
+        default none.
     """
 
     name: str
@@ -1106,6 +1225,7 @@ class Scenario:
     flows: tuple[FlowConfig, ...] = field(default=(), compare=False)
     plant: PlantConfig = field(default_factory=PlantConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    geofences: tuple[GeofenceConfig, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -1173,6 +1293,63 @@ class Scenario:
             if len(aircraft) > 1:
                 self._check_straight_speeds()
         check_sensing_range(self)
+        if self.geofences:
+            self._check_geofences()
+
+    def _check_geofences(self) -> None:
+        """Refuse what no filter can fly: a keep-in area without room for the evading circle, an
+        aircraft starting with a region's barrier below 0, a goal or waypoint in a forbidden place."""
+        geofences = tuple(self.geofences) if isinstance(self.geofences, (list, tuple)) else None
+        if geofences is None or not all(isinstance(item, GeofenceConfig) for item in geofences):
+            raise ScenarioError(f"geofence: expected a list of [[geofence]] tables, got {self.geofences!r}")
+        _set(self, "geofences", geofences)
+        if self.barrier.kind != "turn":
+            raise ScenarioError(
+                f"barrier.kind: expected 'turn' with [[geofence]] tables (the geofence barriers share the "
+                f"evading turn), got {self.barrier.kind!r}"
+            )
+        shaped = [k for k, item in enumerate(geofences) if item.kind == "keep_in" and item.region.shape is not None]
+        if len(shaped) > 1:
+            raise ScenarioError(
+                f"geofence[{shaped[1]}].kind: expected at most one keep_in area with a shape "
+                f"(geofence[{shaped[0]}] is one), got another"
+            )
+        states = self.initial_states()
+        columns = aircraft_columns(self.aircraft)
+        for index, item in enumerate(geofences):
+            region = item.region
+            barrier = GeofenceBarrier(region, self.vehicle, margin=self.barrier.margin)
+            label = f"geofence[{index}]" + (f" ({region.name!r})" if region.name else "")
+            room = barrier.min_room()
+            if region.kind == "keep_in" and room < 0.0:
+                raise ScenarioError(
+                    f"geofence[{index}].{region.shape}: expected a keep_in area that holds the evading circle "
+                    f"(radius {abs(barrier.radius):.6g} m; the largest circle inside has radius "
+                    f"{region.largest_inscribed_radius():.6g} m), got one too narrow"
+                )
+            values = barrier.value(states)
+            worst = int(np.argmin(values))
+            if values[worst] < 0.0:
+                raise ScenarioError(
+                    f"aircraft[{worst}].position: expected a start whose evading circle (radius "
+                    f"{abs(barrier.radius):.6g} m) is clear of {label}, got {list(self.aircraft[worst].position)!r} "
+                    f"(barrier {values[worst]:.6g} m)"
+                )
+            side = "inside" if region.kind == "keep_out" else "outside"
+            bad_goals = np.flatnonzero(region.violates(columns.goals))
+            if bad_goals.size:
+                craft_index = int(bad_goals[0])
+                raise ScenarioError(
+                    f"aircraft[{craft_index}].goal: expected a point outside keep_out zones and inside the keep_in "
+                    f"area, got {list(self.aircraft[craft_index].goal)!r} ({side} {label})"
+                )
+            for craft_index, craft in enumerate(self.aircraft):
+                if craft.waypoints and np.any(region.violates(np.asarray(craft.waypoints))):
+                    point_index = int(np.flatnonzero(region.violates(np.asarray(craft.waypoints)))[0])
+                    raise ScenarioError(
+                        f"aircraft[{craft_index}].waypoints[{point_index}]: expected a point outside keep_out zones "
+                        f"and inside the keep_in area, got {list(craft.waypoints[point_index])!r} ({side} {label})"
+                    )
 
     def _check_sensing_times(self) -> None:
         # The sensor counts its times in steps of dt (SensingConfig.model): every count must stay
