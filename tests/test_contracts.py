@@ -12,6 +12,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -23,6 +25,7 @@ from safewing.metrics import Summary
 from safewing.scenarios import load_scenario
 from safewing.scenarios.build import build_barrier, packed_controller, plan
 from safewing.scenarios.registry import BARRIERS
+from safewing.scenarios.schema import GeofenceConfig
 from safewing.sim import CompiledStepper, ReferenceStepper, default_recorders, fly
 
 KINDS = sorted(BARRIERS.names())
@@ -95,6 +98,9 @@ def test_every_recorder_measures_packed_worlds_as_alone(recorder):
         load_scenario("head-on", [f"sim.seed={s}", f"sim.duration={1 + 0.5 * s}", "sensing.range=400", *sensor])
         for s in range(3)
     ]
+    if recorder.name == "geofence":  # it measures runs with geofences only: a zone the pair flies past
+        fence = GeofenceConfig("keep_out", circle={"center": [0.0, 120.0], "radius": 20.0})
+        scenarios = [dataclasses.replace(s, geofences=(fence,)) for s in scenarios]
     plans = [plan(s) for s in scenarios]
     packed = fly(plans, controller=packed_controller(plans), record_every=7, recorders=[recorder()])
     alone = [fly([p], record_every=7, recorders=[recorder()])[0] for p in plans]

@@ -80,12 +80,18 @@ class _RunSummary(TypedDict):
 
 class Summary(_RunSummary, total=False):
     """The summary of a run (``summary.json``), see :func:`summarize`; the ``tracks_`` keys only
-    for a run with tracks (docs/robustness.md)."""
+    for a run with tracks (docs/robustness.md), the ``geofence`` keys only for a run with
+    ``[[geofence]]`` tables (:class:`safewing.sim.recorders.GeofenceRecorder`)."""
 
     tracks_lost_close: int
     tracks_lost_close_m: float
     tracks_dropped: int
     tracks_mean_buffer_m: float
+    geofence_violations: int
+    min_geofence_distance_m: float | None
+    min_geofence_distance_by_region_m: list
+    geofence_constrained_steps: int
+    geofence_infeasible_steps: int
 
 
 def _finite_or_none(value) -> float | None:
@@ -183,7 +189,18 @@ def summarize(result: SimResult) -> Summary:
         wall_time_s=round(float(result.wall_time_s), 3),
     )
     # A run with tracks (docs/robustness.md) says what they did; a run without has no such key.
-    for key in ("tracks_lost_close", "tracks_lost_close_m", "tracks_dropped", "tracks_mean_buffer_m"):
+    # A run with geofences (docs/geofences.md) measures them; a run without has no such key.
+    for key in (
+        "tracks_lost_close",
+        "tracks_lost_close_m",
+        "tracks_dropped",
+        "tracks_mean_buffer_m",
+        "geofence_violations",
+        "min_geofence_distance_m",
+        "min_geofence_distance_by_region_m",
+        "geofence_constrained_steps",
+        "geofence_infeasible_steps",
+    ):
         if key in stats:
             summary[key] = stats[key]
     return summary

@@ -139,6 +139,7 @@ class Region:
     ceiling: float | None = None
     name: str = ""
     vertices: np.ndarray = field(init=False, repr=False, compare=False)
+    _edge_arrays: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.kind not in REGION_KINDS:
@@ -167,6 +168,16 @@ class Region:
             object.__setattr__(self, "polygon", tuple((float(x), float(y)) for x, y in vertices))
         else:
             object.__setattr__(self, "vertices", np.empty((0, 2)))
+        start = self.vertices
+        end = np.roll(start, -1, axis=0)
+        direction = end - start
+        lengths = np.hypot(direction[:, 0], direction[:, 1])
+        normals = np.stack([-direction[:, 1], direction[:, 0]], axis=1) / np.maximum(lengths, _TINY)[:, None]
+        offsets = np.einsum("vk,vk->v", start, normals)
+        squared = np.sum(direction**2, axis=1)
+        for array in (end, direction, normals, offsets, squared):
+            array.setflags(write=False)
+        object.__setattr__(self, "_edge_arrays", (start, end, normals, offsets, direction, squared))
         for key in ("floor", "ceiling"):
             value = getattr(self, key)
             if value is not None:
@@ -200,12 +211,13 @@ class Region:
 
     def edges(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """A polygon's edges: start and end vertices (V, 2) and unit inward normals (V, 2)."""
-        start = self.vertices
-        end = np.roll(start, -1, axis=0)
-        direction = end - start
-        lengths = np.hypot(direction[:, 0], direction[:, 1])
-        normals = np.stack([-direction[:, 1], direction[:, 0]], axis=1) / lengths[:, None]  # inward (CCW)
+        start, end, normals = self._edge_arrays[:3]
         return start, end, normals
+
+    def inward_distances(self, points: np.ndarray) -> np.ndarray:
+        """A polygon's ``n_k . (p - a_k)`` for every edge ``k`` (positive on the inner side), (..., V), m."""
+        normals, offsets = self._edge_arrays[2], self._edge_arrays[3]
+        return points @ normals.T - offsets
 
     def planar_signed_distance(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance to the shape's boundary (positive inside) and its gradient, m.
@@ -232,13 +244,12 @@ class Region:
             assert radius is not None
             grad = -offset / np.maximum(distance, _TINY)[..., None]
             return radius - distance, grad
-        start, end, normals = self.edges()
+        start, _, normals, _, direction, squared = self._edge_arrays
         rel = points[..., None, :] - start  # (..., V, 2)
-        inward = np.einsum("...vk,vk->...v", rel, normals)
-        inner = np.min(inward, axis=-1)
+        inward = self.inward_distances(points)
         which = np.argmin(inward, axis=-1)
-        direction = end - start
-        t = np.clip(np.einsum("...vk,vk->...v", rel, direction) / np.sum(direction**2, axis=1), 0.0, 1.0)
+        inner = np.take_along_axis(inward, which[..., None], axis=-1)[..., 0]
+        t = np.clip(np.einsum("...vk,vk->...v", rel, direction) / squared, 0.0, 1.0)
         nearest = start + t[..., None] * direction  # (..., V, 2)
         gap = points[..., None, :] - nearest
         distances = np.hypot(gap[..., 0], gap[..., 1])
@@ -417,74 +428,77 @@ class GeofenceBarrier:
 
     def value_and_grad_unchecked(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`value_and_grad` without validation (a float array (..., 4))."""
+        h, grad, _ = self.evaluate(states)
+        return h, grad
+
+    def evaluate(self, states: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(h, grad, centres)``: :meth:`value_and_grad_unchecked` and the circle centres (..., 2)."""
         region, r, rho, b = self.region, self.radius, abs(self.radius), self.buffer_m
         theta = states[..., 2]
-        heading = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
-        centres = self.circle_centres(states)
+        cos, sin = np.cos(theta), np.sin(theta)
+        centres = np.stack([states[..., 0] - r * sin, states[..., 1] + r * cos], axis=-1)
         z = states[..., 3]
         batch = states.shape[:-1]
         values: list[np.ndarray] = []
-        grads: list[np.ndarray] = []
+        grads: list[np.ndarray] = []  # each (..., k, 4)
 
-        def planar_row(value: np.ndarray, grad_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            grad = np.zeros(batch + (4,))
-            grad[..., 0] = grad_c[..., 0]
-            grad[..., 1] = grad_c[..., 1]
-            grad[..., 2] = -r * np.sum(grad_c * heading, axis=-1)  # dc/dtheta = -r (cos, sin)
-            return value, grad
+        def planar(value: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray) -> None:
+            # value, grad_x, grad_y: (..., k); dc/dtheta = -r (cos, sin)
+            grad = np.zeros(value.shape + (4,))
+            grad[..., 0] = grad_x
+            grad[..., 1] = grad_y
+            grad[..., 2] = -r * (grad_x * cos[..., None] + grad_y * sin[..., None])
+            values.append(value)
+            grads.append(grad)
 
-        def altitude_row(value: np.ndarray, sign: float) -> tuple[np.ndarray, np.ndarray]:
-            grad = np.zeros(batch + (4,))
-            grad[..., 3] = sign
-            return value, grad
+        def altitude(value: np.ndarray, sign: float) -> None:
+            grad = np.zeros(batch + (1, 4))
+            grad[..., 0, 3] = sign
+            values.append(value[..., None])
+            grads.append(grad)
 
         if region.kind == "keep_in":
             if region.shape == "polygon":
-                start, _, normals = region.edges()
-                inward = np.einsum("...k,vk->...v", centres, normals) - np.einsum("vk,vk->v", start, normals)
-                for k in range(len(start)):
-                    v, g = planar_row(inward[..., k] - rho - b, np.broadcast_to(normals[k], batch + (2,)))
-                    values.append(v)
-                    grads.append(g)
+                normals = region.edges()[2]
+                inward = region.inward_distances(centres)
+                shape = inward.shape
+                planar(inward - rho - b, np.broadcast_to(normals[:, 0], shape), np.broadcast_to(normals[:, 1], shape))
             elif region.shape == "circle":
                 sd, grad_c = region.planar_signed_distance(centres)
-                v, g = planar_row(sd - rho - b, grad_c)
-                values.append(v)
-                grads.append(g)
+                planar((sd - rho - b)[..., None], grad_c[..., 0:1], grad_c[..., 1:2])
             if region.floor is not None:
-                v, g = altitude_row(z - region.floor - b, 1.0)
-                values.append(v)
-                grads.append(g)
+                altitude(z - region.floor - b, 1.0)
             if region.ceiling is not None:
-                v, g = altitude_row(region.ceiling - z - b, -1.0)
-                values.append(v)
-                grads.append(g)
+                altitude(region.ceiling - z - b, -1.0)
+            return np.concatenate(values, axis=-1), np.concatenate(grads, axis=-2), centres
+        sd, grad_sd = region.planar_signed_distance(centres)
+        if region.shape == "circle":
+            assert region.radius is not None
+            outside = region.radius - sd - rho  # |c - o| - rho: >= 0 when the circle passes outside o
+            value = np.abs(outside) - region.radius - b
+            grad_c = np.where((outside >= 0.0)[..., None], -grad_sd, grad_sd)
         else:
-            sd, grad_sd = region.planar_signed_distance(centres)
-            if region.shape == "circle":
-                assert region.radius is not None
-                distance = region.radius - sd  # |c - o|
-                outside = distance - rho  # >= 0: the circle passes outside the disc's centre band
-                planar = np.abs(outside) - region.radius - b
-                grad_c = np.where((outside >= 0.0)[..., None], -grad_sd, grad_sd)
-            else:
-                planar = -sd - rho - b
-                grad_c = -grad_sd
-            value, grad = planar_row(planar, grad_c)
-            for bound, sign in ((region.ceiling, 1.0), (region.floor, -1.0)):
-                if bound is None:
-                    continue
-                piece = sign * (z - bound) - b
-                above = piece > value
+            value = -sd - rho - b
+            grad_c = -grad_sd
+        grad = np.zeros(batch + (4,))
+        grad[..., 0] = grad_c[..., 0]
+        grad[..., 1] = grad_c[..., 1]
+        grad[..., 2] = -r * (grad_c[..., 0] * cos + grad_c[..., 1] * sin)
+        for bound, sign in ((region.ceiling, 1.0), (region.floor, -1.0)):
+            if bound is None:
+                continue
+            piece = sign * (z - bound) - b
+            above = piece > value
+            if above.any():
                 value = np.where(above, piece, value)
-                altitude = np.zeros(batch + (4,))
-                altitude[..., 3] = sign
-                grad = np.where(above[..., None], altitude, grad)
-            values.append(value)
-            grads.append(grad)
-        return np.stack(values, axis=-1), np.stack(grads, axis=-2)
+                vertical = np.zeros(4)
+                vertical[3] = sign
+                grad = np.where(above[..., None], vertical, grad)
+        return value[..., None], grad[..., None, :], centres
 
-    def zoh_coefficients(self, states: np.ndarray, dt: float, speed_spread: float) -> np.ndarray:
+    def zoh_coefficients(
+        self, states: np.ndarray, dt: float, speed_spread: float, centres: np.ndarray | None = None
+    ) -> np.ndarray:
         r"""Per-row ``tau`` of the one-step zero-order-hold error bound ``tau dt |s|``, shape (..., K).
 
         Under a held command the circle centre moves as ``c' = s (cos theta, sin theta)``,
@@ -492,27 +506,22 @@ class GeofenceBarrier:
         step by ``dt grad(phi) . c' + e`` with
         ``|e| <= dt^2 |s| (omega_max + kappa s_max) / 2``, ``kappa`` the curvature bound of the
         piece (0 for an edge, a convex distance or an altitude row; ``1 / |c - o|`` for the
-        concave branch of a keep-out circle that the flown circle encloses) and ``s_max`` the
-        largest ``|s|`` in the actuator box (``speed_spread``). The filter adds ``+-tau s`` to
-        the rows (two rows, the ZOH bound in linear form); at ``u = gamma`` both vanish, so the
-        shared manoeuvre still meets every row (docs/math.md).
+        concave pieces: a keep-in circle's ``R - |c - o|`` and the branch of a keep-out circle
+        that the flown circle encloses) and ``s_max`` the largest ``|s|`` in the actuator box
+        (``speed_spread``). The filter adds ``+-tau s`` to the rows (two rows, the ZOH bound in
+        linear form); at ``u = gamma`` both vanish, so the shared manoeuvre still meets every
+        row (docs/math.md).
         """
-        h, _ = self.value_and_grad_unchecked(states)
-        tau = np.full(h.shape, 0.5 * dt * self.limits.omega_max)
+        if centres is None:
+            centres = self.circle_centres(states)
+        tau = np.full(centres.shape[:-1] + (self.row_count,), 0.5 * dt * self.limits.omega_max)
         region = self.region
-        if region.kind == "keep_out" and region.shape == "circle":
+        if region.shape == "circle":
             assert region.center is not None
-            centres = self.circle_centres(states)
             distance = np.hypot(centres[..., 0] - region.center[0], centres[..., 1] - region.center[1])
-            enclosed = distance < abs(self.radius)
-            kappa = np.where(enclosed, 1.0 / np.maximum(distance, _TINY), 0.0)
+            concave = distance < abs(self.radius) if region.kind == "keep_out" else np.ones(distance.shape, bool)
+            kappa = np.where(concave, 1.0 / np.maximum(distance, _TINY), 0.0)
             tau[..., 0] += 0.5 * dt * kappa * speed_spread
-        elif region.kind == "keep_in" and region.shape == "circle":
-            # R - |c - o| is concave: curvature 1 / |c - o|
-            assert region.center is not None
-            centres = self.circle_centres(states)
-            distance = np.hypot(centres[..., 0] - region.center[0], centres[..., 1] - region.center[1])
-            tau[..., 0] += 0.5 * dt * speed_spread / np.maximum(distance, _TINY)
         return tau
 
     def min_room(self) -> float:

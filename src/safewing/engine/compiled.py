@@ -321,6 +321,11 @@ def _check_supported(filt) -> None:
             f"filter.barrier: expected TurnBarrier or SensorCompatible(TurnBarrier) (supported: {SUPPORTED}), "
             f"got {barrier!r}"
         )
+    if filt.geofences:  # the seam for static rows in the kernel: docs/geofences.md
+        raise ParameterError(
+            f"filter.geofences: expected none (the compiled engine has no static rows yet; sim.engine = "
+            f"'reference' flies them), got {len(filt.geofences)} regions"
+        )
     if type(filt.alpha) not in (Linear, Cubic):
         raise ParameterError(
             f"filter.alpha: expected sw.Linear or sw.Cubic (supported: {SUPPORTED}), got {filt.alpha!r}"

@@ -45,12 +45,14 @@ import numpy as np
 from .. import _validate
 from ..alpha import ClassK
 from ..barriers.base import PairBarrier, lie_derivative
+from ..barriers.geofence import GeofenceBarrier
 from ..barriers.sensor_compatible import SensorCompatible
 from ..barriers.straight import StraightBarrier
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..sensing import Observations, sensed_pairs
 from . import qp
+from .geofence_rows import GeofenceRows, geofence_rows, merge_rows
 from .rows import PairTerms, SplitRows, buffered_value_and_grad, pair_terms, split_rows
 from .status import FilterStatus
 
@@ -89,6 +91,9 @@ class FilterResult:
     observer : ndarray (P,) int or None
         With observations: which aircraft each entry of ``terms`` was computed by (the same
         pair can appear twice, once per observer, each with what that aircraft was told).
+    geofence : GeofenceRows or None
+        The static rows kept this step (None: the filter has no geofences). In ``rows`` they
+        have ``neighbour = -1 - region``.
     """
 
     u: np.ndarray
@@ -98,6 +103,7 @@ class FilterResult:
     rows: SplitRows | None
     row_active: np.ndarray
     observer: np.ndarray | None = None
+    geofence: GeofenceRows | None = None
 
     @property
     def pairs(self) -> np.ndarray:
@@ -123,6 +129,18 @@ class FilterResult:
     def counts(self) -> dict[str, int]:
         """Number of aircraft per status."""
         return {name: int(np.count_nonzero(self.status == code)) for code, name in enumerate(STATUS_NAMES)}
+
+    def geofence_counts(self) -> dict[str, int]:
+        """Aircraft with a geofence row: ``geofence_constrained`` (one of them active at the
+        solution) and ``geofence_infeasible`` (the QP of an aircraft with geofence rows was
+        infeasible: it flew the fallback). Zeros without geofences."""
+        if self.geofence is None or self.rows is None or not len(self.geofence.owner):
+            return {"geofence_constrained": 0, "geofence_infeasible": 0}
+        static = self.rows.neighbour < 0
+        constrained = np.unique(self.rows.owner[static & self.row_active])
+        owners = np.unique(self.geofence.owner)
+        failed = np.isin(self.status[owners], (FALLBACK, INFEASIBLE, RECOVERY))
+        return {"geofence_constrained": int(constrained.size), "geofence_infeasible": int(np.count_nonzero(failed))}
 
     @classmethod
     def unconstrained(cls, u: np.ndarray) -> FilterResult:
@@ -179,6 +197,14 @@ class SafetyFilter:
         files' default) the recovery command, which raises ``h`` (status ``recovery``;
         :mod:`safewing.filters.recovery`). Decentralised mode only. Steps whose QP is feasible
         are the same bits with either.
+    geofences : sequence of GeofenceBarrier
+        Static regions (:mod:`safewing.barriers.geofence`): every cooperative aircraft in the
+        airspace takes each region's rows whole (:mod:`safewing.filters.geofence_rows`), in the
+        same QP as its pair rows, with the same ``alpha`` and fallback. They must share the pair
+        barrier's evading turn (a turn barrier with ``sigma = 1``). Decentralised mode only.
+    dt : float
+        The held step, s, for the geofence rows' zero-order-hold term (0, the default: the
+        continuous-time rows). Scenario files pass ``sim.dt``.
 
     Notes
     -----
@@ -212,6 +238,8 @@ class SafetyFilter:
         clip_nominal: bool = False,
         intruder_inputs: tuple[np.ndarray, np.ndarray] | None = None,
         fallback: str = "hold",
+        geofences: tuple[GeofenceBarrier, ...] | list[GeofenceBarrier] = (),
+        dt: float = 0.0,
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
@@ -240,6 +268,8 @@ class SafetyFilter:
                 f"fallback: expected 'hold' in mode {mode!r} (the recovery is the decentralised QP's), got 'recover'"
             )
         self.fallback = fallback
+        self.geofences = _check_geofences(barrier, limits, mode, geofences)
+        self.dt = _validate.nonnegative("dt", dt)
         if not isinstance(clip_nominal, bool):
             raise ParameterError(f"clip_nominal: expected True or False, got {clip_nominal!r}")
         self.weights = weights
@@ -265,7 +295,8 @@ class SafetyFilter:
         return (
             f"SafetyFilter(barrier={self.barrier!r}, alpha={self.alpha!r}, mode={self.mode!r}, "
             f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r}"
-            + (f", fallback={self.fallback!r})" if self.fallback != "hold" else ")")
+            + (f", fallback={self.fallback!r}" if self.fallback != "hold" else "")
+            + (f", geofences={len(self.geofences)} regions, dt={self.dt!r})" if self.geofences else ")")
         )
 
     def __call__(self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None) -> FilterResult:
@@ -342,14 +373,27 @@ class SafetyFilter:
         terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])
         if self.mode == "decentralized":
-            return self._decentralized(u_hat, terms, gamma)
+            static = None
+            if self.geofences:
+                owners = np.arange(len(states)) if active is None else np.flatnonzero(active)
+                static = self._static_rows(states, owners)
+            return self._decentralized(u_hat, terms, gamma, static)
         return self._centralized(u_hat, terms, gamma)
 
-    def _decentralized(self, u_hat, terms, gamma) -> FilterResult:
-        rows = split_rows(terms, u_hat.shape[0])
-        return self._solve_rows(u_hat, terms, rows, gamma)
+    def _static_rows(self, states, owners) -> GeofenceRows:
+        return geofence_rows(self.geofences, self.alpha, states, owners, self._lower, self._upper, self.dt)
 
-    def _solve_rows(self, u_hat, terms, rows, gamma, observer=None) -> FilterResult:
+    def _decentralized(self, u_hat, terms, gamma, static=None) -> FilterResult:
+        rows = split_rows(terms, u_hat.shape[0])
+        return self._solve_rows(u_hat, terms, rows, gamma, None, static)
+
+    def _solve_rows(self, u_hat, terms, rows, gamma, observer=None, static=None) -> FilterResult:
+        if static is not None:
+            rows = merge_rows(rows, static, len(u_hat))
+            lacking = np.isnan(gamma[static.owner, 0])
+            if lacking.any():  # an aircraft with geofence rows and no sensed pair: the same manoeuvre
+                gamma = gamma.copy()
+                gamma[static.owner[lacking]] = static.gamma[lacking]
         if self.weights == "identity":
             sol = qp.solve_batch(u_hat, self._lower, self._upper, rows.A, rows.b, rows.row_start)
             u = sol.u.copy()
@@ -384,7 +428,7 @@ class SafetyFilter:
             held = np.where(violated[failed], INFEASIBLE, FALLBACK)
             status[failed] = np.where(lam[failed] >= 0.0, RECOVERY, held)
             row_active[np.isin(rows.owner, failed)] = False
-        return FilterResult(u, status, gamma, terms, rows, row_active, observer)
+        return FilterResult(u, status, gamma, terms, rows, row_active, observer, static)
 
     def _observed(self, states, u_hat, observations, cooperative, active=None, pairs=None) -> FilterResult:
         """Rows built by each aircraft from what it observes (one row per observation)."""
@@ -458,7 +502,11 @@ class SafetyFilter:
         ignored = ~coop
         u_hat = u_hat.copy()
         u_hat[ignored] = np.clip(u_hat[ignored], self._lower, self._upper)
-        return self._solve_rows(u_hat, terms, rows, gamma, observer)
+        static = None
+        if self.geofences:  # each cooperative aircraft in the airspace takes its own static rows
+            takes = coop if active is None else coop & active
+            static = self._static_rows(states, np.flatnonzero(takes))
+        return self._solve_rows(u_hat, terms, rows, gamma, observer, static)
 
     def _centralized(self, u_hat, terms, gamma) -> FilterResult:
         import quadprog
@@ -596,6 +644,32 @@ def _check_limits(barrier: PairBarrier, limits: FixedWingLimits | None) -> Fixed
                     f"{limits.zeta_max!r} m/s, got {climb!r}"
                 )
     return limits
+
+
+def _check_geofences(barrier: PairBarrier, limits: FixedWingLimits, mode: str, geofences) -> tuple:
+    """The geofence barriers, checked to share the pair barrier's evading manoeuvre and box."""
+    if isinstance(geofences, GeofenceBarrier) or not isinstance(geofences, (tuple, list)):
+        raise ParameterError(f"geofences: expected a list of GeofenceBarrier, got {geofences!r}")
+    geofences = tuple(geofences)
+    if not geofences:
+        return geofences
+    for index, fence in enumerate(geofences):
+        if not isinstance(fence, GeofenceBarrier):
+            raise ParameterError(f"geofences[{index}]: expected a GeofenceBarrier, got {type(fence).__name__}")
+        if fence.limits != limits:
+            raise ParameterError(f"geofences[{index}]: expected the filter's limits {limits!r}, got {fence.limits!r}")
+    if mode != "decentralized":
+        raise ParameterError(f"geofences: expected mode 'decentralized' (static rows are local), got {mode!r}")
+    base = barrier.unwrapped
+    shared = getattr(base, "speed", None), getattr(base, "turn_rate", None), getattr(base, "sigma", 1.0)
+    for index, fence in enumerate(geofences):
+        if shared != (fence.speed, fence.turn_rate, 1.0):
+            raise ParameterError(
+                f"geofences[{index}]: expected the pair barrier's evading turn (a TurnBarrier with sigma = 1 and "
+                f"the same margin and direction: one manoeuvre for every row), got speed {fence.speed!r} m/s, "
+                f"turn rate {fence.turn_rate!r} rad/s against {type(base).__name__} {shared!r}"
+            )
+    return geofences
 
 
 def _check_pairs(pairs, count: int) -> np.ndarray:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
+from ..barriers.geofence import GeofenceBarrier, Region
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Arrive, Controller, CruiseSpeeds, GoAround, WindCorrection
 from ..errors import ParameterError, ScenarioError
@@ -301,6 +302,15 @@ def _filter(scenario: Scenario) -> SafetyFilter:
         weights=scenario.filter.weights,
         clip_nominal=scenario.filter.clip_nominal,
         fallback=str(scenario.filter.fallback),
+        geofences=geofence_barriers(scenario),
+        dt=scenario.sim.dt if scenario.geofences else 0.0,
+    )
+
+
+def geofence_barriers(scenario: Scenario) -> tuple[GeofenceBarrier, ...]:
+    """The barrier of each ``[[geofence]]`` region, built on the pair barrier's evading turn."""
+    return tuple(
+        GeofenceBarrier(item.region, scenario.vehicle, margin=scenario.barrier.margin) for item in scenario.geofences
     )
 
 
@@ -421,6 +431,9 @@ class Plan:
     tracking : safewing.sensing.tracks.TrackModel or None
         The track layer between the sensor and the filter (``sensing.tracks``,
         :func:`track_model`); None: the filter takes the raw reports.
+    regions : tuple of Region
+        The ``[[geofence]]`` regions the metrics measure (with or without a filter that
+        knows them); empty without geofences.
     """
 
     scenario: Scenario
@@ -447,6 +460,7 @@ class Plan:
     plant: JSBSimConfig | None = None
     wind: Wind | None = None
     tracking: TrackModel | None = None
+    regions: tuple[Region, ...] = ()
 
     @property
     def count(self) -> int:
@@ -535,6 +549,7 @@ def plan(
         plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
         wind=None if scenario.wind.calm else _wind(scenario),
         tracking=track_model(scenario, filt, model),
+        regions=tuple(item.region for item in scenario.geofences),
     )
 
 
@@ -609,31 +624,44 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
         if scenario.sim.engine == "compiled":
             return None  # alone, this is refused
         return (
-            "unfiltered",
-            scenario.vehicle,
-            scenario.barrier.d_safe,
-            scenario.nominal,
-            dt,
-            scenario.mission,
-            own_speeds,
-        ) + (() if scenario.wind.calm else (scenario.wind,))
+            (
+                "unfiltered",
+                scenario.vehicle,
+                scenario.barrier.d_safe,
+                scenario.nominal,
+                dt,
+                scenario.mission,
+                own_speeds,
+            )
+            + (() if scenario.wind.calm else (scenario.wind,))
+            + _fences(scenario)
+        )
     if scenario.filter.mode != "decentralized":
         return None
     return (
-        "filtered",
-        scenario.sim.engine,
-        scenario.vehicle,
-        scenario.barrier,
-        scenario.alpha,
-        scenario.sensing,
-        scenario.filter,
-        scenario.nominal,
-        dt,
-        scenario.mission,
-        scenario.robustness,
-        own_speeds,
-        all(craft.cooperative for craft in scenario.aircraft),
-    ) + (() if scenario.wind.calm else (scenario.wind,))
+        (
+            "filtered",
+            scenario.sim.engine,
+            scenario.vehicle,
+            scenario.barrier,
+            scenario.alpha,
+            scenario.sensing,
+            scenario.filter,
+            scenario.nominal,
+            dt,
+            scenario.mission,
+            scenario.robustness,
+            own_speeds,
+            all(craft.cooperative for craft in scenario.aircraft),
+        )
+        + (() if scenario.wind.calm else (scenario.wind,))
+        + _fences(scenario)
+    )
+
+
+def _fences(scenario: Scenario) -> tuple:
+    """The geofences in a packing key (nothing without: the keys of every other run as before)."""
+    return ("geofences", scenario.geofences) if scenario.geofences else ()
 
 
 def packed_controller(plans: Sequence[Plan]) -> Controller:

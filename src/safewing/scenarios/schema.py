@@ -1308,6 +1308,11 @@ class Scenario:
                 f"barrier.kind: expected 'turn' with [[geofence]] tables (the geofence barriers share the "
                 f"evading turn), got {self.barrier.kind!r}"
             )
+        if self.filter.mode != "decentralized":
+            raise ScenarioError(
+                f"filter.mode: expected 'decentralized' with [[geofence]] tables (static rows are local), "
+                f"got {self.filter.mode!r}"
+            )
         shaped = [k for k, item in enumerate(geofences) if item.kind == "keep_in" and item.region.shape is not None]
         if len(shaped) > 1:
             raise ScenarioError(

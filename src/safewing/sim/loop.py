@@ -123,6 +123,7 @@ def fly(
         world_steps=world_steps,
         start_states=x.copy() if len(plans) > 1 else first.initial_states,
         scenarios=tuple(p.scenario for p in plans),
+        regions=first.regions,
     )
     for recorder in everyone:
         recorder.start(info)

@@ -43,6 +43,7 @@ __all__ = [
     "STUCK_COUPLING_MIN_S",
     "CommandRecorder",
     "FilterRecorder",
+    "GeofenceRecorder",
     "LivenessRecorder",
     "NeighbourRecorder",
     "Recorder",
@@ -213,6 +214,9 @@ class RunInfo:
         The states at step 0 (default: the scenario's initial states).
     scenarios : tuple of Scenario, optional
         Each world's scenario (default: ``(scenario,)``).
+    regions : tuple of Region, optional
+        The geofence regions the metrics measure (:attr:`safewing.scenarios.build.Plan.regions`;
+        default none).
     """
 
     scenario: Any
@@ -229,6 +233,7 @@ class RunInfo:
     world_steps: Any = None
     start_states: Any = None
     scenarios: tuple = ()
+    regions: tuple = ()
 
     def __post_init__(self) -> None:
         if self.d_safe is None:
@@ -560,6 +565,77 @@ class FilterRecorder(_WorldsBase):
                 "min_barrier": self.min_barrier[:steps, w].copy(),
             }
             outputs.append(RecorderOutput(arrays, stats))
+        return outputs
+
+
+class GeofenceRecorder(_WorldsBase):
+    """Geofence metrics of every step (nothing at all for a run without geofences).
+
+    Stats: ``geofence_violations`` (aircraft-steps of aircraft in the airspace with a negative
+    :meth:`~safewing.barriers.geofence.Region.clearance` to some region: inside a keep-out zone,
+    outside the keep-in area or its altitude bounds), ``min_geofence_distance_m`` (the smallest
+    clearance over the aircraft, the regions and the steps; None when no aircraft flew),
+    ``min_geofence_distance_by_region_m`` (the same per region), ``geofence_constrained_steps``
+    (aircraft-steps with an active geofence row) and ``geofence_infeasible_steps`` (aircraft-steps
+    whose QP, with geofence rows, was infeasible; the aircraft flew the fallback).
+    """
+
+    name = "geofence"
+
+    def start(self, info: RunInfo) -> None:
+        self.regions = tuple(info.regions)
+        self.worlds = info.worlds
+        count = len(info.worlds)
+        self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
+        self.violations = np.zeros(count, dtype=np.int64)
+        self.closest = np.full((count, len(self.regions)), np.inf)
+        self.constrained = np.zeros(count, dtype=np.int64)
+        self.infeasible = np.zeros(count, dtype=np.int64)
+
+    def record(self, step: StepData) -> None:
+        if not self.regions:
+            return
+        flying = _running(step, len(self.worlds))[self.world]
+        if step.active is not None:
+            flying = flying & step.active
+        ids = np.flatnonzero(flying)
+        if not ids.size:
+            return
+        points = step.states[ids][:, [0, 1, 3]]
+        clearance = np.stack([region.clearance(points) for region in self.regions], axis=1)  # (M, R)
+        world = self.world[ids]
+        np.add.at(self.violations, world, np.any(clearance < 0.0, axis=1))
+        for column in range(len(self.regions)):
+            np.minimum.at(self.closest[:, column], world, clearance[:, column])
+        result = step.result
+        rows = getattr(result, "rows", None)
+        static = getattr(result, "geofence", None)
+        if rows is not None and static is not None and len(static.owner):
+            bound = rows.neighbour < 0
+            active = np.asarray(getattr(result, "row_active", ()), dtype=np.bool_)
+            constrained = np.unique(rows.owner[bound & active])
+            np.add.at(self.constrained, self.world[constrained], 1)
+            owners = np.unique(static.owner)
+            failed = owners[np.isin(result.status[owners], (FilterStatus.FALLBACK, FilterStatus.INFEASIBLE,
+                                                             FilterStatus.RECOVERY))]  # fmt: skip
+            np.add.at(self.infeasible, self.world[failed], 1)
+
+    def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
+        if not self.regions:
+            return [RecorderOutput() for _ in final_states]
+        outputs = []
+        for w in range(len(final_states)):
+            closest = self.closest[w]
+            by_region = [float(value) if math.isfinite(value) else None for value in closest]
+            smallest = float(closest.min())
+            stats = {
+                "geofence_violations": int(self.violations[w]),
+                "min_geofence_distance_m": smallest if math.isfinite(smallest) else None,
+                "min_geofence_distance_by_region_m": by_region,
+                "geofence_constrained_steps": int(self.constrained[w]),
+                "geofence_infeasible_steps": int(self.infeasible[w]),
+            }
+            outputs.append(RecorderOutput({}, stats))
         return outputs
 
 
@@ -964,6 +1040,7 @@ def default_recorders() -> list[Recorder]:
         TrajectoryRecorder(),
         SeparationRecorder(),
         FilterRecorder(),
+        GeofenceRecorder(),
         CommandRecorder(),
         LivenessRecorder(),
         NeighbourRecorder(),
