@@ -27,10 +27,12 @@ from safewing.scenarios.generators import circle_formation
 
 BUILTINS = [
     "circle-100",
+    "circle-12-fenced",
     "circle-20",
     "circle-20-unlimited",
     "circle-200",
     "circle-50",
+    "corridor",
     "crossing-streams",
     "free-flight",
     "head-on",
