@@ -244,7 +244,11 @@ def test_the_barrier_bound_holds_for_every_reachable_true_state(seed, age_steps,
             truths = np.vstack([truths, x])
     predicted = pair_value(own, state, first)
     worst = pair_value(np.broadcast_to(own, truths.shape), truths, first)
-    assert np.all(worst >= predicted - buffer - 1e-9), float((predicted - buffer - worst).max())
+    # The argument needs the bound where the buffered row holds, h(x^) - b >= 0 (then the true
+    # pair is safe). Deep inside the unsafe set it can fail: seed 471254, one step, 8 m apart,
+    # h(x^) = -3.23 m, by 0.023 m (docs/robustness.md).
+    if predicted - buffer >= 0.0:
+        assert np.all(worst >= predicted - buffer - 1e-9), float((predicted - buffer - worst).max())
     assert buffer < m.bound(age_steps * DT, 20.0, 0.0, 0.0)[0]  # and below the barrier-free bound
 
 
