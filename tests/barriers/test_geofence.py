@@ -122,8 +122,10 @@ def _near_kink(barrier: GeofenceBarrier, x: np.ndarray, tolerance: float) -> boo
         for bound, sign in ((region.ceiling, 1.0), (region.floor, -1.0)):
             if bound is not None:
                 pieces.append(sign * (x[3] - bound))
-        planar = _planar_piece(barrier, x)
-        near |= any(abs(piece - planar) < tolerance for piece in pieces[1:])
+        # any two of the planar piece and the altitude pieces equal: a kink (between the top and
+        # the floor too, half-way up the volume, where both are below the planar piece)
+        levels = [_planar_piece(barrier, x), *pieces[1:]]
+        near |= any(abs(a - b) < tolerance for k, a in enumerate(levels) for b in levels[k + 1 :])
     return bool(near)
 
 
