@@ -209,3 +209,42 @@ class FirstOrderLag:
         """The inputs flown over the next step of ``dt`` when ``command`` is given."""
         self.actual += (command - self.actual) * (1.0 - np.exp(-dt / self.tau))
         return self.actual.copy()
+
+
+class ChannelLag:
+    """An autopilot with a first-order lag per input channel, an asymmetric speed lag and a dead time.
+
+    Each channel ``c`` of ``[v, omega, zeta]`` follows ``d u_c / dt = (command_c - u_c) / tau_c``,
+    integrated exactly over a step as :class:`FirstOrderLag` does; the speed's ``tau`` is
+    ``speed_up_s`` when the command is above the actual speed and ``slow_down_s`` otherwise; a lag
+    of 0 flies that channel's command at once. With ``dead_time_s > 0`` the lag sees each command
+    ``round(dead_time_s / dt)`` steps late (the initial inputs before that).
+
+    Parameters
+    ----------
+    lags : safewing.barriers.lag.ChannelLags
+        The lag of each channel and the dead time, s.
+    initial : ndarray (N, 3)
+        The inputs being flown at the start.
+    """
+
+    def __init__(self, lags, initial: np.ndarray):
+        self.lags = lags
+        self.actual = np.array(initial, dtype=float)
+        self._queue: list[np.ndarray] = []
+
+    def __call__(self, command: np.ndarray, dt: float) -> np.ndarray:
+        """The inputs flown over the next step of ``dt`` when ``command`` is given."""
+        lags = self.lags
+        delay = int(round(lags.dead_time_s / dt))
+        if delay > 0:
+            self._queue.append(np.array(command, dtype=float))
+            command = self._queue.pop(0) if len(self._queue) > delay else self.actual.copy()
+        error = command - self.actual
+        up = error[:, V] > 0.0
+        tau_v = np.where(up, lags.speed_up_s, lags.slow_down_s)
+        for channel, tau in ((V, tau_v), (OMEGA, lags.turn_s), (ZETA, lags.climb_s)):
+            tau = np.asarray(tau, dtype=float)
+            gain = np.where(tau > 0.0, 1.0 - np.exp(-dt / np.where(tau > 0.0, tau, 1.0)), 1.0)
+            self.actual[:, channel] += error[:, channel] * gain
+        return self.actual.copy()

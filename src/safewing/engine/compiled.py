@@ -314,6 +314,10 @@ def _check_supported(filt) -> None:
         raise ParameterError(f"filter: expected {SUPPORTED}; got {type(filt).__name__}")
     if filt.mode != "decentralized":
         raise ParameterError(f"filter.mode: expected 'decentralized' (supported: {SUPPORTED}), got {filt.mode!r}")
+    if getattr(filt, "lags", None) is not None:
+        raise ParameterError(
+            f"barrier.lag: expected 'off' (the compiled engine has no lag-aware barrier), got {filt.lags!r}"
+        )
     barrier = filt.barrier
     inner = barrier.barrier if type(barrier) is SensorCompatible else barrier
     if type(inner) is not TurnBarrier:

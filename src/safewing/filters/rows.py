@@ -30,6 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..barriers.base import PairBarrier, lie_derivative
+from ..barriers.lag import LagTurnBarrier, lag_rows
 from ..barriers.sensor_compatible import SensorCompatible
 from ..errors import ParameterError
 
@@ -50,6 +51,8 @@ class PairTerms:
         The evading manoeuvre of ``i`` and of ``j``.
     alpha : ndarray (P,)
         ``alpha(h)``.
+    drift : ndarray (P,) or None
+        ``L_f h`` of a lagged pair (:func:`lag_pair_terms`); None (the kinematic model's ``f = 0``).
     """
 
     pairs: np.ndarray
@@ -59,6 +62,7 @@ class PairTerms:
     gamma_first: np.ndarray
     gamma_second: np.ndarray
     alpha: np.ndarray
+    drift: np.ndarray | None = None
 
     @classmethod
     def empty(cls) -> PairTerms:
@@ -68,12 +72,13 @@ class PairTerms:
 
     @property
     def slack(self) -> np.ndarray:
-        """Pair slack at the evading manoeuvre, ``a_ij.gamma_i + a_ji.gamma_j + alpha(h)``, (P,)."""
-        return (
+        """Pair slack at the evading manoeuvre, ``a_ij.gamma_i + a_ji.gamma_j (+ L_f h) + alpha(h)``, (P,)."""
+        slack = (
             np.einsum("pk,pk->p", self.a_first, self.gamma_first)
             + np.einsum("pk,pk->p", self.a_second, self.gamma_second)
             + self.alpha
         )
+        return slack if self.drift is None else slack + self.drift
 
 
 def pair_terms(barrier: PairBarrier, alpha, states: np.ndarray, pairs: np.ndarray) -> PairTerms:
@@ -85,6 +90,49 @@ def pair_terms(barrier: PairBarrier, alpha, states: np.ndarray, pairs: np.ndarra
     a_first, a_second = lie_derivative(grad, x1, x2)
     gamma_first, gamma_second = pair_barrier.evading_inputs(x1, x2)
     return PairTerms(pairs, h, a_first, a_second, gamma_first, gamma_second, alpha(h))
+
+
+def lag_pair_terms(
+    barrier: PairBarrier, lag: LagTurnBarrier, alpha, states: np.ndarray, inputs: np.ndarray, pairs: np.ndarray
+) -> PairTerms:
+    """:func:`pair_terms` of lagged aircraft: ``h_lag`` from the states and the actual ``inputs``.
+
+    ``barrier`` is the filter's (a turn barrier, or one wrapped in :class:`SensorCompatible`,
+    whose ``psi`` is applied to ``h_lag`` with xi lowered by :func:`lag_level_drop`); the rows
+    carry the drift ``L_f h`` (:func:`safewing.barriers.lag.lag_rows`).
+    """
+    lagged = np.concatenate([states, inputs], axis=1)
+    s1, s2 = lagged[pairs[:, 0]], lagged[pairs[:, 1]]
+    h, grad = lag.value_and_grad_unchecked(s1, s2)
+    if isinstance(barrier, SensorCompatible):
+        xi = barrier.level - lag_level_drop(lag, lag.turn.limits)
+        beta = barrier.beta
+        plateau = 0.5 * (1.0 + beta) * xi
+        band_value = plateau - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)
+        band_slope = (xi - h) / ((1.0 - beta) * xi)
+        low, high = h <= beta * xi, h >= xi
+        slope = np.where(low, 1.0, np.where(high, 0.0, band_slope))
+        h = np.where(low, h, np.where(high, plateau, band_value))
+        grad = slope[..., None] * grad
+    gamma_first, gamma_second = lag.evading_inputs(s1, s2)
+    a_first, a_second, drift = lag_rows(grad, s1, s2, lag.lags, gamma_first, gamma_second)
+    return PairTerms(pairs, h, a_first, a_second, gamma_first, gamma_second, alpha(h), drift)
+
+
+def lag_level_drop(lag: LagTurnBarrier, limits) -> float:
+    """How much lower xi is for ``h_lag`` than for ``h_turn``: ``4 B_max``, m.
+
+    A pair farther apart than the sensing range R has ``h_turn(x~) >= xi - B_1 - B_2`` (the virtual
+    aircraft are within ``B`` of the real ones and ``h_turn``'s range bound grows at least as fast
+    as the distance), so ``h_lag >= xi - 2 (B_1 + B_2) >= xi - 4 B_max``, with ``B_max`` the
+    transient bound at the corners of the input box.
+    """
+    corners = [
+        [0.0, 0.0, 0.0, 0.0, v, w, limits.zeta_max]
+        for w in (-limits.omega_max, limits.omega_max)
+        for v in (limits.v_min, limits.v_max)
+    ]
+    return 4.0 * float(lag.virtual(np.array(corners))[2].max())
 
 
 @dataclass(frozen=True)

@@ -45,13 +45,15 @@ import numpy as np
 from .. import _validate
 from ..alpha import ClassK
 from ..barriers.base import PairBarrier, lie_derivative
+from ..barriers.lag import ChannelLags, LagTurnBarrier
 from ..barriers.sensor_compatible import SensorCompatible
 from ..barriers.straight import StraightBarrier
+from ..barriers.turn import TurnBarrier
 from ..dynamics import FixedWingLimits
 from ..errors import ParameterError
 from ..sensing import Observations, sensed_pairs
 from . import qp
-from .rows import PairTerms, SplitRows, buffered_value_and_grad, pair_terms, split_rows
+from .rows import PairTerms, SplitRows, buffered_value_and_grad, lag_pair_terms, pair_terms, split_rows
 from .status import FilterStatus
 
 UNCONSTRAINED, OPTIMAL, FALLBACK, INFEASIBLE, RECOVERY = FilterStatus
@@ -212,6 +214,7 @@ class SafetyFilter:
         clip_nominal: bool = False,
         intruder_inputs: tuple[np.ndarray, np.ndarray] | None = None,
         fallback: str = "hold",
+        lags: ChannelLags | None = None,
     ):
         if not isinstance(barrier, PairBarrier):
             raise ParameterError(f"barrier: expected a PairBarrier, got {type(barrier).__name__}")
@@ -240,6 +243,26 @@ class SafetyFilter:
                 f"fallback: expected 'hold' in mode {mode!r} (the recovery is the decentralised QP's), got 'recover'"
             )
         self.fallback = fallback
+        self.lags = lags
+        self.lag_barrier: LagTurnBarrier | None = None
+        if lags is not None:
+            if not isinstance(lags, ChannelLags):
+                raise ParameterError(f"lags: expected ChannelLags or None, got {type(lags).__name__}")
+            if mode != "decentralized":
+                raise ParameterError(f"lags: expected mode 'decentralized', got {mode!r}")
+            inner = barrier.barrier if isinstance(barrier, SensorCompatible) else barrier
+            if not isinstance(inner, TurnBarrier):
+                raise ParameterError(f"lags: expected a turn barrier to take the lags, got {type(inner).__name__}")
+            self.lag_barrier = LagTurnBarrier(inner, lags)
+            if isinstance(barrier, SensorCompatible):
+                from .rows import lag_level_drop
+
+                drop = lag_level_drop(self.lag_barrier, inner.limits)
+                if barrier.level - drop <= 0.0:
+                    raise ParameterError(
+                        f"sensing_range: expected a range whose xi = {barrier.level:.4g} m exceeds the lagged "
+                        f"transient's 4 B_max = {drop:.4g} m (barrier.lag = 'states'), got {barrier.sensing_range!r}"
+                    )
         if not isinstance(clip_nominal, bool):
             raise ParameterError(f"clip_nominal: expected True or False, got {clip_nominal!r}")
         self.weights = weights
@@ -265,10 +288,13 @@ class SafetyFilter:
         return (
             f"SafetyFilter(barrier={self.barrier!r}, alpha={self.alpha!r}, mode={self.mode!r}, "
             f"sensing_range={self.sensing_range!r}, weights={self.weights!r}, clip_nominal={self.clip_nominal!r}"
-            + (f", fallback={self.fallback!r})" if self.fallback != "hold" else ")")
+            + (f", fallback={self.fallback!r}" if self.fallback != "hold" else "")
+            + (f", lags={self.lags!r})" if self.lags is not None else ")")
         )
 
-    def __call__(self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None) -> FilterResult:
+    def __call__(
+        self, states, u_hat, observations=None, cooperative=None, active=None, *, pairs=None, inputs=None
+    ) -> FilterResult:
         """Filter the nominal commands of a fleet.
 
         Parameters
@@ -298,6 +324,9 @@ class SafetyFilter:
             the range are the caller's choice (a sensor-compatible barrier makes them constant
             rows). With ``cooperative`` and no ``observations``, each aircraft observes the true
             state of its partners in these pairs.
+        inputs : array_like (N, 3), optional
+            The actual ``[v, omega, zeta]`` each aircraft flies (the lag's states); required with
+            :attr:`lags`, refused without.
 
         Notes
         -----
@@ -331,6 +360,17 @@ class SafetyFilter:
             pairs = _check_pairs(pairs, states.shape[0])
             if observations is not None:
                 raise ParameterError("pairs, observations: expected one of them (observations name their pairs)")
+        if (inputs is None) != (self.lags is None):
+            raise ParameterError(
+                "inputs: expected the actual inputs (N, 3) with a filter that has lags, and none without, "
+                f"got {'none' if inputs is None else 'inputs'} with lags={self.lags!r}"
+            )
+        if inputs is not None:
+            inputs = _validate.state_array("inputs", inputs, 3)
+            if inputs.shape != u_hat.shape:
+                raise ParameterError(f"inputs: expected shape {u_hat.shape}, got {inputs.shape}")
+            if observations is not None or cooperative is not None:
+                raise ParameterError("lags: expected the paper's path (no observations, cooperative)")
         if observations is not None or cooperative is not None:
             if self.mode != "decentralized":
                 raise ParameterError("observations, cooperative: expected mode 'decentralized' (each aircraft alone)")
@@ -339,7 +379,10 @@ class SafetyFilter:
             pairs = sensed_pairs(states, self.sensing_range)
         if active is not None:
             pairs = pairs[active[pairs[:, 0]] & active[pairs[:, 1]]]
-        terms = pair_terms(self.barrier, self.alpha, states, pairs)
+        if self.lag_barrier is not None:
+            terms = lag_pair_terms(self.barrier, self.lag_barrier, self.alpha, states, inputs, pairs)
+        else:
+            terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])
         if self.mode == "decentralized":
             return self._decentralized(u_hat, terms, gamma)

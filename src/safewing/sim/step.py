@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
 import numpy as np
 
 from .. import _validate
-from ..dynamics import FirstOrderLag, step_unchecked
+from ..dynamics import ChannelLag, FirstOrderLag, step_unchecked
 from ..errors import ParameterError
 from ..filters import FilterResult, SafetyFilter, SafetyFilterLike
 from ..sensing import Observations, Sensor, Worlds, nearest_distance
@@ -58,7 +58,7 @@ def advance(
     *,
     observations: Observations | None = None,
     cooperative: np.ndarray | None = None,
-    autopilot: FirstOrderLag | None = None,
+    autopilot: FirstOrderLag | ChannelLag | None = None,
     active: np.ndarray | None = None,
     pairs: np.ndarray | None = None,
 ) -> tuple[np.ndarray, FilterResult]:
@@ -79,8 +79,9 @@ def advance(
         the exact range sensor.
     cooperative : ndarray (N,) bool, optional
         False for aircraft that ignore the others (default: all cooperative).
-    autopilot : FirstOrderLag, optional
-        The aircraft fly its response to the safe command instead of the command itself.
+    autopilot : FirstOrderLag or ChannelLag, optional
+        The aircraft fly its response to the safe command instead of the command itself; a filter
+        with ``lags`` reads the inputs it flies (``autopilot.actual``) before the step.
     active : ndarray (N,) bool, optional
         Aircraft in the airspace; the others are neither sensed nor moved (default: all).
     pairs : ndarray (P, 2) int, optional
@@ -94,7 +95,14 @@ def advance(
         The safe commands that were applied and the numbers behind them.
     """
     dt = _validate.positive("dt", dt)
-    if observations is None and cooperative is None and active is None and pairs is None:
+    if isinstance(safety_filter, SafetyFilter) and safety_filter.lags is not None:  # h_lag: the actual inputs
+        if autopilot is None:
+            raise ParameterError("lags: expected an autopilot (the lagged plant) to read the actual inputs from")
+        result = safety_filter(
+            states, u_hat, observations=observations, cooperative=cooperative, active=active, pairs=pairs,
+            inputs=autopilot.actual,
+        )  # fmt: skip
+    elif observations is None and cooperative is None and active is None and pairs is None:
         result = safety_filter(states, u_hat)
     elif pairs is None:
         result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative, active=active)
