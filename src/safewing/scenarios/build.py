@@ -23,6 +23,7 @@ import numpy as np
 
 from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, evading_speed
+from ..barriers.lag import ChannelLags
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Arrive, Controller, CruiseSpeeds, GoAround, WindCorrection
 from ..errors import ParameterError, ScenarioError
@@ -122,10 +123,33 @@ JSBSIM_TURN_LAG_S = 0.7
 LAG_GAIN = 0.5
 
 
+def channel_lags(scenario: Scenario) -> ChannelLags | None:
+    """The lag of each channel the kinematic plant flies (:class:`~safewing.barriers.lag.ChannelLags`).
+
+    Each per-channel key of ``[vehicle]`` that is set, else ``vehicle.autopilot_lag_s``; the
+    dead time ``vehicle.dead_time_s`` (0 when not set). None when neither lags.
+    """
+    plant, tau = scenario.plant, float(scenario.vehicle.autopilot_lag_s)
+
+    def pick(value: float | None) -> float:
+        return tau if value is None else float(value)
+
+    lags = ChannelLags(
+        turn_s=pick(plant.turn_lag_s),
+        speed_up_s=pick(plant.speed_up_lag_s),
+        slow_down_s=pick(plant.slow_down_lag_s),
+        climb_s=pick(plant.climb_lag_s),
+        dead_time_s=0.0 if plant.dead_time_s is None else float(plant.dead_time_s),
+    )
+    return lags if lags.any else None
+
+
 def alpha_lag(scenario: Scenario) -> float:
-    """The turn lag the class-K rule is chosen for, s: ``vehicle.autopilot_lag_s``, or
-    ``JSBSIM_TURN_LAG_S`` on the JSBSim plant when none is declared (0: the kinematic model)."""
-    tau = float(scenario.vehicle.autopilot_lag_s)
+    """The turn lag the class-K rule is chosen for, s: ``vehicle.turn_lag_s`` when set, else
+    ``vehicle.autopilot_lag_s``, or ``JSBSIM_TURN_LAG_S`` on the JSBSim plant when none is
+    declared (0: the kinematic model)."""
+    turn = scenario.plant.turn_lag_s
+    tau = float(scenario.vehicle.autopilot_lag_s if turn is None else turn)
     if tau == 0.0 and scenario.plant.model == "jsbsim":
         return JSBSIM_TURN_LAG_S
     return tau
@@ -170,6 +194,11 @@ def robust_margin(scenario: Scenario) -> float:
     k = scenario.robustness.noise_sigmas
     age = sensing.latency_s + (0.0 if math.isinf(sensing.update_rate_hz) else 1.0 / sensing.update_rate_hz)
     tau = limits.autopilot_lag_s
+    lags = channel_lags(scenario)
+    if lags is not None and scenario.plant.has_channel_lags:  # the slowest channel's lag, plus the dead time
+        tau = max(lags.turn_s, lags.speed_up_s, lags.slow_down_s, lags.climb_s) + lags.dead_time_s
+    if scenario.barrier.lag == "states":  # h_lag has the lags in it: the dead time remains
+        tau = 0.0 if lags is None else lags.dead_time_s
     position = k * math.sqrt(3.0) * sensing.position_noise_m + limits.v_max * (age + sim.dt)
     position += 2.0 * (limits.v_max - limits.v_min) * tau
     heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau
@@ -301,6 +330,7 @@ def _filter(scenario: Scenario) -> SafetyFilter:
         weights=scenario.filter.weights,
         clip_nominal=scenario.filter.clip_nominal,
         fallback=str(scenario.filter.fallback),
+        lags=channel_lags(scenario) if scenario.barrier.lag == "states" else None,
     )
 
 
@@ -421,6 +451,10 @@ class Plan:
     tracking : safewing.sensing.tracks.TrackModel or None
         The track layer between the sensor and the filter (``sensing.tracks``,
         :func:`track_model`); None: the filter takes the raw reports.
+    channel_lags : safewing.barriers.lag.ChannelLags or None
+        The per-channel lags the kinematic plant flies (:class:`safewing.dynamics.ChannelLag`)
+        when ``[vehicle]`` sets a per-channel lag key (:func:`channel_lags`); None: the one
+        ``autopilot_lag_s``.
     """
 
     scenario: Scenario
@@ -447,6 +481,7 @@ class Plan:
     plant: JSBSimConfig | None = None
     wind: Wind | None = None
     tracking: TrackModel | None = None
+    channel_lags: ChannelLags | None = None
 
     @property
     def count(self) -> int:
@@ -535,6 +570,7 @@ def plan(
         plant=scenario.plant.jsbsim if scenario.plant.model == "jsbsim" else None,
         wind=None if scenario.wind.calm else _wind(scenario),
         tracking=track_model(scenario, filt, model),
+        channel_lags=channel_lags(scenario) if scenario.plant.has_channel_lags and autopilot_lag_s is None else None,
     )
 
 
@@ -596,6 +632,7 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
     """
     if (
         scenario.plant.model != "kinematic"  # a JSBSim run flies alone
+        or scenario.plant.has_channel_lags  # per-channel lags fly alone
         or scenario.mission.on_arrival != "loiter"
         or any(craft.spawn_time > 0 for craft in scenario.aircraft)
         or scenario.count > MAX_PACKED_AIRCRAFT

@@ -47,6 +47,7 @@ from . import bluesky_scn
 from ._columns import aircraft_columns, gc_paused
 from .generators import expand_flows, expand_formation
 from .schema import (
+    LAG_KEYS,
     AircraftConfig,
     FlowConfig,
     FormationConfig,
@@ -180,8 +181,9 @@ def builtin_descriptions() -> dict[str, str]:
 # PlantConfig), not into the [vehicle] dataclass; a kinematic default writes neither, so every
 # file reads and writes as before.
 
-#: The plant keys of ``[vehicle]`` (besides its dataclass's fields).
-PLANT_KEYS = ("model", "jsbsim")
+#: The plant keys of ``[vehicle]`` (besides its dataclass's fields): the model, its table and
+#: the per-channel lags (written only when set).
+PLANT_KEYS = ("model", "jsbsim", *LAG_KEYS)
 #: Keys of the ``[vehicle.jsbsim]`` table.
 JSBSIM_KEYS = tuple(spec.name for spec in fields(JSBSimConfig))
 
@@ -191,8 +193,8 @@ def _plant_override(data: dict, leaf: str, value: Any) -> bool:
     vehicle = data.setdefault("vehicle", {})
     if not isinstance(vehicle, dict):
         raise ScenarioError(f"vehicle: expected a table, got {vehicle!r}")
-    if leaf == "model":
-        vehicle["model"] = value
+    if leaf == "model" or leaf in LAG_KEYS:
+        vehicle[leaf] = value
         return True
     head, dot, key = leaf.partition(".")
     if head != "jsbsim" or not dot:
@@ -217,12 +219,18 @@ def _read_plant(data: Mapping) -> tuple[Mapping, PlantConfig]:
         raise ScenarioError(f"vehicle.jsbsim: expected a table of keys, got {table!r}")
     _known(table, "vehicle.jsbsim", JSBSIM_KEYS)
     jsbsim = _build(JSBSimConfig, table, "vehicle.jsbsim", "vehicle.jsbsim")
-    return {**data, "vehicle": rest}, PlantConfig(model=vehicle.get("model", "kinematic"), jsbsim=jsbsim)
+    lags = {key: vehicle[key] for key in LAG_KEYS if key in vehicle}
+    return {**data, "vehicle": rest}, PlantConfig(model=vehicle.get("model", "kinematic"), jsbsim=jsbsim, **lags)
 
 
 def _write_plant(plant: PlantConfig, vehicle: dict) -> None:
     """Add the plant keys to a written ``[vehicle]`` table (nothing for the kinematic default)."""
     if plant == PlantConfig():
+        return
+    for key in LAG_KEYS:
+        if getattr(plant, key) is not None:
+            vehicle[key] = getattr(plant, key)
+    if plant.model == "kinematic" and plant.jsbsim == JSBSimConfig():
         return
     vehicle["model"] = plant.model
     vehicle["jsbsim"] = _write(plant.jsbsim, "vehicle.jsbsim")
@@ -626,6 +634,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
     data["sensing"] = {
         key: value for key, value in data["sensing"].items() if not (key in quiet and value == quiet[key])
     }
+    if scenario.barrier.lag == "off":  # written only when on: every file reads and writes as before
+        del data["barrier"]["lag"]
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
     # scenario without per-aircraft speeds reads as before.

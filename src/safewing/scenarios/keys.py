@@ -25,7 +25,7 @@ from typing import Any
 
 from ..plants.config import JSBSimConfig
 from .io import SECTION_CLASSES, SPELLINGS, toml_value
-from .schema import AircraftConfig, FlowConfig, FormationConfig, PlantConfig
+from .schema import LAG_KEYS, AircraftConfig, FlowConfig, FormationConfig, PlantConfig
 
 __all__ = ["KeyDoc", "field_descriptions", "scenario_keys"]
 
@@ -149,6 +149,7 @@ def scenario_keys() -> tuple[KeyDoc, ...]:
         if section == "vehicle":
             kind, description = plant["model"]
             rows.append(KeyDoc("vehicle", "model", kind, toml_value(PlantConfig().model), description))
+            rows += _table_keys("vehicle", "vehicle", PlantConfig, LAG_KEYS)
             rows += _table_keys("vehicle.jsbsim", "vehicle.jsbsim", JSBSimConfig)
     kinds = FormationConfig.FIELDS_BY_KIND
     used = tuple(dict.fromkeys(name for names in kinds.values() for name in names))

@@ -227,6 +227,9 @@ def _set(obj: Any, name: str, value: Any) -> None:
 
 # --------------------------------------------------------------------------- sections
 
+#: ``[barrier] lag``: the lag-free barrier, or ``h_lag`` from the lag plant's states.
+BARRIER_LAGS = ("off", "states")
+
 
 @dataclass(frozen=True)
 class BarrierConfig:
@@ -260,6 +263,13 @@ class BarrierConfig:
         For ``kind = "straight"``: aircraft ``i`` (0-based) flies the straight manoeuvre at
         ``(1 + straight_speed_offset * i) * v_gamma``, ``v_gamma = v_min + m (v_max - v_min)``,
         so every pair has distinct speeds; in ``[0, 1e6]``.
+    lag : {"off", "states"}
+        ``"states"``: with a lagged vehicle (``vehicle.autopilot_lag_s`` or the per-channel lag
+        keys) the turn barrier's evading manoeuvre starts from each aircraft's actual speed, turn
+        rate and climb rate (``h_lag``, :class:`safewing.barriers.lag.LagTurnBarrier`), so the
+        lag is in the barrier and ``robustness.margin = "auto"`` drops its lag term (it keeps
+        the dead time's). Kinematic plant, reference pipeline. ``"off"`` (default): the lag-free
+        barrier; written in files only when ``"states"``.
     """
 
     kind: str = "turn"
@@ -271,9 +281,11 @@ class BarrierConfig:
     beta: float = 0.5
     eps: float | str = "auto"
     straight_speed_offset: float = 0.01
+    lag: str = "off"
 
     def __post_init__(self) -> None:
         _set(self, "kind", choice("barrier.kind", self.kind, registry.BARRIERS.names()))
+        _set(self, "lag", choice("barrier.lag", self.lag, BARRIER_LAGS))
         _set(self, "d_safe", length("barrier.d_safe", self.d_safe))
         _set(self, "delta", at_most("barrier.delta", positive("barrier.delta", self.delta), AREA_MAX, "m^2"))
         _set(self, "margin", interval("barrier.margin", self.margin, 0.0, 1.0, closed_low=True, closed_high=False))
@@ -997,16 +1009,48 @@ class PlantConfig:
         autopilot, the extra ``safewing[jsbsim]``; docs/real-aircraft.md).
     jsbsim : JSBSimConfig
         The JSBSim plant's settings (:class:`safewing.plants.JSBSimConfig`).
+    turn_lag_s : float or None
+        First-order lag of the turn rate, s, in ``[0, 1e3]`` (file key of ``[vehicle]``); not set:
+        ``vehicle.autopilot_lag_s``. Any of the five lag keys set makes the kinematic plant fly
+        each channel through its own lag (:class:`safewing.dynamics.ChannelLag`).
+    speed_up_lag_s : float or None
+        Lag of the speed when the command is above the actual speed, s; not set: ``autopilot_lag_s``.
+    slow_down_lag_s : float or None
+        Lag of the speed when the command is below it (drag-limited on a real airframe), s; not
+        set: ``autopilot_lag_s``.
+    climb_lag_s : float or None
+        Lag of the climb rate, s; not set: ``autopilot_lag_s``.
+    dead_time_s : float or None
+        Pure delay of every command, s, in ``[0, 10]``; not set: 0.
     """
 
     model: str = "kinematic"
     jsbsim: JSBSimConfig = field(default_factory=JSBSimConfig)
+    turn_lag_s: float | None = None
+    speed_up_lag_s: float | None = None
+    slow_down_lag_s: float | None = None
+    climb_lag_s: float | None = None
+    dead_time_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.model not in VEHICLE_MODELS:
             raise ScenarioError(f"vehicle.model: expected one of {', '.join(VEHICLE_MODELS)}, got {self.model!r}")
         if not isinstance(self.jsbsim, JSBSimConfig):
             raise ScenarioError(f"vehicle.jsbsim: expected a JSBSimConfig, got {self.jsbsim!r}")
+        for name in LAG_KEYS:
+            value = getattr(self, name)
+            if value is not None:
+                high = 10.0 if name == "dead_time_s" else 1e3
+                _set(self, name, at_most(f"vehicle.{name}", nonnegative(f"vehicle.{name}", value), high, "s"))
+
+    @property
+    def has_channel_lags(self) -> bool:
+        """True when a per-channel lag key is set."""
+        return any(getattr(self, name) is not None for name in LAG_KEYS)
+
+
+#: The per-channel lag keys of ``[vehicle]`` (:class:`PlantConfig`).
+LAG_KEYS = ("turn_lag_s", "speed_up_lag_s", "slow_down_lag_s", "climb_lag_s", "dead_time_s")
 
 
 # --------------------------------------------------------------------------- wind
@@ -1164,6 +1208,8 @@ class Scenario:
             )
         if self.barrier.kind == "turn":
             self._check_turn_radius()
+        if self.barrier.lag == "states":
+            self._check_lag_states()
         if self.barrier.kind == "straight":
             if evading_speed(limits, self.barrier.margin) <= 0.0:
                 raise ScenarioError(
@@ -1189,6 +1235,33 @@ class Scenario:
             raise ScenarioError(
                 f"sensing.update_rate_hz: expected at least one update in {MAX_STEPS:g} steps of sim.dt = {dt!r} s "
                 f"(a rate >= {1.0 / (MAX_STEPS * dt):g} Hz), got {rate!r}"
+            )
+
+    def _check_lag_states(self) -> None:
+        # h_lag is the turn barrier's, from the kinematic lag plant's states, on the reference pipeline.
+        plant, limits = self.plant, self.vehicle
+        lagged = limits.autopilot_lag_s > 0.0 or any(
+            (getattr(plant, name) or 0.0) > 0.0 for name in LAG_KEYS if name != "dead_time_s"
+        )
+        reason = None
+        if self.barrier.kind != "turn":
+            reason = f"barrier.kind = 'turn' (h_lag is the turn barrier's), got kind {self.barrier.kind!r}"
+        elif not lagged:
+            reason = "a lagged vehicle (vehicle.autopilot_lag_s or a per-channel lag key > 0), got none"
+        elif plant.model != "kinematic":
+            reason = f"vehicle.model = 'kinematic' (the filter reads the lag plant's states), got {plant.model!r}"
+        elif self.filter.mode != "decentralized":
+            reason = f"filter.mode = 'decentralized', got {self.filter.mode!r}"
+        elif self.sim.engine == "compiled":
+            reason = "sim.engine 'auto' or 'reference' (the compiled engine has no h_lag), got 'compiled'"
+        if reason is not None:
+            raise ScenarioError(f"barrier.lag: expected 'off' or {reason}")
+        up = limits.autopilot_lag_s if plant.speed_up_lag_s is None else plant.speed_up_lag_s
+        down = limits.autopilot_lag_s if plant.slow_down_lag_s is None else plant.slow_down_lag_s
+        if (up > 0.0) != (down > 0.0):
+            raise ScenarioError(
+                f"vehicle.speed_up_lag_s, vehicle.slow_down_lag_s: expected both > 0 or both 0 with "
+                f"barrier.lag = 'states', got {up!r} and {down!r}"
             )
 
     def _check_turn_radius(self) -> None:

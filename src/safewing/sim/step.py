@@ -206,16 +206,21 @@ def _nearest(states: np.ndarray, active: np.ndarray | None, d_safe: float) -> tu
 
 
 class _Lagged:
-    """The autopilot between the safe command and the aircraft: a :class:`FirstOrderLag` started
-    at the first step from the clipped nominal command."""
+    """The autopilot between the safe command and the aircraft: a :class:`FirstOrderLag` (one
+    lag) or a :class:`ChannelLag` (``[vehicle]``'s per-channel lags) started at the first step
+    from the clipped nominal command."""
 
-    def __init__(self, lag_s: float | None, limits):
-        self.lag_s, self.limits = lag_s, limits
-        self.lag: FirstOrderLag | None = None
+    def __init__(self, lag_s: float | None, limits, channels=None):
+        self.lag_s, self.limits, self.channels = lag_s, limits, channels
+        self.lag: FirstOrderLag | ChannelLag | None = None
 
-    def start(self, u_hat: np.ndarray) -> FirstOrderLag | None:
-        if self.lag_s is not None and self.lag is None:
-            self.lag = FirstOrderLag(self.lag_s, np.clip(u_hat, self.limits.lower, self.limits.upper))
+    def start(self, u_hat: np.ndarray) -> FirstOrderLag | ChannelLag | None:
+        if self.lag is None:
+            initial = np.clip(u_hat, self.limits.lower, self.limits.upper)
+            if self.channels is not None:
+                self.lag = ChannelLag(self.channels, initial)
+            elif self.lag_s is not None:
+                self.lag = FirstOrderLag(self.lag_s, initial)
         return self.lag
 
 
@@ -257,7 +262,7 @@ class ReferenceStepper:
             self.worlds = self.sensor.worlds  # one Worlds: the sensor's search and the metrics share distances
         cooperative = np.concatenate([p.cooperative for p in plans])
         self.cooperative = None if cooperative.all() else cooperative
-        self.lagged = _Lagged(first.autopilot_lag_s, first.limits)
+        self.lagged = _Lagged(first.autopilot_lag_s, first.limits, first.channel_lags)
         # The packed paths: the filter's own (paper) path with each world's pairs, each aircraft's
         # rows from its observations, or nothing to sense.
         self.paper = isinstance(self.filt, SafetyFilter) and self.sensor is None and self.cooperative is None
@@ -353,7 +358,7 @@ class CompiledStepper:
         self.engine = CompiledEngine.from_filter(cast(SafetyFilter, first.safety_filter), close_distance=first.d_safe)
         self.worlds = Worlds([p.count for p in plans])
         self.dt = first.dt
-        self.lagged = _Lagged(first.autopilot_lag_s, first.limits)
+        self.lagged = _Lagged(first.autopilot_lag_s, first.limits, first.channel_lags)
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         lag = self.lagged.start(u_hat)
