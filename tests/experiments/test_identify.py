@@ -83,10 +83,15 @@ def test_the_files_and_the_vehicle_block_a_scenario_reads(tmp_path):
     assert data["plant"]["model"] == "kinematic" and len(data["responses"]) == 6
     assert data["recommended"] == {"vehicle.autopilot_lag_s": 0.5, "alpha.kind": "linear", "alpha.gain": 1.0}
     block = tomllib.loads((tmp_path / "id" / "vehicle.toml").read_text())
-    assert block == {"vehicle": {"autopilot_lag_s": 0.5}, "alpha": {"kind": "linear", "gain": 1.0}}
+    assert block["alpha"] == {"kind": "linear", "gain": 1.0} and block["vehicle"]["autopilot_lag_s"] == 0.5
+    # The per-channel keys (the first-order lag's 0.5 s on every channel, no dead time).
+    channels = ("turn_lag_s", "speed_up_lag_s", "slow_down_lag_s", "climb_lag_s")
+    assert set(block["vehicle"]) == {"autopilot_lag_s", *channels, "dead_time_s"}
+    assert all(abs(block["vehicle"][key] - 0.5) < 0.02 for key in channels) and block["vehicle"]["dead_time_s"] == 0.0
     overrides = [f"{section}.{key}={value!r}" for section, table in block.items() for key, value in table.items()]
     scenario = load_scenario("head-on", [o.replace("'", '"') for o in overrides])
     assert scenario.vehicle.autopilot_lag_s == 0.5 and (scenario.alpha.kind, scenario.alpha.gain) == ("linear", 1.0)
+    assert scenario.plant.turn_lag_s == block["vehicle"]["turn_lag_s"]
 
 
 @pytest.mark.slow  # about 30 s of JSBSim

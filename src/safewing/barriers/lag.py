@@ -69,6 +69,9 @@ SMOOTH_CLIMB = 1e-2
 LAG_V, LAG_OMEGA, LAG_ZETA = 4, 5, 6
 LAG_STATE_SIZE = 7
 
+_K = np.arange(TERMS + 1, dtype=float)
+_FACTORIAL = np.array([math.factorial(j) for j in range(TERMS + 1)], dtype=float)
+
 
 @dataclass(frozen=True)
 class ChannelLags:
@@ -171,8 +174,7 @@ class LagTurnBarrier:
         shape = s.shape[:-1]
         tau_w, tau_z = lags.turn_s, lags.climb_s
         theta = s[..., 2]
-        k = np.arange(TERMS + 1, dtype=float)
-        factorial = np.array([math.factorial(int(j)) for j in k], dtype=float)
+        k, factorial = _K, _FACTORIAL
         if tau_w > 0.0:
             big_d = (s[..., LAG_OMEGA] - w_e) * tau_w
             lam = 1j * w_e - k / tau_w
@@ -272,8 +274,8 @@ class LagTurnBarrier:
 
     def value_and_grad_unchecked(self, s1: np.ndarray, s2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """:meth:`value_and_grad` without validation (float arrays of one shape (..., 7))."""
-        x1, jac1, b1, grad_b1 = self.virtual(s1)
-        x2, jac2, b2, grad_b2 = self.virtual(s2)
+        x, jac, b, grad_b = self.virtual(np.stack([s1, s2]))  # both aircraft in one evaluation
+        x1, x2, jac1, jac2, b1, b2, grad_b1, grad_b2 = x[0], x[1], jac[0], jac[1], b[0], b[1], grad_b[0], grad_b[1]
         h_turn, grad_turn = self.turn.value_and_grad_unchecked(x1, x2)
         grad = np.empty(h_turn.shape + (2 * LAG_STATE_SIZE,))
         grad[..., :LAG_STATE_SIZE] = np.einsum("...i,...ij->...j", grad_turn[..., :4], jac1) - grad_b1

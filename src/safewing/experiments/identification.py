@@ -293,15 +293,21 @@ class Identification:
             f"# speed: up lag {up.lag_s:.3f} s (dead time {up.dead_time_s:.3f} s), down lag {down.lag_s:.3f} s "
             f"(dead time {down.dead_time_s:.3f} s); climb rate: lag {climb.lag_s:.3f} s "
             f"(dead time {climb.dead_time_s:.3f} s)",
-            "# vehicle.autopilot_lag_s is the turn channel's t63 (dead time + lag): today's one lag key, a",
-            '# first-order lag on every channel (on the JSBSim plant it acts only in robustness.margin = "auto").',
-            "# Per channel (for the per-channel lag keys): "
-            f"turn_dead_time_s = {turn.dead_time_s:.3f}, turn_lag_s = {turn.lag_s:.3f}, "
-            f"speed_up_lag_s = {up.lag_s:.3f}, slow_down_lag_s = {down.lag_s:.3f}, "
-            f"climb_lag_s = {climb.lag_s:.3f}",
+            "# vehicle.autopilot_lag_s is the turn channel's t63 (dead time + lag), the one-value shorthand;",
+            "# the per-channel keys below take its place on each channel (the kinematic plant flies them,",
+            '# barrier.lag = "states" builds the barrier from them; on the JSBSim plant they act only in',
+            '# robustness.margin = "auto" and the class-K rule). The dead time is the turn step\'s.',
             "[vehicle]",
             f"autopilot_lag_s = {self.autopilot_lag_s:g}",
         ]
+        if not self.acts_at_once:
+            lines += [
+                f"turn_lag_s = {turn.lag_s:.3f}",
+                f"speed_up_lag_s = {up.lag_s:.3f}",
+                f"slow_down_lag_s = {down.lag_s:.3f}",
+                f"climb_lag_s = {climb.lag_s:.3f}",
+                f"dead_time_s = {turn.dead_time_s:.3f}",
+            ]
         for key, value in self.recommended_limits().items():
             lines.append(f"{key} = {value:g}  # reached in the identification (the declared box is more)")
         if self.alpha_gain is None:

@@ -93,19 +93,25 @@ def pair_terms(barrier: PairBarrier, alpha, states: np.ndarray, pairs: np.ndarra
 
 
 def lag_pair_terms(
-    barrier: PairBarrier, lag: LagTurnBarrier, alpha, states: np.ndarray, inputs: np.ndarray, pairs: np.ndarray
+    barrier: PairBarrier,
+    lag: LagTurnBarrier,
+    alpha,
+    states: np.ndarray,
+    inputs: np.ndarray,
+    pairs: np.ndarray,
+    level_drop: float | None = None,
 ) -> PairTerms:
     """:func:`pair_terms` of lagged aircraft: ``h_lag`` from the states and the actual ``inputs``.
 
     ``barrier`` is the filter's (a turn barrier, or one wrapped in :class:`SensorCompatible`,
-    whose ``psi`` is applied to ``h_lag`` with xi lowered by :func:`lag_level_drop`); the rows
-    carry the drift ``L_f h`` (:func:`safewing.barriers.lag.lag_rows`).
+    whose ``psi`` is applied to ``h_lag`` with xi lowered by :func:`lag_level_drop`, or by
+    ``level_drop`` when given); the rows carry the drift ``L_f h`` (:func:`safewing.barriers.lag.lag_rows`).
     """
     lagged = np.concatenate([states, inputs], axis=1)
     s1, s2 = lagged[pairs[:, 0]], lagged[pairs[:, 1]]
     h, grad = lag.value_and_grad_unchecked(s1, s2)
     if isinstance(barrier, SensorCompatible):
-        xi = barrier.level - lag_level_drop(lag, lag.turn.limits)
+        xi = barrier.level - (lag_level_drop(lag, lag.turn.limits) if level_drop is None else level_drop)
         beta = barrier.beta
         plateau = 0.5 * (1.0 + beta) * xi
         band_value = plateau - (xi - h) ** 2 / (2.0 * (1.0 - beta) * xi)

@@ -245,6 +245,7 @@ class SafetyFilter:
         self.fallback = fallback
         self.lags = lags
         self.lag_barrier: LagTurnBarrier | None = None
+        self._lag_drop: float | None = None
         if lags is not None:
             if not isinstance(lags, ChannelLags):
                 raise ParameterError(f"lags: expected ChannelLags or None, got {type(lags).__name__}")
@@ -257,7 +258,7 @@ class SafetyFilter:
             if isinstance(barrier, SensorCompatible):
                 from .rows import lag_level_drop
 
-                drop = lag_level_drop(self.lag_barrier, inner.limits)
+                drop = self._lag_drop = lag_level_drop(self.lag_barrier, inner.limits)
                 if barrier.level - drop <= 0.0:
                     raise ParameterError(
                         f"sensing_range: expected a range whose xi = {barrier.level:.4g} m exceeds the lagged "
@@ -380,7 +381,7 @@ class SafetyFilter:
         if active is not None:
             pairs = pairs[active[pairs[:, 0]] & active[pairs[:, 1]]]
         if self.lag_barrier is not None:
-            terms = lag_pair_terms(self.barrier, self.lag_barrier, self.alpha, states, inputs, pairs)
+            terms = lag_pair_terms(self.barrier, self.lag_barrier, self.alpha, states, inputs, pairs, self._lag_drop)
         else:
             terms = pair_terms(self.barrier, self.alpha, states, pairs)
         gamma = _fleet_gamma(terms, states.shape[0])

@@ -187,21 +187,24 @@ def robust_margin(scenario: Scenario) -> float:
 
     ``k = robustness.noise_sigmas``, ``s_p``/``s_th`` the sensor's noise, ``a = latency_s +
     1 / update_rate_hz`` the largest age of a report, ``dt`` the held step and ``tau`` the
-    autopilot lag (counted for both aircraft of a pair); plus :func:`gust_margin` with
-    turbulence (``wind.turbulence``; a uniform wind needs none).
+    autopilot lag (counted for both aircraft of a pair; with the per-channel keys the slower
+    speed lag in ``e_p`` and the turn lag in ``e_th``, each plus ``dead_time_s``; with
+    ``barrier.lag = "states"`` the dead time alone, the lags being in ``h_lag``); plus
+    :func:`gust_margin` with turbulence (``wind.turbulence``; a uniform wind needs none).
     """
     limits, sensing, sim = scenario.vehicle, scenario.sensing, scenario.sim
     k = scenario.robustness.noise_sigmas
     age = sensing.latency_s + (0.0 if math.isinf(sensing.update_rate_hz) else 1.0 / sensing.update_rate_hz)
-    tau = limits.autopilot_lag_s
+    tau_v = tau_w = limits.autopilot_lag_s
     lags = channel_lags(scenario)
-    if lags is not None and scenario.plant.has_channel_lags:  # the slowest channel's lag, plus the dead time
-        tau = max(lags.turn_s, lags.speed_up_s, lags.slow_down_s, lags.climb_s) + lags.dead_time_s
+    if lags is not None and scenario.plant.has_channel_lags:  # each channel's lag, plus the dead time
+        tau_v = max(lags.speed_up_s, lags.slow_down_s) + lags.dead_time_s
+        tau_w = lags.turn_s + lags.dead_time_s
     if scenario.barrier.lag == "states":  # h_lag has the lags in it: the dead time remains
-        tau = 0.0 if lags is None else lags.dead_time_s
+        tau_v = tau_w = 0.0 if lags is None else lags.dead_time_s
     position = k * math.sqrt(3.0) * sensing.position_noise_m + limits.v_max * (age + sim.dt)
-    position += 2.0 * (limits.v_max - limits.v_min) * tau
-    heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau
+    position += 2.0 * (limits.v_max - limits.v_min) * tau_v
+    heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau_w
     speed = evading_speed(limits, scenario.barrier.margin)
     radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
     return position + 2.0 * radius * heading + gust_margin(scenario)

@@ -49,6 +49,7 @@ from .generators import expand_flows, expand_formation
 from .schema import (
     LAG_KEYS,
     AircraftConfig,
+    BarrierConfig,
     FlowConfig,
     FormationConfig,
     PlantConfig,
@@ -630,12 +631,12 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         data[section] = _write(getattr(scenario, section), section)
     # The sensor's later keys (quantisation, intent, tracks) are written only when set: every
     # file without them reads and writes as before (and campaign keys stay what they were).
-    quiet = {_field_keys("sensing", name)[0]: value for name, value in SensingConfig.QUIET_DEFAULTS.items()}
-    data["sensing"] = {
-        key: value for key, value in data["sensing"].items() if not (key in quiet and value == quiet[key])
-    }
-    if scenario.barrier.lag == "off":  # written only when on: every file reads and writes as before
-        del data["barrier"]["lag"]
+    # So is the barrier's lag key (only when "states").
+    for section, cls in (("sensing", SensingConfig), ("barrier", BarrierConfig)):
+        quiet = {_field_keys(section, name)[0]: value for name, value in cls.QUIET_DEFAULTS.items()}
+        data[section] = {
+            key: value for key, value in data[section].items() if not (key in quiet and value == quiet[key])
+        }
     _write_plant(scenario.plant, data["vehicle"])
     # An aircraft without its own cruise speed (speed None) has no speed key: the file of every
     # scenario without per-aircraft speeds reads as before.

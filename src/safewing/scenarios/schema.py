@@ -272,6 +272,9 @@ class BarrierConfig:
         barrier; written in files only when ``"states"``.
     """
 
+    #: Keys written in files only when not these values (every earlier file reads and writes as before).
+    QUIET_DEFAULTS: ClassVar[dict[str, Any]] = {"lag": "off"}
+
     kind: str = "turn"
     d_safe: float = 5.0
     delta: float = 0.01
