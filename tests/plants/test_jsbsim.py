@@ -215,3 +215,20 @@ def test_a_circle_of_40_flies_on_jsbsim_deterministically():
     gaps = np.linalg.norm(positions[:, :, None] - positions[:, None], axis=3)
     gaps[:, np.arange(40), np.arange(40)] = np.inf
     assert first.min_separation.min() <= gaps.min() + 1e-9
+
+
+def test_the_plant_reports_the_inputs_it_flies():
+    # Fleet.inputs (what barrier.lag = "states" reads): trimmed level flight at the start, then
+    # the commanded turn rate and climb rate reached behind the airframe's lag (a finite
+    # difference of the heading and the altitude over the last second agrees).
+    plant = fleet(speed=20.0)
+    v, omega, zeta = plant.inputs(ONE)[0]
+    assert v == pytest.approx(20.0, abs=0.2) and abs(omega) < 1e-3 and abs(zeta) < 0.1
+    fly(plant, [20.0, 0.15, 1.0], 9.0)
+    before = plant.states(ONE)[0]
+    fly(plant, [20.0, 0.15, 1.0], 1.0)
+    after = plant.states(ONE)[0]
+    v, omega, zeta = plant.inputs(ONE)[0]
+    assert omega == pytest.approx(0.15, abs=0.01) and omega == pytest.approx(after[2] - before[2], abs=0.01)
+    assert zeta == pytest.approx(1.0, abs=0.1) and zeta == pytest.approx(after[3] - before[3], abs=0.1)
+    assert v == pytest.approx(20.0, abs=0.5)

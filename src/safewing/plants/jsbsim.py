@@ -361,6 +361,17 @@ class Fleet:
         self.theta[ids] = theta
         return theta
 
+    def inputs(self, ids: np.ndarray) -> np.ndarray:
+        """The actual ``[v, omega, zeta]`` of aircraft ``ids`` (len(ids), 3): the horizontal speed
+        relative to the air mass (m/s), minus the Euler heading rate ``(q sin phi + r cos phi) / cos theta``
+        (rad/s, the track's rate in coordinated flight) and the climb rate (m/s), what
+        ``barrier.lag = "states"`` starts the evading manoeuvre from."""
+        raw = self._measure(ids)
+        v = np.hypot(raw[:, 3] - self.wind_fps[0], raw[:, 4] - self.wind_fps[1]) * _FT
+        phi, pitch, q, r = raw[:, 6], raw[:, 7], raw[:, 10], raw[:, 11]
+        omega = -(q * np.sin(phi) + r * np.cos(phi)) / np.cos(pitch)  # psi clockwise, theta counter-clockwise
+        return np.column_stack([v, omega, raw[:, 12] * _FT])
+
     def _hold(self, command: np.ndarray, ids: np.ndarray) -> None:
         """Write commands ``[v, omega, zeta]`` (len(ids), 3) and the trim at ``v`` to the
         autopilot in JSBSim of aircraft ``ids``."""

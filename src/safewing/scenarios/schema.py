@@ -268,7 +268,8 @@ class BarrierConfig:
         keys) the turn barrier's evading manoeuvre starts from each aircraft's actual speed, turn
         rate and climb rate (``h_lag``, :class:`safewing.barriers.lag.LagTurnBarrier`), so the
         lag is in the barrier and ``robustness.margin = "auto"`` drops its lag term (it keeps
-        the dead time's). Kinematic plant, reference pipeline. ``"off"`` (default): the lag-free
+        the dead time's). Reference pipeline; on the JSBSim plant the filter reads the
+        airframe's actual inputs (the declared lags are the barrier's model of it). ``"off"`` (default): the lag-free
         barrier; written in files only when ``"states"``.
     """
 
@@ -1251,8 +1252,6 @@ class Scenario:
             reason = f"barrier.kind = 'turn' (h_lag is the turn barrier's), got kind {self.barrier.kind!r}"
         elif not lagged:
             reason = "a lagged vehicle (vehicle.autopilot_lag_s or a per-channel lag key > 0), got none"
-        elif plant.model != "kinematic":
-            reason = f"vehicle.model = 'kinematic' (the filter reads the lag plant's states), got {plant.model!r}"
         elif self.filter.mode != "decentralized":
             reason = f"filter.mode = 'decentralized', got {self.filter.mode!r}"
         elif self.sim.engine == "compiled":

@@ -20,8 +20,11 @@ Why here and not in ``safewing.plants``: a stepper belongs to the simulator's se
 imports nothing of the simulator, so the two packages do not import each other. Aircraft
 outside the airspace (later spawns, removals) are not flown: JSBSim holds them where they are.
 ``vehicle.autopilot_lag_s`` does not act here (the autopilot and the airframe are the lag);
-it only enters ``robustness.margin = "auto"``. A ``[wind]`` blows in JSBSim's atmosphere (its
-own turbulence model; ``theta`` read as the air heading), not through the kinematic drift.
+it only enters ``robustness.margin = "auto"``. With ``barrier.lag = "states"`` the filter reads
+each aircraft's actual speed, heading rate and climb rate from JSBSim
+(:meth:`safewing.plants.jsbsim.Fleet.inputs`) and builds ``h_lag`` with the declared lags. A
+``[wind]`` blows in JSBSim's atmosphere (its own turbulence model; ``theta`` read as the air
+heading), not through the kinematic drift.
 Nothing is guaranteed on this plant: the
 barrier's proof is for the kinematic model (docs/real-aircraft.md).
 """
@@ -72,6 +75,9 @@ class JSBSimStepper:
         speeds = np.clip(np.concatenate([p.cruise_speeds for p in plans]), limits.v_min, limits.v_max)
         plant = dataclasses.replace(config, rate_hz=self.substeps / first.dt)
         self.fleet = Fleet(plant, states, speeds, (limits.v_min, limits.v_max), wind=first.wind, seed=first.seed)
+        if getattr(first.safety_filter, "lags", None) is not None:  # h_lag: the airframe's actual inputs
+            everyone = np.arange(len(states))
+            inner.measured = lambda: self.fleet.inputs(everyone)  # type: ignore[attr-defined]
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         outcome = self.inner.step(k, t, states, u_hat, active)

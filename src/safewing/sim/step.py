@@ -58,7 +58,7 @@ def advance(
     *,
     observations: Observations | None = None,
     cooperative: np.ndarray | None = None,
-    autopilot: FirstOrderLag | ChannelLag | None = None,
+    autopilot: FirstOrderLag | ChannelLag | _Measured | None = None,
     active: np.ndarray | None = None,
     pairs: np.ndarray | None = None,
 ) -> tuple[np.ndarray, FilterResult]:
@@ -224,6 +224,17 @@ class _Lagged:
         return self.lag
 
 
+class _Measured:
+    """The inputs another plant reports it flies (``actual``), for a filter with ``lags``; the
+    commands pass unchanged (that plant integrates them)."""
+
+    def __init__(self, actual: np.ndarray):
+        self.actual = actual
+
+    def __call__(self, command: np.ndarray, dt: float) -> np.ndarray:
+        return command
+
+
 class ReferenceStepper:
     """Every world in one call of the numpy pipeline (:func:`advance`), with sensing and metrics
     restricted to each world.
@@ -263,13 +274,17 @@ class ReferenceStepper:
         cooperative = np.concatenate([p.cooperative for p in plans])
         self.cooperative = None if cooperative.all() else cooperative
         self.lagged = _Lagged(first.autopilot_lag_s, first.limits, first.channel_lags)
+        # A plant that flies the commands itself (JSBSim) and reports the inputs it flies: () -> (N, 3).
+        self.measured: Callable[[], np.ndarray] | None = None
         # The packed paths: the filter's own (paper) path with each world's pairs, each aircraft's
         # rows from its observations, or nothing to sense.
         self.paper = isinstance(self.filt, SafetyFilter) and self.sensor is None and self.cooperative is None
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         filt, worlds = self.filt, self.worlds
-        lag = self.lagged.start(u_hat)
+        lag: FirstOrderLag | ChannelLag | _Measured | None = self.lagged.start(u_hat)
+        if self.measured is not None:  # another plant flies the commands and reports its inputs
+            lag = _Measured(self.measured())
         observed: Observations | None
         if self.tracker is not None:  # the tracks between the sensor and the filter
             reports = self.sensor.observe(k, states, self.flown)  # type: ignore[union-attr]
