@@ -68,7 +68,7 @@ def test_h_lag_keeps_the_lagged_head_on_separated():
         (['barrier.lag="maybe"'], "barrier.lag: expected one of 'off', 'states', got 'maybe'"),
         (['barrier.lag="states"'], "barrier.lag: expected 'off' or a lagged vehicle"),
         ([*LAGGED, 'barrier.lag="states"', 'sim.engine="compiled"'], "barrier.lag: expected 'off' or sim.engine"),
-        ([*LAGGED, 'barrier.lag="states"', 'vehicle.model="jsbsim"'], "barrier.lag: expected 'off' or vehicle.model"),
+        ([*LAGGED, 'barrier.lag="states"', 'filter.mode="centralized"'], "barrier.lag: expected 'off' or filter.mode"),
         (
             ["vehicle.speed_up_lag_s=1.0", 'barrier.lag="states"', "vehicle.turn_lag_s=0.5"],
             "vehicle.speed_up_lag_s, vehicle.slow_down_lag_s: expected both > 0 or both 0",
