@@ -69,6 +69,11 @@ def test_h_lag_keeps_the_lagged_head_on_separated():
         (['barrier.lag="states"'], "barrier.lag: expected 'off' or a lagged vehicle"),
         ([*LAGGED, 'barrier.lag="states"', 'sim.engine="compiled"'], "barrier.lag: expected 'off' or sim.engine"),
         ([*LAGGED, 'barrier.lag="states"', 'filter.mode="centralized"'], "barrier.lag: expected 'off' or filter.mode"),
+        ([*LAGGED, 'barrier.lag="states"', "sensing.position_noise_m=1"], "barrier.lag: expected 'off' or an ideal"),
+        (
+            [*LAGGED, 'barrier.lag="states"', "aircraft[1].cooperative=false"],
+            "barrier.lag: expected 'off' or cooperative aircraft",
+        ),
         (
             ["vehicle.speed_up_lag_s=1.0", 'barrier.lag="states"', "vehicle.turn_lag_s=0.5"],
             "vehicle.speed_up_lag_s, vehicle.slow_down_lag_s: expected both > 0 or both 0",

@@ -1256,6 +1256,10 @@ class Scenario:
             reason = f"filter.mode = 'decentralized', got {self.filter.mode!r}"
         elif self.sim.engine == "compiled":
             reason = "sim.engine 'auto' or 'reference' (the compiled engine has no h_lag), got 'compiled'"
+        elif not self.sensing.model(self.sim.dt).ideal:
+            reason = "an ideal sensor (h_lag reads true states and inputs), got a sensor model with errors"
+        elif not all(craft.cooperative for craft in self.aircraft):
+            reason = "cooperative aircraft (h_lag has no intruder's worst case), got a non-cooperative one"
         if reason is not None:
             raise ScenarioError(f"barrier.lag: expected 'off' or {reason}")
         up = limits.autopilot_lag_s if plant.speed_up_lag_s is None else plant.speed_up_lag_s
