@@ -38,12 +38,27 @@ def test_the_product_defaults_on_jsbsim_pick_the_linear_class_k_function():
 
 #: Not guaranteed on a 6-DOF plant (docs/real-aircraft.md): with the arc approach to the goal
 #: (``nominal.approach = "arc"``, the product default since the goal-orbit fix) these two circles
-#: dip below D_s on JSBSim again (4.84 m and 3.97 m; 5.88 m and 6.11 m with ``"direct"``). What
-#: cures it is the lag-aware barrier that starts from the actual turn rate and speed (open work);
-#: strict, so the day they keep D_s this marker has to go.
+#: dip below D_s on JSBSim again (4.84 m and 3.97 m; 5.88 m and 6.11 m with ``"direct"``). The
+#: lag-aware barrier (``barrier.lag = "states"``) keeps them apart, but its h~ needs a longer
+#: range than 350 m for the airframe's lags (about 460 m, docs/math.md): its twins below fly
+#: R = 500 m. Strict, so the day these keep D_s this marker has to go.
 _BELOW_D_S_WITH_THE_ARC = pytest.mark.xfail(
-    strict=True, reason="JSBSim circle below D_s with the arc approach: the lag-aware barrier is open work"
+    strict=True, reason="JSBSim circle below D_s with the arc approach at R = 350 m (h_lag needs ~460 m)"
 )
+
+#: ``safewing identify``'s per-channel lags of the package's UAV on JSBSim and its class-K gain.
+IDENTIFIED = {
+    "vehicle": {
+        "autopilot_lag_s": 0.69,
+        "turn_lag_s": 0.657,
+        "speed_up_lag_s": 1.67,
+        "slow_down_lag_s": 4.42,
+        "climb_lag_s": 0.29,
+        "dead_time_s": 0.025,
+    },
+    "alpha": {"kind": "linear", "gain": 0.724},
+    "sensing": {"range": 500.0},
+}
 
 
 @pytest.mark.parametrize(
@@ -59,6 +74,24 @@ def test_converging_circles_keep_separation(count, radius):
     assert summary["min_separation_m"] >= 5.0
     assert summary["infeasible_steps"] == 0
     assert summary["arrived_fraction"] == 1.0
+
+
+@pytest.mark.parametrize(("count", "radius"), [(8, 400.0), (10, 400.0)])
+def test_the_same_circles_keep_separation_with_the_barrier_of_the_lagged_aircraft(count, radius):
+    # identify's lags declared per channel, R = 500 m: the lag-free barrier loses 10 on 400 m
+    # (3.29 m; 8 on 400 m keeps 5.85 m); h_lag, from the airframe's actual speed, heading rate and
+    # climb rate, keeps 10.14 m and 7.64 m (a few recovery steps, no infeasible one).
+    extra = {**IDENTIFIED, "vehicle": {"model": "jsbsim", **IDENTIFIED["vehicle"]}, "barrier": {"lag": "states"}}
+    summary = summarize(safewing.simulate(circle(count, radius, extra)))
+    assert summary["min_separation_m"] >= 5.0
+    assert summary["infeasible_steps"] == 0
+    assert summary["arrived_fraction"] == 1.0
+
+
+def test_the_lag_free_barrier_loses_the_circle_of_10_with_the_same_lags():
+    # The twin of the test above without h_lag (what the lag-aware barrier is measured against).
+    extra = {**IDENTIFIED, "vehicle": {"model": "jsbsim", **IDENTIFIED["vehicle"]}}
+    assert summarize(safewing.simulate(circle(10, 400.0, extra)))["min_separation_m"] < 5.0
 
 
 @pytest.mark.parametrize(("count", "radius"), [(8, 400.0), (10, 400.0)])
