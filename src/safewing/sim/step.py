@@ -215,7 +215,7 @@ class _Lagged:
         self.lag: FirstOrderLag | ChannelLag | None = None
 
     def start(self, u_hat: np.ndarray) -> FirstOrderLag | ChannelLag | None:
-        if self.lag is None:
+        if self.lag is None and (self.channels is not None or self.lag_s is not None):
             initial = np.clip(u_hat, self.limits.lower, self.limits.upper)
             if self.channels is not None:
                 self.lag = ChannelLag(self.channels, initial)
