@@ -24,6 +24,7 @@ import numpy as np
 from .. import _validate
 from ..barriers import PairBarrier, SensorCompatible, TurnBarrier, evading_speed
 from ..barriers.geofence import GeofenceBarrier, Region
+from ..barriers.lag import ChannelLags
 from ..barriers.turn import recommended_eps
 from ..controllers import AltitudeLayers, Arrive, Controller, CruiseSpeeds, GoAround, WindCorrection
 from ..errors import ParameterError, ScenarioError
@@ -125,10 +126,33 @@ JSBSIM_TURN_LAG_S = 0.7
 LAG_GAIN = 0.5
 
 
+def channel_lags(scenario: Scenario) -> ChannelLags | None:
+    """The lag of each channel the kinematic plant flies (:class:`~safewing.barriers.lag.ChannelLags`).
+
+    Each per-channel key of ``[vehicle]`` that is set, else ``vehicle.autopilot_lag_s``; the
+    dead time ``vehicle.dead_time_s`` (0 when not set). None when neither lags.
+    """
+    plant, tau = scenario.plant, float(scenario.vehicle.autopilot_lag_s)
+
+    def pick(value: float | None) -> float:
+        return tau if value is None else float(value)
+
+    lags = ChannelLags(
+        turn_s=pick(plant.turn_lag_s),
+        speed_up_s=pick(plant.speed_up_lag_s),
+        slow_down_s=pick(plant.slow_down_lag_s),
+        climb_s=pick(plant.climb_lag_s),
+        dead_time_s=0.0 if plant.dead_time_s is None else float(plant.dead_time_s),
+    )
+    return lags if lags.any else None
+
+
 def alpha_lag(scenario: Scenario) -> float:
-    """The turn lag the class-K rule is chosen for, s: ``vehicle.autopilot_lag_s``, or
-    ``JSBSIM_TURN_LAG_S`` on the JSBSim plant when none is declared (0: the kinematic model)."""
-    tau = float(scenario.vehicle.autopilot_lag_s)
+    """The turn lag the class-K rule is chosen for, s: ``vehicle.turn_lag_s`` when set, else
+    ``vehicle.autopilot_lag_s``, or ``JSBSIM_TURN_LAG_S`` on the JSBSim plant when none is
+    declared (0: the kinematic model)."""
+    turn = scenario.plant.turn_lag_s
+    tau = float(scenario.vehicle.autopilot_lag_s if turn is None else turn)
     if tau == 0.0 and scenario.plant.model == "jsbsim":
         return JSBSIM_TURN_LAG_S
     return tau
@@ -166,16 +190,24 @@ def robust_margin(scenario: Scenario) -> float:
 
     ``k = robustness.noise_sigmas``, ``s_p``/``s_th`` the sensor's noise, ``a = latency_s +
     1 / update_rate_hz`` the largest age of a report, ``dt`` the held step and ``tau`` the
-    autopilot lag (counted for both aircraft of a pair); plus :func:`gust_margin` with
-    turbulence (``wind.turbulence``; a uniform wind needs none).
+    autopilot lag (counted for both aircraft of a pair; with the per-channel keys the slower
+    speed lag in ``e_p`` and the turn lag in ``e_th``, each plus ``dead_time_s``; with
+    ``barrier.lag = "states"`` the dead time alone, the lags being in ``h_lag``); plus
+    :func:`gust_margin` with turbulence (``wind.turbulence``; a uniform wind needs none).
     """
     limits, sensing, sim = scenario.vehicle, scenario.sensing, scenario.sim
     k = scenario.robustness.noise_sigmas
     age = sensing.latency_s + (0.0 if math.isinf(sensing.update_rate_hz) else 1.0 / sensing.update_rate_hz)
-    tau = limits.autopilot_lag_s
+    tau_v = tau_w = limits.autopilot_lag_s
+    lags = channel_lags(scenario)
+    if lags is not None and scenario.plant.has_channel_lags:  # each channel's lag, plus the dead time
+        tau_v = max(lags.speed_up_s, lags.slow_down_s) + lags.dead_time_s
+        tau_w = lags.turn_s + lags.dead_time_s
+    if scenario.barrier.lag == "states":  # h_lag has the lags in it: the dead time remains
+        tau_v = tau_w = 0.0 if lags is None else lags.dead_time_s
     position = k * math.sqrt(3.0) * sensing.position_noise_m + limits.v_max * (age + sim.dt)
-    position += 2.0 * (limits.v_max - limits.v_min) * tau
-    heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau
+    position += 2.0 * (limits.v_max - limits.v_min) * tau_v
+    heading = k * sensing.heading_noise + limits.omega_max * (age + sim.dt) + 4.0 * limits.omega_max * tau_w
     speed = evading_speed(limits, scenario.barrier.margin)
     radius = speed / ((1.0 - scenario.barrier.margin) * limits.omega_max)
     return position + 2.0 * radius * heading + gust_margin(scenario)
@@ -309,6 +341,7 @@ def _filter(scenario: Scenario) -> SafetyFilter:
         weights=scenario.filter.weights,
         clip_nominal=scenario.filter.clip_nominal,
         fallback=str(scenario.filter.fallback),
+        lags=channel_lags(scenario) if scenario.barrier.lag == "states" else None,
         geofences=geofence_barriers(scenario),
         dt=scenario.sim.dt if scenario.geofences else 0.0,
     )
@@ -441,6 +474,10 @@ class Plan:
     regions : tuple of Region
         The ``[[geofence]]`` regions the metrics measure (with or without a filter that
         knows them); empty without geofences.
+    channel_lags : safewing.barriers.lag.ChannelLags or None
+        The per-channel lags the kinematic plant flies (:class:`safewing.dynamics.ChannelLag`)
+        when ``[vehicle]`` sets a per-channel lag key (:func:`channel_lags`); None: the one
+        ``autopilot_lag_s``.
     """
 
     scenario: Scenario
@@ -468,6 +505,7 @@ class Plan:
     wind: Wind | None = None
     tracking: TrackModel | None = None
     regions: tuple[Region, ...] = ()
+    channel_lags: ChannelLags | None = None
 
     @property
     def count(self) -> int:
@@ -557,6 +595,7 @@ def plan(
         wind=None if scenario.wind.calm else _wind(scenario),
         tracking=track_model(scenario, filt, model),
         regions=tuple(item.region for item in scenario.geofences),
+        channel_lags=channel_lags(scenario) if scenario.plant.has_channel_lags and autopilot_lag_s is None else None,
     )
 
 
@@ -625,6 +664,7 @@ def _packing_key(scenario: Scenario, filtered: bool) -> tuple | None:
     """
     if (
         scenario.plant.model != "kinematic"  # a JSBSim run flies alone
+        or scenario.plant.has_channel_lags  # per-channel lags fly alone
         or scenario.mission.on_arrival != "loiter"
         or any(craft.spawn_time > 0 for craft in scenario.aircraft)
         or scenario.count > MAX_PACKED_AIRCRAFT

@@ -29,7 +29,7 @@ from typing import TYPE_CHECKING, Protocol, cast, runtime_checkable
 import numpy as np
 
 from .. import _validate
-from ..dynamics import FirstOrderLag, step_unchecked
+from ..dynamics import ChannelLag, FirstOrderLag, step_unchecked
 from ..errors import ParameterError
 from ..filters import FilterResult, SafetyFilter, SafetyFilterLike
 from ..sensing import Observations, Sensor, Worlds, nearest_distance
@@ -58,7 +58,7 @@ def advance(
     *,
     observations: Observations | None = None,
     cooperative: np.ndarray | None = None,
-    autopilot: FirstOrderLag | None = None,
+    autopilot: FirstOrderLag | ChannelLag | _Measured | None = None,
     active: np.ndarray | None = None,
     pairs: np.ndarray | None = None,
 ) -> tuple[np.ndarray, FilterResult]:
@@ -79,8 +79,9 @@ def advance(
         the exact range sensor.
     cooperative : ndarray (N,) bool, optional
         False for aircraft that ignore the others (default: all cooperative).
-    autopilot : FirstOrderLag, optional
-        The aircraft fly its response to the safe command instead of the command itself.
+    autopilot : FirstOrderLag or ChannelLag, optional
+        The aircraft fly its response to the safe command instead of the command itself; a filter
+        with ``lags`` reads the inputs it flies (``autopilot.actual``) before the step.
     active : ndarray (N,) bool, optional
         Aircraft in the airspace; the others are neither sensed nor moved (default: all).
     pairs : ndarray (P, 2) int, optional
@@ -94,7 +95,14 @@ def advance(
         The safe commands that were applied and the numbers behind them.
     """
     dt = _validate.positive("dt", dt)
-    if observations is None and cooperative is None and active is None and pairs is None:
+    if isinstance(safety_filter, SafetyFilter) and safety_filter.lags is not None:  # h_lag: the actual inputs
+        if autopilot is None:
+            raise ParameterError("lags: expected an autopilot (the lagged plant) to read the actual inputs from")
+        result = safety_filter(
+            states, u_hat, observations=observations, cooperative=cooperative, active=active, pairs=pairs,
+            inputs=autopilot.actual,
+        )  # fmt: skip
+    elif observations is None and cooperative is None and active is None and pairs is None:
         result = safety_filter(states, u_hat)
     elif pairs is None:
         result = safety_filter(states, u_hat, observations=observations, cooperative=cooperative, active=active)
@@ -198,17 +206,33 @@ def _nearest(states: np.ndarray, active: np.ndarray | None, d_safe: float) -> tu
 
 
 class _Lagged:
-    """The autopilot between the safe command and the aircraft: a :class:`FirstOrderLag` started
-    at the first step from the clipped nominal command."""
+    """The autopilot between the safe command and the aircraft: a :class:`FirstOrderLag` (one
+    lag) or a :class:`ChannelLag` (``[vehicle]``'s per-channel lags) started at the first step
+    from the clipped nominal command."""
 
-    def __init__(self, lag_s: float | None, limits):
-        self.lag_s, self.limits = lag_s, limits
-        self.lag: FirstOrderLag | None = None
+    def __init__(self, lag_s: float | None, limits, channels=None):
+        self.lag_s, self.limits, self.channels = lag_s, limits, channels
+        self.lag: FirstOrderLag | ChannelLag | None = None
 
-    def start(self, u_hat: np.ndarray) -> FirstOrderLag | None:
-        if self.lag_s is not None and self.lag is None:
-            self.lag = FirstOrderLag(self.lag_s, np.clip(u_hat, self.limits.lower, self.limits.upper))
+    def start(self, u_hat: np.ndarray) -> FirstOrderLag | ChannelLag | None:
+        if self.lag is None and (self.channels is not None or self.lag_s is not None):
+            initial = np.clip(u_hat, self.limits.lower, self.limits.upper)
+            if self.channels is not None:
+                self.lag = ChannelLag(self.channels, initial)
+            elif self.lag_s is not None:
+                self.lag = FirstOrderLag(self.lag_s, initial)
         return self.lag
+
+
+class _Measured:
+    """The inputs another plant reports it flies (``actual``), for a filter with ``lags``; the
+    commands pass unchanged (that plant integrates them)."""
+
+    def __init__(self, actual: np.ndarray):
+        self.actual = actual
+
+    def __call__(self, command: np.ndarray, dt: float) -> np.ndarray:
+        return command
 
 
 class ReferenceStepper:
@@ -249,14 +273,18 @@ class ReferenceStepper:
             self.worlds = self.sensor.worlds  # one Worlds: the sensor's search and the metrics share distances
         cooperative = np.concatenate([p.cooperative for p in plans])
         self.cooperative = None if cooperative.all() else cooperative
-        self.lagged = _Lagged(first.autopilot_lag_s, first.limits)
+        self.lagged = _Lagged(first.autopilot_lag_s, first.limits, first.channel_lags)
+        # A plant that flies the commands itself (JSBSim) and reports the inputs it flies: () -> (N, 3).
+        self.measured: Callable[[], np.ndarray] | None = None
         # The packed paths: the filter's own (paper) path with each world's pairs, each aircraft's
         # rows from its observations, or nothing to sense.
         self.paper = isinstance(self.filt, SafetyFilter) and self.sensor is None and self.cooperative is None
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
         filt, worlds = self.filt, self.worlds
-        lag = self.lagged.start(u_hat)
+        lag: FirstOrderLag | ChannelLag | _Measured | None = self.lagged.start(u_hat)
+        if self.measured is not None:  # another plant flies the commands and reports its inputs
+            lag = _Measured(self.measured())
         observed: Observations | None
         if self.tracker is not None:  # the tracks between the sensor and the filter
             reports = self.sensor.observe(k, states, self.flown)  # type: ignore[union-attr]
@@ -356,7 +384,7 @@ class CompiledStepper:
         self.engine = CompiledEngine.from_filter(cast(SafetyFilter, first.safety_filter), close_distance=first.d_safe)
         self.worlds = Worlds([p.count for p in plans])
         self.dt = first.dt
-        self.lagged = _Lagged(first.autopilot_lag_s, first.limits)
+        self.lagged = _Lagged(first.autopilot_lag_s, first.limits, first.channel_lags)
         self.one_world = np.zeros(self.worlds.total, dtype=np.int64)  # the world ids of one world
 
     def step(self, k: int, t: float, states: np.ndarray, u_hat: np.ndarray, active: np.ndarray | None) -> StepOutcome:
