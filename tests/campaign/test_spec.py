@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 from safewing.campaign import Job
 from safewing.campaign.driver import expand
 from safewing.campaign.encounters import draw_rng, encounter
-from safewing.campaign.spec import load_spec, spec_from_dict, spec_to_toml
+from safewing.campaign.spec import load_spec, override_spec, spec_from_dict, spec_to_toml
 from safewing.errors import ScenarioError
 from safewing.scenarios.build import aircraft_speeds, build_barrier, resolve
 
@@ -223,6 +223,11 @@ SHIPPED = sorted((Path(__file__).resolve().parents[2] / "campaigns").glob("*.tom
 LONG_TO_EXPAND = ("liveness-heading.toml", "robustness-dense.toml", "robustness-tracks.toml", "robustness.toml")
 
 
+#: Files whose full expansion takes far longer (campaigns/geofence.toml: 1002 boxes with zones, about
+#: 5 min): expanded at three draws a class here, their generators tested on their own.
+EXPANDED_AT_FEW_DRAWS = ("geofence.toml",)
+
+
 @pytest.mark.parametrize(
     "path",
     [pytest.param(p, marks=pytest.mark.slow) if p.name in LONG_TO_EXPAND else p for p in SHIPPED],
@@ -230,6 +235,8 @@ LONG_TO_EXPAND = ("liveness-heading.toml", "robustness-dense.toml", "robustness-
 )
 def test_every_shipped_campaign_file_is_valid(path):
     spec = load_spec(path)
+    if path.name in EXPANDED_AT_FEW_DRAWS:
+        spec = override_spec(spec, draws=3)
     assert spec.job_count == len(expand(spec)) > 0
 
 

@@ -1,4 +1,4 @@
-r"""Encounter generators of campaigns: ``pair``, ``circle``, ``box`` and ``flows``.
+r"""Encounter generators of campaigns: ``pair``, ``circle``, ``box``, ``fenced_box`` and ``flows``.
 
 A generator turns one draw of its parameters (and, for its own jitter, the same random
 generator) into the aircraft of a scenario whose other sections come from the campaign's base
@@ -40,6 +40,21 @@ point's barrier, e.g. with a larger margin, is the exception).
     safe for the barrier the run flies (no pair with ``h < 0`` or closer than D_s, D_s inflated
     by a robustness margin included): an unsafe draw is drawn again, up to 20 times
     (``start_attempts`` records how many), then the class is refused naming ``min_spacing``.
+``fenced_box``
+    A box as ``box`` (``count``, ``density``, ``min_spacing``, ``altitude_span``) with
+    ``zones`` random keep-out zones inside it and a keep-in operating area around it
+    (``[[geofence]]`` tables, docs/geofences.md): the keep-in area is the square of side
+    ``size + 2 area_margin`` about the box; each zone is a circle, or with probability
+    ``polygon_share`` a convex polygon (3 to 7 vertices on a circle), of radius uniform in
+    ``[zone_radius_min, zone_radius_max]``, its centre uniform where the zone lies inside the
+    box, at least ``zone_gap`` m from every other zone (radii counted: a gap that a turning
+    circle can fly through). Then each aircraft: a start uniform in the box, ``min_spacing``
+    from the others, with a uniform heading at which its evading circle is clear of every region
+    (every geofence barrier ``h >= 0``, the load check of the scenario), and a goal uniform in
+    the box at least ``goal_clearance`` m outside every zone. The pair starts are checked as the
+    box's are (an unsafe draw is drawn again, up to 20 times, then the class is refused naming
+    ``min_spacing``); a zone or an aircraft that cannot be placed within its budget of draws
+    refuses the class naming ``zones`` or ``count``.
 ``flows``
     Streams of aircraft entering over time (the scenario's ``[[flow]]`` tables, built as
     :class:`~safewing.scenarios.schema.FlowConfig` and expanded by
@@ -74,13 +89,14 @@ from typing import Any, ClassVar, cast
 import numpy as np
 
 from ..barriers import TurnBarrier
+from ..barriers.geofence import GeofenceBarrier
 from ..errors import ParameterError, ScenarioError
 from ..metrics import ON_TIME_FACTOR, ON_TIME_SLACK_S
 from ..scenarios import AircraftConfig, FormationConfig, Scenario, random_traffic, schema
 from ..scenarios.build import build_barrier, cruise_speed, resolve
 from ..scenarios.checks import unsafe_start_pairs
 from ..scenarios.generators import expand_flows
-from ..scenarios.schema import FlowConfig
+from ..scenarios.schema import FlowConfig, GeofenceConfig
 
 __all__ = ["GENERATORS", "Parameter", "draw_rng", "draw_seed", "encounter", "parameter_table"]
 
@@ -359,6 +375,196 @@ class BoxGenerator:
         )
 
 
+#: Most keep-out zones of a ``fenced_box`` draw.
+MAX_ZONES = 64
+#: Draws per zone, and per aircraft, of a ``fenced_box`` before the class is refused.
+FENCED_DRAWS = 1024
+# Candidates drawn at once for a start or a goal of a ``fenced_box``.
+_BATCH = 32
+
+
+def _share(key, value):
+    value = schema.real(key, value)
+    if not 0.0 <= value <= 1.0:
+        raise ScenarioError(f"{key}: expected a probability in [0, 1], got {value!r}")
+    return value
+
+
+def _zones(key, value):
+    return schema.integer(key, value, 0, MAX_ZONES)
+
+
+def _square(half: float) -> tuple[tuple[float, float], ...]:
+    return ((-half, -half), (half, -half), (half, half), (-half, half))
+
+
+class FencedBoxGenerator:
+    """A box with random keep-out zones inside a keep-in operating area (module docstring)."""
+
+    parameters: ClassVar[dict[str, Parameter]] = {
+        "count": Parameter(20, _count(1), "aircraft"),
+        "density": Parameter(4.0, _positive, "aircraft per km^2 (the box's side: 1000 sqrt(count / density) m)"),
+        "min_spacing": Parameter(100.0, _length, "smallest horizontal distance between two starts, m"),
+        "altitude_span": Parameter(0.0, _spread, "altitudes uniform in +- span/2, m"),
+        "zones": Parameter(3, _zones, "keep-out zones inside the box"),
+        "zone_radius_min": Parameter(100.0, _length, "smallest radius of a zone, m"),
+        "zone_radius_max": Parameter(250.0, _length, "largest radius of a zone, m"),
+        "polygon_share": Parameter(0.5, _share, "probability that a zone is a convex polygon (else a circle)"),
+        "zone_gap": Parameter(300.0, _spread, "smallest gap between two zones, m"),
+        "area_margin": Parameter(400.0, _spread, "the keep-in square reaches this far beyond the box, m"),
+        "goal_clearance": Parameter(200.0, _spread, "smallest distance of a goal outside a zone, m"),
+    }
+
+    def check_class(self, encounter) -> None:
+        low, high = encounter.law("zone_radius_min"), encounter.law("zone_radius_max")
+        if max(low.support()) > min(high.support()):
+            raise ScenarioError(
+                f"classes.{encounter.name}.zone_radius_max: expected a radius >= zone_radius_min over their "
+                f"whole ranges, got {_law_text(high)} and {_law_text(low)}"
+            )
+
+    def regions(self, p: dict[str, Any], size: float, rng: np.random.Generator) -> tuple[GeofenceConfig, ...]:
+        """The keep-in square and the keep-out zones of one draw (draws the zones from ``rng``)."""
+        half = 0.5 * size
+        for _ in range(BOX_ATTEMPTS):  # a set of zones that does not fit is drawn again whole
+            placed = self._zone_circles(p, half, rng)
+            if placed is not None:
+                break
+        else:
+            raise ScenarioError(
+                f"zones: expected zones that fit in the {size:.6g} m box {p['zone_gap']!r} m apart, got "
+                f"{p['zones']!r} ({BOX_ATTEMPTS} sets of {FENCED_DRAWS} draws a zone failed)"
+            )
+        fences = [GeofenceConfig("keep_in", polygon=_square(half + p["area_margin"]), name="operating area")]
+        for index, (centre, radius) in enumerate(placed):
+            name = f"zone {index}"
+            if rng.uniform() < p["polygon_share"]:
+                vertices = self._polygon(centre, radius, rng)
+                fences.append(GeofenceConfig("keep_out", polygon=vertices, name=name))
+            else:
+                circle = {"center": [float(centre[0]), float(centre[1])], "radius": radius}
+                fences.append(GeofenceConfig("keep_out", circle=circle, name=name))
+        return tuple(fences)
+
+    @staticmethod
+    def _zone_circles(p: dict[str, Any], half: float, rng: np.random.Generator) -> list | None:
+        """Centres and radii of the zones, each inside the box and ``zone_gap`` from the others (None:
+        a zone found no place in its draws)."""
+        placed: list[tuple[np.ndarray, float]] = []
+        for _ in range(p["zones"]):
+            for _ in range(FENCED_DRAWS):
+                radius = float(rng.uniform(p["zone_radius_min"], p["zone_radius_max"]))
+                if radius >= half:
+                    continue
+                centre = rng.uniform(-half + radius, half - radius, 2)
+                if all(math.dist(centre, other) >= radius + r + p["zone_gap"] for other, r in placed):
+                    placed.append((centre, radius))
+                    break
+            else:
+                return None
+        return placed
+
+    @staticmethod
+    def _polygon(centre: np.ndarray, radius: float, rng: np.random.Generator) -> tuple[tuple[float, float], ...]:
+        """A convex polygon: 3 to 7 vertices on the zone's circle, no gap between two of them
+        below 0.3 rad nor above pi (the centre inside)."""
+        while True:
+            count = int(rng.integers(3, 7, endpoint=True))
+            angles = np.sort(rng.uniform(0.0, 2.0 * math.pi, count))
+            gaps = np.diff(np.append(angles, angles[0] + 2.0 * math.pi))
+            if gaps.min() >= 0.3 and gaps.max() < math.pi:
+                return tuple(
+                    (float(centre[0] + radius * math.cos(a)), float(centre[1] + radius * math.sin(a))) for a in angles
+                )
+
+    def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
+        size = 1000.0 * math.sqrt(p["count"] / p["density"])
+        if p["min_spacing"] <= frame.barrier.d_safe:
+            raise ScenarioError(
+                f"min_spacing: expected a spacing above barrier.d_safe = {frame.barrier.d_safe!r} m, "
+                f"got {p['min_spacing']!r}"
+            )
+        if frame.barrier.kind != "turn":
+            raise ScenarioError(
+                f"barrier.kind: expected 'turn' for the fenced_box generator (geofences), got {frame.barrier.kind!r}"
+            )
+        fences = self.regions(p, size, rng)
+        regions = [item.region for item in fences]
+        barriers = [GeofenceBarrier(region, frame.vehicle, margin=frame.barrier.margin) for region in regions]
+        zones = [region for region in regions if region.kind == "keep_out"]
+        barrier = flown_barrier(frame)
+        for attempt in range(1, BOX_ATTEMPTS + 1):
+            aircraft = self._aircraft(p, size, barriers, zones, rng)
+            if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
+                derived = {
+                    "size": size,
+                    "area_side": size + 2.0 * p["area_margin"],
+                    "polygons": sum(region.shape == "polygon" for region in zones),
+                    "start_attempts": attempt,
+                }
+                return aircraft, derived, fences
+        raise ScenarioError(
+            f"min_spacing: expected a spacing at which random starts are safe for the barrier flown (h >= 0 "
+            f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
+            f"{BOX_ATTEMPTS} draws had an unsafe pair)"
+        )
+
+    @staticmethod
+    def _aircraft(p, size, barriers, zones, rng: np.random.Generator) -> tuple[AircraftConfig, ...]:
+        """Starts and goals, one aircraft after the other, each from batches of candidates (the
+        first candidate of a batch that passes is taken)."""
+        half, count, span = 0.5 * size, p["count"], p["altitude_span"]
+        starts = np.empty((count, 4))
+        goals = np.empty((count, 3))
+
+        def altitudes() -> np.ndarray:
+            return rng.uniform(-0.5 * span, 0.5 * span, _BATCH) if span > 0.0 else np.zeros(_BATCH)
+
+        def first(ok: np.ndarray) -> int | None:
+            hits = np.flatnonzero(ok)
+            return int(hits[0]) if hits.size else None
+
+        for index in range(count):
+            for _ in range(FENCED_DRAWS // _BATCH):
+                xy = rng.uniform(-half, half, (_BATCH, 2))
+                candidates = np.column_stack([xy, rng.uniform(-math.pi, math.pi, _BATCH), altitudes()])
+                ok = np.ones(_BATCH, dtype=bool)
+                if index:
+                    gaps = np.hypot(xy[:, None, 0] - starts[None, :index, 0], xy[:, None, 1] - starts[None, :index, 1])
+                    ok &= gaps.min(axis=1) >= p["min_spacing"]
+                for fence in barriers:
+                    ok &= fence.value(candidates) >= 0.0
+                chosen = first(ok)
+                if chosen is not None:
+                    starts[index] = candidates[chosen]
+                    break
+            else:
+                raise ScenarioError(
+                    f"count: expected aircraft that fit in the {size:.6g} m box outside the zones, got {count!r} "
+                    f"(placed {index}, then {FENCED_DRAWS} draws failed)"
+                )
+            for _ in range(FENCED_DRAWS // _BATCH):
+                candidates = np.column_stack([rng.uniform(-half, half, (_BATCH, 2)), altitudes()])
+                ok = np.ones(_BATCH, dtype=bool)
+                for zone in zones:
+                    ok &= zone.clearance(candidates) >= p["goal_clearance"]
+                chosen = first(ok)
+                if chosen is not None:
+                    goals[index] = candidates[chosen]
+                    break
+            else:
+                raise ScenarioError(
+                    f"goal_clearance: expected a clearance that leaves room for goals in the box, got "
+                    f"{p['goal_clearance']!r} (aircraft {index}: {FENCED_DRAWS} draws failed)"
+                )
+        return tuple(
+            AircraftConfig(
+                (float(s[0]), float(s[1]), float(s[3])), float(s[2]), (float(g[0]), float(g[1]), float(g[2]))
+            )
+            for s, g in zip(starts, goals, strict=True)
+        )
+
+
 @functools.lru_cache(maxsize=32)
 def flown_barrier(frame: Scenario):
     """The barrier a grid point's runs fly (its frame resolved), built once per frame: every
@@ -496,10 +702,11 @@ def _law_text(law) -> str:
 
 #: The campaign generators by name (a new one is a class with ``parameters``, ``check_class``,
 #: ``generate`` and an entry here).
-GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator | FlowsGenerator] = {
+GENERATORS: dict[str, PairGenerator | CircleGenerator | BoxGenerator | FencedBoxGenerator | FlowsGenerator] = {
     "pair": PairGenerator(),
     "circle": CircleGenerator(),
     "box": BoxGenerator(),
+    "fenced_box": FencedBoxGenerator(),
     "flows": FlowsGenerator(),
 }
 
@@ -550,9 +757,14 @@ def encounter(
     parameters = encounter_class.draw_parameters(rng)
     generator = GENERATORS[encounter_class.generator]
     try:
-        aircraft, derived = generator.generate(parameters, frame, rng)
+        built = generator.generate(parameters, frame, rng)
+        aircraft, derived = built[0], built[1]
+        # a generator that places regions gives them third (fenced_box); the others leave the frame's
+        fences = {"geofences": built[2]} if len(built) > 2 else {}
         sim = replace(frame.sim, seed=draw_seed(spec.seed, encounter_class.name, draw))
-        scenario = replace(frame, name=f"{spec.name}.{encounter_class.name}.{draw}", aircraft=aircraft, sim=sim)
+        scenario = replace(
+            frame, name=f"{spec.name}.{encounter_class.name}.{draw}", aircraft=aircraft, sim=sim, **fences
+        )
     except ScenarioError as exc:
         raise ScenarioError(f"classes.{encounter_class.name} draw {draw}: {exc}") from None
     return scenario, {**parameters, **derived}
