@@ -3,6 +3,7 @@
 import numpy as np
 
 from safewing.plots import new_figure, plot_sweep
+from safewing.scenarios.schema import GeofenceConfig
 
 
 def data_lines(ax):
@@ -64,3 +65,31 @@ def test_a_large_fleet_takes_distinct_colours_from_a_colour_map():
     (bar_axes,) = [other for other in fig.axes if other is not ax]
     assert bar_axes.get_ylabel() == "aircraft index"
     assert sorted(int(text.get_text()) for text in ax.texts) == list(range(24))
+
+
+def test_the_paths_figure_draws_the_geofences_and_names_them_as_plain_text():
+    import dataclasses
+
+    from matplotlib.patches import Circle, Polygon
+
+    from safewing.plots import new_figure, plot_paths
+
+    result = _fleet_result(4)
+    zones = (
+        GeofenceConfig("keep_in", polygon=((-5000.0, -5000.0), (5000.0, -5000.0), (5000.0, 5000.0), (-5000.0, 5000.0))),
+        GeofenceConfig("keep_out", circle={"center": [3000.0, 3000.0], "radius": 200.0}, name="$\\frac{"),
+    )
+    fenced = dataclasses.replace(result, scenario=dataclasses.replace(result.scenario, geofences=zones))
+    fig = new_figure()
+    ax = fig.add_subplot()
+    plot_paths(ax, fenced)
+    fig.canvas.draw()  # a name that is broken mathtext draws as the text it is
+    patches = ax.patches
+    assert [type(p) for p in patches] == [Polygon, Circle]
+    assert not patches[0].get_fill() and patches[1].get_fill()
+    assert "$\\frac{" in [text.get_text() for text in ax.texts]
+    x0, x1 = ax.get_xlim()
+    assert x0 <= -5000.0 and x1 >= 5000.0  # the keep-in area is in view
+    plain = new_figure().add_subplot()
+    plot_paths(plain, result)
+    assert len(plain.patches) == 0

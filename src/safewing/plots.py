@@ -38,7 +38,8 @@ LABELLED_STARTS = 40
 
 
 def plot_paths(ax, result: SimResult) -> None:
-    """Paths of every aircraft in the plane, start marked with a dot, goal with a cross.
+    """Paths of every aircraft in the plane, start marked with a dot, goal with a cross, and the
+    geofences of the scenario (:func:`plot_regions`).
 
     Ten aircraft or fewer: one colour and legend entry each. More: colours from a colour map
     by aircraft index with a colour bar (so no two aircraft share a colour by accident), and the
@@ -48,6 +49,8 @@ def plot_paths(ax, result: SimResult) -> None:
     from matplotlib.cm import ScalarMappable
     from matplotlib.colors import Normalize
 
+    if result.scenario.geofences:  # drawn under the paths (a run without geofences as before)
+        plot_regions(ax, [item.region for item in result.scenario.geofences])
     states = result.states
     count = states.shape[1]
     many = count > LEGEND_AIRCRAFT
@@ -71,6 +74,62 @@ def plot_paths(ax, result: SimResult) -> None:
     ax.set_ylabel("y [m]")
     ax.set_title(f"paths of {count} aircraft")
     ax.legend(loc="best", fontsize=6 if not many else 7, ncol=2 if 5 < count <= LEGEND_AIRCRAFT else 1)
+
+
+def plot_regions(ax, regions: Sequence[Any]) -> None:
+    """Geofences in the plane: the keep-in area outlined (dashed green), keep-out zones filled
+    (red), each named at its top.
+
+    Parameters
+    ----------
+    ax : matplotlib Axes
+    regions : sequence of safewing.barriers.geofence.Region
+        A region with altitude bounds only has no outline and is left out.
+
+    A name is untrusted text: it is drawn as it is written (``parse_math=False``: a ``$`` is
+    a dollar sign, never mathtext).
+    """
+    from matplotlib.patches import Circle, Polygon
+
+    seen: set[str] = set()
+    for region in regions:
+        if region.shape is None:
+            continue
+        keep_in = region.kind == "keep_in"
+        legend = "keep-in area" if keep_in else "keep-out zone"
+        style: dict[str, Any] = (
+            {"fill": False, "edgecolor": "tab:green", "linestyle": "--", "lw": 1.0}
+            if keep_in
+            else {"facecolor": (0.9, 0.2, 0.2, 0.25), "edgecolor": "tab:red", "lw": 0.8}
+        )
+        style["label"] = None if legend in seen else legend
+        seen.add(legend)
+        if region.shape == "circle":
+            (x, y), radius = region.center, region.radius
+            patch: Circle | Polygon = Circle((x, y), radius, **style)
+            top = (x, y + radius)
+        else:
+            patch = Polygon(region.vertices, closed=True, **style)
+            top = tuple(region.vertices[int(np.argmax(region.vertices[:, 1]))])
+        ax.add_patch(patch)
+        ax.update_datalim(_extent(region))
+        ax.annotate(
+            region.label,
+            top,
+            fontsize=6,
+            xytext=(2, 2),
+            textcoords="offset points",
+            color="tab:green" if keep_in else "tab:red",
+            parse_math=False,
+        )
+    ax.autoscale_view()
+
+
+def _extent(region) -> np.ndarray:
+    if region.shape == "circle":
+        (x, y), r = region.center, region.radius
+        return np.array([[x - r, y - r], [x + r, y + r]])
+    return np.asarray(region.vertices)
 
 
 def closest_approach(result: SimResult) -> tuple[int, int, int] | None:

@@ -5,7 +5,9 @@ browser, opened from disk, offline: play/pause, speed, timeline, step, pan and z
 encounter in a 15 km scene can be examined), aircraft with heading, trail, goal and status
 colour, the selected aircraft's sensing circle, its sensed neighbours coloured by ``h~`` and its
 active rows, losses of separation and the closest approach on the timeline and the map, strip
-charts of minimum separation and barrier and of the selected aircraft's commands.
+charts of minimum separation and barrier and of the selected aircraft's commands; with
+``[[geofence]]`` tables the regions (keep-in area outlined, keep-out zones filled, names as
+text).
 
 Safety of a shared file: the page's Content-Security-Policy forbids every network request
 (``default-src 'none'``, the one script and style allowed by their SHA-256 hashes); the data is
@@ -333,6 +335,9 @@ def replay_data(
     limits = scenario.vehicle
     xy = arrays["xy"].reshape(-1, 2)
     everything = np.concatenate([xy, arrays["goals"]]) if len(xy) else arrays["goals"]
+    regions = [item.region for item in scenario.geofences]
+    if regions:  # the view takes in the regions too (a run without geofences as before)
+        everything = np.concatenate([everything, *(_region_extent(region) for region in regions)])
     separation = result.min_separation
     finite_barrier = result.min_barrier[np.isfinite(result.min_barrier)]
     meta = {
@@ -361,7 +366,33 @@ def replay_data(
         "events": _events(result, has_recorder, max_events),
         "notes": notes,
     }
+    if regions:  # only with geofences: the page of every other run is as before
+        meta["regions"] = [_region_meta(region) for region in regions]
     return meta, arrays
+
+
+def _region_extent(region) -> np.ndarray:
+    """Points whose bounding box holds a region's shape (none for altitude bounds only)."""
+    if region.shape == "circle":
+        (x, y), r = region.center, region.radius
+        return np.array([[x - r, y - r], [x + r, y + r]], dtype="<f4")
+    return np.asarray(region.vertices, dtype="<f4").reshape(-1, 2)
+
+
+def _region_meta(region) -> dict[str, Any]:
+    """A region for the page: kind, label (an untrusted string: the page draws it as text), the
+    circle ``[x, y, r]`` or the polygon's vertices, m, and its altitude bounds."""
+    item: dict[str, Any] = {
+        "kind": region.kind,
+        "label": region.label,
+        "floor": region.floor,
+        "ceiling": region.ceiling,
+    }
+    if region.shape == "circle":
+        item["circle"] = [region.center[0], region.center[1], region.radius]
+    elif region.shape == "polygon":
+        item["polygon"] = [[float(x), float(y)] for x, y in region.vertices]
+    return item
 
 
 def _pack(arrays: dict[str, np.ndarray]) -> tuple[dict[str, Any], bytes]:

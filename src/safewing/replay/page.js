@@ -23,6 +23,8 @@
     meta: meta,
     drawCount: 0,
     view: { cx: 0, cy: 0, scale: 1 },
+    regions: meta.regions || [],
+    regionLabels: [],
   };
   window.safewingReplay = state;
   let data = null;
@@ -210,6 +212,52 @@
     for (const m of [1, 2, 5, 10]) if (m * power >= span) return m * power;
     return 10 * power;
   }
+  // Geofences: the keep-in area outlined (dashed green), keep-out zones filled (red), each with
+  // its name drawn on the canvas as text (fillText: a name is never markup).
+  function regionPath(region, ox, oy, s) {
+    ctx.beginPath();
+    if (region.circle) {
+      const [x, y, r] = region.circle;
+      ctx.arc(ox + x * s, oy - y * s, Math.max(0, r * s), 0, 2 * Math.PI);
+      return [x, y + r];
+    }
+    const points = region.polygon;
+    let top = points[0];
+    points.forEach(([x, y], k) => {
+      if (k === 0) ctx.moveTo(ox + x * s, oy - y * s);
+      else ctx.lineTo(ox + x * s, oy - y * s);
+      if (y > top[1]) top = [x, y];
+    });
+    ctx.closePath();
+    return top;
+  }
+  function drawRegions(ox, oy, s) {
+    const labels = [];
+    for (const region of state.regions) {
+      if (!region.circle && !region.polygon) continue; // altitude bounds only
+      const keepIn = region.kind === "keep_in";
+      const anchor = regionPath(region, ox, oy, s);
+      if (keepIn) {
+        ctx.strokeStyle = "rgba(61,220,151,0.85)";
+        ctx.lineWidth = 1.5;
+        ctx.setLineDash([8, 5]);
+        ctx.stroke();
+        ctx.setLineDash([]);
+      } else {
+        ctx.fillStyle = "rgba(255,80,80,0.22)";
+        ctx.fill();
+        ctx.strokeStyle = "rgba(255,110,110,0.9)";
+        ctx.lineWidth = 1.2;
+        ctx.stroke();
+      }
+      const text = String(region.label);
+      ctx.fillStyle = keepIn ? "rgba(61,220,151,0.9)" : "rgba(255,150,150,0.95)";
+      ctx.font = "11px system-ui, sans-serif";
+      ctx.fillText(text, ox + anchor[0] * s + 4, oy - anchor[1] * s - 4);
+      labels.push(text);
+    }
+    state.regionLabels = labels;
+  }
   function drawMap() {
     const f = state.frame;
     const xy = data.xy;
@@ -223,6 +271,7 @@
     const margin = 40;
     const visible = (sx, sy) => sx > -margin && sx < width + margin && sy > -margin && sy < height + margin;
 
+    drawRegions(ox, oy, s);
     // goals
     ctx.strokeStyle = "rgba(160,170,185,0.45)";
     ctx.lineWidth = 1;
