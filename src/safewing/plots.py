@@ -112,7 +112,7 @@ def plot_regions(ax, regions: Sequence[Any]) -> None:
             patch = Polygon(region.vertices, closed=True, **style)
             top = tuple(region.vertices[int(np.argmax(region.vertices[:, 1]))])
         ax.add_patch(patch)
-        ax.update_datalim(_extent(region))
+        ax.update_datalim(region_extent(region))
         ax.annotate(
             region.label,
             top,
@@ -125,7 +125,7 @@ def plot_regions(ax, regions: Sequence[Any]) -> None:
     ax.autoscale_view()
 
 
-def _extent(region) -> np.ndarray:
+def region_extent(region) -> np.ndarray:
     if region.shape == "circle":
         (x, y), r = region.center, region.radius
         return np.array([[x - r, y - r], [x + r, y + r]])

@@ -57,3 +57,23 @@ def test_regions_are_drawn_and_a_hostile_name_is_only_text(corridor_run, open_pa
     gap = page.eval(pixel, [300.0, 0.0])  # in the corridor, nothing drawn there
     assert inside[0] > inside[2] + 20 and inside[0] > gap[0] + 20
     assert gap[:3] == [15, 20, 26]  # the map's background #0f141a
+
+
+def test_the_animation_draws_the_regions(corridor_run, tmp_path, monkeypatch):
+    from matplotlib.figure import Figure
+
+    from safewing.replay import animate
+
+    drawn = []
+    original = animate.plot_regions
+
+    def spy(ax, regions):
+        original(ax, regions)
+        drawn.append((ax, list(regions)))
+
+    monkeypatch.setattr(animate, "plot_regions", spy)
+    frames = animate.write_animation(load_run(corridor_run), tmp_path / "corridor.gif", max_frames=3)
+    assert frames == 3 and (tmp_path / "corridor.gif").stat().st_size > 0
+    ((ax, regions),) = drawn
+    assert isinstance(ax.figure, Figure) and [r.name for r in regions] == [HOSTILE_NAME, "south block"]
+    assert len(ax.patches) == 2 and ax.get_ylim()[1] >= 900.0

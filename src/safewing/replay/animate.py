@@ -19,6 +19,7 @@ from matplotlib.collections import LineCollection
 from matplotlib.figure import Figure
 
 from ..errors import ParameterError
+from ..plots import plot_regions, region_extent
 from ..results import SimResult
 from .html import STATUS_LABELS
 
@@ -122,6 +123,9 @@ def write_animation(
     fig = Figure(figsize=(6.4, 6.4), dpi=dpi, layout="constrained")
     ax = fig.subplots()
     everything = np.concatenate([states[frames][:, :, :2].reshape(-1, 2), goals[:, :2]])
+    regions = [item.region for item in result.scenario.geofences]
+    if regions:  # the view takes in the geofences (a run without them as before)
+        everything = np.concatenate([everything, *(region_extent(region) for region in regions if region.shape)])
     low, high = everything.min(axis=0), everything.max(axis=0)
     centre, span = 0.5 * (low + high), max(float((high - low).max()), 4 * d_safe) * 1.08
     ax.set_xlim(centre[0] - span / 2, centre[0] + span / 2)
@@ -130,6 +134,8 @@ def write_animation(
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
     ax.set_title(result.scenario.name)
+    if regions:
+        plot_regions(ax, regions)
     ax.plot(goals[:, 0], goals[:, 1], "x", color="0.6", ms=4)
     trails = LineCollection([], linewidths=0.8)
     ax.add_collection(trails)
