@@ -33,12 +33,15 @@ __all__ = [
     "COLUMNS",
     "COMPARISON_FILES",
     "DECIMALS",
+    "GEOFENCE_COLUMNS",
+    "GEOFENCE_SUPPORT",
     "GROUPS",
     "SPEC_FOLDER",
     "Comparison",
     "check_comparison_folder",
     "compare",
     "format_value",
+    "geofence_support",
     "load_specs",
     "shipped_specs",
     "write_comparison",
@@ -70,6 +73,28 @@ COLUMNS = (
     "throughput",
     "wall_time_s",
 )
+#: Columns added to the table when a scenario has ``[[geofence]]`` tables (a comparison without
+#: geofences writes exactly the columns above).
+GEOFENCE_COLUMNS = ("geofence_violations", "min_geofence_distance_m")
+#: What each peer is given of the geofences (a method named ``safewing*`` flies the scenario's
+#: filter: every region's rows in its QP; any other method not listed: not given them).
+GEOFENCE_SUPPORT = {
+    "orca": "keep-out zones and the keep-in area as RVO2 static obstacles (planar: no altitude bounds)",
+    "orca-native": "keep-out zones and the keep-in area as RVO2 static obstacles (planar: no altitude bounds)",
+    "mvp": "not given them: BlueSky's MVP has no geofences in its resolution (the regions are only measured)",
+    "unfiltered": "not given them (no avoidance; the regions are only measured)",
+}
+
+
+def geofence_support(method: str) -> str:
+    """One line: what ``method`` is given of a scenario's geofences (:data:`GEOFENCE_SUPPORT`)."""
+    if method in GEOFENCE_SUPPORT:
+        return GEOFENCE_SUPPORT[method]
+    if method.startswith("safewing"):
+        return "every region's rows in the filter's QP, with the pair rows"
+    return "not given them (the regions are only measured)"
+
+
 #: The files a comparison folder holds (glob patterns): ``--force`` replaces nothing else.
 COMPARISON_FILES = ("comparison.csv", "comparison.md", "separation-*.png")
 #: Decimals of each number shown in printed lines and in ``comparison.md`` (m, s, fractions).
@@ -230,16 +255,26 @@ def _write_comparison(comparison: Comparison, out: Path, command: str) -> list[s
     from matplotlib.figure import Figure
 
     rows = comparison.rows
+    fenced = any("geofence_violations" in row for row in rows)
+    columns = (*COLUMNS, *GEOFENCE_COLUMNS) if fenced else COLUMNS
     written = [out / "comparison.csv", out / "comparison.md"]
-    write_csv(written[0], rows, [*COLUMNS, "notes"])
-    display = [{key: format_value(key, row.get(key)) for key in COLUMNS} for row in rows]
+    write_csv(written[0], rows, [*columns, "notes"])
+    display = [{key: format_value(key, row.get(key)) for key in columns} for row in rows]
     lines = ["# Comparison", ""]
     if command:
         lines += ["Made with:", "", "```bash", command, "```", ""]
-    lines += markdown_table(display, COLUMNS)
+    lines += markdown_table(display, columns)
     lines += [""]
     for name, reason in comparison.skipped.items():
         lines.append(f"- skipped `{name}`: {reason}")
+    if fenced:
+        methods = dict.fromkeys(run.method for _, run in comparison.runs)
+        lines += ["", "## Geofences", ""] + [f"- `{m}`: {geofence_support(m)}" for m in methods]
+        lines += [
+            "",
+            "`geofence_violations`: aircraft-steps inside a keep-out zone or outside the keep-in area; "
+            "`min_geofence_distance_m`: the smallest clearance to any region (negative: inside a zone).",
+        ]
     notes = {run.method: run.notes for _, run in comparison.runs if run.notes}
     if notes:
         lines += ["", "## Method settings", ""] + [f"- `{m}`: {text}" for m, text in notes.items()]

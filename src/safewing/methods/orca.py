@@ -28,6 +28,15 @@ sensing range), neighbour distance = the sensing range (350 m when unlimited), a
 neighbours. RVO2 computes in 32-bit floats: at 10 km from the origin positions are good to
 about 1 mm.
 
+Geofences (``[[geofence]]`` tables, docs/geofences.md): both are given the regions as RVO2's
+static obstacles (``add_obstacle``, :func:`rvo_obstacles`), with the obstacle time horizon equal
+to the agents' one: a keep-out polygon as it is (counter-clockwise), a keep-out circle as the
+regular 32-gon around it (its edges touch the circle: the obstacle covers the disc), the keep-in
+area as a clockwise boundary (RVO2 keeps agents inside a clockwise obstacle; a keep-in circle as
+the 32-gon inside it). ORCA is planar: altitude bounds and keep-out volumes' floors and tops are
+not given (a keep-out volume is an obstacle at every altitude). The geofence metrics of the
+summary measure the true regions.
+
 Spawns and removals (traffic flows, ``on_arrival = "remove"``): RVO2 cannot add an agent to a
 running simulation's neighbour structure cheaply nor remove one, so every aircraft is an agent
 from the start and an aircraft outside the airspace is *parked*: placed at rest far from the
@@ -70,6 +79,7 @@ __all__ = [
     "orca_available",
     "park_position",
     "project",
+    "rvo_obstacles",
 ]
 
 #: Where parked agents sit: this far out along +x, m (float32 keeps about 1 m there).
@@ -153,6 +163,34 @@ def _park(simulator, ids: np.ndarray, neighbour_distance: float) -> None:
         simulator.set_agent_pref_velocity(int(i), (0.0, 0.0))
 
 
+#: Sides of the polygon that stands for a circular region in RVO2.
+CIRCLE_SIDES = 32
+
+
+def rvo_obstacles(scenario: Scenario) -> list[list[tuple[float, float]]]:
+    """The scenario's geofences as RVO2 obstacles: vertex lists, counter-clockwise for a keep-out
+    zone (a circle as the regular polygon around it), clockwise for the keep-in area (a circle
+    as the regular polygon inside it). Regions without a shape (altitude bounds) give none."""
+    obstacles = []
+    angles = 2.0 * np.pi * np.arange(CIRCLE_SIDES) / CIRCLE_SIDES
+    for item in scenario.geofences:
+        region = item.region
+        if region.shape is None:
+            continue
+        keep_in = region.kind == "keep_in"
+        if region.shape == "circle":
+            assert region.center is not None and region.radius is not None
+            # around the circle for a zone (edges tangent), inside it for the keep-in area
+            reach = region.radius if keep_in else region.radius / math.cos(math.pi / CIRCLE_SIDES)
+            vertices = np.column_stack([np.cos(angles), np.sin(angles)]) * reach + np.asarray(region.center)
+        else:
+            vertices = np.asarray(region.vertices)  # counter-clockwise (Region stores them so)
+        if keep_in:
+            vertices = vertices[::-1]
+        obstacles.append([(float(x), float(y)) for x, y in vertices])
+    return obstacles
+
+
 def _new_simulator(pyrvo, dt: float, positions: np.ndarray, velocities: np.ndarray, settings: OrcaSettings,
                    scenario: Scenario, max_speed: float):  # fmt: skip
     simulator = pyrvo.RVOSimulator()
@@ -170,6 +208,11 @@ def _new_simulator(pyrvo, dt: float, positions: np.ndarray, velocities: np.ndarr
             float(max_speed),
             (float(v[0]), float(v[1])),
         )
+    obstacles = rvo_obstacles(scenario)
+    for vertices in obstacles:
+        simulator.add_obstacle(vertices)
+    if obstacles:
+        simulator.process_obstacles()
     return simulator
 
 
