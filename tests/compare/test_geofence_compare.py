@@ -23,8 +23,9 @@ def _signed_area(vertices) -> float:
 
 
 def test_obstacles_keep_out_counter_clockwise_keep_in_clockwise():
-    corridor = rvo_obstacles(sw.load_scenario("corridor"))
-    assert len(corridor) == 2 and all(len(o) == 4 and _signed_area(o) > 0 for o in corridor)
+    area, *zones = rvo_obstacles(sw.load_scenario("corridor"))
+    assert len(area) == 4 and _signed_area(area) < 0  # the keep-in polygon, clockwise
+    assert len(zones) == 2 and all(len(o) == CIRCLE_SIDES and _signed_area(o) > 0 for o in zones)
     (area,) = rvo_obstacles(sw.load_scenario("circle-keep-in"))
     assert len(area) == CIRCLE_SIDES and _signed_area(area) < 0  # a boundary: agents inside
     assert np.allclose(np.hypot(*np.array(area).T), 885.0)  # inside the keep-in circle
@@ -47,7 +48,7 @@ def test_an_orca_agent_stays_out_of_a_block_and_inside_the_area():
     from safewing.methods.orca import OrcaSettings, _new_simulator
 
     for name, start, wanted, limit in (
-        ("corridor", (0.0, -75.0), (0.0, 25.0), lambda p: p[1] < 150.0),
+        ("corridor", (0.0, 0.0), (0.0, 25.0), lambda p: np.hypot(p[0], p[1] - 700.0) > 500.0),
         ("circle-keep-in", (0.0, 0.0), (25.0, 0.0), lambda p: np.hypot(*p) < 885.0),
     ):
         scenario = sw.load_scenario(name)

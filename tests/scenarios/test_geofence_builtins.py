@@ -1,5 +1,6 @@
 """The geofence built-ins: the corridor, the converging circle in a keep-in area just large
-enough, the random box with keep-out zones (issue 29)."""
+enough, the random box with keep-out zones (issue 29). (circle-12-fenced and the corridor's
+flight are tested with the core, tests/sim/test_geofence_run.py.)"""
 
 from __future__ import annotations
 
@@ -55,29 +56,27 @@ def test_circle_keep_in_is_just_large_enough():
         load_scenario("circle-keep-in", circle(70.0))
 
 
-def test_corridor_lanes_and_blocks():
+def test_corridor_flies_both_ways_through_the_gap():
     scenario = load_scenario("corridor")
-    assert [item.name for item in scenario.geofences] == ["north block", "south block"]
-    assert all(item.kind == "keep_out" and len(item.polygon) == 4 for item in scenario.geofences)
-    ys = [item.region.vertices[:, 1] for item in scenario.geofences]
-    assert (ys[0].min(), ys[1].max()) == (150.0, -150.0)  # a 300 m gap
+    area, north, south = (item.region for item in scenario.geofences)
+    assert area.kind == "keep_in" and north.kind == south.kind == "keep_out"
+    assert north.center[1] - north.radius - (south.center[1] + south.radius) == 400.0  # the gap
     states = scenario.initial_states()
     east = np.cos(states[:, 2]) > 0.5
-    assert east.sum() == 3 and (~east).sum() == 3  # three from each end
-    # Each flies through: its goal on the far side, on its own lane, every start's barriers >= 0.
+    assert east.sum() == 4 and (~east).sum() == 4  # from both ends
     for craft, eastbound in zip(scenario.aircraft, east, strict=True):
         assert np.sign(craft.goal[0]) == (1 if eastbound else -1) == -np.sign(craft.position[0])
-        assert craft.goal[1] == craft.position[1] == (-75.0 if eastbound else 75.0)
-    north, south = _barriers(scenario)
-    assert np.all(north.value(states) > 0.0) and np.all(south.value(states) > 0.0)
-    # In the gap (x = 0) each lane is the band where the evading circle (a left turn) clears both
-    # blocks: an eastbound aircraft on its own lane may be there, on the westbound lane it may not.
-    mid = states[:, [0]] * 0.0
-    inside = np.column_stack([mid, states[:, 1:]])
-    assert np.all(north.value(inside) >= 0.0) and np.all(south.value(inside) >= 0.0)
-    swapped = inside.copy()
-    swapped[:, 1] *= -1.0
-    assert np.all(np.minimum(north.value(swapped), south.value(swapped)) < 0.0)
+    barriers = _barriers(scenario)
+    assert all(np.all(barrier.value(states) > 0.0) for barrier in barriers)
+    # At the gap's middle (x = 0) on their start lines, the aircraft whose evading circle (a left
+    # turn) lies towards the nearer zone cannot fly straight on: the filter moves them.
+    through = states.copy()
+    through[:, 0] = 0.0
+    fits = np.min([barrier.value(through) for barrier in barriers], axis=0) >= 0.0
+    assert fits.tolist() == [y * np.cos(t) < 0.0 for y, t in zip(states[:, 1], states[:, 2], strict=True)]
+    # A line hugging a zone does not: 150 m north of the centre line, heading east (circle to the north).
+    hugging = np.array([[0.0, 150.0, 0.0, 100.0]])
+    assert np.min([barrier.value(hugging) for barrier in barriers]) < 0.0
 
 
 def test_fenced_box_is_draw_zero_of_the_campaign():
@@ -96,7 +95,7 @@ def test_fenced_box_is_draw_zero_of_the_campaign():
     assert 3 <= len(zones) == parameters["zones"] <= 8 and builtin.count == 20
 
 
-@pytest.mark.parametrize("name", ["circle-keep-in", "corridor", "fenced-box"])
+@pytest.mark.parametrize("name", ["circle-keep-in", "fenced-box"])
 def test_geofence_builtins_fly_product_defaults(name):
     scenario = load_scenario(name)
     # product defaults apart from the traffic: the discrete-time barrier, range weights, clipping
@@ -105,7 +104,7 @@ def test_geofence_builtins_fly_product_defaults(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["corridor", "circle-keep-in"])
+@pytest.mark.parametrize("name", ["circle-keep-in"])
 def test_geofence_builtins_are_safe(name):
     summary = summarize(sw.simulate(load_scenario(name)))
     assert summary["geofence_violations"] == 0 and summary["min_geofence_distance_m"] >= 0.0

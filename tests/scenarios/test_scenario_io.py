@@ -27,6 +27,7 @@ from safewing.scenarios.generators import circle_formation
 
 BUILTINS = [
     "circle-100",
+    "circle-12-fenced",
     "circle-20",
     "circle-20-unlimited",
     "circle-200",
