@@ -354,11 +354,7 @@ class BoxGenerator:
 
     def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
         size = 1000.0 * math.sqrt(p["count"] / p["density"])
-        if p["min_spacing"] <= frame.barrier.d_safe:
-            raise ScenarioError(
-                f"min_spacing: expected a spacing above barrier.d_safe = {frame.barrier.d_safe!r} m, "
-                f"got {p['min_spacing']!r}"
-            )
+        _check_spacing(p, frame)
         formation = FormationConfig(
             kind="random",
             count=p["count"],
@@ -366,18 +362,32 @@ class BoxGenerator:
             altitude_span=p["altitude_span"],
             min_spacing=p["min_spacing"],
         )
-        # The starts must be safe for the barrier the run flies (D_s inflated by a robustness
-        # margin raises the spacing that is safe): a draw with an unsafe pair is drawn again.
-        barrier = flown_barrier(frame)
-        for attempt in range(1, BOX_ATTEMPTS + 1):
-            aircraft = random_traffic(formation, int(rng.integers(2**31)))
-            if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
-                return aircraft, {"size": size, "start_attempts": attempt}
+        aircraft, attempt = _safe_starts(p, frame, lambda: random_traffic(formation, int(rng.integers(2**31))))
+        return aircraft, {"size": size, "start_attempts": attempt}
+
+
+def _check_spacing(p: dict[str, Any], frame: Scenario) -> None:
+    if p["min_spacing"] <= frame.barrier.d_safe:
         raise ScenarioError(
-            f"min_spacing: expected a spacing at which random starts are safe for the barrier flown (h >= 0 "
-            f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
-            f"{BOX_ATTEMPTS} draws had an unsafe pair)"
+            f"min_spacing: expected a spacing above barrier.d_safe = {frame.barrier.d_safe!r} m, "
+            f"got {p['min_spacing']!r}"
         )
+
+
+def _safe_starts(p: dict[str, Any], frame: Scenario, draw) -> tuple[tuple[AircraftConfig, ...], int]:
+    """``draw()`` until its starts are safe for the barrier the run flies (D_s inflated by a
+    robustness margin raises the spacing that is safe), at most :data:`BOX_ATTEMPTS` times; the
+    aircraft and the attempts it took."""
+    barrier = flown_barrier(frame)
+    for attempt in range(1, BOX_ATTEMPTS + 1):
+        aircraft = draw()
+        if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
+            return aircraft, attempt
+    raise ScenarioError(
+        f"min_spacing: expected a spacing at which random starts are safe for the barrier flown (h >= 0 "
+        f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
+        f"{BOX_ATTEMPTS} draws had an unsafe pair)"
+    )
 
 
 #: Most keep-out zones of a ``fenced_box`` draw.
@@ -407,10 +417,8 @@ class FencedBoxGenerator:
     """A box with random keep-out zones inside a keep-in operating area (module docstring)."""
 
     parameters: ClassVar[dict[str, Parameter]] = {
-        "count": Parameter(20, _count(1), "aircraft"),
+        **BoxGenerator.parameters,  # the box's own, at a lower default density
         "density": Parameter(4.0, _positive, "aircraft per km^2 (the box's side: 1000 sqrt(count / density) m)"),
-        "min_spacing": Parameter(100.0, _length, "smallest horizontal distance between two starts, m"),
-        "altitude_span": Parameter(0.0, _spread, "altitudes uniform in +- span/2, m"),
         "zones": Parameter(3, _zones, "keep-out zones inside the box"),
         "zone_radius_min": Parameter(100.0, _length, "smallest radius of a zone, m"),
         "zone_radius_max": Parameter(250.0, _length, "largest radius of a zone, m"),
@@ -484,11 +492,7 @@ class FencedBoxGenerator:
 
     def generate(self, p: dict[str, Any], frame: Scenario, rng: np.random.Generator):
         size = 1000.0 * math.sqrt(p["count"] / p["density"])
-        if p["min_spacing"] <= frame.barrier.d_safe:
-            raise ScenarioError(
-                f"min_spacing: expected a spacing above barrier.d_safe = {frame.barrier.d_safe!r} m, "
-                f"got {p['min_spacing']!r}"
-            )
+        _check_spacing(p, frame)
         if frame.barrier.kind != "turn":
             raise ScenarioError(
                 f"barrier.kind: expected 'turn' for the fenced_box generator (geofences), got {frame.barrier.kind!r}"
@@ -497,22 +501,14 @@ class FencedBoxGenerator:
         regions = [item.region for item in fences]
         barriers = [GeofenceBarrier(region, frame.vehicle, margin=frame.barrier.margin) for region in regions]
         zones = [region for region in regions if region.kind == "keep_out"]
-        barrier = flown_barrier(frame)
-        for attempt in range(1, BOX_ATTEMPTS + 1):
-            aircraft = self._aircraft(p, size, barriers, zones, rng)
-            if not unsafe_start_pairs(replace(frame, aircraft=aircraft), barrier):
-                derived = {
-                    "size": size,
-                    "area_side": size + 2.0 * p["area_margin"],
-                    "polygons": sum(region.shape == "polygon" for region in zones),
-                    "start_attempts": attempt,
-                }
-                return aircraft, derived, fences
-        raise ScenarioError(
-            f"min_spacing: expected a spacing at which random starts are safe for the barrier flown (h >= 0 "
-            f"with D_s = {barrier.d_safe:g} m, margin included), got {p['min_spacing']!r} (each of "
-            f"{BOX_ATTEMPTS} draws had an unsafe pair)"
-        )
+        aircraft, attempt = _safe_starts(p, frame, lambda: self._aircraft(p, size, barriers, zones, rng))
+        derived = {
+            "size": size,
+            "area_side": size + 2.0 * p["area_margin"],
+            "polygons": sum(region.shape == "polygon" for region in zones),
+            "start_attempts": attempt,
+        }
+        return aircraft, derived, fences
 
     @staticmethod
     def _aircraft(p, size, barriers, zones, rng: np.random.Generator) -> tuple[AircraftConfig, ...]:
