@@ -82,3 +82,20 @@ def test_the_compiled_engine_refuses_geofences_in_one_line():
 def test_a_run_without_geofences_has_no_geofence_key():
     summary = sw.summarize(sw.simulate(load_scenario("head-on", ["sim.duration=1"])))
     assert not [key for key in summary if "geofence" in key]
+
+
+def test_pair_rows_only_measure_the_regions_and_cross_them_where_the_geofence_rows_do_not():
+    # filter.geofence_rows = false: the same regions are measured, the filter has the pair rows
+    # only (and the run may fly the compiled engine): the baseline of docs/geofences.md. The key is
+    # written only when false, so files without it keep their text (and campaign job keys).
+    from safewing.scenarios import to_toml
+
+    overrides = ["sim.duration=24", "sim.dt=0.02"]
+    fenced = load_scenario("fenced-box", overrides)
+    pairs_only = load_scenario("fenced-box", [*overrides, "filter.geofence_rows=false"])
+    assert "geofence_rows" not in to_toml(fenced) and "geofence_rows = false" in to_toml(pairs_only)
+    with_rows, without = sw.summarize(sw.simulate(fenced)), sw.summarize(sw.simulate(pairs_only))
+    assert with_rows["geofence_violations"] == 0 and with_rows["geofence_constrained_steps"] > 0
+    assert without["geofence_violations"] > 0 and without["geofence_constrained_steps"] == 0
+    assert without["min_geofence_distance_m"] < 0.0 <= with_rows["min_geofence_distance_m"]
+    assert with_rows["pairs_below_d_safe"] == without["pairs_below_d_safe"] == 0

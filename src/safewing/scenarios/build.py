@@ -342,8 +342,8 @@ def _filter(scenario: Scenario) -> SafetyFilter:
         clip_nominal=scenario.filter.clip_nominal,
         fallback=str(scenario.filter.fallback),
         lags=channel_lags(scenario) if scenario.barrier.lag == "states" else None,
-        geofences=geofence_barriers(scenario),
-        dt=scenario.sim.dt if scenario.geofences else 0.0,
+        geofences=geofence_barriers(scenario) if scenario.filter.geofence_rows else (),
+        dt=scenario.sim.dt if scenario.geofences and scenario.filter.geofence_rows else 0.0,
     )
 
 

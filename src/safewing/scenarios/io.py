@@ -50,6 +50,7 @@ from .schema import (
     LAG_KEYS,
     AircraftConfig,
     BarrierConfig,
+    FilterConfig,
     FlowConfig,
     FormationConfig,
     GeofenceConfig,
@@ -664,8 +665,8 @@ def scenario_to_dict(scenario: Scenario) -> dict[str, Any]:
         data[section] = _write(getattr(scenario, section), section)
     # The sensor's later keys (quantisation, intent, tracks) are written only when set: every
     # file without them reads and writes as before (and campaign keys stay what they were).
-    # So is the barrier's lag key (only when "states").
-    for section, cls in (("sensing", SensingConfig), ("barrier", BarrierConfig)):
+    # So is the barrier's lag key (only when "states"), and the filter's geofence_rows (only when false).
+    for section, cls in (("sensing", SensingConfig), ("barrier", BarrierConfig), ("filter", FilterConfig)):
         quiet = {_field_keys(section, name)[0]: value for name, value in cls.QUIET_DEFAULTS.items()}
         data[section] = {
             key: value for key, value in data[section].items() if not (key in quiet and value == quiet[key])

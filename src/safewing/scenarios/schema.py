@@ -546,17 +546,26 @@ class FilterConfig:
     fallback : {"recover", "hold"}
         What an aircraft whose QP is infeasible flies: the recovery command that raises h
         (``"recover"``, decentralised only) or the evading manoeuvre with h held (the paper's).
+    geofence_rows : bool
+        Give the ``[[geofence]]`` regions to the filter (default true). ``false``: the regions
+        are measured (the summary's geofence keys) but the filter has the pair rows only, the
+        baseline that shows what the geofence rows do (written only when false).
     """
+
+    #: Keys written only when they differ from these (files without them read and write as before).
+    QUIET_DEFAULTS: ClassVar[dict[str, Any]] = {"geofence_rows": True}
 
     mode: str = "decentralized"
     weights: str = "range"
     clip_nominal: bool = True
     fallback: str | None = None
+    geofence_rows: bool = True
 
     def __post_init__(self) -> None:
         _set(self, "mode", choice("filter.mode", self.mode, FILTER_MODES))
         _set(self, "weights", choice("filter.weights", self.weights, ("identity", "range")))
         _set(self, "clip_nominal", flag("filter.clip_nominal", self.clip_nominal))
+        _set(self, "geofence_rows", flag("filter.geofence_rows", self.geofence_rows))
         if self.fallback is None:
             _set(self, "fallback", "recover" if self.mode == "decentralized" else "hold")
         _set(self, "fallback", choice("filter.fallback", self.fallback, FALLBACKS))
