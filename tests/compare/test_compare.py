@@ -153,3 +153,19 @@ def test_a_name_means_one_scenario_in_compare_and_run():
     assert flown == load_scenario("circle-20")
     (own,) = load_specs("cmp-circle-20")
     assert own.name == "cmp-circle-20" and own != flown
+
+
+def test_a_scenario_name_from_someone_elses_file_names_no_path_and_is_drawn_as_text(tmp_path):
+    # The name is untrusted: a "/" must not name a folder, a "$" must not reach mathtext (an
+    # unbalanced \frac raised from savefig). The figure's file name keeps the safe characters and
+    # a hash; a safe name keeps its file name.
+    text = SMALL_CIRCLE.replace('name = "small-circle"', 'name = "../up/$\\\\frac{$ b"').replace(
+        "duration = 24.0", "duration = 1.0"
+    )
+    spec = tmp_path / "odd.toml"
+    spec.write_text(text)
+    out = tmp_path / "out"
+    assert main(["compare", str(spec), "--methods", "safewing", "--out", str(out), "--quiet"]) == 0
+    figures = sorted(path.name for path in out.glob("separation-*.png"))
+    assert len(figures) == 1 and figures[0].startswith("separation-_up__") and figures[0].endswith(".png")
+    assert not (tmp_path / "up").exists()

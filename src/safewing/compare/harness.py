@@ -14,7 +14,9 @@ keeps every digit.
 
 from __future__ import annotations
 
+import hashlib
 import math
+import re
 from collections.abc import Callable, Sequence
 from concurrent.futures import Executor
 from pathlib import Path
@@ -298,9 +300,19 @@ def _write_comparison(comparison: Comparison, out: Path, command: str) -> list[s
         ax.set_yscale("log")
         ax.set_xlabel("time [s]")
         ax.set_ylabel("minimum separation [m]")
-        ax.set_title(scenario_name)
+        ax.set_title(scenario_name, parse_math=False)  # a name is untrusted text
         ax.legend(fontsize=8)
-        path = out / f"separation-{scenario_name}.png"
+        path = out / f"separation-{_file_stem(scenario_name)}.png"
         fig.savefig(path, dpi=110, format="png")
         written.append(path)
     return [path.name for path in written]
+
+
+def _file_stem(name: str) -> str:
+    """A scenario name as part of a file name: itself when it has only letters, digits, ``.``,
+    ``_`` and ``-`` (what the built-ins use), else those kept, the rest ``_``, and 8 hex digits of
+    its hash (a name from someone else's file never names a folder or another file)."""
+    stem = re.sub(r"[^A-Za-z0-9._-]", "_", name)[:80].strip(".")
+    if stem == name:
+        return stem
+    return f"{stem or 'scenario'}-{hashlib.sha256(name.encode('utf-8')).hexdigest()[:8]}"

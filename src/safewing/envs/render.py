@@ -66,7 +66,7 @@ class FrameRenderer:
         ax.set_aspect("equal", adjustable="box")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        ax.set_title(f"{title}  t = {time:.1f} s".strip(), fontsize=9)
+        ax.set_title(f"{title}  t = {time:.1f} s".strip(), fontsize=9, parse_math=False)
         self.canvas.draw()
         return np.asarray(self.canvas.buffer_rgba())[..., :3].copy()
 

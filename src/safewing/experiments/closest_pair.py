@@ -229,7 +229,8 @@ def _separation(result: SimResult, out: Path, window_s: float) -> dict:
     axes[0].legend(fontsize=7)
     axes[0].set_title(
         f"{scenario.name}: aircraft {i} and {j}, "
-        f"{'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s"
+        f"{'violation' if violated else 'closest approach'} at t = {k_end * dt:.3f} s",
+        parse_math=False,
     )
     axes[1].semilogy(t, np.maximum(amplitude, 1e-6))
     axes[1].set_ylabel("|X + iY| [m^2]")

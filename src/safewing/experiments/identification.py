@@ -519,7 +519,7 @@ def _figure(path: Path, identification: Identification, channel: str) -> None:
         ax.set_ylabel(label)
         ax.legend(fontsize=7)
     plant = identification.plant["model"]
-    fig.suptitle(f"{identification.scenario} on the {plant} plant", fontsize=10)
+    fig.suptitle(f"{identification.scenario} on the {plant} plant", fontsize=10, parse_math=False)
     save_figure(fig, path)
 
 

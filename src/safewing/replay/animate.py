@@ -133,7 +133,7 @@ def write_animation(
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
     ax.set_ylabel("y [m]")
-    ax.set_title(result.scenario.name)
+    ax.set_title(result.scenario.name, parse_math=False)  # a name is untrusted text
     if regions:
         plot_regions(ax, regions)
     ax.plot(goals[:, 0], goals[:, 1], "x", color="0.6", ms=4)
