@@ -82,7 +82,7 @@ def plot_regions(ax, regions: Sequence[Any]) -> None:
 
     Parameters
     ----------
-    ax : matplotlib Axes
+    ax : matplotlib.axes.Axes
     regions : sequence of safewing.barriers.geofence.Region
         A region with altitude bounds only has no outline and is left out.
 

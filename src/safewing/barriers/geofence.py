@@ -119,7 +119,7 @@ class Region:
         Centre ``(x, y)`` of a circle, m (with ``radius``).
     radius : float or None
         Radius of a circle, m (> 0).
-    polygon : tuple of (x, y) or None
+    polygon : tuple of tuple of float or None
         Vertices of a simple convex polygon, m (at least 3; stored counter-clockwise).
     floor, ceiling : float or None
         Altitude bounds, m: a keep-in area's lowest and highest allowed altitude; a keep-out

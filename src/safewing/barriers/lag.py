@@ -56,11 +56,11 @@ from .. import _validate
 from ..errors import ParameterError
 from .turn import TurnBarrier
 
-#: Terms of the power series in D (remainder below 1e-10 m for |D| <= 4).
+#: Terms of the power series in ``D`` (remainder below 1e-10 m for ``|D| <= 4``).
 TERMS = 24
-#: Largest |D| = |omega_0 - omega_e| tau_w the series is cut for, rad.
+#: Largest ``|D| = |omega_0 - omega_e| tau_w`` the series is cut for, rad.
 MAX_PHASE = 4.0
-#: Smoothing of |D| (rad), |dv| (m/s) and |zeta| (m/s) in the transient bound.
+#: Smoothing of ``|D|`` (rad), ``|dv|`` (m/s) and ``|zeta|`` (m/s) in the transient bound.
 SMOOTH_PHASE = 1e-3
 SMOOTH_SPEED = 1e-2
 SMOOTH_CLIMB = 1e-2

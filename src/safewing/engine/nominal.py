@@ -142,7 +142,7 @@ def settled_sector(dx, dy, bearing, sectors, handover):
 
     The two differ by at most one unit in the last place (measured over millions of arguments)
     and agree exactly on an axis (``dx`` or ``dy`` zero). The sector is a monotone function of the
-    bearing (each floating-point operation of :func:`_sector` is), so when the bearings 64 units
+    bearing (each floating-point operation of ``_sector`` is), so when the bearings 64 units
     in the last place either side give one sector, numpy's gives it too. Inside the handover the
     sector is not read.
     """

@@ -78,7 +78,7 @@ def geofence_rows(
     Parameters
     ----------
     barriers : sequence of GeofenceBarrier
-    alpha : ClassK
+    alpha : safewing.alpha.ClassK
     states : ndarray (N, 4)
     owners : ndarray (M,) int64
         The aircraft that take geofence rows (cooperative, in the airspace).

@@ -867,9 +867,9 @@ class GeofenceConfig:
     kind : {"keep_out", "keep_in"}
         A zone to stay out of, or the operating area to stay inside (at most one keep-in
         area with a shape).
-    circle : table or None
+    circle : dict or None
         ``{ center = [x, y], radius = r }``, m (stored as ``((x, y), r)``).
-    polygon : list of [x, y] or None
+    polygon : list of list of float or None
         The vertices of a simple convex polygon, m (at least 3, either orientation; split a
         non-convex keep-out zone into convex ones).
     floor, ceiling : float or None

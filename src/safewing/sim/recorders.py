@@ -214,7 +214,7 @@ class RunInfo:
         The states at step 0 (default: the scenario's initial states).
     scenarios : tuple of Scenario, optional
         Each world's scenario (default: ``(scenario,)``).
-    regions : tuple of Region, optional
+    regions : tuple of safewing.barriers.geofence.Region, optional
         The geofence regions the metrics measure (:attr:`safewing.scenarios.build.Plan.regions`;
         default none).
     """
