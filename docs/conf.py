@@ -214,6 +214,7 @@ sphinx_gallery_conf = {
     "plot_gallery": "True",
     "show_memory": False,
     "min_reported_time": 1.0,
+    "parallel": True,  # as many examples at once as sphinx's -j (.ci/docs: -j auto); they share no files
 }
 
 
