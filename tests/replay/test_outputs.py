@@ -130,13 +130,20 @@ def test_animate_force_killed_by_a_signal_keeps_the_previous_gif(circle_run, tmp
     out.write_bytes(b"the previous film")
     argv = ["animate", str(circle_run), "--out", str(out), "--force", "--stride", "1", "--quiet"]
     program = f"import sys; from safewing.cli import main; sys.exit(main({argv!r}))"
-    process = subprocess.Popen([sys.executable, "-c", program], stderr=subprocess.PIPE, text=True)
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not [p for p in tmp_path.iterdir() if ".partial" in p.name]:
-        time.sleep(0.05)  # the staging file appears when the writer starts
-    time.sleep(0.3)
-    process.send_signal(signal_number)
-    _, err = process.communicate(timeout=120)
+    for _ in range(5):  # a loaded machine can deliver the signal after the film is written: retry
+        process = subprocess.Popen([sys.executable, "-c", program], stderr=subprocess.PIPE, text=True)
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and process.poll() is None:
+            if [p for p in tmp_path.iterdir() if ".partial" in p.name]:  # the writer has started
+                process.send_signal(signal_number)
+                break
+            time.sleep(0.005)
+        _, err = process.communicate(timeout=120)
+        if process.returncode != 0:
+            break
+        # Missed: the whole new film replaced the previous one, and no staging file is left.
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["film.gif"] and out.read_bytes()[:3] == b"GIF", err
+        out.write_bytes(b"the previous film")
     assert process.returncode == code, err
     assert err.count("\n") == 1 and "nothing was written over" in err
     assert out.read_bytes() == b"the previous film"
