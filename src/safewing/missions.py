@@ -53,7 +53,12 @@ class Missions:
         on_arrival: str = "loiter",
         spawn_times: np.ndarray | None = None,
     ):
-        self.waypoints = [np.asarray(w, dtype=float).reshape(-1, 3) for w in waypoints]
+        # Routes that are float64 (K, 3) arrays already (a plan's) are kept as they are: no view each.
+        self.waypoints = [
+            w if type(w) is np.ndarray and w.dtype == np.float64 and w.ndim == 2 and w.shape[1] == 3
+            else np.asarray(w, dtype=float).reshape(-1, 3)
+            for w in waypoints
+        ]  # fmt: skip
         if any(len(w) == 0 for w in self.waypoints):
             raise ParameterError("waypoints: expected at least one waypoint per aircraft, got an empty list")
         count = len(self.waypoints)
@@ -82,6 +87,11 @@ class Missions:
         """Whether every aircraft is in the airspace (all spawned, none removed) after the last
         update: ``active.all()`` without the scan (the simulator's loop asks at every step)."""
         return self._unspawned == 0 and self._gone == 0
+
+    @property
+    def final_waypoints(self) -> np.ndarray:
+        """Each aircraft's final waypoint (its goal), m, (N, 3): a new array."""
+        return self._every[self._first + self._sizes - 1]
 
     @property
     def count(self) -> int:

@@ -15,6 +15,7 @@ from safewing.scenarios._columns import MIN_TABLES, aircraft_columns
 from safewing.scenarios.build import build_barrier
 from safewing.scenarios.checks import unsafe_start_pairs
 from safewing.scenarios.io import _fast_load
+from safewing.scenarios.schema import _COLUMN_CHECK_MIN, AircraftConfig, _checked_aircraft
 from safewing.scenarios.schema import aircraft_columns as columns_of
 
 COUNT = MIN_TABLES + 44
@@ -172,3 +173,27 @@ def test_unsafe_start_pairs_of_a_large_fleet(tmp_path):
     assert all(p.h < 0.0 or p.too_close for p in pairs)
     assert [(p.first, p.second) for p in pairs] == sorted((p.first, p.second) for p in pairs)
     assert columns_of(scenario.aircraft).positions[10, 0] == crafts[10].position[0]
+
+
+@pytest.mark.parametrize("spawn_apart", [False, True])
+def test_a_large_list_is_checked_on_columns_as_table_by_table(spawn_apart):
+    # From _COLUMN_CHECK_MIN aircraft the list is checked on its columns: one x shared by many
+    # aircraft (a line of them, -0.0 beside 0.0), the same answer as the loop over the tables:
+    # two at one point and time refused naming the later, at one point at two times accepted.
+    count = _COLUMN_CHECK_MIN + 10
+    crafts = [AircraftConfig((0.0 if i % 2 else -0.0, 10.0 * i, 0.0), 0.0, (1e4, 0.0, 0.0)) for i in range(count)]
+    crafts.append(AircraftConfig((0.0, 20.0, 0.0), 0.0, (1e4, 0.0, 0.0), spawn_time=2.0 if spawn_apart else 0.0))
+    crafts.append(AircraftConfig((5.0, 0.0, 0.0), 0.0, (1e4, 0.0, 0.0), spawn_time=3.0, speed=19.0))
+    for size in (len(crafts), 5):  # the columns, then the loop (below the threshold)
+        scenario = load_scenario("head-on", ["sim.duration=4"])
+        own = tuple(crafts[:3] + crafts[-2:]) if size == 5 else tuple(crafts)
+        if spawn_apart:
+            built = dataclasses.replace(scenario, aircraft=own)
+            assert _checked_aircraft(built.aircraft) == (0.0, 19.0, 19.0)
+        else:
+            with pytest.raises(ScenarioError) as caught:
+                dataclasses.replace(scenario, aircraft=own)
+            assert str(caught.value) == (
+                f"aircraft[{len(own) - 2}].position: expected a position distinct from aircraft[2].position, "
+                "got [0.0, 20.0, 0.0]"
+            )

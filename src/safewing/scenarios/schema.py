@@ -1589,6 +1589,13 @@ def _checked_aircraft(aircraft: tuple[AircraftConfig, ...]) -> tuple[float, floa
     cached = _CHECKED.get(id(aircraft))
     if cached is not None and cached[0] is aircraft:
         return cached[1]
+    if len(aircraft) >= _COLUMN_CHECK_MIN and all(type(craft) is AircraftConfig for craft in aircraft):
+        found = _checked_columns(aircraft_columns(aircraft))
+        if found is not None:
+            if len(_CHECKED) >= 8:
+                _CHECKED.pop(next(iter(_CHECKED)))
+            _CHECKED[id(aircraft)] = (aircraft, found)
+            return found
     seen: dict[tuple[tuple[float, float, float], float], int] = {}
     for index, craft in enumerate(aircraft):
         if not isinstance(craft, AircraftConfig):
@@ -1611,6 +1618,32 @@ def _checked_aircraft(aircraft: tuple[AircraftConfig, ...]) -> tuple[float, floa
         _CHECKED.pop(next(iter(_CHECKED)))
     _CHECKED[id(aircraft)] = (aircraft, found)
     return found
+
+
+# From this many aircraft the list is checked on its columns (below it the loop is as fast).
+_COLUMN_CHECK_MIN = 256
+
+
+def _checked_columns(columns: AircraftColumns) -> tuple[float, float, float] | None:
+    """:func:`_checked_aircraft`'s answer from the columns of a list of AircraftConfig, or None
+    when two aircraft share a position and spawn time (the loop then names the first of them).
+
+    Distinct x settle it; else the rows ``(x, y, z, spawn_time)`` sorted (comparisons: -0.0
+    equals 0.0 as in the loop's tuples) and compared with their successors. The minimum and
+    maximum are the loop's: of the same Python floats in the same order."""
+    x = np.sort(columns.positions[:, 0])
+    if np.any(x[1:] == x[:-1]):  # some x shared (a grid, a line): the whole rows decide
+        rows = np.column_stack([columns.positions, columns.spawn_times])
+        ordered = rows[np.lexsort(rows.T[::-1])]
+        if np.any(np.all(ordered[1:] == ordered[:-1], axis=1)):
+            return None
+    own = columns.speeds[~np.isnan(columns.speeds)]  # NaN: no own speed
+    speeds = own.tolist()
+    return (
+        min(columns.spawn_times.tolist()),
+        min(speeds, default=math.inf),
+        max(speeds, default=-math.inf),
+    )
 
 
 def check_sensing_range(scenario: Scenario) -> float | None:

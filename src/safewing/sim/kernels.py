@@ -31,6 +31,12 @@ def command_step(
     overwritten with ``u``/``nominal`` at the end.
     """
     count = u.shape[0]
+    if max_step.shape[0] == 1 and running[0]:  # one world, running: the same in running totals
+        _command_one_world(
+            u, u_hat, lower, upper, nominal, previous, previous_nominal, threshold, lower_bound, upper_bound,
+            has_previous, max_step, flips, filter_flips, streak, longest, filter_streak, filter_longest, violations,
+        )  # fmt: skip
+        return
     for i in range(count):
         w = world[i]
         for c in range(3):  # the nominal clipped to the box as numpy.clip does (NaN stays NaN)
@@ -66,6 +72,64 @@ def command_step(
         for c in range(3):
             previous[i, c] = u[i, c]
             previous_nominal[i, c] = nominal[i, c]
+
+
+@numba.njit(cache=True, inline="always")
+def _clipped(value, low, high):
+    """``value`` clipped to ``[low, high]`` as :func:`command_step` clips (NaN stays NaN)."""
+    if not math.isnan(value):
+        value = value if value > low else low
+        value = value if value < high else high
+    return value
+
+
+@numba.njit(cache=True)
+def _command_one_world(
+    u, u_hat, lower, upper, nominal, previous, previous_nominal, threshold, lower_bound, upper_bound, has_previous,
+    max_step, flips, filter_flips, streak, longest, filter_streak, filter_longest, violations,
+):  # fmt: skip
+    """:func:`command_step` of one running world (every aircraft is counted): channel by
+    channel, the world's maximum, counts and longest streaks kept in locals and stored at the
+    end. The same bits: the counts are integer sums and the streak maxima integer maxima; the
+    largest change is the first NaN change when there is one (``change > most or isnan(change)``
+    keeps NaN once it is taken), else the largest change, either way."""
+    count = u.shape[0]
+    outside = 0
+    for i in range(count):
+        for c in range(3):
+            if u[i, c] < lower_bound[c] or u[i, c] > upper_bound[c]:
+                outside += 1
+    violations[0] += outside
+    for c in range(3):
+        low, high, size = lower[c], upper[c], threshold[c]
+        most, flipped, own_flips = max_step[0, c], flips[0, c], filter_flips[0, c]
+        run_longest, own_longest = longest[0, c], filter_longest[0, c]
+        for i in range(count):
+            value = u[i, c]
+            clipped = _clipped(u_hat[i, c], low, high)
+            if has_previous:
+                change = abs(value - previous[i, c])
+                flip = change >= size
+                own = flip and not (abs(clipped - previous_nominal[i, c]) >= size)
+                own_run = filter_streak[i, c] + 1 if own else 0
+                run = streak[i, c] + 1 if flip else 0
+                filter_streak[i, c] = own_run
+                streak[i, c] = run
+                if change > most or math.isnan(change):
+                    most = change
+                if flip:
+                    flipped += 1
+                if own:
+                    own_flips += 1
+                if own_run > own_longest:
+                    own_longest = own_run
+                if run > run_longest:
+                    run_longest = run
+            nominal[i, c] = clipped
+            previous[i, c] = value
+            previous_nominal[i, c] = clipped
+        max_step[0, c], flips[0, c], filter_flips[0, c] = most, flipped, own_flips
+        longest[0, c], filter_longest[0, c] = run_longest, own_longest
 
 
 @numba.njit(cache=True)

@@ -921,14 +921,15 @@ class LivenessRecorder(_WorldsBase):
         # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
         route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
         direct = route / self.cruise
+        finals = missions.final_waypoints
         outputs = []
         for w in range(len(final_states)):
             block = self.worlds.block(w)
+            goal = finals[block]
             arrays: dict[str, np.ndarray] = {}
             extra: dict[str, Any] = {}
             # Where the aircraft that did not arrive ended: 3-D distance to their final waypoint.
             final = np.asarray(final_states[w], dtype=float)[:, [0, 1, 3]]
-            goal = np.array([route[-1] for route in missions.waypoints[block]])
             ended = np.where(np.isnan(self.arrived_at[block]), np.linalg.norm(final - goal, axis=1), np.nan)
             if self.trace:
                 size = block.stop - block.start
