@@ -11,7 +11,7 @@ import pytest
 from safewing.errors import ScenarioError
 from safewing.missions import Missions
 from safewing.scenarios import load_scenario, scenario_from_dict
-from safewing.scenarios._columns import MIN_TABLES, aircraft_columns
+from safewing.scenarios._columns import FIELDS, MIN_TABLES, aircraft_columns
 from safewing.scenarios.build import build_barrier
 from safewing.scenarios.checks import unsafe_start_pairs
 from safewing.scenarios.io import _fast_load
@@ -197,3 +197,8 @@ def test_a_large_list_is_checked_on_columns_as_table_by_table(spawn_apart):
                 f"aircraft[{len(own) - 2}].position: expected a position distinct from aircraft[2].position, "
                 "got [0.0, 20.0, 0.0]"
             )
+
+
+def test_the_column_reader_stores_every_field_of_an_aircraft():
+    # The reader writes AircraftConfig's fields one by one: a new field must be added there too.
+    assert FIELDS == tuple(spec.name for spec in dataclasses.fields(AircraftConfig))
