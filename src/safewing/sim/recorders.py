@@ -499,6 +499,8 @@ class SeparationRecorder(_WorldsBase):
         if self.single:  # one world: no mask
             if running[0]:
                 self.values[step.k, 0] = outcome.world_min_separation[0]
+        elif running.all():  # every world within its run: the row (a mask costs 3x more)
+            self.values[step.k] = outcome.world_min_separation
         else:
             self.values[step.k, running] = outcome.world_min_separation[running]
         if len(outcome.close_pairs):
@@ -547,6 +549,8 @@ class FilterRecorder(_WorldsBase):
         running = _running(step, len(self.worlds))
         if self.single:
             self.min_barrier[step.k, 0] = out.min_barrier
+        elif running.all():
+            self.min_barrier[step.k] = step.outcome.world_min_barrier
         else:
             self.min_barrier[step.k, running] = step.outcome.world_min_barrier[running]
         # Compiled: each running world's count of every status (the bincount of the same).
