@@ -152,7 +152,7 @@ def _built(positions, headings, goals, spawns, speeds) -> tuple[AircraftConfig, 
     """The aircraft of checked values: each field (:data:`FIELDS`) as ``__post_init__`` stores
     it, in the frozen dataclass's own dict, one by one (twice as fast as a zip of the names)."""
     new = object.__new__
-    result = []
+    result: list[AircraftConfig] = []
     append = result.append
     for position, heading, goal, spawn, speed in zip(positions, headings, goals, spawns, speeds, strict=True):
         craft = new(AircraftConfig)
