@@ -499,6 +499,8 @@ class SeparationRecorder(_WorldsBase):
         if self.single:  # one world: no mask
             if running[0]:
                 self.values[step.k, 0] = outcome.world_min_separation[0]
+        elif running.all():  # every world within its run: the row (a mask costs 3x more)
+            self.values[step.k] = outcome.world_min_separation
         else:
             self.values[step.k, running] = outcome.world_min_separation[running]
         if len(outcome.close_pairs):
@@ -547,6 +549,8 @@ class FilterRecorder(_WorldsBase):
         running = _running(step, len(self.worlds))
         if self.single:
             self.min_barrier[step.k, 0] = out.min_barrier
+        elif running.all():
+            self.min_barrier[step.k] = step.outcome.world_min_barrier
         else:
             self.min_barrier[step.k, running] = step.outcome.world_min_barrier[running]
         # Compiled: each running world's count of every status (the bincount of the same).
@@ -921,14 +925,15 @@ class LivenessRecorder(_WorldsBase):
         # Direct flight ends on the arrival sphere of the goal: the route less the arrival radius.
         route = np.maximum(missions.path_length(self.start_positions) - self.arrival_radius, 0.0)
         direct = route / self.cruise
+        finals = missions.final_waypoints
         outputs = []
         for w in range(len(final_states)):
             block = self.worlds.block(w)
+            goal = finals[block]
             arrays: dict[str, np.ndarray] = {}
             extra: dict[str, Any] = {}
             # Where the aircraft that did not arrive ended: 3-D distance to their final waypoint.
             final = np.asarray(final_states[w], dtype=float)[:, [0, 1, 3]]
-            goal = np.array([route[-1] for route in missions.waypoints[block]])
             ended = np.where(np.isnan(self.arrived_at[block]), np.linalg.norm(final - goal, axis=1), np.nan)
             if self.trace:
                 size = block.stop - block.start
