@@ -22,7 +22,8 @@ filter's QP clips it (as in the authors' code).
 * :class:`Arrive` — wraps any controller: an approach that cannot orbit the goal (the product
   default, ``nominal.approach = "arc"``): at least the turn rate of the circular arc through the
   goal when the goal is ahead, full rate toward it when it is behind, straight while it is
-  inside the turning circle.
+  inside the turning circle; optionally (the product's heading nominal) the point controller's
+  speed law, slow while the goal is not well ahead.
 
 The stack :func:`safewing.scenarios.build.build_controller` builds from these (the point or
 heading controller, then ``CruiseSpeeds``, ``GoAround``, ``Arrive``, ``AltitudeLayers``, each when
@@ -463,7 +464,16 @@ class Arrive(_Compiled):
       when the goal is dead behind).
 
     A wrapped command that already turns toward the goal at least that fast is left as it is (the
-    point controller far from its goal: the same bits). Why it cannot orbit (docs/liveness.md):
+    point controller far from its goal: the same bits).
+
+    With ``speed_gain = g`` (the product's for the heading controller: its gain, at most
+    ``omega_max``) the speed command is first capped at ``max(v_min, g a)``, the point
+    controller's own speed law: slow, and turn tighter, while the goal is abeam, behind or near,
+    instead of flying away from it at cruise speed (what left the heading nominal in dense level
+    traffic stuck more than the point nominal, docs/liveness.md). ``g <= omega_max`` keeps the
+    goal outside the turning circle wherever the cap raises the speed (``v <= omega_max a``
+    there, and ``|kappa| <= 1 / a``), so the argument below holds as it is. Why it cannot orbit
+    (docs/liveness.md):
     the arc's curvature ``kappa = 2 l / d^2`` obeys ``d kappa / dt = 2 cos(e) (omega_arc -
     omega) / d``, so with the goal ahead and ``omega >= omega_arc`` toward it ``|kappa|`` never
     grows, the goal stays outside the circle, ``|e|`` decreases and ``d`` decreases at
@@ -480,15 +490,28 @@ class Arrive(_Compiled):
         The nominal controller to wrap.
     limits : FixedWingLimits
         For ``v_min``, ``v_max`` and ``omega_max``.
+    speed_gain : float or None
+        ``g``, 1/s, in ``(0, omega_max]``: cap the speed command at ``max(v_min, g a)``; None
+        (default): the speed command is the wrapped controller's.
     """
 
     inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     limits: FixedWingLimits
+    speed_gain: float | None = None
 
     def __post_init__(self) -> None:
         _check_wrapper(self.inner, self.limits)
+        if self.speed_gain is not None:
+            gain = _validate.positive("speed_gain", self.speed_gain)
+            if gain > self.limits.omega_max:
+                raise ParameterError(
+                    f"speed_gain: expected a gain in (0, omega_max = {self.limits.omega_max!r}] 1/s (above it the "
+                    f"speed cap can put the goal inside the turning circle), got {self.speed_gain!r}"
+                )
+            object.__setattr__(self, "speed_gain", gain)
+        limits = np.append(_limits_of(self.limits), 0.0 if self.speed_gain is None else self.speed_gain)
         inner = _fused_of(self.inner)
-        _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=_limits_of(self.limits)))
+        _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=limits))
 
     def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
@@ -497,6 +520,8 @@ class Arrive(_Compiled):
         dy = goals[:, 1] - states[:, 1]
         c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
         ahead, left = c * dx + s * dy, -s * dx + c * dy
+        if self.speed_gain is not None:
+            u_hat[:, 0] = np.minimum(u_hat[:, 0], np.maximum(self.limits.v_min, self.speed_gain * ahead))
         square = ahead * ahead + left * left
         omega_max = self.limits.omega_max
         speed = np.clip(u_hat[:, 0], self.limits.v_min, self.limits.v_max)

@@ -373,7 +373,9 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     heading controller's speed set to it, other kinds' speed command capped at it), flying
     straight while the goal is inside the turning circle when ``nominal.go_around``
     (:class:`safewing.controllers.GoAround`), with an approach that cannot orbit the goal when
-    ``nominal.approach = "arc"`` (:class:`safewing.controllers.Arrive`), on altitude layers when
+    ``nominal.approach = "arc"`` (:class:`safewing.controllers.Arrive`; for the heading
+    controller with its speed capped at ``max(v_min, min(gain, omega_max) a)``, ``a`` the
+    distance to the goal ahead, the point controller's speed law), on altitude layers when
     ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`).
 
     Parameters
@@ -392,8 +394,9 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     nominal = scenario.nominal
     if nominal.go_around:
         controller = GoAround(controller, scenario.vehicle)
-    if nominal.approach == "arc":
-        controller = Arrive(controller, scenario.vehicle)
+    if nominal.approach == "arc":  # the heading nominal also takes the point controller's speed law
+        gain = min(nominal.gain, scenario.vehicle.omega_max) if nominal.kind == "heading" else None
+        controller = Arrive(controller, scenario.vehicle, speed_gain=gain)
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
     if scenario.wind.speed_mps > 0.0:  # steer the ground track: the crab into the wind
