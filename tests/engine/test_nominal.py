@@ -128,8 +128,8 @@ def chains(draw):
     if draw(st.booleans()):
         controller = GoAround(controller, limits)
     if draw(st.booleans()):  # with the speed cap (the product's heading nominal) or without
-        speed_gain = draw(st.one_of(st.none(), st.floats(1e-3, 1.0).map(lambda g: g * limits.omega_max)))
-        controller = Arrive(controller, limits, speed_gain=speed_gain)
+        point_gain = draw(st.one_of(st.none(), st.floats(1e-3, 1.0).map(lambda g: g * limits.omega_max)))
+        controller = Arrive(controller, limits, point_gain=point_gain)
     handover = draw(st.sampled_from([0.0, 400.0, 123.456]))
     if draw(st.booleans()):
         controller = AltitudeLayers(controller, draw(st.floats(1.0, 50.0)), draw(st.integers(1, 12)), handover)
