@@ -217,7 +217,9 @@ class Region:
     def inward_distances(self, points: np.ndarray) -> np.ndarray:
         """A polygon's ``n_k . (p - a_k)`` for every edge ``k`` (positive on the inner side), (..., V), m."""
         normals, offsets = self._edge_arrays[2], self._edge_arrays[3]
-        return points @ normals.T - offsets
+        # Two products and a sum per edge, not a matrix product (BLAS may fuse them): the
+        # compiled engine (safewing.engine.fence_kernel) computes exactly these operations.
+        return (points[..., 0:1] * normals[:, 0] + points[..., 1:2] * normals[:, 1]) - offsets
 
     def planar_signed_distance(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Signed distance to the shape's boundary (positive inside) and its gradient, m.
@@ -249,7 +251,7 @@ class Region:
         inward = self.inward_distances(points)
         which = np.argmin(inward, axis=-1)
         inner = np.take_along_axis(inward, which[..., None], axis=-1)[..., 0]
-        t = np.clip(np.einsum("...vk,vk->...v", rel, direction) / squared, 0.0, 1.0)
+        t = np.clip((rel[..., 0] * direction[:, 0] + rel[..., 1] * direction[:, 1]) / squared, 0.0, 1.0)
         nearest = start + t[..., None] * direction  # (..., V, 2)
         gap = points[..., None, :] - nearest
         distances = np.hypot(gap[..., 0], gap[..., 1])

@@ -25,7 +25,7 @@ from ..barriers.sensor_compatible import SensorCompatible
 from ..barriers.turn import TurnBarrier
 from ..errors import ParameterError
 from ..filters.safety_filter import SafetyFilter
-from . import kernel
+from . import fence_kernel, kernel
 
 # The parallel build runs on numba's OpenMP layer when there is one. OpenMP's default lets idle
 # threads spin; on a machine whose cores are busy with other work a spinning thread takes the core
@@ -55,7 +55,7 @@ CHUNK_SIZE = 512
 
 SUPPORTED = (
     "the decentralized SafetyFilter with TurnBarrier or SensorCompatible(TurnBarrier), "
-    "alpha sw.Linear or sw.Cubic, any weights, clip_nominal and fallback"
+    "alpha sw.Linear or sw.Cubic, any weights, clip_nominal, fallback and geofences"
 )
 
 
@@ -84,6 +84,12 @@ class EngineStep:
         of fewer than two aircraft), m.
     close_pairs : ndarray (C, 2) int64
         Pairs closer than the engine's ``close_distance`` at ``states``, lexicographically sorted.
+    geofence_rows : ndarray (N,) int64 or None
+        With geofences: the static rows each aircraft kept this step (those some command of the
+        box breaks; :attr:`safewing.filters.FilterResult.geofence`). None without geofences.
+    geofence_active : ndarray (N,) bool or None
+        With geofences: whether one of an aircraft's static rows is active at its solution
+        (False for an aircraft that flew the fallback, as the reference's ``row_active``).
     """
 
     next_states: np.ndarray
@@ -95,6 +101,8 @@ class EngineStep:
     min_barrier: np.ndarray
     min_separation: np.ndarray
     close_pairs: np.ndarray
+    geofence_rows: np.ndarray | None = None
+    geofence_active: np.ndarray | None = None
 
 
 class CompiledEngine:
@@ -103,7 +111,8 @@ class CompiledEngine:
     Build it with :meth:`from_filter`. Supported: the decentralised :class:`SafetyFilter` with
     ``TurnBarrier`` (any finite or unlimited sensing range) or ``SensorCompatible(TurnBarrier)``,
     ``alpha`` :class:`~safewing.alpha.Linear` or :class:`~safewing.alpha.Cubic`, both
-    ``weights`` and both ``clip_nominal``. Anything else raises :class:`ParameterError`.
+    ``weights`` and both ``clip_nominal``, and the filter's ``geofences`` (each aircraft's static
+    rows in its QP, :mod:`safewing.engine.fence_kernel`). Anything else raises :class:`ParameterError`.
 
     Parameters
     ----------
@@ -172,6 +181,10 @@ class CompiledEngine:
             float(turn.turn_rate),
         )
         self._flags = (filt.weights == "range", bool(filt.clip_nominal), filt.fallback == "recover")
+        self._fence, self._fence_settings, most = fence_kernel.pack(filt.geofences)
+        self._fence_most = max(most, 1)
+        self._fence_dt = float(filt.dt) if filt.geofences else 0.0
+        self._all_fenced = np.ones(0, dtype=np.bool_)
         self._neighbours = np.empty(0, dtype=np.int64)
         self._rows_a = np.empty((0, 3))
         self._rows_b = np.empty(0)
@@ -220,7 +233,7 @@ class CompiledEngine:
         self._rows_b = np.empty(size)
         self._qp_a = np.empty((size, 3))
 
-    def step(self, states, u_hat, dt: float, world=None, n_worlds: int | None = None) -> EngineStep:
+    def step(self, states, u_hat, dt: float, world=None, n_worlds: int | None = None, fenced=None) -> EngineStep:
         """Filter the nominal commands and integrate one step.
 
         Parameters
@@ -235,6 +248,9 @@ class CompiledEngine:
             sense each other. Default: one world.
         n_worlds : int, optional
             Default: ``max(world) + 1``.
+        fenced : array_like (N,) of bool, optional
+            With geofences: the aircraft that take geofence rows (the reference filter's
+            ``active``: those in the airspace). Default: all.
 
         Raises
         ------
@@ -251,28 +267,40 @@ class CompiledEngine:
             )
         dt = _validate.positive("dt", dt)
         world, n_worlds = _worlds(world, n_worlds, states.shape[0])
-        return self.step_unchecked(states, u_hat, dt, world, n_worlds)
+        if fenced is not None:
+            fenced = np.asarray(fenced)
+            if fenced.shape != (states.shape[0],) or fenced.dtype != np.bool_:
+                raise ParameterError(f"fenced: expected a bool array of shape ({states.shape[0]},), got {fenced!r}")
+            fenced = np.ascontiguousarray(fenced)
+        return self.step_unchecked(states, u_hat, dt, world, n_worlds, fenced)
 
-    def step_unchecked(self, states: np.ndarray, u_hat: np.ndarray, dt: float, world: np.ndarray, n_worlds: int):
+    def step_unchecked(
+        self, states: np.ndarray, u_hat: np.ndarray, dt: float, world: np.ndarray, n_worlds: int, fenced=None
+    ):
         """:meth:`step` without its checks, for a caller that hands over what they check: C-contiguous
         float64 ``states`` (N, 4) and ``u_hat`` (N, 3) of finite values, ``dt > 0``, ``world`` a
         C-contiguous int64 array (N,) of values in ``[0, n_worlds)`` (the simulator's loop, whose
-        states come from the engine itself). The same arithmetic and result as :meth:`step`."""
+        states come from the engine itself; ``fenced`` None or a C-contiguous bool array (N,)). The
+        same arithmetic and result as :meth:`step`."""
         count = states.shape[0]
+        if fenced is None:
+            if self._all_fenced.shape[0] != count:
+                self._all_fenced = np.ones(count, dtype=np.bool_)
+            fenced = self._all_fenced
         threads = self.threads_for(count)
         chunks = max(1 if threads == 1 else 2 * threads, count // self._chunk_size)
         if self._neighbours.shape[0] < 8 * count:
             self._grow(8 * count)
-        run = kernel.advance if threads == 1 else kernel.advance_parallel
+        run = kernel.advance_fenced if threads == 1 else kernel.advance_fenced_parallel
         previous = numba.get_num_threads() if threads != 1 else 1
         if threads != 1 and threads != previous:
             numba.set_num_threads(threads)  # for this thread's parallel regions
         try:
-            code, needed, rest = self._run(run, states, u_hat, dt, world, n_worlds, chunks)
+            code, needed, rest = self._run(run, states, u_hat, dt, world, n_worlds, chunks, fenced)
         finally:
             if threads != 1 and threads != previous:
                 numba.set_num_threads(previous)
-        next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close = rest
+        next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close, fence_rows, fence_on = rest
         if code == kernel.GAMMA_MISMATCH:
             raise ParameterError(
                 f"barrier: the evading manoeuvre of aircraft {needed} differs between its pairs; the "
@@ -282,14 +310,18 @@ class CompiledEngine:
         close = self._close[:n_close].copy()
         if n_close > 1:
             close = close[np.lexsort((close[:, 1], close[:, 0]))]
-        return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close)
+        if not self.filter.geofences:
+            return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close)
+        return EngineStep(next_states, u, status, degree, pairs, h, min_barrier, min_separation, close, fence_rows,
+                          fence_on)  # fmt: skip
 
-    def _run(self, run, states, u_hat, dt, world, n_worlds, chunks):
+    def _run(self, run, states, u_hat, dt, world, n_worlds, chunks, fenced):
         """Call the kernel, growing the scratch buffers until they are large enough."""
         while True:
             code, needed, *rest = run(
                 states, u_hat, dt, world, n_worlds, *self._settings, self._lower, self._upper, *self._flags,
                 chunks, self._neighbours, self._rows_a, self._rows_b, self._qp_a, self._close,
+                self._fence, self._fence_settings, self._fence_dt, fenced, self._fence_most,
             )  # fmt: skip
             if code == kernel.NEIGHBOUR_OVERFLOW:
                 self._grow(int(needed * 1.5) * chunks)
@@ -331,11 +363,6 @@ def _check_supported(filt) -> None:
         raise ParameterError(
             f"filter.barrier: expected TurnBarrier or SensorCompatible(TurnBarrier) (supported: {SUPPORTED}), "
             f"got {barrier!r}"
-        )
-    if filt.geofences:  # the seam for static rows in the kernel: docs/geofences.md
-        raise ParameterError(
-            f"filter.geofences: expected none (the compiled engine has no static rows yet; sim.engine = "
-            f"'reference' flies them), got {len(filt.geofences)} regions"
         )
     if type(filt.alpha) not in (Linear, Cubic):
         raise ParameterError(

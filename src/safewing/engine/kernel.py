@@ -53,6 +53,7 @@ from ..filters.qp import UNCONSTRAINED as QP_UNCONSTRAINED
 from ..filters.qp_kernel import _solve_batch_kernel
 from ..filters.recovery import recover_one
 from ..filters.safety_filter import _ROW_TOL, FALLBACK, INFEASIBLE, OPTIMAL, RECOVERY, UNCONSTRAINED
+from .fence_kernel import fence_rows
 
 #: Kernel return codes.
 OK = 0
@@ -292,6 +293,33 @@ def advance(
     cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal, recover,
     chunks, neighbours, rows_a, rows_b, qp_a, close_buffer,
 ):  # fmt: skip
+    """Advance every aircraft one step without geofences (see the module docstring): the first
+    eleven outputs of :func:`advance_fenced` with no region."""
+    no_fence = (
+        np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64), np.zeros((0, 2)), np.zeros(0),
+        np.zeros((0, 2), dtype=np.bool_), np.zeros((0, 2)), np.zeros(0), np.zeros(1, dtype=np.int64),
+        np.zeros((0, 2)), np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0), np.zeros(0),
+    )  # fmt: skip
+    code, needed, next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close, _, _ = (
+        advance_fenced(
+            states, u_hat, dt, world, n_worlds, sensing_range, close_distance, r, sigma, delta, eps, d_safe,
+            compatible, xi, beta, cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal, recover, chunks,
+            neighbours, rows_a, rows_b, qp_a, close_buffer, no_fence, (1.0, 0.0, 0.0, 0.0), 0.0,
+            np.zeros(0, dtype=np.bool_), 1,
+        )
+    )  # fmt: skip
+    return (code, needed, next_states, u, status, degree, pairs, h, min_barrier, min_separation, n_close)
+
+
+@numba.njit(cache=True)
+def advance_fenced(
+    states, u_hat, dt, world, n_worlds,
+    sensing_range, close_distance,
+    r, sigma, delta, eps, d_safe, compatible, xi, beta,
+    cubic, gain, speed, turn_rate, lo, hi, scaled, clip_nominal, recover,
+    chunks, neighbours, rows_a, rows_b, qp_a, close_buffer,
+    fence, fence_settings, fence_dt, fenced, fence_most,
+):  # fmt: skip
     """Advance every aircraft one step (see the module docstring).
 
     Parameters
@@ -328,6 +356,15 @@ def advance(
         Scratch for the neighbour lists and the rows.
     close_buffer : ndarray (C, 2) int64
         Scratch for the close pairs.
+    fence, fence_settings : tuple
+        The geofence regions and the shared evading turn (:func:`safewing.engine.fence_kernel.pack`;
+        no region: no static row).
+    fence_dt : float
+        The filter's held step for the geofence rows' zero-order-hold term, s (0: none).
+    fenced : ndarray (N,) bool
+        The aircraft that take geofence rows (read only when there are regions).
+    fence_most : int
+        The most rows of one region (>= 1; scratch of :func:`~safewing.engine.fence_kernel.fence_rows`).
 
     Returns
     -------
@@ -341,8 +378,16 @@ def advance(
     pairs : (P, 2) int64; h : (P,)
     min_barrier, min_separation : (n_worlds,)
     n_close : int (the first ``n_close`` rows of ``close_buffer``, unordered)
+    fence_rows : (N,) int64
+        The geofence rows each aircraft kept (those some command of the box breaks).
+    fence_active : (N,) bool
+        Whether one of them is active at the solution (False when the aircraft flew the fallback).
     """
     count = states.shape[0]
+    n_regions = fence[0].shape[0]
+    fence_end = np.empty(count, dtype=np.int64)
+    fence_rows_out = np.zeros(count, dtype=np.int64)
+    fence_active = np.zeros(count, dtype=np.bool_)
     next_states = np.empty((count, 4))
     u = np.empty((count, 3))
     status = np.zeros(count, dtype=np.int8)
@@ -433,6 +478,7 @@ def advance(
         close_base = chunk * chunk_close
         cursor = 0
         n_close = 0
+        fence_scratch = np.empty((fence_most, 6))
         for k in range(chunk * count // chunks, (chunk + 1) * count // chunks):
             row_begin[k] = base + cursor
             i = perm[k]
@@ -492,16 +538,22 @@ def advance(
             row_end[k] = base + cursor
             if cursor <= chunk_rows:
                 _sort_by_id(neighbours, row_begin[k], base + cursor, perm)
+            if n_regions and fenced[i]:  # the aircraft's own geofence rows after its pair rows
+                cursor += fence_rows(
+                    px, py, pz, sines[k], cosines[k], fence, fence_settings, fence_dt, cubic, gain, lo, hi,
+                    fence_scratch, rows_a, rows_b, base + cursor, base + chunk_rows,
+                )  # fmt: skip
+            fence_end[k] = base + cursor
         chunk_used[chunk] = cursor
         chunk_closes[chunk] = n_close
     needed_rows = chunk_used.max()
     needed_close = chunk_closes.max()
     if needed_rows > chunk_rows:
         return (NEIGHBOUR_OVERFLOW, needed_rows, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, 0)  # fmt: skip
+                min_barrier, best, 0, fence_rows_out, fence_active)  # fmt: skip
     if needed_close > chunk_close:
         return (CLOSE_OVERFLOW, needed_close, next_states, u, status, degree, empty_pairs, empty_h,
-                min_barrier, best, 0)  # fmt: skip
+                min_barrier, best, 0, fence_rows_out, fence_active)  # fmt: skip
     # Close pairs packed at the front of the buffer.
     n_close = 0
     for chunk in range(chunks):
@@ -511,7 +563,8 @@ def advance(
             n_close += 1
 
     # Exact nearest distance of every world; worlds where no pair lies within reach get a
-    # brute-force or ring search.
+    # brute-force or ring search. (The nearest candidate of the neighbouring cells is the nearest
+    # pair only when it is within a cell's width: a farther one may have a nearer pair two cells apart.)
     for k in range(count):
         w = world_l[k]
         if nearest2[k] < best[w]:
@@ -519,7 +572,7 @@ def advance(
     min_separation = np.full(n_worlds, np.inf)
     for w in range(n_worlds):
         size = world_first[w + 1] - world_first[w]
-        if size >= 2 and best[w] == np.inf:
+        if size >= 2 and (best[w] == np.inf or (not unlimited and best[w] > cell_size[w] * cell_size[w])):
             if unlimited or size <= _BRUTE_FORCE:
                 for a in range(world_first[w], world_first[w + 1]):
                     for b in range(a + 1, world_first[w + 1]):
@@ -600,7 +653,7 @@ def advance(
         for p in range(n_pairs):
             if first_of_id[pairs[p, 1]]:
                 return (GAMMA_MISMATCH, pairs[p, 1], next_states, u, status, degree, pairs, h_out,
-                        min_barrier, min_separation, n_close)  # fmt: skip
+                        min_barrier, min_separation, n_close, fence_rows_out, fence_active)  # fmt: skip
 
     # ---- the batched QP, chunk by chunk (every aircraft's QP is independent of the others) ---
     scale = np.ones(3)
@@ -648,9 +701,11 @@ def advance(
     u_l = np.empty((count, 3))
     status_l = np.empty(count, dtype=np.int8)
     next_l = np.empty((count, 4))
+    fence_kept = np.empty(count, dtype=np.int64)
+    fence_on = np.empty(count, dtype=np.bool_)
     for k in numba.prange(count):
         has_active = False
-        for row in range(row_begin[k], row_end[k]):
+        for row in range(row_begin[k], fence_end[k]):
             if active[row]:
                 has_active = True
         code = OPTIMAL if has_active else UNCONSTRAINED
@@ -666,13 +721,13 @@ def advance(
                 recovered = np.empty(3)
                 for c in range(3):
                     flown_gamma[c] = min(max(u_l[k, c], lo[c]), hi[c])
-                lam = recover_one(nominal[k], lo, hi, scale, scaled, rows_a[row_begin[k]:row_end[k]],
-                                  rows_b[row_begin[k]:row_end[k]], flown_gamma, recovered)  # fmt: skip
+                lam = recover_one(nominal[k], lo, hi, scale, scaled, rows_a[row_begin[k]:fence_end[k]],
+                                  rows_b[row_begin[k]:fence_end[k]], flown_gamma, recovered)  # fmt: skip
                 if lam >= 0.0:
                     for c in range(3):
                         u_l[k, c] = recovered[c]
             violated = False
-            for row in range(row_begin[k], row_end[k]):
+            for row in range(row_begin[k], fence_end[k]):
                 margin = (rows_a[row, 0] * u_l[k, 0] + rows_a[row, 1] * u_l[k, 1] + rows_a[row, 2] * u_l[k, 2]
                           - rows_b[row])  # fmt: skip
                 if margin < -_ROW_TOL:
@@ -688,6 +743,13 @@ def advance(
             for c in range(3):
                 u_l[k, c] = qp_u[k, c]
         status_l[k] = code
+        fence_kept[k] = fence_end[k] - row_end[k]
+        failed = qs == QP_INFEASIBLE or qs == QP_MAXITER
+        fence_on[k] = False
+        if not failed:  # the reference clears the active rows of an aircraft that flew the fallback
+            for row in range(row_end[k], fence_end[k]):
+                if active[row]:
+                    fence_on[k] = True
         # dynamics.step: the exact arc under a zero-order hold.
         theta = xs[k, 2]
         turn = u_l[k, 1] * dt
@@ -707,7 +769,10 @@ def advance(
             u[i, c] = u_l[k, c]
         for d in range(4):
             next_states[i, d] = next_l[k, d]
-    return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close)
+        fence_rows_out[i] = fence_kept[k]
+        fence_active[i] = fence_on[k]
+    return (OK, 0, next_states, u, status, degree, pairs, h_out, min_barrier, min_separation, n_close, fence_rows_out,
+            fence_active)  # fmt: skip
 
 
 def _parallel_build(function):
@@ -724,5 +789,5 @@ def _parallel_build(function):
     return numba.njit(parallel=True, cache=True)(twin)
 
 
-#: :func:`advance` compiled with ``parallel=True`` (compiled on its first call).
-advance_parallel = _parallel_build(advance)
+#: :func:`advance_fenced` compiled with ``parallel=True`` (compiled on its first call).
+advance_fenced_parallel = _parallel_build(advance_fenced)

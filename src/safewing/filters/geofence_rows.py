@@ -103,7 +103,9 @@ def geofence_rows(
         a = lie.reshape(-1, 3)
         flat_h = h.reshape(-1)
         gamma = np.broadcast_to(np.array([barrier.speed, barrier.turn_rate, 0.0]), a.shape)
-        bound = a @ gamma[0] - alpha(flat_h)
+        # Elementwise, not a matrix product (BLAS may fuse the products): the compiled engine's
+        # operations (safewing.engine.fence_kernel).
+        bound = (a[:, 0] * barrier.speed + a[:, 1] * barrier.turn_rate + a[:, 2] * 0.0) - alpha(flat_h)
         owner = np.repeat(owners, rows)
         planar = grad.reshape(-1, 4)[:, 3] == 0.0
         if dt > 0.0 and planar.any():
@@ -120,7 +122,8 @@ def geofence_rows(
         parts.append((owner, region, flat_h, a, bound, gamma))
     owner, region, h, a, bound, gamma = (np.concatenate(items) for items in zip(*parts, strict=True))
     # Keep the rows some command of the box breaks: min over the box of A u < b.
-    reach = np.sum(np.minimum(a * lower, a * upper), axis=1)
+    least = np.minimum(a * lower, a * upper)
+    reach = least[:, 0] + least[:, 1] + least[:, 2]
     keep = reach < bound
     return GeofenceRows(owner[keep], region[keep], h[keep], a[keep], bound[keep], gamma[keep])
 

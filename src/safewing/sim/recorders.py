@@ -629,6 +629,13 @@ class GeofenceRecorder(_WorldsBase):
             failed = owners[np.isin(result.status[owners], (FilterStatus.FALLBACK, FilterStatus.INFEASIBLE,
                                                              FilterStatus.RECOVERY))]  # fmt: skip
             np.add.at(self.infeasible, self.world[failed], 1)
+        elif getattr(result, "geofence_rows", None) is not None:  # the compiled engine's, per aircraft
+            constrained = np.flatnonzero(result.geofence_active)
+            np.add.at(self.constrained, self.world[constrained], 1)
+            owners = np.flatnonzero(result.geofence_rows)
+            failed = owners[np.isin(result.status[owners], (FilterStatus.FALLBACK, FilterStatus.INFEASIBLE,
+                                                             FilterStatus.RECOVERY))]  # fmt: skip
+            np.add.at(self.infeasible, self.world[failed], 1)
 
     def finish_worlds(self, final_states: list[np.ndarray]) -> list[RecorderOutput]:
         if not self.regions:

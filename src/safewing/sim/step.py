@@ -151,6 +151,10 @@ class StepOutcome:
         The reference pipeline's full result (rows, gamma), for recorders that read it.
     tracks : TrackStep or None
         What the track layer did (tracks, buffers, drops per world); None without tracks.
+    geofence_rows, geofence_active : ndarray (N,) or None
+        The compiled engine's geofence rows of each aircraft (how many it kept, whether one is
+        active; :class:`safewing.engine.EngineStep`); None otherwise (the reference pipeline's
+        are in ``result``).
     """
 
     next_states: np.ndarray
@@ -164,6 +168,8 @@ class StepOutcome:
     close_pairs: np.ndarray
     result: FilterResult | None = None
     tracks: TrackStep | None = None
+    geofence_rows: np.ndarray | None = None
+    geofence_active: np.ndarray | None = None
 
     @property
     def min_barrier(self) -> float:
@@ -396,9 +402,10 @@ class CompiledStepper:
             ids = self.one_world if world is None else world
             if len(ids) != len(states):
                 ids = self.one_world = np.zeros(len(states), dtype=np.int64)
-            out = self.engine.step_unchecked(states, u_hat, self.dt, ids, count)
+            fenced = None if active is None else np.ascontiguousarray(active, dtype=np.bool_)
+            out = self.engine.step_unchecked(states, u_hat, self.dt, ids, count, fenced)
         else:  # anything else through the checks (their one-line message)
-            out = self.engine.step(states, u_hat, self.dt, world=world, n_worlds=count)
+            out = self.engine.step(states, u_hat, self.dt, world=world, n_worlds=count, fenced=active)
         x_next = out.next_states if lag is None else step_unchecked(states, lag(out.u, self.dt), self.dt)
         if active is not None:
             x_next = x_next.copy()
@@ -414,6 +421,8 @@ class CompiledStepper:
             out.min_separation[:worlds],
             out.min_barrier[:worlds],
             out.close_pairs,
+            geofence_rows=out.geofence_rows,
+            geofence_active=out.geofence_active,
         )
 
     def final(self, states: np.ndarray, active: np.ndarray | None) -> tuple[float, np.ndarray]:
