@@ -135,8 +135,17 @@ def test_the_filter_refuses_geofences_it_cannot_compose():
         make_filter(dt=-1.0)
 
 
-def test_the_compiled_engine_refuses_a_filter_with_geofences():
+def test_the_compiled_engine_takes_a_filter_with_geofences_and_keeps_the_same_rows():
     from safewing.engine import CompiledEngine
 
-    with pytest.raises(ParameterError, match=r"^filter.geofences: expected none \(the compiled engine"):
-        CompiledEngine.from_filter(make_filter())
+    filt = make_filter()
+    engine = CompiledEngine.from_filter(filt)
+    rng = np.random.default_rng(8)
+    states = np.column_stack([rng.uniform(-650.0, 650.0, (50, 2)), rng.uniform(-np.pi, np.pi, 50),
+                              rng.uniform(-20.0, 320.0, 50)])  # fmt: skip
+    u_hat = np.column_stack([rng.uniform(10.0, 30.0, 50), rng.normal(0.0, 0.3, 50), rng.normal(0.0, 3.0, 50)])
+    out, ref = engine.step(states, u_hat, 0.005), filt(states, u_hat)
+    np.testing.assert_array_equal(out.geofence_rows, np.bincount(ref.geofence.owner, minlength=50))
+    assert out.geofence_rows.sum() > 0
+    np.testing.assert_array_equal(out.status, ref.status)
+    np.testing.assert_array_equal(out.u, ref.u)

@@ -630,9 +630,9 @@ class GeofenceRecorder(_WorldsBase):
                                                              FilterStatus.RECOVERY))]  # fmt: skip
             np.add.at(self.infeasible, self.world[failed], 1)
         elif getattr(result, "geofence_rows", None) is not None:  # the compiled engine's, per aircraft
-            constrained = np.flatnonzero(result.geofence_active)
+            constrained = np.flatnonzero(getattr(result, "geofence_active"))  # noqa: B009 (StepOutcome's)
             np.add.at(self.constrained, self.world[constrained], 1)
-            owners = np.flatnonzero(result.geofence_rows)
+            owners = np.flatnonzero(getattr(result, "geofence_rows"))  # noqa: B009
             failed = owners[np.isin(result.status[owners], (FilterStatus.FALLBACK, FilterStatus.INFEASIBLE,
                                                              FilterStatus.RECOVERY))]  # fmt: skip
             np.add.at(self.infeasible, self.world[failed], 1)
