@@ -155,3 +155,16 @@ def test_the_rows_grow_the_scratch_when_a_fleet_needs_more():
     u_hat = np.column_stack([rng.uniform(5.0, 40.0, count), rng.normal(0.0, 0.5, count), rng.normal(0.0, 5.0, count)])
     out, _ = assert_fenced_step_matches(filt, engine, states, u_hat, 0.02)
     assert out.geofence_rows.sum() > 16
+
+
+def test_environments_keep_the_numpy_shield_with_geofences():
+    # The environments' fused call (safewing.envs.fused) has no static rows: a shield with
+    # geofences steps through the reference filter there, one without takes the engine.
+    from safewing.envs.core import StepRules
+    from safewing.envs.shell import compiled_engine
+
+    filt = random_fenced_filter(np.random.default_rng(5), 800.0)
+    bare = sw.SafetyFilter(filt.barrier, alpha=filt.alpha, limits=filt.limits, sensing_range=filt.sensing_range)
+    rules = [StepRules(f, 0.02, 1, 10, 10.0, 5.0, filt.limits, f.sensing_range) for f in (filt, bare)]
+    assert compiled_engine(rules[0]) is None
+    assert isinstance(compiled_engine(rules[1]), CompiledEngine)

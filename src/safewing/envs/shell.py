@@ -120,12 +120,15 @@ def compiled_engine(rules: StepRules, choice: str = "auto"):
     """The compiled engine that flies ``rules``' shield exactly (:func:`transition_worlds`), or None.
 
     None when the scenario asks for the reference pipeline (``sim.engine = "reference"``), when
-    some aircraft fly unshielded, when the separation measure cannot reuse the shield's pairs, or
-    when the engine does not support the filter (then :func:`transition` flies it).
+    some aircraft fly unshielded, when the separation measure cannot reuse the shield's pairs, when
+    the shield has geofences, or when the engine does not support the filter (then
+    :func:`transition` flies it).
     """
     if choice == "reference" or rules.unshielded is not None or not rules.reuse_pairs:
         return None
     if not isinstance(rules.safety_filter, SafetyFilter):
+        return None
+    if rules.safety_filter.geofences:  # the fused call (safewing.envs.fused) has no static rows
         return None
     from ..engine import CompiledEngine  # numba: imported when an environment flies compiled
 
