@@ -13,7 +13,9 @@ The kernel reproduces, operation for operation, the reference pipeline of
    (:mod:`safewing.barriers.turn`), the band ``psi`` of h~ when sensor compatible
    (:mod:`safewing.barriers.sensor_compatible`), the Lie derivatives ``a_ij``, ``a_ji``,
    ``alpha(h)`` and the two split rows ``a . u >= a . gamma - s / 2``
-   (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order;
+   (:mod:`safewing.filters.rows`), each owner's rows in neighbour-id order, then (with
+   geofences) the aircraft's own static rows (:mod:`safewing.engine.fence_kernel`, the order of
+   :func:`safewing.filters.geofence_rows.merge_rows`);
 4. the batched QP through ``safewing.filters.qp_kernel._solve_batch_kernel`` (scaled inputs for
    ``weights = "range"``), then the filter's statuses, fallback to ``gamma`` (or, with
    ``recover``, :func:`safewing.filters.recovery.recover_one`) and the row check at the command
