@@ -168,3 +168,18 @@ def test_environments_keep_the_numpy_shield_with_geofences():
     rules = [StepRules(f, 0.02, 1, 10, 10.0, 5.0, filt.limits, f.sensing_range) for f in (filt, bare)]
     assert compiled_engine(rules[0]) is None
     assert isinstance(compiled_engine(rules[1]), CompiledEngine)
+
+
+def test_the_compiled_clearance_is_region_clearance_bit_for_bit():
+    # What the GeofenceRecorder measures every step (safewing.engine.fence_kernel.record_clearances).
+    from safewing.engine import fence_kernel
+
+    rng = np.random.default_rng(21)
+    signs = set()
+    for _ in range(20):
+        regions = random_regions(rng, 1000.0)
+        points = np.column_stack([rng.uniform(-900.0, 900.0, (400, 2)), rng.uniform(-100.0, 200.0, 400)])
+        ours = fence_kernel.clearances(points, fence_kernel.pack_regions(regions))
+        np.testing.assert_array_equal(ours, np.stack([region.clearance(points) for region in regions], axis=1))
+        signs.update(np.sign(ours).ravel().tolist())
+    assert {-1.0, 1.0} <= signs  # points inside and outside

@@ -30,30 +30,44 @@ def pack(geofences) -> tuple[tuple, tuple, int]:
     Returns
     -------
     arrays : tuple of ndarray
-        ``(kind, shape, center (R, 2), radius, bounds (R, 2), levels (R, 2), buffer,
-        edge_first (R + 1,), start, direction, normals (E, 2), offsets, squared (E,))``:
-        ``bounds[g] = (has floor, has ceiling)``, ``levels[g] = (floor, ceiling)``, and the edges
-        of polygon ``g`` are ``edge_first[g]:edge_first[g + 1]`` (counter-clockwise, as the region
-        stores them).
+        :func:`pack_regions` of the regions, with each barrier's ``buffer_m``.
     settings : tuple of float
         ``(r, speed, turn_rate, omega_max)``: the shared evading turn (signed radius, m; m/s;
         rad/s) and the turn-rate limit (rad/s).
     rows : int
         The most rows one aircraft can take (every region's, with the ZOH rows).
     """
-    count = len(geofences)
+    arrays = pack_regions([fence.region for fence in geofences], [fence.buffer_m for fence in geofences])
+    most = sum(2 * fence.row_count for fence in geofences)
+    first = geofences[0] if len(geofences) else None
+    settings = (
+        (float(first.radius), float(first.speed), float(first.turn_rate), float(first.limits.omega_max))
+        if first is not None
+        else (1.0, 0.0, 0.0, 0.0)
+    )
+    return arrays, settings, most
+
+
+def pack_regions(regions, buffers=None) -> tuple:
+    """Regions (a sequence of :class:`~safewing.barriers.geofence.Region`) as flat arrays.
+
+    ``(kind, shape, center (R, 2), radius, bounds (R, 2), levels (R, 2), buffer, edge_first
+    (R + 1,), start, direction, normals (E, 2), offsets, squared (E,))``: ``bounds[g] = (has
+    floor, has ceiling)``, ``levels[g] = (floor, ceiling)``, ``buffer`` the robustness buffers
+    (``buffers``, default 0), and the edges of polygon ``g`` are ``edge_first[g]:edge_first[g + 1]``
+    (counter-clockwise, the region's own edge arrays).
+    """
+    count = len(regions)
     kind = np.zeros(count, dtype=np.int64)
     shape = np.zeros(count, dtype=np.int64)
     center = np.zeros((count, 2))
     radius = np.zeros(count)
     bounds = np.zeros((count, 2), dtype=np.bool_)
     levels = np.zeros((count, 2))
-    buffer = np.zeros(count)
+    buffer = np.zeros(count) if buffers is None else np.array(buffers, dtype=np.float64).reshape(count)
     edge_first = np.zeros(count + 1, dtype=np.int64)
-    edges = []
-    most = 0
-    for g, fence in enumerate(geofences):
-        region = fence.region
+    columns: list[list[np.ndarray]] = [[], [], [], [], []]
+    for g, region in enumerate(regions):
         kind[g] = KEEP_IN if region.kind == "keep_in" else KEEP_OUT
         shape[g] = {None: NO_SHAPE, "circle": CIRCLE, "polygon": POLYGON}[region.shape]
         if region.shape == "circle":
@@ -63,26 +77,14 @@ def pack(geofences) -> tuple[tuple, tuple, int]:
             if level is not None:
                 bounds[g, column] = True
                 levels[g, column] = level
-        buffer[g] = fence.buffer_m
         start, _, normals, offsets, direction, squared = region._edge_arrays
-        edges.append((start, direction, normals, offsets, squared))
+        for column, array in enumerate((start, direction, normals, offsets, squared)):
+            columns[column].append(array)
         edge_first[g + 1] = edge_first[g] + len(start)
-        most += 2 * fence.row_count
-    start, direction, normals, offsets, squared = (
-        np.ascontiguousarray(np.concatenate([e[column] for e in edges]) if edges else np.empty(0), dtype=np.float64)
-        for column in range(5)
-    )
-    if not len(start):
-        start = direction = normals = np.empty((0, 2))
-    arrays = (kind, shape, center, radius, bounds, levels, buffer, edge_first,
-              start.reshape(-1, 2), direction.reshape(-1, 2), normals.reshape(-1, 2), offsets, squared)  # fmt: skip
-    first = geofences[0] if count else None
-    settings = (
-        (float(first.radius), float(first.speed), float(first.turn_rate), float(first.limits.omega_max))
-        if first is not None
-        else (1.0, 0.0, 0.0, 0.0)
-    )
-    return arrays, settings, most
+    planes = [np.ascontiguousarray(np.concatenate(c) if c else np.empty(0), dtype=np.float64) for c in columns]
+    start, direction, normals = (plane.reshape(-1, 2) for plane in planes[:3])
+    return (kind, shape, center, radius, bounds, levels, buffer, edge_first, start, direction, normals, planes[3],
+            planes[4])  # fmt: skip
 
 
 def empty() -> tuple[tuple, tuple, int]:
@@ -264,3 +266,63 @@ def fence_rows(px, py, pz, sin, cos, arrays, settings, dt, cubic, gain, lo, hi, 
                 a2 = scratch[q, 4] + tau * 0.0
                 kept += _emit(a0, a1, a2, scratch[q, 0], lo, hi, rows_a, rows_b, slot + kept, limit)
     return kept
+
+
+@numba.njit(cache=True)
+def _clearance(x, y, z, g, arrays):
+    """:meth:`safewing.barriers.geofence.Region.clearance` of the point ``(x, y, z)`` to region ``g``
+    (the same operations: the planar signed distance, then the altitude faces)."""
+    kind, shape, center, radius, bounds, levels, _, edge_first, start, direction, normals, offsets, squared = arrays
+    sd = np.inf
+    if shape[g] == CIRCLE:
+        sd = radius[g] - math.hypot(x - center[g, 0], y - center[g, 1])
+    elif shape[g] == POLYGON:
+        inner = np.inf
+        outer = np.inf
+        first = True
+        for e in range(edge_first[g], edge_first[g + 1]):
+            inward = (x * normals[e, 0] + y * normals[e, 1]) - offsets[e]
+            t = ((x - start[e, 0]) * direction[e, 0] + (y - start[e, 1]) * direction[e, 1]) / squared[e]
+            t = t if t > 0.0 else 0.0
+            t = t if t < 1.0 else 1.0
+            d = math.hypot(x - (start[e, 0] + t * direction[e, 0]), y - (start[e, 1] + t * direction[e, 1]))
+            if first or inward < inner:
+                inner = inward
+            if first or d < outer:
+                outer = d
+            first = False
+        sd = inner if inner >= 0.0 else -outer
+    low = z - levels[g, 0] if bounds[g, 0] else np.inf
+    high = levels[g, 1] - z if bounds[g, 1] else np.inf
+    if kind[g] == KEEP_IN:
+        return min(sd, min(low, high))
+    return max(-sd, max(-low, -high))
+
+
+@numba.njit(cache=True)
+def clearances(points, arrays):
+    """Every point's clearance to every region, (M, R), m (``points`` (M, 3): ``x, y, z``)."""
+    out = np.empty((points.shape[0], arrays[0].shape[0]))
+    for m in range(points.shape[0]):
+        for g in range(arrays[0].shape[0]):
+            out[m, g] = _clearance(points[m, 0], points[m, 1], points[m, 2], g, arrays)
+    return out
+
+
+@numba.njit(cache=True)
+def record_clearances(states, ids, world, arrays, violations, closest):
+    """The GeofenceRecorder's step: for the aircraft ``ids`` (their ``states`` rows ``[px, py,
+    theta, pz]``, world ``world[id]``), ``violations[w] += 1`` for each with a negative clearance
+    to some region and ``closest[w, g]`` lowered to each clearance (in place)."""
+    for m in range(ids.shape[0]):
+        i = ids[m]
+        w = world[i]
+        broken = False
+        for g in range(arrays[0].shape[0]):
+            value = _clearance(states[i, 0], states[i, 1], states[i, 3], g, arrays)
+            if value < 0.0:
+                broken = True
+            if value < closest[w, g]:
+                closest[w, g] = value
+        if broken:
+            violations[w] += 1

@@ -594,6 +594,10 @@ class GeofenceRecorder(_WorldsBase):
 
     def start(self, info: RunInfo) -> None:
         self.regions = tuple(info.regions)
+        if self.regions:
+            from ..engine import fence_kernel  # numba: imported when a run has geofences
+
+            self.packed = fence_kernel.pack_regions(self.regions)
         self.worlds = info.worlds
         count = len(info.worlds)
         self.world = np.ascontiguousarray(info.worlds.world, dtype=np.int64)
@@ -611,12 +615,11 @@ class GeofenceRecorder(_WorldsBase):
         ids = np.flatnonzero(flying)
         if not ids.size:
             return
-        points = step.states[ids][:, [0, 1, 3]]
-        clearance = np.stack([region.clearance(points) for region in self.regions], axis=1)  # (M, R)
-        world = self.world[ids]
-        np.add.at(self.violations, world, np.any(clearance < 0.0, axis=1))
-        for column in range(len(self.regions)):
-            np.minimum.at(self.closest[:, column], world, clearance[:, column])
+        # Region.clearance of every aircraft and region, compiled (the same operations).
+        from ..engine import fence_kernel
+
+        fence_kernel.record_clearances(np.ascontiguousarray(step.states, dtype=np.float64), ids, self.world,
+                                       self.packed, self.violations, self.closest)  # fmt: skip
         result = step.result
         rows = getattr(result, "rows", None)
         static = getattr(result, "geofence", None)
