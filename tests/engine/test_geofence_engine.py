@@ -183,3 +183,25 @@ def test_the_compiled_clearance_is_region_clearance_bit_for_bit():
         np.testing.assert_array_equal(ours, np.stack([region.clearance(points) for region in regions], axis=1))
         signs.update(np.sign(ours).ravel().tolist())
     assert {-1.0, 1.0} <= signs  # points inside and outside
+
+
+@pytest.mark.slow
+def test_the_parallel_build_gives_the_same_geofence_bits():
+    # The parallel build (compiled on first use) against the serial one, with geofence rows in
+    # most aircraft's QPs and every chunk count a thread count gives.
+    import numba
+
+    rng = np.random.default_rng(34)
+    filt = random_fenced_filter(rng, 3000.0)
+    count = 3000
+    states = np.column_stack([rng.uniform(-1800.0, 1800.0, (count, 2)), rng.uniform(-np.pi, np.pi, count),
+                              rng.uniform(-70.0, 160.0, count)])  # fmt: skip
+    u_hat = np.column_stack([rng.uniform(5.0, 40.0, count), rng.normal(0.0, 0.5, count), rng.normal(0.0, 5.0, count)])
+    serial = CompiledEngine.from_filter(filt, threads=1).step(states, u_hat, 0.005)
+    assert serial.geofence_rows is not None and serial.geofence_rows.sum() > 100
+    threads = numba.config.NUMBA_NUM_THREADS
+    for n in sorted({2, threads} & set(range(2, threads + 1))):
+        out = CompiledEngine.from_filter(filt, threads=n).step(states, u_hat, 0.005)
+        for name in ("next_states", "u", "status", "neighbours", "pairs", "h", "min_separation", "close_pairs",
+                     "geofence_rows", "geofence_active"):  # fmt: skip
+            np.testing.assert_array_equal(getattr(out, name), getattr(serial, name))
