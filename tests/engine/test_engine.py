@@ -508,3 +508,18 @@ def test_step_unchecked_is_step():
         unchecked = engine.step_unchecked(states, u_hat, 0.01, world, 3)
         for field in dataclasses.fields(checked):
             np.testing.assert_array_equal(getattr(unchecked, field.name), getattr(checked, field.name))
+
+
+def test_the_nearest_distance_is_exact_when_the_nearest_candidate_is_beyond_a_cell():
+    # Eight aircraft in two rows (the corridor built-in at 5 s): every aircraft has a candidate
+    # in the neighbouring cells, none within reach, and the nearest pair is not among them.
+    limits = sw.FixedWingLimits()
+    filt = sw.SafetyFilter(sw.SensorCompatible(sw.TurnBarrier(limits), sensing_range=350.0), sw.Cubic(0.1), limits)
+    states = np.array([
+        [-1374.5, -120.0, 0.0, 117.47597324], [1374.50813209, 81.41691401, 3.12797909, 119.578],
+        [-1734.5, 120.0, 0.0, 117.47597324], [1734.50813209, -81.41691401, 3.15520622, 105.92478083],
+        [-2094.5, -120.0, 0.0, 117.47597324], [2094.50813209, 81.41691401, 3.12797909, 119.578],
+        [-2454.5, 120.0, 0.0, 117.47597324], [2454.50530946, -81.14120505, 3.15298712, 105.92478083],
+    ])  # fmt: skip
+    out = CompiledEngine.from_filter(filt).step(states, np.tile([20.0, 0.0, 0.0], (8, 1)), 0.02)
+    assert out.min_separation[0] == pytest.approx(nearest_distance(states, 5.0)[0], rel=1e-12, abs=0.0)
