@@ -104,7 +104,7 @@ def test_geofence_builtins_fly_product_defaults(name):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("name", ["circle-keep-in"])
+@pytest.mark.parametrize("name", ["circle-keep-in", "corridor"])
 def test_geofence_builtins_are_safe(name):
     summary = summarize(sw.simulate(load_scenario(name)))
     assert summary["geofence_violations"] == 0 and summary["min_geofence_distance_m"] >= 0.0
