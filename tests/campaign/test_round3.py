@@ -20,7 +20,7 @@ from safewing.campaign.spec import spec_from_dict
 from safewing.errors import ParameterError, RunFolderError, ScenarioError
 from safewing.executors import check_scheduler_address, run_jobs
 
-from .campaign_helpers import cli, subprocess_env
+from .campaign_helpers import cli, default_sigint, subprocess_env
 
 TINY = """\
 name = "tiny"
@@ -272,7 +272,9 @@ def test_an_interrupted_report_leaves_the_previous_one_whole(tiny_campaign, tmp_
     before = _tree(directory)
     command = [sys.executable, "-m", "safewing", "campaign", "report", str(directory)]
     for delay in (1.0, 2.0, 3.0, 4.0):
-        process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+        process = subprocess.Popen(
+            command, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, preexec_fn=default_sigint
+        )
         time.sleep(delay)
         process.send_signal(signal.SIGINT)
         process.wait(timeout=120)
@@ -307,7 +309,8 @@ def test_a_process_pool_driver_leaves_nothing_running(tmp_path, how):
     out = tmp_path / "c"
     command = [sys.executable, "-m", "safewing", "campaign", "run", str(spec), "--out", str(out),
                "--executor", "process", "--workers", "2", "--quiet"]  # fmt: skip
-    process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    process = subprocess.Popen(command, env=subprocess_env(), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                               preexec_fn=default_sigint)  # fmt: skip
     deadline = time.monotonic() + 120
     children: set[int] = set()
     while time.monotonic() < deadline and process.poll() is None:

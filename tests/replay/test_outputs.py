@@ -131,7 +131,10 @@ def test_animate_force_killed_by_a_signal_keeps_the_previous_gif(circle_run, tmp
     argv = ["animate", str(circle_run), "--out", str(out), "--force", "--stride", "1", "--quiet"]
     program = f"import sys; from safewing.cli import main; sys.exit(main({argv!r}))"
     for _ in range(5):  # a loaded machine can deliver the signal after the film is written: retry
-        process = subprocess.Popen([sys.executable, "-c", program], stderr=subprocess.PIPE, text=True)
+        # SIGINT at its default disposition, as at a terminal (a test run in the background of a
+        # non-interactive shell inherits it ignored).
+        process = subprocess.Popen([sys.executable, "-c", program], stderr=subprocess.PIPE, text=True,
+                                   preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))  # fmt: skip
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and process.poll() is None:
             if [p for p in tmp_path.iterdir() if ".partial" in p.name]:  # the writer has started
