@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import csv
-import math
 
 import pytest
 
@@ -88,21 +87,13 @@ def test_each_safewing_method_matches_a_direct_simulate_run(
     assert int(rows[method]["pairs_below_d_safe"]) == direct.stats["pairs_below_d_safe"] == 0
 
 
-def test_unfiltered_circle_collides_and_arrives_on_time(compared, small_circle):
-    # Nominal flight points straight at the antipode; the product's heading nominal takes the
-    # point controller's speed law v = max(v_min, min(v, g a)) near its goal (a: the goal's
-    # distance ahead, g = min(gain, omega_max)), so the delay is that law's own, within one step.
+def test_unfiltered_circle_collides_and_arrives_on_time(compared):
+    # Nominal flight points straight at the antipode at the cruise speed: delay ~ 0 (one step).
     _, _, _, rows = compared
     row = rows["unfiltered"]
     assert float(row["min_separation_m"]) < 1e-6 and int(row["pairs_below_d_safe"]) == 28
     assert float(row["arrival_fraction"]) == 1.0
-    scenario = sw.load_scenario(str(small_circle))
-    g, cruise, v_min = min(scenario.nominal.gain, scenario.vehicle.omega_max), 20.0, scenario.vehicle.v_min
-    radius = scenario.mission.arrival_radius
-    slow_from, floor_from = cruise / g, v_min / g  # 200 m and 150 m ahead here
-    flown = math.log(slow_from / floor_from) / g + (floor_from - radius) / v_min
-    expected = flown - (slow_from - radius) / cruise  # 2.04 s
-    assert abs(float(row["max_delay_s"]) - expected) <= 0.021
+    assert abs(float(row["max_delay_s"])) <= 0.021
 
 
 @pytest.mark.skipif(orca_available() is not None, reason="pyrvo not installed")
