@@ -226,11 +226,6 @@ def test_every_built_in_nominal_reaches_every_goal_with_the_arc_approach():
     for nominal in (heading, PointController(), HeadingController(gain=0.1, speed=25.0)):
         arrivals = _unicycle_arrivals(Arrive(nominal, LIMITS), states, goals, LIMITS, 150.0)
         assert not np.any(np.isnan(arrivals)), nominal
-    # With the point controller's laws (the product's heading nominal), up to the largest gain
-    # the argument allows (omega_max): every one arrives too.
-    for point_gain in (0.1, LIMITS.omega_max):
-        arrivals = _unicycle_arrivals(Arrive(heading, LIMITS, point_gain=point_gain), states, goals, LIMITS, 150.0)
-        assert not np.any(np.isnan(arrivals)), point_gain
 
 
 @given(
@@ -268,38 +263,6 @@ def test_arrive_leaves_the_point_controller_alone_far_from_its_goal():
     np.testing.assert_array_equal(Arrive(point, LIMITS)(0.0, states, goals), point(0.0, states, goals))
 
 
-def test_the_heading_nominal_flies_the_point_controllers_laws_on_the_arc_approach():
-    # Issue 31: in dense level traffic the heading nominal (cruise speed, omega = k e) got stuck
-    # and late more than the point nominal; on the arc approach the product's heading nominal
-    # now flies the point controller's laws below its cruise speed: v = clip(g a, v_min, cruise),
-    # omega = g l (g = its gain), then the approach's rules. Today's main flies 20 m/s and k e.
-    scenario = load_scenario(str(HEADING_ORBIT))
-    controller = sw.scenarios.build.build_controller(scenario)
-    states = np.zeros((5, 4))
-    goals = np.array([[3000.0, 0.0, 0.0], [170.0, 40.0, 0.0], [0.0, 300.0, 0.0], [-400.0, 0.0, 0.0], [120.0, 0.0, 0.0]])
-    u = controller(0.0, states, goals)
-    np.testing.assert_allclose(u[:, 0], [20.0, 17.0, 15.0, 15.0, 15.0])
-    # g l; dead behind: full rate (the approach's rule, to the left); dead ahead: straight.
-    np.testing.assert_allclose(u[:, 1], [0.0, 4.0, 30.0, LIMITS.omega_max, 0.0])
-    direct = load_scenario(str(HEADING_ORBIT), ["nominal.approach=direct"])  # the paper's: its own speed
-    own = sw.scenarios.build.build_controller(direct)(0.0, states, goals)
-    np.testing.assert_array_equal(own[:, 0], 20.0)
-    np.testing.assert_allclose(own[:, 1], 0.1 * np.array([0.0, math.atan2(40.0, 170.0), math.pi / 2, math.pi, 0.0]))
-    # The point controller's commands are already those laws (up to rounding: k (c dx + s dy)
-    # against c k dx + s k dy); the product's point nominal takes no point_gain: its bits.
-    rng = np.random.default_rng(8)
-    states = np.column_stack([rng.uniform(-500, 500, (200, 2)), rng.uniform(-math.pi, math.pi, 200), np.zeros(200)])
-    goals = np.column_stack([rng.uniform(-500, 500, (200, 2)), np.zeros(200)])
-    point = PointController()
-    np.testing.assert_allclose(
-        Arrive(point, LIMITS, point_gain=point.gain)(0.0, states, goals),
-        Arrive(point, LIMITS)(0.0, states, goals),
-        rtol=1e-12,
-        atol=1e-12,
-    )
-    assert sw.scenarios.build.build_controller(load_scenario("head-on", ["nominal.approach=arc"])).point_gain is None
-
-
 def test_the_approach_is_validated():
     with pytest.raises(sw.ScenarioError, match=r"^nominal.approach: expected one of .*'arc'.*, got 'dubins'$"):
         load_scenario(str(HEADING_ORBIT), ["nominal.approach='dubins'"])
@@ -307,7 +270,3 @@ def test_the_approach_is_validated():
         Arrive(3, LIMITS)
     with pytest.raises(ParameterError, match="^limits: expected FixedWingLimits"):
         Arrive(PointController(), None)
-    with pytest.raises(ParameterError, match=r"^point_gain: expected a gain in \(0, omega_max = 0.2268.*got 0.3$"):
-        Arrive(PointController(), LIMITS, point_gain=0.3)
-    with pytest.raises(ParameterError, match="^point_gain"):
-        Arrive(PointController(), LIMITS, point_gain=0.0)

@@ -22,8 +22,7 @@ filter's QP clips it (as in the authors' code).
 * :class:`Arrive` — wraps any controller: an approach that cannot orbit the goal (the product
   default, ``nominal.approach = "arc"``): at least the turn rate of the circular arc through the
   goal when the goal is ahead, full rate toward it when it is behind, straight while it is
-  inside the turning circle; optionally (the product's heading nominal) the point controller's
-  speed and turn laws first.
+  inside the turning circle.
 
 The stack :func:`safewing.scenarios.build.build_controller` builds from these (the point or
 heading controller, then ``CruiseSpeeds``, ``GoAround``, ``Arrive``, ``AltitudeLayers``, each when
@@ -464,17 +463,7 @@ class Arrive(_Compiled):
       when the goal is dead behind).
 
     A wrapped command that already turns toward the goal at least that fast is left as it is (the
-    point controller far from its goal: the same bits).
-
-    With ``point_gain = g`` (the product's for the heading controller: its gain, at most
-    ``omega_max``) the wrapped command first takes the point controller's laws below its own
-    speed: the speed capped at ``max(v_min, g a)`` (slow while the goal is abeam, behind or near)
-    and the turn command ``g l`` (full rate toward the goal beyond ``omega_max / g`` of its line),
-    instead of the cruise speed and a turn proportional to the bearing error, which left the
-    heading nominal in dense level traffic stuck more than the point nominal (docs/liveness.md).
-    ``g <= omega_max`` keeps the goal outside the turning circle wherever the cap raises the
-    speed (``v <= omega_max a`` there, and ``|kappa| <= 1 / a``), so the argument below holds as
-    it is. Why it cannot orbit (docs/liveness.md):
+    point controller far from its goal: the same bits). Why it cannot orbit (docs/liveness.md):
     the arc's curvature ``kappa = 2 l / d^2`` obeys ``d kappa / dt = 2 cos(e) (omega_arc -
     omega) / d``, so with the goal ahead and ``omega >= omega_arc`` toward it ``|kappa|`` never
     grows, the goal stays outside the circle, ``|e|`` decreases and ``d`` decreases at
@@ -491,29 +480,15 @@ class Arrive(_Compiled):
         The nominal controller to wrap.
     limits : FixedWingLimits
         For ``v_min``, ``v_max`` and ``omega_max``.
-    point_gain : float or None
-        ``g``, 1/s, in ``(0, omega_max]``: the speed command capped at ``max(v_min, g a)`` and
-        the turn command ``g l`` before the approach's rules; None (default): the wrapped
-        controller's commands.
     """
 
     inner: Callable[[float, np.ndarray, np.ndarray], np.ndarray]
     limits: FixedWingLimits
-    point_gain: float | None = None
 
     def __post_init__(self) -> None:
         _check_wrapper(self.inner, self.limits)
-        if self.point_gain is not None:
-            gain = _validate.positive("point_gain", self.point_gain)
-            if gain > self.limits.omega_max:
-                raise ParameterError(
-                    f"point_gain: expected a gain in (0, omega_max = {self.limits.omega_max!r}] 1/s (above it the "
-                    f"speed cap can put the goal inside the turning circle), got {self.point_gain!r}"
-                )
-            object.__setattr__(self, "point_gain", gain)
-        limits = np.append(_limits_of(self.limits), 0.0 if self.point_gain is None else self.point_gain)
         inner = _fused_of(self.inner)
-        _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=limits))
+        _fuse(self, inner and inner.above(_ARRIVE, arrive_limits=_limits_of(self.limits)))
 
     def reference(self, t: float, states: np.ndarray, goals: np.ndarray) -> np.ndarray:
         """The numpy implementation: ``u_hat`` (N, 3) of ``states`` (N, 4) and ``goals`` (N, 3)."""
@@ -522,9 +497,6 @@ class Arrive(_Compiled):
         dy = goals[:, 1] - states[:, 1]
         c, s = np.cos(states[:, 2]), np.sin(states[:, 2])
         ahead, left = c * dx + s * dy, -s * dx + c * dy
-        if self.point_gain is not None:  # the point controller's speed and turn laws
-            u_hat[:, 0] = np.minimum(u_hat[:, 0], np.maximum(self.limits.v_min, self.point_gain * ahead))
-            u_hat[:, 1] = self.point_gain * left
         square = ahead * ahead + left * left
         omega_max = self.limits.omega_max
         speed = np.clip(u_hat[:, 0], self.limits.v_min, self.limits.v_max)

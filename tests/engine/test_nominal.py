@@ -127,9 +127,8 @@ def chains(draw):
         controller = CruiseSpeeds(controller, np.array(speeds), cap=cap if draw(st.booleans()) else not cap)
     if draw(st.booleans()):
         controller = GoAround(controller, limits)
-    if draw(st.booleans()):  # with the speed cap (the product's heading nominal) or without
-        point_gain = draw(st.one_of(st.none(), st.floats(1e-3, 1.0).map(lambda g: g * limits.omega_max)))
-        controller = Arrive(controller, limits, point_gain=point_gain)
+    if draw(st.booleans()):
+        controller = Arrive(controller, limits)
     handover = draw(st.sampled_from([0.0, 400.0, 123.456]))
     if draw(st.booleans()):
         controller = AltitudeLayers(controller, draw(st.floats(1.0, 50.0)), draw(st.integers(1, 12)), handover)

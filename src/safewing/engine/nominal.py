@@ -91,16 +91,6 @@ def _go_around(speed, omega, ahead, left, v_min, v_max, omega_max):
 
 
 @numba.njit(cache=True, inline="always")
-def _arrive_speed(speed, ahead, v_min, gain):
-    """:class:`~safewing.controllers.Arrive`'s speed cap, ``numpy.minimum(speed,
-    numpy.maximum(v_min, gain * ahead))`` (numpy's NaN and tie rules: the second operand on a tie,
-    as in :func:`_clip`)."""
-    cap = gain * ahead
-    cap = v_min if math.isnan(v_min) or v_min > cap else cap
-    return speed if math.isnan(speed) or speed < cap else cap
-
-
-@numba.njit(cache=True, inline="always")
 def _arrive(speed, omega, ahead, left, v_min, v_max, omega_max):
     """:class:`~safewing.controllers.Arrive`: 0 inside the turning circle, else at least the arc's
     turn rate toward the goal (``omega_max`` when it is behind); unchanged at the goal itself."""
@@ -141,9 +131,6 @@ def chain_command(
         if go_around:
             omega = _go_around(v, omega, ahead, left, go_limits[0], go_limits[1], go_limits[2])
         if arrive:
-            if arrive_limits[3] > 0.0:  # the point controller's laws (point_gain), before the approach's
-                v = _arrive_speed(v, ahead, arrive_limits[0], arrive_limits[3])
-                omega = arrive_limits[3] * left
             omega = _arrive(v, omega, ahead, left, arrive_limits[0], arrive_limits[1], arrive_limits[2])
     return v, omega, zeta
 
@@ -179,9 +166,8 @@ def nominal_commands(
     :class:`~safewing.controllers.CruiseSpeeds` when ``cruise`` (``speeds`` (N,), ``cap``), then
     :class:`~safewing.controllers.GoAround` when ``go_around`` and
     :class:`~safewing.controllers.Arrive` when ``arrive`` (their limits ``[v_min, v_max,
-    omega_max]``, Arrive's followed by its ``point_gain``, 0 for none), all on the goals of
-    :class:`~safewing.controllers.AltitudeLayers` when ``layers`` (``spacing``, ``sectors``,
-    ``handover``).
+    omega_max]``), all on the goals of :class:`~safewing.controllers.AltitudeLayers` when
+    ``layers`` (``spacing``, ``sectors``, ``handover``).
     """
     for i in range(states.shape[0]):
         v, omega, zeta = chain_command(

@@ -373,10 +373,7 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     heading controller's speed set to it, other kinds' speed command capped at it), flying
     straight while the goal is inside the turning circle when ``nominal.go_around``
     (:class:`safewing.controllers.GoAround`), with an approach that cannot orbit the goal when
-    ``nominal.approach = "arc"`` (:class:`safewing.controllers.Arrive`; for the heading
-    controller with the point controller's laws below its cruise speed: the speed capped at
-    ``max(v_min, g a)`` and the turn ``g l``, ``(a, l)`` the goal ahead and to the left,
-    ``g = min(gain, omega_max)``), on altitude layers when
+    ``nominal.approach = "arc"`` (:class:`safewing.controllers.Arrive`), on altitude layers when
     ``nominal.layer_spacing > 0`` (:class:`safewing.controllers.AltitudeLayers`).
 
     Parameters
@@ -395,9 +392,8 @@ def build_controller(scenario: Scenario, speeds: np.ndarray | None = None):
     nominal = scenario.nominal
     if nominal.go_around:
         controller = GoAround(controller, scenario.vehicle)
-    if nominal.approach == "arc":  # the heading nominal also takes the point controller's laws
-        gain = min(nominal.gain, scenario.vehicle.omega_max) if nominal.kind == "heading" else None
-        controller = Arrive(controller, scenario.vehicle, point_gain=gain)
+    if nominal.approach == "arc":
+        controller = Arrive(controller, scenario.vehicle)
     if nominal.layer_spacing > 0.0:
         controller = AltitudeLayers(controller, nominal.layer_spacing, nominal.layer_sectors, nominal.layer_handover)
     if scenario.wind.speed_mps > 0.0:  # steer the ground track: the crab into the wind
