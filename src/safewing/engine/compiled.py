@@ -86,7 +86,7 @@ class EngineStep:
         Pairs closer than the engine's ``close_distance`` at ``states``, lexicographically sorted.
     geofence_rows : ndarray (N,) int64 or None
         With geofences: the static rows each aircraft kept this step (those some command of the
-        box breaks; :attr:`safewing.filters.FilterResult.geofence`). None without geofences.
+        box breaks; ``geofence`` of :class:`safewing.filters.FilterResult`). None without geofences.
     geofence_active : ndarray (N,) bool or None
         With geofences: whether one of an aircraft's static rows is active at its solution
         (False for an aircraft that flew the fallback, as the reference's ``row_active``).

@@ -33,7 +33,7 @@ small, in which case the kernel reports the size it needs and writes nothing mea
 caller grows them and calls again).
 
 The kernel has two builds of the same code: :func:`advance` (serial) and
-:data:`advance_parallel` (``parallel=True``). Its loops are written as ``numba.prange`` over
+``advance_fenced_parallel`` (``parallel=True``). Its loops are written as ``numba.prange`` over
 independent aircraft, pairs or chunks (no shared writes; reductions are done serially
 afterwards), so both builds give the same bits (tested). The parallel build compiles in
 roughly 15-40 s the first time (then it is cached) and costs some microseconds per call to
